@@ -1,0 +1,1 @@
+//! Neighbour-referenced platoon of differential-drive robots.

@@ -1,0 +1,6 @@
+//! The `mpcgen` command line (in progress).
+
+/// Runs the command line and returns the process exit code.
+pub fn main() -> i32 {
+    0
+}

@@ -1,0 +1,1 @@
+//! Emission of the no_std module (see issue 3).

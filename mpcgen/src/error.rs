@@ -1,0 +1,90 @@
+//! Typed errors of every layer, and the exit code each maps to
+//! (`INTERFACES.md`: 2 bad input, 3 solver could not finish).
+
+use thiserror::Error;
+
+/// A spec that cannot be used: the file, the JSON path of the key, and why.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("{file}: {path}: {message}")]
+pub struct SpecError {
+    /// The spec file as given.
+    pub file: String,
+    /// JSON path of the offending key (`weights.r`, `model.discrete.a[1]`), or `(root)`.
+    pub path: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// Why the mpQP solver stopped without a complete partition.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SolveError {
+    /// More regions than `--max-regions`.
+    #[error("region limit reached: more than {limit} critical regions (raise --max-regions)")]
+    RegionLimit {
+        /// The limit.
+        limit: usize,
+    },
+    /// More time than `--time-limit`.
+    #[error("time limit reached after {seconds:.1} s with {regions} regions (raise --time-limit)")]
+    TimeLimit {
+        /// The limit in seconds.
+        seconds: f64,
+        /// Regions found so far.
+        regions: usize,
+    },
+    /// The problem is infeasible on the whole region box.
+    #[error("the problem is infeasible everywhere in the region box")]
+    InfeasibleEverywhere,
+    /// A QP/LP backend failure or an ill-conditioned KKT system.
+    #[error("numerical failure: {0}")]
+    Numerical(String),
+}
+
+/// Any error of the library, with its exit code.
+#[derive(Debug, Error)]
+pub enum Error {
+    /// Bad spec (exit 2).
+    #[error(transparent)]
+    Spec(#[from] SpecError),
+    /// A file that cannot be read or written, or a bad flag (exit 2).
+    #[error("{file}: {message}")]
+    Input {
+        /// File or flag name.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The solver could not finish (exit 3).
+    #[error("{file}: {source}")]
+    Solve {
+        /// The spec file.
+        file: String,
+        /// Why.
+        source: SolveError,
+    },
+    /// Verification found a disagreement (exit 1).
+    #[error("verification failed: {0}")]
+    Verification(String),
+    /// Emission failed (exit 3): a law the emitter cannot express.
+    #[error("emit: {0}")]
+    Emit(String),
+}
+
+impl Error {
+    /// Process exit code for this error (`INTERFACES.md`).
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Verification(_) => 1,
+            Error::Spec(_) | Error::Input { .. } => 2,
+            Error::Solve { .. } | Error::Emit(_) => 3,
+        }
+    }
+
+    /// Shorthand for an [`Error::Input`].
+    pub fn input(file: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Input {
+            file: file.into(),
+            message: message.into(),
+        }
+    }
+}

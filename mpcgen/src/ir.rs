@@ -1,0 +1,188 @@
+//! The explicit law: the flat intermediate representation between the solver
+//! and everything after it (emitter, `eval`, `verify`, `inspect`, `plot`).
+//!
+//! It is what `NAME.law.json` holds. Plain `Vec<f64>` tables, row-major, no
+//! nalgebra or clarabel types, so the emitter can be tested and changed alone
+//! and `evaluate` runs the very tables the firmware runs.
+
+use serde::{Deserialize, Serialize};
+
+use crate::partition::{AffineLaw, Partition, SolveStats};
+
+/// Version of the law JSON layout.
+pub const LAW_FORMAT: u32 = 1;
+
+/// Scalar type of the emitted tables and routine (`codegen.float`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FloatKind {
+    /// `f32`.
+    F32,
+    /// `f64`.
+    F64,
+}
+
+/// Which controller the law implements.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerKind {
+    /// Explicit MPC: the partition of the mpQP.
+    Mpc,
+    /// Discrete LQR `u = -K x`, one region covering the box.
+    Dlqr,
+}
+
+/// Where a law came from: enough to name it in an emitted header.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// The spec's `name`.
+    pub name: String,
+    /// The spec file as given on the command line.
+    pub spec_file: String,
+    /// SHA-256 of the spec file bytes, lowercase hex.
+    pub spec_hash: String,
+    /// `mpcgen` version that produced the law.
+    pub tool_version: String,
+}
+
+/// One critical region in the law tables: `{x : A x <= b}` inside the box.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RegionEntry {
+    /// `A`, `rows × n_x`, row-major (unit-norm rows).
+    pub a: Vec<f64>,
+    /// `b`, `rows`.
+    pub b: Vec<f64>,
+    /// Index into [`ExplicitLaw::laws`].
+    pub law: usize,
+}
+
+/// The result of evaluating the law at one point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// False outside the box, outside the feasible set, or for non-finite input.
+    pub feasible: bool,
+    /// `u_0*(x)` when feasible.
+    pub u: Option<Vec<f64>>,
+    /// Index of the critical region when feasible.
+    pub region: Option<usize>,
+}
+
+/// The explicit law of one spec.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExplicitLaw {
+    /// [`LAW_FORMAT`].
+    pub format: u32,
+    /// Spec name, file, hash and tool version.
+    pub provenance: Provenance,
+    /// Controller kind.
+    pub controller: ControllerKind,
+    /// Scalar type for emission.
+    pub float: FloatKind,
+    /// State (parameter) dimension.
+    pub n_x: usize,
+    /// Input (output) dimension.
+    pub n_u: usize,
+    /// Region box, lower corner.
+    pub x_min: Vec<f64>,
+    /// Region box, upper corner.
+    pub x_max: Vec<f64>,
+    /// Critical regions, in the solver's order.
+    pub regions: Vec<RegionEntry>,
+    /// Unique affine laws (regions with equal laws share one entry).
+    pub laws: Vec<AffineLaw>,
+    /// Solver counters.
+    pub solve: SolveStats,
+}
+
+/// Two laws closer than this (max-abs over F and g, relative to the larger
+/// magnitude, floor 1) are the same law: the solver computes each region's
+/// law from its own KKT system, so equal laws differ by round-off (~1e-12);
+/// distinct laws of a well-scaled problem differ by far more.
+pub const LAW_DEDUP_TOL: f64 = 1e-9;
+
+impl ExplicitLaw {
+    /// Builds the law tables from a partition, deduplicating equal laws.
+    pub fn from_partition(
+        provenance: Provenance,
+        controller: ControllerKind,
+        float: FloatKind,
+        partition: &Partition,
+    ) -> Self {
+        let mut laws: Vec<AffineLaw> = Vec::new();
+        let mut regions = Vec::with_capacity(partition.regions.len());
+        for r in &partition.regions {
+            let idx = match laws.iter().position(|l| laws_equal(l, &r.law)) {
+                Some(i) => i,
+                None => {
+                    laws.push(r.law.clone());
+                    laws.len() - 1
+                }
+            };
+            let mut a = Vec::new();
+            let mut b = Vec::new();
+            for h in &r.halfspaces {
+                a.extend_from_slice(&h.a);
+                b.push(h.b);
+            }
+            regions.push(RegionEntry { a, b, law: idx });
+        }
+        ExplicitLaw {
+            format: LAW_FORMAT,
+            provenance,
+            controller,
+            float,
+            n_x: partition.n_theta,
+            n_u: partition.n_out,
+            x_min: partition.theta_min.clone(),
+            x_max: partition.theta_max.clone(),
+            regions,
+            laws,
+            solve: partition.stats.clone(),
+        }
+    }
+
+    /// Whether `x` is finite, of the right length and inside the box.
+    pub fn in_box(&self, x: &[f64]) -> bool {
+        x.len() == self.n_x
+            && x.iter()
+                .zip(self.x_min.iter().zip(&self.x_max))
+                .all(|(v, (lo, hi))| v.is_finite() && *v >= *lo && *v <= *hi)
+    }
+
+    /// Reference evaluation of the law at `x`.
+    pub fn evaluate(&self, x: &[f64]) -> Evaluation {
+        let none = Evaluation {
+            feasible: false,
+            u: None,
+            region: None,
+        };
+        if !self.in_box(x) {
+            return none;
+        }
+        let n = self.n_x;
+        for (k, r) in self.regions.iter().enumerate() {
+            let inside = r.b.iter().enumerate().all(|(i, b)| {
+                let ax: f64 = (0..n).map(|j| r.a[i * n + j] * x[j]).sum();
+                ax <= b + crate::tol::POINT_IN_REGION
+            });
+            if inside {
+                return Evaluation {
+                    feasible: true,
+                    u: Some(self.laws[r.law].apply(x)),
+                    region: Some(k),
+                };
+            }
+        }
+        none
+    }
+}
+
+fn laws_equal(p: &AffineLaw, q: &AffineLaw) -> bool {
+    p.f.len() == q.f.len()
+        && p.g.len() == q.g.len()
+        && p.f
+            .iter()
+            .chain(&p.g)
+            .zip(q.f.iter().chain(&q.g))
+            .all(|(a, b)| (a - b).abs() <= LAW_DEDUP_TOL * a.abs().max(b.abs()).max(1.0))
+}

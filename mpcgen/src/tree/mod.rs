@@ -1,0 +1,1 @@
+//! Binary search tree over the partition (see issue 3).

@@ -1,0 +1,1 @@
+//! SVG plots shared by `mpcgen` and `formation`.

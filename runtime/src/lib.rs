@@ -1,0 +1,2 @@
+//! Controller runtime for generated explicit laws.
+#![no_std]
