@@ -1,2 +1,61 @@
-//! Controller runtime for generated explicit laws.
-#![no_std]
+//! Controller runtime for the explicit laws that `mpcgen` emits into
+//! `generated/`: `no_std`, no allocation, no `unsafe`, no panic path, no
+//! dependency besides `generated`.
+//!
+//! * [`ExplicitLaw`]: the trait every generated module's `Law` implements
+//!   (by [`impl_explicit_law!`], invoked for each module through
+//!   `generated::for_each_module!`).
+//! * [`Controller`]: any law with input saturation ([`Bounds`]) and a
+//!   [`Fallback`] (hold last, zero, saturated linear law) outside its
+//!   feasible set; each [`Output`] says which [`Source`] acted.
+//! * [`UnicycleController`]: target tracking for a differential-drive robot
+//!   (the paper's eq. 9-11 tracking error, the unicycle error model's
+//!   feedforward v_p = v_t cos θ_e − u_v, ω_p = ω_t − u_ω, and the robot's
+//!   velocity limits).
+//!
+//! ```
+//! use runtime::{Bounds, Controller, ExplicitLaw, Fallback, Source};
+//!
+//! /// u = −x/2 on |x| ≤ 1, a stand-in for a generated law.
+//! struct Half;
+//! impl ExplicitLaw<1, 1> for Half {
+//!     type Real = f64;
+//!     const N_REGIONS: usize = 1;
+//!     const DEPTH: usize = 0;
+//!     const X_MIN: [f64; 1] = [-1.0];
+//!     const X_MAX: [f64; 1] = [1.0];
+//!     fn control(&self, x: &[f64; 1]) -> Option<[f64; 1]> {
+//!         (x[0].abs() <= 1.0).then(|| [-0.5 * x[0]])
+//!     }
+//!     fn region(&self, x: &[f64; 1]) -> Option<usize> {
+//!         (x[0].abs() <= 1.0).then_some(0)
+//!     }
+//! }
+//!
+//! let bounds = Bounds::symmetric([0.4]).unwrap();
+//! let mut c = Controller::new(Half, bounds, Fallback::Linear { gain: [[0.5]] });
+//! let out = c.step(&[0.5]);
+//! assert_eq!((out.u, out.source, out.saturated), ([-0.25], Source::Law, false));
+//! let out = c.step(&[3.0]); // outside the law's box: −K x = −1.5, saturated
+//! assert_eq!((out.u, out.source, out.saturated), ([-0.4], Source::Linear, true));
+//! ```
+#![cfg_attr(not(test), no_std)]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+
+mod angle;
+mod controller;
+mod law;
+mod saturation;
+mod scalar;
+mod unicycle;
+
+pub use angle::{sin_cos, wrap_angle};
+pub use controller::{Controller, Fallback, Output, Source};
+pub use law::{linear_gain, ExplicitLaw};
+pub use saturation::{Bounds, BoundsError};
+pub use scalar::Scalar;
+pub use unicycle::{tracking_error, Pose, UnicycleController, UnicycleOutput, Velocity};
+
+#[cfg(test)]
+mod tests;

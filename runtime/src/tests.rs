@@ -1,0 +1,179 @@
+//! Unit tests against a hand-written law with the generated modules' shape.
+
+use crate::{
+    linear_gain, tracking_error, Bounds, Controller, Fallback, Pose, Source, UnicycleController,
+    Velocity,
+};
+
+/// A hand-written module with exactly the items `INTERFACES.md` promises
+/// (what `mpcgen` emits), so the macro is exercised before real modules
+/// exist: u = −K x on the box |x_i| ≤ 1, saturated to |u_i| ≤ 0.5 by the
+/// "partition" (two regions per input are not modelled: region 0 only).
+#[allow(dead_code)]
+pub(crate) mod fake {
+    pub type Real = f32;
+    pub const N_X: usize = 3;
+    pub const N_U: usize = 2;
+    pub const N_REGIONS: usize = 1;
+    pub const DEPTH: usize = 0;
+    pub const X_MIN: [Real; N_X] = [-1.0, -1.0, -1.0];
+    pub const X_MAX: [Real; N_X] = [1.0, 1.0, 1.0];
+    pub const K: [[Real; N_X]; N_U] = [[2.0, 0.0, 0.0], [0.0, 3.0, 0.5]];
+    pub struct Law;
+    fn inside(x: &[Real; N_X]) -> bool {
+        x.iter()
+            .zip(X_MIN.iter().zip(X_MAX.iter()))
+            .all(|(v, (lo, hi))| lo <= v && v <= hi)
+    }
+    pub fn control(x: &[Real; N_X]) -> Option<[Real; N_U]> {
+        if !inside(x) {
+            return None;
+        }
+        let mut u = [0.0; N_U];
+        for (ui, row) in u.iter_mut().zip(K.iter()) {
+            *ui = -row.iter().zip(x.iter()).map(|(k, v)| k * v).sum::<Real>();
+        }
+        Some(u)
+    }
+    pub fn region(x: &[Real; N_X]) -> Option<usize> {
+        inside(x).then_some(0)
+    }
+}
+
+/// Stand-in for the `generated` crate path the macro uses.
+mod generated {
+    pub(crate) use super::fake;
+}
+
+crate::impl_explicit_law!(generated::fake);
+
+use fake::Law;
+
+fn controller(fallback: Fallback<f32, 3, 2>) -> Controller<Law, 3, 2> {
+    Controller::new(Law, Bounds::symmetric([0.5, 2.0]).unwrap(), fallback)
+}
+
+#[test]
+fn law_output_inside_the_box_and_saturation_flag() {
+    let mut c = controller(Fallback::Zero);
+    let out = c.step(&[0.1, 0.2, 0.0]);
+    assert_eq!(out.source, Source::Law);
+    assert_eq!(out.u, [-0.2, -0.6]);
+    assert!(!out.saturated);
+    let out = c.step(&[0.5, 0.9, 1.0]);
+    assert_eq!(out.source, Source::Law);
+    // −2·0.5 = −1 → −0.5; −(2.7 + 0.5) = −3.2 → −2.
+    assert_eq!(out.u, [-0.5, -2.0]);
+    assert!(out.saturated);
+}
+
+#[test]
+fn fallback_zero_outside_the_box() {
+    let mut c = controller(Fallback::Zero);
+    c.step(&[0.1, 0.2, 0.0]);
+    let out = c.step(&[1.5, 0.0, 0.0]);
+    assert_eq!(
+        (out.u, out.source, out.saturated),
+        ([0.0, 0.0], Source::Zero, false)
+    );
+}
+
+#[test]
+fn fallback_hold_last_repeats_the_applied_input() {
+    let mut c = controller(Fallback::HoldLast);
+    // Before any input: zero, reported as such.
+    let out = c.step(&[5.0, 0.0, 0.0]);
+    assert_eq!((out.u, out.source), ([0.0, 0.0], Source::Zero));
+    let applied = c.step(&[0.5, 0.9, 1.0]).u;
+    let out = c.step(&[5.0, 0.0, 0.0]);
+    assert_eq!((out.u, out.source), (applied, Source::HoldLast));
+    // Still held on the next infeasible step, and for a NaN state.
+    let out = c.step(&[f32::NAN, 0.0, 0.0]);
+    assert_eq!((out.u, out.source), (applied, Source::HoldLast));
+    c.reset();
+    assert_eq!(c.step(&[5.0, 0.0, 0.0]).source, Source::Zero);
+}
+
+#[test]
+fn fallback_linear_is_saturated_and_guards_nan() {
+    let gain = [[0.1, 0.0, 0.0], [0.0, 1.0, 1.0]];
+    let mut c = controller(Fallback::Linear { gain });
+    let out = c.step(&[2.0, 1.5, 0.0]);
+    assert_eq!(out.source, Source::Linear);
+    // −0.1·2 = −0.2 (inside), −1.5 (inside |u| ≤ 2).
+    assert_eq!(out.u, [-0.2, -1.5]);
+    assert!(!out.saturated);
+    let out = c.step(&[-10.0, 3.0, 3.0]);
+    assert_eq!(
+        (out.u, out.source, out.saturated),
+        ([0.5, -2.0], Source::Linear, true)
+    );
+    let out = c.step(&[f32::INFINITY, 0.0, 0.0]);
+    assert_eq!((out.u, out.source), ([0.0, 0.0], Source::Zero));
+}
+
+#[test]
+fn linear_gain_reads_back_the_law() {
+    let k = linear_gain(&Law).unwrap();
+    assert_eq!(k, fake::K);
+}
+
+#[test]
+fn tracking_error_matches_eq_9_to_11() {
+    let pursuer = Pose {
+        x: 1.0_f64,
+        y: 2.0,
+        theta: 0.7,
+    };
+    let target = Pose {
+        x: 1.5,
+        y: 2.8,
+        theta: 0.7 + 0.3 + 2.0 * core::f64::consts::PI,
+    };
+    let e = tracking_error(&target, &pursuer);
+    let (dx, dy, th) = (0.5_f64, 0.8_f64, 0.7_f64);
+    assert!((e[0] - (dx * th.cos() + dy * th.sin())).abs() < 1e-15);
+    assert!((e[1] - (dy * th.cos() - dx * th.sin())).abs() < 1e-15);
+    assert!((e[2] - 0.3).abs() < 1e-14);
+    // Target straight ahead at distance d: e = (d, 0, 0).
+    let ahead = Pose {
+        x: 1.0 + 2.0 * th.cos(),
+        y: 2.0 + 2.0 * th.sin(),
+        theta: 0.7,
+    };
+    let e = tracking_error(&ahead, &pursuer);
+    assert!((e[0] - 2.0).abs() < 1e-15 && e[1].abs() < 1e-15 && e[2] == 0.0);
+}
+
+#[test]
+fn unicycle_feedforward_signs_and_robot_limits() {
+    let robot = Bounds::new([0.0, -1.0], [0.5, 1.0]).unwrap();
+    let mut c = UnicycleController::new(Law, Bounds::unbounded(), Fallback::Zero, robot);
+    let vt = Velocity {
+        v: 0.3_f32,
+        omega: 0.1,
+    };
+    // e = (0.1, 0, 0.2): u = (−0.2, −0.1); v_p = 0.3 cos 0.2 + 0.2, ω_p = 0.1 + 0.1.
+    let out = c.step_error(&[0.1, 0.0, 0.2], &vt);
+    assert_eq!(out.source, Source::Law);
+    assert!((out.command.v - (0.3 * 0.2_f32.cos() + 0.2)).abs() < 1e-6);
+    assert!((out.command.omega - 0.2).abs() < 1e-6);
+    assert!(!out.saturated);
+    // A target far ahead and to the left: the law is infeasible; zero
+    // fallback leaves the pure feedforward, clamped to ω ≤ 1.
+    let fast = Velocity { v: 0.3, omega: 1.5 };
+    let out = c.step_error(&[3.0, 0.0, 0.0], &fast);
+    assert_eq!(out.source, Source::Zero);
+    assert_eq!((out.command.v, out.command.omega), (0.3, 1.0));
+    assert!(out.saturated);
+    // Non-finite feedforward: stop (inside the limits).
+    let out = c.step_error(
+        &[0.1, 0.0, 0.0],
+        &Velocity {
+            v: f32::NAN,
+            omega: 0.0,
+        },
+    );
+    assert_eq!(out.source, Source::Stop);
+    assert_eq!((out.command.v, out.command.omega), (0.0, 0.0));
+}
