@@ -1,1 +1,42 @@
-//! Neighbour-referenced platoon of differential-drive robots.
+//! Neighbour-referenced platoon of differential-drive robots, after
+//! "Decentralized Formation Control of Autonomous Mobile Robots" (the paper in
+//! `shared/reference/`).
+//!
+//! * [`robot`]: kinematics (eq. 1-7), wheel limits, exact unicycle steps.
+//! * [`tracking`]: the target-tracking error (eq. 8-11).
+//! * [`platoon`]: the neighbour-referenced errors (eq. 18-27) and the
+//!   feedforward from neighbours, with the 2-D reading documented there.
+//! * [`controller`]: local controllers (DLQR eq. 28-29, explicit MPC eq.
+//!   30-31, both generated) through the `runtime` crate.
+//! * [`scenario`]: the leader's paths.
+//! * [`sim`]: the simulated closed loop.
+//! * [`log`], [`metrics`], [`report`], [`plots`]: the record of a run, its
+//!   metrics in the paper's table form, and the files written from them
+//!   (shared by simulated and networked runs).
+
+pub mod cli;
+pub mod controller;
+pub mod error;
+pub mod log;
+pub mod metrics;
+pub mod net;
+pub mod platoon;
+pub mod plots;
+pub mod report;
+pub mod robot;
+pub mod scenario;
+pub mod sim;
+pub mod tracking;
+
+pub use controller::{
+    CommandSource, ControlOutput, ControllerKind, LinearFeedback, LocalController,
+};
+pub use error::FormationError;
+pub use log::{MessageStats, RobotSample, RunLog, RunMeta};
+pub use metrics::{ErrorStats, Metrics, PursuerMetrics, StringStability};
+pub use platoon::{neighbour_errors, NeighbourErrors, NeighbourState, PlatoonParams};
+pub use report::{format_csv, format_tables, metrics_json, write_outputs, WrittenOutputs};
+pub use robot::{integrate, Pose, RobotParams, Twist, WheelSpeeds};
+pub use scenario::Scenario;
+pub use sim::{platoon_errors, simulate, simulate_with, NoiseParams, PlacementError, SimConfig};
+pub use tracking::{tracking_error, ErrorState};

@@ -1,0 +1,136 @@
+//! Command-line arguments shared by `formation simulate` and `formation run`
+//! (the binary in `main.rs` only dispatches).
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use crate::controller::ControllerKind;
+use crate::error::FormationError;
+use crate::platoon::PlatoonParams;
+use crate::report::{format_tables, write_outputs};
+use crate::robot::RobotParams;
+use crate::scenario::Scenario;
+use crate::sim::{simulate_with, NoiseParams, PlacementError, SimConfig};
+use crate::log::RunLog;
+
+/// The platoon, its controller and its scenario (shared by every run command).
+#[derive(Debug, Clone, Args)]
+pub struct PlatoonArgs {
+    /// Local controller of every pursuer: empc (eq. 30-31) or dlqr (eq. 28-29).
+    #[arg(long, value_parser = parse_controller, default_value = "empc")]
+    pub controller: ControllerKind,
+    /// Robots in the platoon, leader included (2 or more).
+    #[arg(long, default_value_t = 3)]
+    pub robots: usize,
+    /// Leader scenario: straight, circle, figure_eight, sinusoid, stop_and_go.
+    #[arg(long, value_parser = parse_scenario, default_value = "straight")]
+    pub scenario: Scenario,
+    /// Spacing d between robots, m.
+    #[arg(long, default_value_t = 1.0)]
+    pub spacing: f64,
+    /// K1 of eq. 20, the weight of the keep-in-the-middle term (K2 = 1 − K1).
+    #[arg(long, default_value_t = PlatoonParams::default().k1)]
+    pub k1: f64,
+    /// Sampling time, s.
+    #[arg(long, default_value_t = 0.1)]
+    pub dt: f64,
+    /// Number of steps (default: the scenario's full manoeuvre).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// σ of the measured positions, m (pose-measurement noise).
+    #[arg(long, default_value_t = 0.0)]
+    pub noise: f64,
+    /// σ of the measured headings, rad (default: the value of --noise, read as rad).
+    #[arg(long)]
+    pub heading_noise: Option<f64>,
+    /// Half-width of the initial position errors of the pursuers, m.
+    #[arg(long, default_value_t = PlacementError::default().position)]
+    pub placement: f64,
+    /// Half-width of the initial heading errors of the pursuers, rad.
+    #[arg(long, default_value_t = PlacementError::default().heading)]
+    pub placement_heading: f64,
+    /// Seed of the placement errors and the noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+impl PlatoonArgs {
+    /// The simulation configuration these arguments describe (validated).
+    pub fn sim_config(&self) -> Result<SimConfig, FormationError> {
+        let config = SimConfig {
+            robots: self.robots,
+            scenario: self.scenario,
+            dt: self.dt,
+            steps: self.steps,
+            platoon: PlatoonParams {
+                spacing: self.spacing,
+                k1: self.k1,
+                ..PlatoonParams::default()
+            },
+            robot: RobotParams::default(),
+            noise: NoiseParams {
+                position: self.noise,
+                heading: self.heading_noise.unwrap_or(self.noise),
+            },
+            placement: PlacementError {
+                position: self.placement,
+                heading: self.placement_heading,
+            },
+            seed: self.seed,
+        };
+        config.validate()?;
+        Ok(config)
+    }
+}
+
+/// Where the outputs go (shared by every run command).
+#[derive(Debug, Clone, Args)]
+pub struct OutputArgs {
+    /// Directory for the CSV log, the SVG plots and metrics.json.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// File for the metrics JSON (the form of INTERFACES.md).
+    #[arg(long)]
+    pub metrics_json: Option<PathBuf>,
+}
+
+impl OutputArgs {
+    /// Prints the tables of `log` and writes the requested files.
+    pub fn emit(&self, log: &RunLog) -> Result<(), FormationError> {
+        let written = write_outputs(log, self.out.as_deref(), self.metrics_json.as_deref())?;
+        print!("{}", format_tables(&written.metrics));
+        for f in &written.files {
+            println!("wrote {}", f.display());
+        }
+        Ok(())
+    }
+}
+
+/// `formation simulate`.
+#[derive(Debug, Clone, Args)]
+pub struct SimulateArgs {
+    /// The platoon.
+    #[command(flatten)]
+    pub platoon: PlatoonArgs,
+    /// The outputs.
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+impl SimulateArgs {
+    /// Runs the simulation and writes its outputs.
+    pub fn execute(&self) -> Result<(), FormationError> {
+        let config = self.platoon.sim_config()?;
+        let log = simulate_with(&config, self.platoon.controller)?;
+        self.output.emit(&log)
+    }
+}
+
+fn parse_controller(s: &str) -> Result<ControllerKind, String> {
+    s.parse()
+}
+
+fn parse_scenario(s: &str) -> Result<Scenario, String> {
+    s.parse()
+}

@@ -1,0 +1,140 @@
+//! Local controllers: from a pursuer's error state and feedforward to the
+//! twist it commands.
+//!
+//! The controllers work on the unicycle error model (`SPEC-FORMAT.md`,
+//! paper eq. 8): input u = (u_v, u_ω), applied as v_p = v_t cos θ_e − u_v,
+//! ω_p = ω_t − u_ω. The real controllers are the generated explicit MPC
+//! (eq. 30-31) and DLQR (eq. 28-29) behind the `runtime` crate's
+//! [`runtime::UnicycleController`] ([`RuntimeController`]);
+//! [`LinearFeedback`] is a plain f64 u = −K e used as a reference in tests.
+
+use std::fmt;
+use std::str::FromStr;
+
+use crate::robot::{RobotParams, Twist};
+use crate::tracking::ErrorState;
+
+/// Which rule produced a command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CommandSource {
+    /// The control law (the explicit law, or the linear gain).
+    Law,
+    /// A fallback of the runtime (the state was outside the law's feasible set).
+    Fallback,
+    /// The command could not be computed (non-finite input): stop.
+    Stop,
+}
+
+/// One step's result of a local controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlOutput {
+    /// The twist (v_p, ω_p) commanded to the robot, within the controller's limits.
+    pub command: Twist,
+    /// The error-model input u = (u_v, u_ω) that was applied.
+    pub u: [f64; 2],
+    /// Whether an input or velocity limit changed the command.
+    pub saturated: bool,
+    /// Which rule produced the command.
+    pub source: CommandSource,
+}
+
+/// A pursuer's local controller.
+pub trait LocalController {
+    /// The command for error state `error` (eq. 9-11 / 18-27) with the
+    /// neighbours' feedforward `feedforward` (v_t, ω_t).
+    fn control(&mut self, error: &ErrorState, feedforward: Twist) -> ControlOutput;
+}
+
+/// The twist v_p = v_t cos θ_e − u_v, ω_p = ω_t − u_ω of the error model.
+pub fn apply_error_input(error: &ErrorState, feedforward: Twist, u: [f64; 2]) -> Twist {
+    Twist {
+        v: feedforward.v * error.theta.cos() - u[0],
+        omega: feedforward.omega - u[1],
+    }
+}
+
+/// The local controllers that the generated modules provide.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ControllerKind {
+    /// Explicit MPC, `generated::unicycle_paper` (eq. 30-31).
+    Empc,
+    /// DLQR as a one-region explicit law, `generated::unicycle_dlqr` (eq. 28-29).
+    Dlqr,
+}
+
+impl ControllerKind {
+    /// Both kinds, in report order.
+    pub const ALL: [ControllerKind; 2] = [ControllerKind::Empc, ControllerKind::Dlqr];
+
+    /// The name on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Empc => "empc",
+            ControllerKind::Dlqr => "dlqr",
+        }
+    }
+}
+
+impl fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for ControllerKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "empc" => Ok(ControllerKind::Empc),
+            "dlqr" => Ok(ControllerKind::Dlqr),
+            _ => Err(format!("unknown controller '{s}' (expected empc or dlqr)")),
+        }
+    }
+}
+
+/// The largest twist a robot can reach: (r Ω_max, r Ω_max / b), the corners
+/// of the box that the runtime clamps (v_p, ω_p) to; the wheel limit itself
+/// is applied by [`RobotParams::saturate`].
+pub fn twist_limits(robot: &RobotParams) -> Twist {
+    let v = robot.wheel_radius * robot.max_wheel_speed;
+    Twist {
+        v,
+        omega: v / robot.half_axle,
+    }
+}
+
+/// u = sat(−K e) in f64 with symmetric input limits: a reference controller
+/// for tests of the platoon loop independent of the generated code.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearFeedback {
+    /// K, rows u_v and u_ω.
+    pub gain: [[f64; 3]; 2],
+    /// |u_v| ≤ limit[0], |u_ω| ≤ limit[1].
+    pub limit: [f64; 2],
+}
+
+impl LocalController for LinearFeedback {
+    fn control(&mut self, error: &ErrorState, feedforward: Twist) -> ControlOutput {
+        let e = error.to_array();
+        let mut saturated = false;
+        let mut u = [0.0; 2];
+        for i in 0..2 {
+            let raw = -(self.gain[i][0] * e[0] + self.gain[i][1] * e[1] + self.gain[i][2] * e[2]);
+            u[i] = raw.clamp(-self.limit[i], self.limit[i]);
+            saturated |= u[i] != raw;
+        }
+        let command = apply_error_input(error, feedforward, u);
+        let source = if command.v.is_finite() && command.omega.is_finite() {
+            CommandSource::Law
+        } else {
+            CommandSource::Stop
+        };
+        ControlOutput {
+            command,
+            u,
+            saturated,
+            source,
+        }
+    }
+}

@@ -1,0 +1,45 @@
+//! `formation`: simulate (or, with `run`, operate over the network) a
+//! neighbour-referenced platoon; see `formation --help`.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use formation::cli::SimulateArgs;
+use formation::FormationError;
+
+/// Neighbour-referenced platoon of differential-drive robots.
+#[derive(Debug, Parser)]
+#[command(name = "formation", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Simulate the platoon's closed loop; print the error tables and write
+    /// the CSV log, SVG plots and metrics JSON.
+    Simulate(SimulateArgs),
+}
+
+/// Exit code for bad input (a flag, a value), as for `mpcgen`.
+const EXIT_BAD_INPUT: u8 = 2;
+/// Exit code for a failure while running or writing outputs.
+const EXIT_FAILURE: u8 = 1;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Simulate(args) => args.execute(),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("formation: {e}");
+            ExitCode::from(match e {
+                FormationError::Config(_) => EXIT_BAD_INPUT,
+                _ => EXIT_FAILURE,
+            })
+        }
+    }
+}

@@ -1,0 +1,300 @@
+//! The closed loop of a simulated platoon.
+//!
+//! Each sampling step k (period `dt`):
+//! 1. every robot's pose is measured, with optional Gaussian noise (the
+//!    paper's robots measure poses by vision); every robot sees the same
+//!    measurement of a given robot;
+//! 2. the leader takes its scenario twist; each pursuer j computes its
+//!    neighbour-referenced errors (eq. 18-27) from the measured poses of
+//!    j−1, j, j+1 and the twists j−1 and j+1 sent at step k−1 (the
+//!    communicated inputs are one step old, as over a network), and its
+//!    local controller gives the command;
+//! 3. the wheel limits are applied and every robot moves by the exact
+//!    unicycle solution over `dt` ([`crate::robot::integrate`]).
+//!
+//! The log holds the true poses and the errors computed from them.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::controller::{CommandSource, ControllerKind, LocalController};
+use crate::error::FormationError;
+use crate::log::{RobotSample, RunLog, RunMeta};
+use crate::platoon::{neighbour_errors, NeighbourErrors, NeighbourState, PlatoonParams};
+use crate::robot::{integrate, Pose, RobotParams, Twist};
+use crate::scenario::Scenario;
+
+/// Largest platoon accepted (memory of the log grows with robots × steps).
+pub const MAX_ROBOTS: usize = 1000;
+
+/// Standard deviations of the pose-measurement noise.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NoiseParams {
+    /// σ of the measured x and y, m.
+    pub position: f64,
+    /// σ of the measured heading, rad.
+    pub heading: f64,
+}
+
+/// Bounds of the initial placement errors: each pursuer starts uniformly
+/// within ±`position` (m, in x and y) and ±`heading` (rad) of its place
+/// d·j behind the leader on the leader's initial line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlacementError {
+    /// Half-width of the position error, m.
+    pub position: f64,
+    /// Half-width of the heading error, rad.
+    pub heading: f64,
+}
+
+impl Default for PlacementError {
+    /// ±10 cm and ±0.1 rad.
+    fn default() -> Self {
+        Self {
+            position: 0.1,
+            heading: 0.1,
+        }
+    }
+}
+
+/// Everything that defines a simulated run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimConfig {
+    /// Robots, leader included (2 ..= [`MAX_ROBOTS`]).
+    pub robots: usize,
+    /// The leader's scenario.
+    pub scenario: Scenario,
+    /// Sampling time, s (the controllers were designed for 0.1 s).
+    pub dt: f64,
+    /// Number of steps; `None`: the scenario's default duration.
+    pub steps: Option<usize>,
+    /// Platoon geometry and weights.
+    pub platoon: PlatoonParams,
+    /// Robot geometry and limits.
+    pub robot: RobotParams,
+    /// Pose-measurement noise.
+    pub noise: NoiseParams,
+    /// Initial placement errors.
+    pub placement: PlacementError,
+    /// Seed of the placement and noise generator.
+    pub seed: u64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            robots: 3,
+            scenario: Scenario::Straight,
+            dt: 0.1,
+            steps: None,
+            platoon: PlatoonParams::default(),
+            robot: RobotParams::default(),
+            noise: NoiseParams::default(),
+            placement: PlacementError::default(),
+            seed: 1,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Checks every parameter; the message names the offending one.
+    pub fn validate(&self) -> Result<(), FormationError> {
+        let bad = |m: String| Err(FormationError::Config(m));
+        if !(2..=MAX_ROBOTS).contains(&self.robots) {
+            return bad(format!(
+                "robots: must lie in 2..={MAX_ROBOTS}, got {}",
+                self.robots
+            ));
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return bad(format!("dt: must be finite and positive, got {}", self.dt));
+        }
+        if self.steps == Some(0) {
+            return bad("steps: must be at least 1".into());
+        }
+        for (name, v) in [
+            ("noise.position", self.noise.position),
+            ("noise.heading", self.noise.heading),
+            ("placement.position", self.placement.position),
+            ("placement.heading", self.placement.heading),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(format!("{name}: must be finite and non-negative, got {v}"));
+            }
+        }
+        self.platoon.validate().map_err(FormationError::Config)?;
+        self.robot.validate().map_err(FormationError::Config)?;
+        Ok(())
+    }
+
+    /// The number of steps the run takes.
+    pub fn step_count(&self) -> usize {
+        self.steps
+            .unwrap_or_else(|| (self.scenario.default_duration() / self.dt).round() as usize)
+            .max(1)
+    }
+
+    /// The initial poses, leader first: robot j at (−j·d, 0) heading +x,
+    /// pursuers displaced by seeded uniform placement errors.
+    pub fn initial_poses(&self, rng: &mut ChaCha8Rng) -> Vec<Pose> {
+        let d = self.platoon.spacing;
+        let p = self.placement;
+        (0..self.robots)
+            .map(|j| {
+                let mut pose = Pose::new(-(j as f64) * d, 0.0, 0.0);
+                if j > 0 {
+                    pose.x += uniform(rng, p.position);
+                    pose.y += uniform(rng, p.position);
+                    pose.theta += uniform(rng, p.heading);
+                }
+                pose
+            })
+            .collect()
+    }
+}
+
+/// A uniform sample in [−h, h] (0 when h = 0, without drawing).
+fn uniform(rng: &mut ChaCha8Rng, h: f64) -> f64 {
+    if h > 0.0 {
+        rng.random_range(-h..=h)
+    } else {
+        0.0
+    }
+}
+
+/// A standard normal sample (Box-Muller; the rand crate alone has no normal
+/// distribution).
+fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]: ln is finite
+    let u2: f64 = rng.random();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// The neighbour-referenced errors of every pursuer (index 0, the leader, is
+/// all zero) for robots at `poses` that last sent `twists`.
+pub fn platoon_errors(
+    poses: &[Pose],
+    twists: &[Twist],
+    params: &PlatoonParams,
+) -> Vec<NeighbourErrors> {
+    let n = poses.len().min(twists.len());
+    let neighbour = |i: usize| NeighbourState {
+        pose: poses[i],
+        twist: twists[i],
+    };
+    (0..n)
+        .map(|j| {
+            if j == 0 {
+                return NeighbourErrors::default();
+            }
+            let back = (j + 1 < n).then(|| neighbour(j + 1));
+            neighbour_errors(&poses[j], &neighbour(j - 1), back.as_ref(), params)
+        })
+        .collect()
+}
+
+/// Runs the closed loop of `config` with one local controller per pursuer
+/// made by `make_controller(j)` (j = 1 … n−1); `controller_name` goes into
+/// the log. See the module docs for the order of events in a step.
+pub fn simulate<C, F>(
+    config: &SimConfig,
+    controller_name: &str,
+    mut make_controller: F,
+) -> Result<RunLog, FormationError>
+where
+    C: LocalController,
+    F: FnMut(usize) -> C,
+{
+    config.validate()?;
+    let n = config.robots;
+    let dt = config.dt;
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let mut poses = config.initial_poses(&mut rng);
+    let mut controllers: Vec<C> = (1..n).map(&mut make_controller).collect();
+    let mut log = RunLog::new(RunMeta {
+        controller: controller_name.to_string(),
+        scenario: config.scenario.name().to_string(),
+        robots: n,
+        dt,
+        spacing: config.platoon.spacing,
+    })?;
+
+    // Before the first step every robot reports the leader's initial twist.
+    let start = config.scenario.leader_twist(0.0);
+    let mut sent: Vec<Twist> = vec![start; n];
+    let mut measured = poses.clone();
+    let mut row: Vec<RobotSample> = Vec::with_capacity(n);
+    let noisy = config.noise.position > 0.0 || config.noise.heading > 0.0;
+
+    for k in 0..config.step_count() {
+        let t = k as f64 * dt;
+        if noisy {
+            for (m, p) in measured.iter_mut().zip(&poses) {
+                m.x = p.x + config.noise.position * standard_normal(&mut rng);
+                m.y = p.y + config.noise.position * standard_normal(&mut rng);
+                m.theta = p.theta + config.noise.heading * standard_normal(&mut rng);
+            }
+        } else {
+            measured.copy_from_slice(&poses);
+        }
+
+        row.clear();
+        let (lead, lead_sat) = config.robot.saturate(config.scenario.leader_twist(t));
+        row.push(RobotSample {
+            pose: poses[0],
+            command: lead,
+            u: [0.0; 2],
+            error: Default::default(),
+            saturated: lead_sat,
+            source: CommandSource::Law,
+        });
+        for j in 1..n {
+            let front = NeighbourState {
+                pose: measured[j - 1],
+                twist: sent[j - 1],
+            };
+            let back = (j + 1 < n).then(|| NeighbourState {
+                pose: measured[j + 1],
+                twist: sent[j + 1],
+            });
+            let seen = neighbour_errors(&measured[j], &front, back.as_ref(), &config.platoon);
+            let out = controllers[j - 1].control(&seen.error, seen.feedforward);
+            let (command, wheel_sat) = config.robot.saturate(out.command);
+            let error = if noisy {
+                let truth = NeighbourState {
+                    pose: poses[j - 1],
+                    twist: sent[j - 1],
+                };
+                let truth_back = (j + 1 < n).then(|| NeighbourState {
+                    pose: poses[j + 1],
+                    twist: sent[j + 1],
+                });
+                neighbour_errors(&poses[j], &truth, truth_back.as_ref(), &config.platoon).error
+            } else {
+                seen.error
+            };
+            row.push(RobotSample {
+                pose: poses[j],
+                command,
+                u: out.u,
+                error,
+                saturated: out.saturated || wheel_sat,
+                source: out.source,
+            });
+        }
+        log.push_step(t, &row)?;
+        for (j, s) in row.iter().enumerate() {
+            poses[j] = integrate(poses[j], s.command, dt);
+            sent[j] = s.command;
+        }
+    }
+    Ok(log)
+}
+
+/// [`simulate`] with the generated controller of `kind` for every pursuer.
+pub fn simulate_with(config: &SimConfig, kind: ControllerKind) -> Result<RunLog, FormationError> {
+    let _ = kind;
+    Err(FormationError::Config(
+        "generated controllers are not wired yet".into(),
+    ))
+}
