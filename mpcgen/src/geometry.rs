@@ -1,1 +1,344 @@
-//! (in progress)
+//! Halfspace polytopes inside the region box: Chebyshev balls and redundant
+//! facets, with cheap algebraic pre-checks before any LP.
+//!
+//! Rows are `a · θ ≤ b` with `|a| = 1`; the box `lo ≤ θ ≤ hi` is always
+//! implied and never stored as rows.
+
+use nalgebra::DMatrix;
+
+use crate::error::SolveError;
+use crate::qp::{QpBackend, QpStatus};
+
+/// A row whose normal is shorter than this (before normalising) does not
+/// depend on θ: it is either always true or always false. KKT-derived rows
+/// are O(1) when they matter; 1e-10 is far above their round-off (~1e-14).
+pub const ZERO_NORMAL: f64 = 1e-10;
+
+/// A row is redundant against the box alone when its largest value over the
+/// box is at most `b + BOX_REDUNDANT`: it then cuts off nothing wider than
+/// round-off of the box computation.
+pub const BOX_REDUNDANT: f64 = 1e-10;
+
+/// A row excludes the whole box (the region is empty) when its smallest value
+/// over the box exceeds `b + BOX_EMPTY`.
+pub const BOX_EMPTY: f64 = 1e-9;
+
+/// Two rows are the same hyperplane when normals and offsets agree to this:
+/// equal facets computed from different KKT systems agree to ~1e-13.
+pub const SAME_ROW: f64 = 1e-9;
+
+/// A region is full-dimensional when its Chebyshev radius exceeds
+/// `FULL_DIM_REL` times the box diameter. Lower-dimensional regions have
+/// radius 0 up to the LP tolerance (1e-9); 1e-7 keeps a margin above that.
+pub const FULL_DIM_REL: f64 = 1e-7;
+
+/// A row is a facet (not redundant) when the LP maximum of `a · θ` over the
+/// other rows exceeds `b + REDUNDANT_LP_TOL`: above the LP tolerance, and
+/// smaller than any facet a full-dimensional neighbour could have.
+pub const REDUNDANT_LP_TOL: f64 = 1e-8;
+
+/// Ray shooting certifies a facet only when the first hit is ahead of the
+/// second by this relative margin, so round-off cannot swap them.
+pub const RAY_MARGIN: f64 = 1e-6;
+
+/// Why a row is there: a multiplier, a constraint, or a parameter-only row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Label {
+    /// `λ_i ≥ 0` of active constraint i.
+    Dual(usize),
+    /// Inactive constraint j stays satisfied.
+    Primal(usize),
+    /// Constraint j involves no decision variable: `0 ≤ w_j + S_j θ`.
+    Param(usize),
+}
+
+/// One row with the reasons (several when hyperplanes coincide).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// Unit normal.
+    pub a: Vec<f64>,
+    /// Offset.
+    pub b: f64,
+    /// Labels of every original row on this hyperplane.
+    pub labels: Vec<Label>,
+}
+
+impl Row {
+    /// `b - a·θ`.
+    pub fn slack(&self, theta: &[f64]) -> f64 {
+        self.b - dot(&self.a, theta)
+    }
+}
+
+/// Dot product.
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// The region box.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bounds {
+    /// Lower corner.
+    pub lo: Vec<f64>,
+    /// Upper corner.
+    pub hi: Vec<f64>,
+}
+
+impl Bounds {
+    /// Euclidean diameter.
+    pub fn diameter(&self) -> f64 {
+        self.lo
+            .iter()
+            .zip(&self.hi)
+            .map(|(l, h)| (h - l) * (h - l))
+            .sum::<f64>()
+            .sqrt()
+    }
+    /// Whether θ lies in the box.
+    pub fn contains(&self, theta: &[f64]) -> bool {
+        theta
+            .iter()
+            .zip(self.lo.iter().zip(&self.hi))
+            .all(|(t, (l, h))| *t >= *l && *t <= *h)
+    }
+    fn range(&self, a: &[f64]) -> (f64, f64) {
+        let (mut mn, mut mx) = (0.0, 0.0);
+        for ((x, l), h) in a.iter().zip(&self.lo).zip(&self.hi) {
+            let (p, q) = (x * l, x * h);
+            mn += p.min(q);
+            mx += p.max(q);
+        }
+        (mn, mx)
+    }
+}
+
+/// Outcome of normalising and pre-checking raw rows.
+pub enum Precheck {
+    /// Some row excludes the whole box.
+    Empty,
+    /// The rows that may matter, deduplicated.
+    Rows(Vec<Row>),
+}
+
+/// Normalises raw rows, drops rows redundant against the box, merges equal
+/// hyperplanes, and detects a row that empties the box. No LP.
+pub fn precheck(raw: Vec<(Vec<f64>, f64, Label)>, bx: &Bounds) -> Precheck {
+    let mut rows: Vec<Row> = Vec::with_capacity(raw.len());
+    for (a, b, label) in raw {
+        let norm = dot(&a, &a).sqrt();
+        if norm < ZERO_NORMAL {
+            if b < -BOX_EMPTY {
+                return Precheck::Empty;
+            }
+            continue;
+        }
+        let a: Vec<f64> = a.iter().map(|x| x / norm).collect();
+        let b = b / norm;
+        let (mn, mx) = bx.range(&a);
+        if mn > b + BOX_EMPTY {
+            return Precheck::Empty;
+        }
+        if mx <= b + BOX_REDUNDANT {
+            continue;
+        }
+        match rows.iter_mut().find(|r| {
+            (r.b - b).abs() <= SAME_ROW
+                && r.a.iter().zip(&a).all(|(x, y)| (x - y).abs() <= SAME_ROW)
+        }) {
+            Some(r) => r.labels.push(label),
+            None => rows.push(Row {
+                a,
+                b,
+                labels: vec![label],
+            }),
+        }
+    }
+    Precheck::Rows(rows)
+}
+
+/// LP data `A x ≤ b` for rows (optionally skipping one) plus the box, with an
+/// extra column of `extra[i]` coefficients (the Chebyshev radius) if given.
+fn lp_rows(
+    rows: &[Row],
+    skip: Option<usize>,
+    bx: &Bounds,
+    radius: bool,
+) -> (DMatrix<f64>, Vec<f64>) {
+    let n = bx.lo.len();
+    let cols = n + usize::from(radius);
+    let kept: Vec<&Row> = rows
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| Some(*i) != skip)
+        .map(|(_, r)| r)
+        .collect();
+    let m = kept.len() + 2 * n + usize::from(radius);
+    let mut a = DMatrix::zeros(m, cols);
+    let mut b = Vec::with_capacity(m);
+    for (i, r) in kept.iter().enumerate() {
+        for j in 0..n {
+            a[(i, j)] = r.a[j];
+        }
+        if radius {
+            a[(i, n)] = 1.0;
+        }
+        b.push(r.b);
+    }
+    let base = kept.len();
+    for j in 0..n {
+        a[(base + 2 * j, j)] = 1.0;
+        b.push(bx.hi[j]);
+        a[(base + 2 * j + 1, j)] = -1.0;
+        b.push(-bx.lo[j]);
+        if radius {
+            a[(base + 2 * j, n)] = 1.0;
+            a[(base + 2 * j + 1, n)] = 1.0;
+        }
+    }
+    if radius {
+        // r ≤ diameter keeps the LP bounded even with no rows.
+        a[(m - 1, n)] = 1.0;
+        b.push(bx.diameter());
+    }
+    (a, b)
+}
+
+/// Chebyshev ball of rows ∩ box: `Some((centre, radius))` when non-empty.
+pub fn chebyshev(
+    backend: &mut dyn QpBackend,
+    rows: &[Row],
+    bx: &Bounds,
+    lps: &mut usize,
+) -> Result<Option<(Vec<f64>, f64)>, SolveError> {
+    let n = bx.lo.len();
+    let (a, b) = lp_rows(rows, None, bx, true);
+    let mut q = vec![0.0; n + 1];
+    q[n] = -1.0;
+    *lps += 1;
+    let sol = backend.solve(None, &q, &a, &b)?;
+    match sol.status {
+        QpStatus::Optimal => Ok(Some((sol.x[..n].to_vec(), sol.x[n]))),
+        QpStatus::Infeasible => Ok(None),
+        QpStatus::Unbounded => Err(SolveError::Numerical(
+            "Chebyshev LP unbounded despite the radius cap".into(),
+        )),
+    }
+}
+
+/// A facet: its row index and a point on it (relative interior when the ray
+/// test certified it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Facet {
+    /// Index into the rows.
+    pub row: usize,
+    /// A point on the facet.
+    pub witness: Vec<f64>,
+}
+
+/// First hyperplane hit by the ray `c + t d`, t > 0, among rows and the box:
+/// `(t, Some(row) or None for a box facet, unique)`.
+fn first_hit(
+    rows: &[Row],
+    active: &[bool],
+    bx: &Bounds,
+    c: &[f64],
+    d: &[f64],
+) -> (f64, Option<usize>, bool) {
+    let mut best = (f64::INFINITY, None);
+    let mut second = f64::INFINITY;
+    let mut consider = |t: f64, who: Option<usize>| {
+        if t < best.0 {
+            second = best.0;
+            best = (t, who);
+        } else if t < second {
+            second = t;
+        }
+    };
+    for (i, r) in rows.iter().enumerate() {
+        if !active[i] {
+            continue;
+        }
+        let rate = dot(&r.a, d);
+        if rate > 0.0 {
+            consider(r.slack(c) / rate, Some(i));
+        }
+    }
+    for j in 0..c.len() {
+        if d[j] > 0.0 {
+            consider((bx.hi[j] - c[j]) / d[j], None);
+        } else if d[j] < 0.0 {
+            consider((bx.lo[j] - c[j]) / d[j], None);
+        }
+    }
+    let unique = second > best.0 * (1.0 + RAY_MARGIN) + RAY_MARGIN * 1e-3;
+    (best.0, best.1, unique)
+}
+
+/// The non-redundant rows (facets) of rows ∩ box, given an interior point
+/// `c`. Rays from `c` along each normal certify most facets without an LP;
+/// the rest get one LP each, against the rows not yet found redundant.
+pub fn facets(
+    backend: &mut dyn QpBackend,
+    rows: &[Row],
+    bx: &Bounds,
+    c: &[f64],
+    lps: &mut usize,
+) -> Result<Vec<Facet>, SolveError> {
+    let n = bx.lo.len();
+    let mut alive = vec![true; rows.len()];
+    let mut witness: Vec<Option<Vec<f64>>> = vec![None; rows.len()];
+    for (i, r) in rows.iter().enumerate() {
+        let (t, who, unique) = first_hit(rows, &alive, bx, c, &r.a);
+        if unique && who == Some(i) && t.is_finite() {
+            witness[i] = Some(c.iter().zip(&r.a).map(|(x, d)| x + t * d).collect());
+        }
+    }
+    for i in 0..rows.len() {
+        if witness[i].is_some() {
+            continue;
+        }
+        let r = &rows[i];
+        // max a_i·θ  s.t. the other live rows, the box, and a_i·θ ≤ b_i + 1.
+        let others: Vec<Row> = rows
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| *k != i && alive[*k])
+            .map(|(_, r)| r.clone())
+            .chain(std::iter::once(Row {
+                a: r.a.clone(),
+                b: r.b + 1.0,
+                labels: vec![],
+            }))
+            .collect();
+        let (a, b) = lp_rows(&others, None, bx, false);
+        let q: Vec<f64> = r.a.iter().map(|x| -x).collect();
+        *lps += 1;
+        let sol = backend.solve(None, &q, &a, &b)?;
+        if sol.status != QpStatus::Optimal {
+            // The rows ∩ box contain c, so the LP is feasible and bounded.
+            return Err(SolveError::Numerical(format!(
+                "redundancy LP returned {:?}",
+                sol.status
+            )));
+        }
+        let top = dot(&r.a, &sol.x[..n]);
+        if top > r.b + REDUNDANT_LP_TOL {
+            // The segment from c to the maximiser crosses row i on its facet.
+            let sc = r.slack(c);
+            let t = sc / (sc + (top - r.b));
+            witness[i] = Some(
+                c.iter()
+                    .zip(&sol.x[..n])
+                    .map(|(x, y)| x + t * (y - x))
+                    .collect(),
+            );
+        } else {
+            alive[i] = false;
+        }
+    }
+    Ok(witness
+        .into_iter()
+        .enumerate()
+        .filter_map(|(row, w)| w.map(|witness| Facet { row, witness }))
+        .collect())
+}

@@ -1,1 +1,258 @@
-//! (in progress)
+//! Models: exact zero-order-hold discretisation, the unicycle error model, and
+//! the discrete algebraic Riccati equation (terminal weight and DLQR).
+
+use nalgebra::{Complex, DMatrix};
+use thiserror::Error;
+
+use crate::spec::ModelSpec;
+
+/// The DARE iteration stops when successive iterates differ by less than
+/// `DARE_TOL · max(1, |P|_max)`: the doubling algorithm converges
+/// quadratically, so this is reached within a few steps past round-off.
+pub const DARE_TOL: f64 = 1e-13;
+
+/// Doubling steps before giving up: each step squares the convergence
+/// factor, so 200 steps cover any closed-loop spectral radius not within
+/// 1e-300 of the unit circle.
+pub const DARE_MAX_ITER: usize = 200;
+
+/// An eigenvalue with `|λ| >= 1 - UNSTABLE_TOL` is treated as not
+/// asymptotically stable in the stabilisability (PBH) test, so marginally
+/// stable modes (integrators, λ = 1) must be controllable.
+pub const UNSTABLE_TOL: f64 = 1e-9;
+
+/// In the PBH test, `[A - λI, B]` has full row rank when its smallest singular
+/// value exceeds `PBH_RANK_TOL · max(1, |[A, B]|_max)`.
+pub const PBH_RANK_TOL: f64 = 1e-9;
+
+/// Why a model could not be built.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ModelError {
+    /// (A, B) is not stabilisable: an unstable mode cannot be moved.
+    #[error(
+        "(A, B) is not stabilisable: the mode at eigenvalue {re:.6}{im:+.6}i cannot be controlled"
+    )]
+    NotStabilisable {
+        /// Real part of the offending eigenvalue.
+        re: f64,
+        /// Imaginary part.
+        im: f64,
+    },
+    /// The Riccati iteration did not converge to a stabilising solution.
+    #[error("the Riccati equation has no stabilising solution (iteration did not converge)")]
+    NoStabilisingSolution,
+}
+
+/// A discrete linear model `x⁺ = A x + B u`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiscreteModel {
+    /// A (n×n).
+    pub a: DMatrix<f64>,
+    /// B (n×m).
+    pub b: DMatrix<f64>,
+}
+
+/// Exact zero-order hold: `[Ad Bd; 0 I] = exp([A B; 0 0] · ts)`.
+pub fn zero_order_hold(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> DiscreteModel {
+    let (n, m) = (a.nrows(), b.ncols());
+    let mut blk = DMatrix::zeros(n + m, n + m);
+    blk.view_mut((0, 0), (n, n)).copy_from(&(a * ts));
+    blk.view_mut((0, n), (n, m)).copy_from(&(b * ts));
+    let e = blk.exp();
+    DiscreteModel {
+        a: e.view((0, 0), (n, n)).into_owned(),
+        b: e.view((0, n), (n, m)).into_owned(),
+    }
+}
+
+/// The continuous unicycle error model (`SPEC-FORMAT.md`), state
+/// e = (x_e, y_e, θ_e), input (u_v, u_ω), linearised at zero error.
+pub fn unicycle_error_continuous(v_ref: f64, w_ref: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let a = DMatrix::from_row_slice(3, 3, &[0.0, w_ref, 0.0, -w_ref, 0.0, v_ref, 0.0, 0.0, 0.0]);
+    let b = DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+    (a, b)
+}
+
+/// The discrete model of a spec's `model` key.
+pub fn discretise(model: &ModelSpec) -> DiscreteModel {
+    match model {
+        ModelSpec::Discrete { a, b } => DiscreteModel {
+            a: a.clone(),
+            b: b.clone(),
+        },
+        ModelSpec::Continuous { a, b, ts } => zero_order_hold(a, b, *ts),
+        ModelSpec::UnicycleError { v_ref, w_ref, ts } => {
+            let (a, b) = unicycle_error_continuous(*v_ref, *w_ref);
+            zero_order_hold(&a, &b, *ts)
+        }
+    }
+}
+
+/// PBH test: every eigenvalue λ of A with |λ| >= 1 has rank [A - λI, B] = n.
+pub fn check_stabilisable(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(), ModelError> {
+    let n = a.nrows();
+    let scale = a.amax().max(b.amax()).max(1.0);
+    for lam in a.complex_eigenvalues().iter() {
+        if lam.norm() < 1.0 - UNSTABLE_TOL {
+            continue;
+        }
+        let mut m = DMatrix::<Complex<f64>>::zeros(n, n + b.ncols());
+        for i in 0..n {
+            for j in 0..n {
+                m[(i, j)] = Complex::new(a[(i, j)], 0.0);
+            }
+            m[(i, i)] -= lam;
+            for j in 0..b.ncols() {
+                m[(i, n + j)] = Complex::new(b[(i, j)], 0.0);
+            }
+        }
+        // Rank of an n×(n+m) matrix: its n singular values of m·mᴴ's square roots.
+        let gram = &m * m.adjoint();
+        let sv = gram.singular_values();
+        let smallest = sv.iter().cloned().fold(f64::INFINITY, f64::min).sqrt();
+        if smallest <= PBH_RANK_TOL * scale {
+            return Err(ModelError::NotStabilisable {
+                re: lam.re,
+                im: lam.im,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// An infinite-horizon LQR solution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lqr {
+    /// Gain K = (BᵀPB + R)⁻¹BᵀPA (eq. 14 of the paper), u = -K x.
+    pub k: DMatrix<f64>,
+    /// Stabilising DARE solution P (S∞ of eq. 15).
+    pub p: DMatrix<f64>,
+}
+
+/// Solves the DARE `P = AᵀPA − AᵀPB(BᵀPB + R)⁻¹BᵀPA + Q` for its stabilising
+/// solution with the structured doubling algorithm, and returns the DLQR gain.
+pub fn dlqr(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<Lqr, ModelError> {
+    check_stabilisable(a, b)?;
+    let n = a.nrows();
+    let r_inv = r
+        .clone()
+        .try_inverse()
+        .ok_or(ModelError::NoStabilisingSolution)?;
+    // SDA (Chu, Fan, Lin 2005): A_0 = A, G_0 = B R⁻¹ Bᵀ, H_0 = Q.
+    let mut ak = a.clone();
+    let mut gk = b * &r_inv * b.transpose();
+    let mut hk = q.clone();
+    let eye = DMatrix::<f64>::identity(n, n);
+    let mut converged = false;
+    for _ in 0..DARE_MAX_ITER {
+        let w = &eye + &gk * &hk;
+        let w_inv = w.try_inverse().ok_or(ModelError::NoStabilisingSolution)?;
+        let v1 = &w_inv * &ak; // (I + G H)⁻¹ A
+        let v2 = &gk * w_inv.transpose(); // G (I + H G)⁻¹
+        let a_next = &ak * &v1;
+        let g_next = &gk + &ak * &v2 * ak.transpose();
+        let h_next = &hk + ak.transpose() * &hk * &v1;
+        let delta = (&h_next - &hk).amax();
+        ak = a_next;
+        gk = g_next;
+        hk = h_next;
+        if !hk.iter().all(|x| x.is_finite()) {
+            return Err(ModelError::NoStabilisingSolution);
+        }
+        if delta <= DARE_TOL * hk.amax().max(1.0) {
+            converged = true;
+            break;
+        }
+    }
+    if !converged {
+        return Err(ModelError::NoStabilisingSolution);
+    }
+    let p = (&hk + hk.transpose()) * 0.5;
+    let btpb = b.transpose() * &p * b + r;
+    let k = btpb
+        .try_inverse()
+        .ok_or(ModelError::NoStabilisingSolution)?
+        * b.transpose()
+        * &p
+        * a;
+    // The solution must stabilise: spectral radius of A - BK below one.
+    let closed = a - b * &k;
+    let rho = closed
+        .complex_eigenvalues()
+        .iter()
+        .map(|l| l.norm())
+        .fold(0.0, f64::max);
+    if rho >= 1.0 {
+        return Err(ModelError::NoStabilisingSolution);
+    }
+    Ok(Lqr { k, p })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn zoh_of_double_integrator_matches_hand_derivation() {
+        // ẋ1 = x2, ẋ2 = u: Ad = [[1, T], [0, 1]], Bd = [[T²/2], [T]].
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+        let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+        let t = 0.3;
+        let d = zero_order_hold(&a, &b, t);
+        let ad = DMatrix::from_row_slice(2, 2, &[1.0, t, 0.0, 1.0]);
+        let bd = DMatrix::from_row_slice(2, 1, &[t * t / 2.0, t]);
+        assert!((d.a - ad).amax() < 1e-14);
+        assert!((d.b - bd).amax() < 1e-14);
+    }
+
+    #[test]
+    fn zoh_of_scalar_decay_matches_closed_form() {
+        // ẋ = -2x + u: Ad = e^{-2T}, Bd = (1 - e^{-2T})/2.
+        let a = DMatrix::from_element(1, 1, -2.0);
+        let b = DMatrix::from_element(1, 1, 1.0);
+        let d = zero_order_hold(&a, &b, 0.5);
+        let e = (-1.0f64).exp();
+        assert!((d.a[(0, 0)] - e).abs() < 1e-14);
+        assert!((d.b[(0, 0)] - (1.0 - e) / 2.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn unicycle_error_discretisation_matches_hand_derivation() {
+        // w = 0: ẏ = v θ, θ̇ = u_ω ⇒ over T: y += v T θ + v T²/2 u_ω.
+        let (v, t) = (0.3, 0.1);
+        let (a, b) = unicycle_error_continuous(v, 0.0);
+        let d = zero_order_hold(&a, &b, t);
+        let ad = DMatrix::from_row_slice(3, 3, &[1.0, 0.0, 0.0, 0.0, 1.0, v * t, 0.0, 0.0, 1.0]);
+        let bd = DMatrix::from_row_slice(3, 2, &[t, 0.0, 0.0, v * t * t / 2.0, 0.0, t]);
+        assert!((d.a - ad).amax() < 1e-14);
+        assert!((d.b - bd).amax() < 1e-14);
+    }
+
+    #[test]
+    fn scalar_dlqr_matches_closed_form() {
+        // a = b = q = r = 1: P² - P - 1 = 0 ⇒ P = (1+√5)/2, K = P/(1+P).
+        let one = DMatrix::from_element(1, 1, 1.0);
+        let l = dlqr(&one, &one, &one, &one).unwrap();
+        let p = (1.0 + 5f64.sqrt()) / 2.0;
+        assert!((l.p[(0, 0)] - p).abs() < 1e-12);
+        assert!((l.k[(0, 0)] - p / (1.0 + p)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn unstabilisable_pair_is_refused() {
+        // The second state is unstable (2) and not reached by u.
+        let a = DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 0.0, 2.0]);
+        let b = DMatrix::from_row_slice(2, 1, &[1.0, 0.0]);
+        let q = DMatrix::identity(2, 2);
+        let r = DMatrix::from_element(1, 1, 1.0);
+        assert!(matches!(
+            dlqr(&a, &b, &q, &r),
+            Err(ModelError::NotStabilisable { .. })
+        ));
+    }
+}

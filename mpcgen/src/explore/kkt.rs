@@ -1,0 +1,190 @@
+//! The mpQP in least-distance form and the critical region of an active set.
+//!
+//! With H = L Lᵀ and v = Lᵀz + L⁻¹(Fθ + c), the mpQP becomes
+//!
+//! ```text
+//! minimise ½|v|²   subject to   M v ≤ d + D θ,
+//! M = G L⁻ᵀ,  d = w + M L⁻¹ c,  D = S + M L⁻¹ F,
+//! ```
+//!
+//! (rows scaled to |M_i| = 1). For an active set A whose rows of M are
+//! linearly independent (LICQ), the KKT conditions give
+//! λ_A(θ) = −(M_A M_Aᵀ)⁻¹(d_A + D_A θ) and v(θ) = −M_Aᵀ λ_A(θ); the critical
+//! region is {λ_A(θ) ≥ 0, M_j v(θ) ≤ d_j + D_j θ for j ∉ A} and the law is
+//! z(θ) = L⁻ᵀ v(θ) − H⁻¹(Fθ + c).
+
+use nalgebra::{Cholesky, DMatrix, DVector};
+
+use crate::error::SolveError;
+use crate::geometry::Label;
+use crate::mpqp::Mpqp;
+use crate::partition::AffineLaw;
+
+/// LICQ holds for an active set when every pivot² of the Cholesky factor of
+/// the Gram matrix M_A M_Aᵀ (unit diagonal) is at least this. Dependent rows
+/// give pivots at round-off level (~1e-16); 1e-10 rejects near-dependence
+/// whose multipliers would carry an error amplification above 1e5.
+pub const LICQ_PIVOT: f64 = 1e-10;
+
+/// A constraint row of G shorter than this (relative to the largest row)
+/// has no decision variable in it and becomes a parameter-only row.
+pub const ZERO_ROW_REL: f64 = 1e-12;
+
+/// The mpQP in least-distance form.
+#[derive(Debug, Clone)]
+pub struct LeastDistance {
+    /// M (m×n_z), unit rows (zero rows kept as zero).
+    pub m: DMatrix<f64>,
+    /// d (m).
+    pub d: DVector<f64>,
+    /// D (m×n_θ).
+    pub dm: DMatrix<f64>,
+    /// Whether row j has no decision variable (a parameter-only constraint).
+    pub param_only: Vec<bool>,
+    /// First n_out rows of L⁻ᵀ.
+    t_out: DMatrix<f64>,
+    /// First n_out rows of H⁻¹F.
+    hinv_f_out: DMatrix<f64>,
+    /// First n_out entries of H⁻¹c.
+    hinv_c_out: DVector<f64>,
+}
+
+/// The raw rows and the law of one LICQ active set.
+pub struct RegionData {
+    /// Rows `a·θ ≤ b` with labels, not yet normalised.
+    pub rows: Vec<(Vec<f64>, f64, Label)>,
+    /// The law of the outputs.
+    pub law: AffineLaw,
+}
+
+impl LeastDistance {
+    /// Transforms an mpQP.
+    pub fn new(p: &Mpqp) -> Result<Self, SolveError> {
+        let nz = p.n_z();
+        let chol = Cholesky::new(p.h.clone())
+            .ok_or_else(|| SolveError::Numerical("H is not positive definite".into()))?;
+        let l = chol.l();
+        let l_inv = l
+            .clone()
+            .try_inverse()
+            .ok_or_else(|| SolveError::Numerical("Cholesky factor of H is singular".into()))?;
+        let m_raw = &p.g * l_inv.transpose();
+        let linv_f = &l_inv * &p.f;
+        let linv_c = &l_inv * &p.c;
+        let scale = (0..m_raw.nrows())
+            .map(|i| m_raw.row(i).norm())
+            .fold(0.0, f64::max)
+            .max(1.0);
+        let mut m = m_raw.clone();
+        let mut d = &p.w + &m_raw * &linv_c;
+        let mut dm = &p.s + &m_raw * &linv_f;
+        let mut param_only = vec![false; m.nrows()];
+        for i in 0..m.nrows() {
+            let norm = m_raw.row(i).norm();
+            if norm <= ZERO_ROW_REL * scale {
+                param_only[i] = true;
+                m.row_mut(i).fill(0.0);
+            } else {
+                m.row_mut(i).scale_mut(1.0 / norm);
+                d[i] /= norm;
+                dm.row_mut(i).scale_mut(1.0 / norm);
+            }
+        }
+        let n_out = p.n_out;
+        let lt_inv = l_inv.transpose();
+        let hinv = &lt_inv * &l_inv;
+        Ok(LeastDistance {
+            m,
+            d,
+            dm,
+            param_only,
+            t_out: lt_inv.rows(0, n_out).into_owned(),
+            hinv_f_out: (&hinv * &p.f).rows(0, n_out).into_owned(),
+            hinv_c_out: (&hinv * &p.c).rows(0, n_out).into_owned(),
+        })
+        .map(|ld: LeastDistance| {
+            debug_assert_eq!(ld.t_out.ncols(), nz);
+            ld
+        })
+    }
+
+    /// Number of constraints.
+    pub fn n_constraints(&self) -> usize {
+        self.m.nrows()
+    }
+
+    /// Whether the rows of M in `set` are linearly independent.
+    pub fn licq(&self, set: &[usize]) -> bool {
+        self.gram_factor(set).is_some()
+    }
+
+    fn gram_factor(&self, set: &[usize]) -> Option<Cholesky<f64, nalgebra::Dyn>> {
+        if set.len() > self.m.ncols() || set.iter().any(|&j| self.param_only[j]) {
+            return None;
+        }
+        let ma = self.m.select_rows(set);
+        let k = &ma * ma.transpose();
+        let chol = Cholesky::new(k)?;
+        let l = chol.l_dirty();
+        if (0..set.len()).all(|i| l[(i, i)] * l[(i, i)] >= LICQ_PIVOT) {
+            Some(chol)
+        } else {
+            None
+        }
+    }
+
+    /// The region rows and law of `set`, or None when LICQ fails.
+    pub fn region(&self, set: &[usize]) -> Option<RegionData> {
+        let nt = self.dm.ncols();
+        let nz = self.m.ncols();
+        let (v_lin, v_off, mut rows) = if set.is_empty() {
+            (DMatrix::zeros(nz, nt), DVector::zeros(nz), Vec::new())
+        } else {
+            let chol = self.gram_factor(set)?;
+            let ma = self.m.select_rows(set);
+            let da = self.dm.select_rows(set);
+            let dv = DVector::from_iterator(set.len(), set.iter().map(|&j| self.d[j]));
+            let kinv_dm = chol.solve(&da);
+            let kinv_d = chol.solve(&dv);
+            let mut rows = Vec::with_capacity(self.m.nrows());
+            for (i, &j) in set.iter().enumerate() {
+                // λ_i ≥ 0  ⇔  (K⁻¹D_A)_i θ ≤ −(K⁻¹d_A)_i
+                rows.push((
+                    kinv_dm.row(i).iter().cloned().collect(),
+                    -kinv_d[i],
+                    Label::Dual(j),
+                ));
+            }
+            (ma.transpose() * kinv_dm, ma.transpose() * kinv_d, rows)
+        };
+        let in_set = |j: usize| set.binary_search(&j).is_ok();
+        for j in 0..self.m.nrows() {
+            if in_set(j) {
+                continue;
+            }
+            if self.param_only[j] {
+                // 0 ≤ d_j + D_j θ
+                rows.push((
+                    self.dm.row(j).iter().map(|x| -x).collect(),
+                    self.d[j],
+                    Label::Param(j),
+                ));
+                continue;
+            }
+            // M_j v(θ) ≤ d_j + D_j θ  ⇔  (M_j V − D_j) θ ≤ d_j − M_j v₀
+            let mj = self.m.row(j);
+            let a: Vec<f64> = (0..nt)
+                .map(|k| mj.dot(&v_lin.column(k).transpose()) - self.dm[(j, k)])
+                .collect();
+            let b = self.d[j] - mj.dot(&v_off.transpose());
+            rows.push((a, b, Label::Primal(j)));
+        }
+        let f = &self.t_out * &v_lin - &self.hinv_f_out;
+        let g = &self.t_out * &v_off - &self.hinv_c_out;
+        let law = AffineLaw {
+            f: f.transpose().iter().cloned().collect(),
+            g: g.iter().cloned().collect(),
+        };
+        Some(RegionData { rows, law })
+    }
+}

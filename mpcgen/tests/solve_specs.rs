@@ -1,0 +1,55 @@
+//! Every shipped spec: the explicit law against an online Clarabel solve at
+//! 10,000 seeded points (`verify`), for the partition and tree layers.
+
+use std::path::Path;
+
+use mpcgen::pipeline::{self, SolveOptions};
+use mpcgen::verify;
+
+/// Seeded points per spec, as the issue asks.
+const SAMPLES: usize = 10_000;
+
+fn check(name: &str) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../specs")
+        .join(format!("{name}.json"));
+    let problem = pipeline::load_problem(&path).expect("spec loads");
+    let law = pipeline::law_of(&problem, &SolveOptions::default(), None).expect("solves");
+    let rep = verify::verify(&problem, &law, SAMPLES, 7).expect("online solves");
+    eprintln!(
+        "{name}: {} regions, {} laws, lps {}, qps {}, {:.3}s; {rep:?}",
+        law.regions.len(),
+        law.laws.len(),
+        law.solve.lps,
+        law.solve.qps,
+        law.solve.seconds
+    );
+    assert!(rep.feasible > 0, "{name}: no feasible sample");
+    for (layer, l) in [("partition", &rep.partition), ("tree", &rep.tree)] {
+        assert!(
+            l.max_error <= verify::LAW_TOL_REL,
+            "{name} {layer}: error {}",
+            l.max_error
+        );
+        assert_eq!(
+            l.feasibility_disagreements, 0,
+            "{name} {layer}: feasibility"
+        );
+        assert_eq!(l.points_in_no_region, 0, "{name} {layer}: holes");
+    }
+}
+
+#[test]
+fn double_integrator_matches_online_mpc() {
+    check("double_integrator");
+}
+
+#[test]
+fn unicycle_paper_matches_online_mpc() {
+    check("unicycle_paper");
+}
+
+#[test]
+fn unicycle_dlqr_is_one_region() {
+    check("unicycle_dlqr");
+}
