@@ -32,6 +32,7 @@ pub mod mpqp;
 pub mod partition;
 pub mod pipeline;
 pub mod plot;
+pub mod progress;
 pub mod qp;
 pub mod spec;
 pub mod tol;

@@ -1,0 +1,300 @@
+//! `mpcgen plot`: slices of hand-made partitions whose polygons and areas are
+//! known by hand, and of the double integrator's law, checked against
+//! sampling the law with `ExplicitLaw::evaluate`.
+
+use std::collections::BTreeSet;
+
+use mpcgen::ir::{ControllerKind, ExplicitLaw, FloatKind, Provenance};
+use mpcgen::partition::{AffineLaw, CriticalRegion, Halfspace, Partition, SolveStats};
+use mpcgen::plot::{
+    parse_slice, partition_slice_svg, slice_polygons, value_grid, value_slice_svg, Slice,
+};
+use plotting::polygon::area;
+
+/// Areas from clipping are exact up to a few roundings of O(1) numbers.
+const EXACT_AREA: f64 = 1e-12;
+/// The bound: polygon areas and the sampled feasible area agree
+/// within 1 % of the latter.
+const SAMPLED_AREA_REL: f64 = 0.01;
+/// Sampling grid per axis for the area estimate: the estimate's error is at
+/// most (boundary length × cell size), about 0.3 % of the feasible area of
+/// the double integrator's slice at this resolution.
+const SAMPLES: usize = 600;
+
+fn halfspace(a: &[f64], b: f64) -> Halfspace {
+    let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
+    Halfspace {
+        a: a.iter().map(|v| v / norm).collect(),
+        b: b / norm,
+    }
+}
+
+fn region(halfspaces: Vec<Halfspace>, f: &[f64], g: &[f64], n: usize) -> CriticalRegion {
+    CriticalRegion {
+        active_set: vec![],
+        halfspaces,
+        law: AffineLaw {
+            f: f.to_vec(),
+            g: g.to_vec(),
+        },
+        chebyshev_center: vec![0.0; n],
+        chebyshev_radius: 0.1,
+    }
+}
+
+fn law_of(partition: &Partition, name: &str) -> ExplicitLaw {
+    ExplicitLaw::from_partition(
+        Provenance {
+            name: name.into(),
+            spec_file: format!("specs/{name}.json"),
+            spec_hash: "0".repeat(64),
+            tool_version: "test".into(),
+        },
+        ControllerKind::Mpc,
+        FloatKind::F64,
+        partition,
+    )
+}
+
+/// Box [-2,2]×[-1,1] (area 8), feasible where x0 + x1 <= 1.5:
+/// R0 = {x0 <= 0} (area 4), R1 = {x0 >= 0, x1 <= 0, x0 + x1 <= 1.5}
+/// (area 2 − 0.5²/2 = 1.875), R2 = {x0 >= 0, x1 >= 0, x0 + x1 <= 1.5}
+/// (area ∫₀¹ (1.5 − x1) dx1 = 1). R1 and R2 share one law.
+fn planar() -> ExplicitLaw {
+    let p = Partition {
+        n_theta: 2,
+        n_out: 1,
+        theta_min: vec![-2.0, -1.0],
+        theta_max: vec![2.0, 1.0],
+        regions: vec![
+            region(vec![halfspace(&[1.0, 0.0], 0.0)], &[0.5, 0.0], &[0.1], 2),
+            region(
+                vec![
+                    halfspace(&[-1.0, 0.0], 0.0),
+                    halfspace(&[0.0, 1.0], 0.0),
+                    halfspace(&[1.0, 1.0], 1.5),
+                ],
+                &[0.0, 0.0],
+                &[-1.0],
+                2,
+            ),
+            region(
+                vec![
+                    halfspace(&[-1.0, 0.0], 0.0),
+                    halfspace(&[0.0, -1.0], 0.0),
+                    halfspace(&[1.0, 1.0], 1.5),
+                ],
+                &[0.0, 0.0],
+                &[-1.0],
+                2,
+            ),
+        ],
+        stats: SolveStats::default(),
+    };
+    law_of(&p, "planar")
+}
+
+/// Box [-1,1]³: R0 = {x0 + x1 + x2 <= 0.5} with u = (x2, x0 − x1 + 0.25),
+/// R1 = {x0 + x1 + x2 >= 0.5, x2 <= 0.9} with u = (0, 0).
+fn spatial() -> ExplicitLaw {
+    let p = Partition {
+        n_theta: 3,
+        n_out: 2,
+        theta_min: vec![-1.0; 3],
+        theta_max: vec![1.0; 3],
+        regions: vec![
+            region(
+                vec![halfspace(&[1.0, 1.0, 1.0], 0.5)],
+                &[0.0, 0.0, 1.0, 1.0, -1.0, 0.0],
+                &[0.0, 0.25],
+                3,
+            ),
+            region(
+                vec![
+                    halfspace(&[-1.0, -1.0, -1.0], -0.5),
+                    halfspace(&[0.0, 0.0, 1.0], 0.9),
+                ],
+                &[0.0; 6],
+                &[0.0, 0.0],
+                3,
+            ),
+        ],
+        stats: SolveStats::default(),
+    };
+    law_of(&p, "spatial")
+}
+
+fn areas(law: &ExplicitLaw, slice: &Slice) -> Vec<(usize, f64)> {
+    slice_polygons(law, slice)
+        .iter()
+        .map(|p| (p.region, area(&p.vertices)))
+        .collect()
+}
+
+#[test]
+fn planar_polygons_have_the_hand_computed_areas() {
+    let law = planar();
+    assert_eq!(law.laws.len(), 2, "R1 and R2 share a law");
+    let slice = parse_slice(&law, "0,1", &[]).unwrap();
+    let got = areas(&law, &slice);
+    let want = [(0, 4.0), (1, 1.875), (2, 1.0)];
+    assert_eq!(got.len(), want.len());
+    for ((r, a), (wr, wa)) in got.iter().zip(want) {
+        assert_eq!(*r, wr);
+        assert!((a - wa).abs() < EXACT_AREA, "region {r}: {a} vs {wa}");
+    }
+}
+
+#[test]
+fn swapped_dims_mirror_the_slice() {
+    let law = planar();
+    let slice = parse_slice(&law, "1,0", &[]).unwrap();
+    let polys = slice_polygons(&law, &slice);
+    // R0 = {x0 <= 0}: with x0 on the vertical axis every vertex has y <= 0.
+    assert!(polys[0].vertices.iter().all(|v| v.1 <= 0.0));
+    assert!((area(&polys[0].vertices) - 4.0).abs() < EXACT_AREA);
+}
+
+#[test]
+fn fixed_coordinates_move_the_slice() {
+    let law = spatial();
+    // x2 = 0.5: R0 = {x0 + x1 <= 0}, R1 = {x0 + x1 >= 0}, half the square each.
+    let s = parse_slice(&law, "0,1", &["2=0.5".into()]).unwrap();
+    let got = areas(&law, &s);
+    assert_eq!(got.len(), 2);
+    assert!(
+        got.iter().all(|(_, a)| (a - 2.0).abs() < EXACT_AREA),
+        "{got:?}"
+    );
+    // x2 = 0.95: R1 is cut off by x2 <= 0.9; R0 = {x0 + x1 <= -0.45} has area
+    // (2 − 0.45)² / 2.
+    let s = parse_slice(&law, "0,1", &["2=0.95".into()]).unwrap();
+    let got = areas(&law, &s);
+    assert_eq!(got.len(), 1);
+    assert_eq!(got[0].0, 0);
+    assert!(
+        (got[0].1 - 1.55f64.powi(2) / 2.0).abs() < EXACT_AREA,
+        "{got:?}"
+    );
+    // x2 = -1 leaves R1 the corner x0 + x1 >= 1.5, area 0.5²/2.
+    let s = parse_slice(&law, "0,1", &["2=-1".into()]).unwrap();
+    let got = areas(&law, &s);
+    assert!((got[1].1 - 0.125).abs() < EXACT_AREA, "{got:?}");
+}
+
+#[test]
+fn heat_map_values_follow_the_law_on_swapped_axes() {
+    let law = spatial();
+    // Horizontal axis x2, vertical axis x0, x1 fixed at 0: u1 = x0 + 0.25 in
+    // R0 = {x0 + x2 <= 0.5}; 0 in R1 (needs x2 <= 0.9); infeasible otherwise.
+    let s = parse_slice(&law, "2,0", &["1=0".into()]).unwrap();
+    let n = 40;
+    let grid = value_grid(&law, &s, 1, n);
+    assert_eq!((grid.nx, grid.ny), (n, n));
+    let h = 2.0 / n as f64;
+    for r in 0..n {
+        for c in 0..n {
+            let (x2, x0) = (-1.0 + (c as f64 + 0.5) * h, -1.0 + (r as f64 + 0.5) * h);
+            let want = if x0 + x2 <= 0.5 {
+                Some(x0 + 0.25)
+            } else if x2 <= 0.9 {
+                Some(0.0)
+            } else {
+                None
+            };
+            let got = grid.values[r * n + c];
+            match (got, want) {
+                (Some(g), Some(w)) => assert!((g - w).abs() < 1e-12, "({c},{r}): {g} vs {w}"),
+                _ => assert_eq!(got, want, "({c},{r})"),
+            }
+        }
+    }
+    let svg = value_slice_svg(&law, &s, 1, n).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("u1"));
+}
+
+#[test]
+fn bad_slice_arguments_are_named() {
+    let law = spatial();
+    let msg = |dims: &str, at: &[&str]| {
+        let at: Vec<String> = at.iter().map(|s| s.to_string()).collect();
+        parse_slice(&law, dims, &at).unwrap_err().to_string()
+    };
+    assert!(msg("0", &[]).starts_with("--dims: '0'"));
+    assert!(msg("0,3", &[]).contains("3 coordinates"));
+    assert!(msg("1,1", &[]).contains("must differ"));
+    assert!(msg("0,1", &["2"]).contains("expected K=V"));
+    assert!(msg("0,1", &["0=1"]).contains("plotted coordinate"));
+    assert!(msg("0,1", &["2=0.1", "2=0.2"]).contains("given twice"));
+    assert!(msg("0,1", &["2=5"]).contains("outside the region box"));
+    assert!(msg("0,1", &["2=nan"]).contains("finite"));
+    assert!(mpcgen::plot::parse_output("u2", 2).is_err());
+    assert!(mpcgen::plot::parse_output("x0", 2).is_err());
+    assert_eq!(mpcgen::plot::parse_output("u1", 2).unwrap(), 1);
+}
+
+/// Checks the two properties on one slice: the SVG has one filled
+/// polygon per region that meets the slice (the set of regions that
+/// `evaluate` reports on a sampling grid), and the polygon areas add up to
+/// the sampled feasible area within [`SAMPLED_AREA_REL`].
+fn check_against_sampling(law: &ExplicitLaw, slice: &Slice) {
+    let polys = slice_polygons(law, slice);
+    let svg = partition_slice_svg(law, slice).unwrap();
+    assert_eq!(svg.matches("<polygon").count(), polys.len());
+
+    let (i, j) = slice.dims;
+    let (wx, wy) = ((law.x_min[i], law.x_max[i]), (law.x_min[j], law.x_max[j]));
+    let (dx, dy) = (
+        (wx.1 - wx.0) / SAMPLES as f64,
+        (wy.1 - wy.0) / SAMPLES as f64,
+    );
+    let mut x = slice.point.clone();
+    let mut hits = 0usize;
+    let mut seen = BTreeSet::new();
+    for r in 0..SAMPLES {
+        x[j] = wy.0 + (r as f64 + 0.5) * dy;
+        for c in 0..SAMPLES {
+            x[i] = wx.0 + (c as f64 + 0.5) * dx;
+            let e = law.evaluate(&x);
+            if e.feasible {
+                hits += 1;
+                seen.insert(e.region.unwrap());
+            }
+        }
+    }
+    let sampled = hits as f64 * dx * dy;
+    let total: f64 = polys.iter().map(|p| area(&p.vertices)).sum();
+    assert!(
+        (total - sampled).abs() <= SAMPLED_AREA_REL * sampled,
+        "polygon area {total} vs sampled {sampled}"
+    );
+    // Every region seen by sampling has a polygon; a polygon the grid
+    // missed must be smaller than a few cells.
+    let drawn: BTreeSet<usize> = polys.iter().map(|p| p.region).collect();
+    assert!(seen.is_subset(&drawn), "sampled {seen:?}, drawn {drawn:?}");
+    for p in polys.iter().filter(|p| !seen.contains(&p.region)) {
+        assert!(
+            area(&p.vertices) < 4.0 * dx * dy,
+            "region {} (area {}) never sampled",
+            p.region,
+            area(&p.vertices)
+        );
+    }
+}
+
+#[test]
+fn synthetic_slices_match_sampling() {
+    let planar = planar();
+    check_against_sampling(&planar, &parse_slice(&planar, "0,1", &[]).unwrap());
+    let spatial = spatial();
+    for at in ["2=0.5", "2=0.95", "2=-1"] {
+        check_against_sampling(
+            &spatial,
+            &parse_slice(&spatial, "0,1", &[at.into()]).unwrap(),
+        );
+    }
+    check_against_sampling(
+        &spatial,
+        &parse_slice(&spatial, "2,0", &["1=0.3".into()]).unwrap(),
+    );
+}
