@@ -10,29 +10,38 @@
 //! The paper writes the errors as scalar differences of coordinates, which
 //! are only meaningful on a straight line along x. We read them as follows,
 //! so that on a straight line they are exactly the paper's expressions and on
-//! any path of constant curvature the platoon has an exact equilibrium with
-//! every error zero (the leader's path is followed, no inward or outward drift
-//! from robot to robot):
+//! any path the platoon has an exact equilibrium with every error zero (the
+//! leader's path is followed, no inward or outward drift from robot to robot):
 //!
 //! * **Where "d behind" is (eq. 19, 23, 26, 27).** The spacing d is measured
-//!   along the neighbour's current path: the *front target* of robot j is the
-//!   pose robot j−1 had d metres earlier on the arc of its current curvature
-//!   κ = ω/v ([`shift_along_path`] with −d). On a straight line this is
-//!   (x_{j−1} − d, y_{j−1}, θ_{j−1}). The front error e_f is the tracking error
-//!   (eq. 9-11) of this target in robot j's frame, so its x component is the
-//!   keep-distance error of eq. 19 (the gap minus d) and its y and θ
-//!   components are eq. 26 and 27 with the lateral and heading offsets
+//!   along the path of the robot in front: robot j keeps a [`PathHistory`] of
+//!   the poses it measured of robot j−1, with their arc length integrated from
+//!   the speeds j−1 reported, and its *front target* is the point of that path
+//!   d metres behind robot j−1, with the path's heading there. On a straight
+//!   line this is (x_{j−1} − d, y_{j−1}, θ_{j−1}). The front error e_f is the
+//!   tracking error (eq. 9-11) of this target in robot j's frame, so its x is
+//!   the keep-distance error of eq. 19 (the gap along the path minus d) and its
+//!   y and θ are eq. 26 and 27, with the lateral and heading offsets
 //!   [`PlatoonParams::lateral_offset`], [`PlatoonParams::heading_offset`] in
 //!   place of the paper's "d" there (zero for a platoon: in eq. 26-27 the
 //!   symbol can only be an offset of the formation shape, as the text says
 //!   "equal to a predefined constant").
+//!
+//!   Two simpler readings fail in 2-D, which is why the path is recorded: a
+//!   target d behind j−1 along j−1's *current heading* lies outside a circle,
+//!   so on a circle of radius R every robot drifts outwards (radius
+//!   √(R² + j d²) for robot j) and carries a steady heading error ≈ d/R; and
+//!   extrapolating j−1's current arc (curvature ω/v) over d turns j−1's
+//!   corrective turns into target jumps d/v times larger, which grow from
+//!   robot to robot (both measured in this crate's development).
 //! * **Signs.** All errors use the sign of eq. 9-11 (target minus pursuer, in
 //!   the pursuer's frame), which is the sign the local controllers are
 //!   designed for (eq. 8). The paper's eq. 19 and 26-27 are written with the
 //!   opposite sign, and eq. 23 with the sign of eq. 9: a typographical
 //!   inconsistency, not a different law.
 //! * **Keep in the middle (eq. 18).** The *back target* is the pose robot j+1
-//!   will have d metres ahead on its current arc; its x in robot j's frame is
+//!   reaches d metres ahead on the arc of the path's curvature at robot j's
+//!   target (the path that j+1 follows too); its x in robot j's frame is
 //!   x_b = d − (gap behind) on a straight line. The offset from the midpoint of
 //!   the neighbours is then (x_f + x_b)/2 = ((x_{j−1} − x_j) − (x_j − x_{j+1}))/2:
 //!   eq. 18 halved.
@@ -42,33 +51,46 @@
 //!   the feedforward below ẋ_e = v_t − v_p at zero error: exactly the error
 //!   model of eq. 8 that the local controller was designed for. Without it the
 //!   loop gain in x would be (1 + K1) times the designed one.
-//! * **Feedforward (section 5).** ω_t = ω_{j−1} (the angular velocity of the
-//!   robot in front), and v_t = (1 − K1/2)·v_{j−1} + (K1/2)·v_{j+1}: the average
-//!   of the adjacent robots' speeds, as the paper says, at K1 = 1, and the
-//!   speed of the robot in front at K1 = 0 or for the last robot; in general
-//!   the same weights as x_e.
+//! * **Feedforward (section 5).** v_t = (1 − K1/2)·v_{j−1} + (K1/2)·v_{j+1}:
+//!   the average of the adjacent robots' speeds, as the paper says, at K1 = 1,
+//!   and the speed of the robot in front at K1 = 0 or for the last robot; in
+//!   general the same weights as x_e. ω_t = κ·v_t with κ the path's
+//!   curvature at the target: the angular velocity robot j−1 had there,
+//!   rescaled to the speed the target moves at now (equal to ω_{j−1} on any
+//!   path of constant curvature).
 
-use crate::robot::{integrate, Pose, Twist};
+use std::collections::VecDeque;
+
+use crate::robot::{integrate, wrap_angle, Pose, Twist};
 use crate::tracking::{tracking_error, ErrorState};
 
 /// Speed scale of the regularised curvature κ = ω v / (v² + v₀²), m/s: for
-/// |v| ≫ v₀ it is ω/v, and it goes smoothly to 0 when a neighbour stops (its
+/// |v| ≫ v₀ it is ω/v, and it goes smoothly to 0 when a robot stands (its
 /// path has no defined curvature then). 5 cm/s is a sixth of the paper's
 /// 0.3 m/s reference speed, so cruising curvature is barely changed
 /// (relative change v₀²/v² ≈ 3 %).
 const CURVATURE_SPEED_SCALE: f64 = 0.05;
 
-/// Largest |κ| used to place a target, 1/m. A neighbour's arc is only
-/// extrapolated over d, and beyond a turn radius of 0.5 m (a turn of 2 rad
-/// over d = 1 m) the arc no longer describes where the neighbour was.
+/// Largest |κ| used, 1/m: a turn radius of 0.5 m, tighter than any scenario
+/// path (the tightest, the figure-eight, has 3 m), so only the spikes of a
+/// nearly standing robot are cut.
 const MAX_CURVATURE: f64 = 2.0;
+
+/// Arc-length increments below this (m) update the newest entry of a
+/// [`PathHistory`] instead of adding one, so a standing robot does not fill
+/// the buffer. 1 mm is a thirtieth of one step at cruise speed.
+const MIN_ARC_STEP: f64 = 1e-3;
+
+/// Extra arc length (m) kept in a [`PathHistory`] beyond the spacing, so the
+/// entry just older than the target point is never pruned.
+const HISTORY_MARGIN: f64 = 0.1;
 
 /// What a robot knows about one neighbour.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct NeighbourState {
     /// The neighbour's pose as measured (global frame).
     pub pose: Pose,
-    /// The twist (v, ω) the neighbour last reported.
+    /// The twist (v, ω) the neighbour last reported (applied over the last step).
     pub twist: Twist,
 }
 
@@ -116,6 +138,119 @@ impl PlatoonParams {
     }
 }
 
+/// The curvature of a path traversed with twist `t`, κ ≈ ω/v, regularised
+/// near v = 0 ([`CURVATURE_SPEED_SCALE`]) and clamped to ±[`MAX_CURVATURE`].
+pub fn path_curvature(t: Twist) -> f64 {
+    let v0 = CURVATURE_SPEED_SCALE;
+    let k = t.omega * t.v / (t.v * t.v + v0 * v0);
+    if k.is_finite() {
+        k.clamp(-MAX_CURVATURE, MAX_CURVATURE)
+    } else {
+        0.0
+    }
+}
+
+/// The pose `s` metres further along the arc of curvature `kappa` through
+/// `pose` (backwards for s < 0), with the arc's tangent as heading.
+pub fn shift_along_arc(pose: &Pose, kappa: f64, s: f64) -> Pose {
+    integrate(*pose, Twist { v: 1.0, omega: kappa }, s)
+}
+
+/// One recorded point of a neighbour's path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathPoint {
+    /// Arc length from the start of the record, m.
+    pub s: f64,
+    /// The measured pose.
+    pub pose: Pose,
+    /// The twist reported with it.
+    pub twist: Twist,
+}
+
+/// The recent path of the robot in front: measured poses with the arc length
+/// integrated from the speeds it reported (odometry, not the noisy
+/// positions), covering at least the spacing d.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PathHistory {
+    points: VecDeque<PathPoint>,
+}
+
+impl PathHistory {
+    /// An empty history.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Records the neighbour's newest measured pose and reported twist;
+    /// `dt` is the time since the previous record (the neighbour moved
+    /// `twist.v · dt` along its path in between). Keeps `spacing` plus a
+    /// margin of path behind the newest point.
+    pub fn push(&mut self, pose: Pose, twist: Twist, dt: f64, spacing: f64) {
+        let ds = if twist.v.is_finite() && dt.is_finite() { twist.v * dt } else { 0.0 };
+        let Some(last) = self.points.back().copied() else {
+            self.points.push_back(PathPoint { s: 0.0, pose, twist });
+            return;
+        };
+        let s = last.s + ds;
+        // Reversing retraces the path: forget the part driven back over.
+        while self.points.len() > 1 && self.points.back().is_some_and(|p| p.s > s) {
+            self.points.pop_back();
+        }
+        let newest = PathPoint { s, pose, twist };
+        let several = self.points.len() > 1;
+        match self.points.back_mut() {
+            Some(b) if (s - b.s).abs() < MIN_ARC_STEP && several => {
+                // Hardly moved: refresh the newest point, keep its arc length.
+                *b = PathPoint { s: b.s, ..newest }
+            }
+            _ => self.points.push_back(newest),
+        }
+        let keep_from = s - spacing - HISTORY_MARGIN;
+        while self.points.len() > 2 && self.points.get(1).is_some_and(|p| p.s <= keep_from) {
+            self.points.pop_front();
+        }
+    }
+
+    /// The newest point, if any.
+    pub fn newest(&self) -> Option<&PathPoint> {
+        self.points.back()
+    }
+
+    /// The point `d` metres behind the newest one along the recorded path
+    /// (interpolated between records); before the record is that long, the
+    /// path is extended straight back from its oldest pose (the robots start
+    /// on a line).
+    pub fn point_behind(&self, d: f64) -> Option<PathPoint> {
+        let newest = *self.points.back()?;
+        let s = newest.s - d;
+        let oldest = *self.points.front()?;
+        if s <= oldest.s {
+            return Some(PathPoint {
+                s,
+                pose: shift_along_arc(&oldest.pose, 0.0, s - oldest.s),
+                twist: oldest.twist,
+            });
+        }
+        // First point with arc length ≥ s (s > oldest.s, so i ≥ 1).
+        let i = self.points.partition_point(|p| p.s < s);
+        let (a, b) = (self.points[i - 1], self.points[i]);
+        let w = if b.s > a.s { (s - a.s) / (b.s - a.s) } else { 1.0 };
+        let lerp = |x: f64, y: f64| x + w * (y - x);
+        Some(PathPoint {
+            s,
+            pose: Pose {
+                x: lerp(a.pose.x, b.pose.x),
+                y: lerp(a.pose.y, b.pose.y),
+                theta: a.pose.theta + w * wrap_angle(b.pose.theta - a.pose.theta),
+            },
+            twist: Twist {
+                v: lerp(a.twist.v, b.twist.v),
+                omega: lerp(a.twist.omega, b.twist.omega),
+            },
+        })
+    }
+}
+
 /// The errors and feedforward of one pursuer.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct NeighbourErrors {
@@ -130,36 +265,23 @@ pub struct NeighbourErrors {
     pub feedforward: Twist,
 }
 
-/// The curvature of a neighbour's current path, κ ≈ ω/v, regularised near
-/// v = 0 ([`CURVATURE_SPEED_SCALE`]) and clamped to ±[`MAX_CURVATURE`].
-pub fn path_curvature(t: Twist) -> f64 {
-    let k = t.omega * t.v / (t.v * t.v + CURVATURE_SPEED_SCALE * CURVATURE_SPEED_SCALE);
-    k.clamp(-MAX_CURVATURE, MAX_CURVATURE)
-}
-
-/// The pose `s` metres further along the arc of curvature
-/// [`path_curvature`]`(twist)` through `pose` (backwards for s < 0), with
-/// the arc's tangent as heading.
-pub fn shift_along_path(pose: &Pose, twist: Twist, s: f64) -> Pose {
-    let kappa = path_curvature(twist);
-    integrate(*pose, Twist { v: 1.0, omega: kappa }, s)
-}
-
-/// The neighbour-referenced errors of the robot at `me` (its measured pose),
-/// with the robot in front `front` and the robot behind `back` (None for the
-/// last robot); see the module docs for the reading of eq. 18-27.
+/// The neighbour-referenced errors of the robot at `me` (its measured pose)
+/// given its front target `target` (from [`PathHistory::point_behind`]), the
+/// robot in front `front` as last heard and the robot behind `back` (None
+/// for the last robot); see the module docs for the reading of eq. 18-27.
 pub fn neighbour_errors(
     me: &Pose,
+    target: &PathPoint,
     front: &NeighbourState,
     back: Option<&NeighbourState>,
     params: &PlatoonParams,
 ) -> NeighbourErrors {
     let d = params.spacing;
-    let front_target = shift_along_path(&front.pose, front.twist, -d);
-    let e_f = tracking_error(&front_target, me);
+    let kappa = path_curvature(target.twist);
+    let e_f = tracking_error(&target.pose, me);
     let (x_e, back_x, v_t) = match back {
         Some(b) => {
-            let back_target = shift_along_path(&b.pose, b.twist, d);
+            let back_target = shift_along_arc(&b.pose, kappa, d);
             let x_b = tracking_error(&back_target, me).x;
             let k1 = params.k1;
             let k2 = 1.0 - k1;
@@ -173,13 +295,51 @@ pub fn neighbour_errors(
         error: ErrorState {
             x: x_e,
             y: e_f.y - params.lateral_offset,
-            theta: e_f.theta - params.heading_offset,
+            theta: wrap_angle(e_f.theta - params.heading_offset),
         },
         front: e_f,
         back_x,
         feedforward: Twist {
             v: v_t,
-            omega: front.twist.omega,
+            omega: kappa * v_t,
         },
+    }
+}
+
+/// What a pursuer keeps between steps to compute its errors: the recorded
+/// path of the robot in front.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Referencing {
+    history: PathHistory,
+}
+
+impl Referencing {
+    /// A pursuer that has not heard from its neighbours yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Records the front robot's state heard `dt` seconds after the previous
+    /// one, and returns the errors of the robot at `me`.
+    pub fn update(
+        &mut self,
+        me: &Pose,
+        front: &NeighbourState,
+        back: Option<&NeighbourState>,
+        dt: f64,
+        params: &PlatoonParams,
+    ) -> NeighbourErrors {
+        self.history.push(front.pose, front.twist, dt, params.spacing);
+        let target = self.history.point_behind(params.spacing).unwrap_or(PathPoint {
+            s: 0.0,
+            pose: shift_along_arc(&front.pose, 0.0, -params.spacing),
+            twist: front.twist,
+        });
+        neighbour_errors(me, &target, front, back, params)
+    }
+
+    /// The recorded path of the robot in front.
+    pub fn history(&self) -> &PathHistory {
+        &self.history
     }
 }

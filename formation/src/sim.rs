@@ -20,7 +20,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::controller::{CommandSource, ControllerKind, LocalController};
 use crate::error::FormationError;
 use crate::log::{RobotSample, RunLog, RunMeta};
-use crate::platoon::{neighbour_errors, NeighbourErrors, NeighbourState, PlatoonParams};
+use crate::platoon::{NeighbourErrors, NeighbourState, PlatoonParams, Referencing};
 use crate::robot::{integrate, Pose, RobotParams, Twist};
 use crate::scenario::Scenario;
 
@@ -170,27 +170,44 @@ fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
-/// The neighbour-referenced errors of every pursuer (index 0, the leader, is
-/// all zero) for robots at `poses` that last sent `twists`.
-pub fn platoon_errors(
-    poses: &[Pose],
-    twists: &[Twist],
-    params: &PlatoonParams,
-) -> Vec<NeighbourErrors> {
-    let n = poses.len().min(twists.len());
-    let neighbour = |i: usize| NeighbourState {
-        pose: poses[i],
-        twist: twists[i],
-    };
-    (0..n)
-        .map(|j| {
-            if j == 0 {
-                return NeighbourErrors::default();
-            }
-            let back = (j + 1 < n).then(|| neighbour(j + 1));
-            neighbour_errors(&poses[j], &neighbour(j - 1), back.as_ref(), params)
-        })
-        .collect()
+/// The neighbour-referenced errors of a whole platoon from poses that a
+/// single observer sees (the true poses, for the log): one [`Referencing`]
+/// per pursuer.
+#[derive(Debug, Clone, Default)]
+pub struct PlatoonObserver {
+    refs: Vec<Referencing>,
+}
+
+impl PlatoonObserver {
+    /// An observer of `robots` robots (leader included).
+    pub fn new(robots: usize) -> Self {
+        Self {
+            refs: vec![Referencing::new(); robots.saturating_sub(1)],
+        }
+    }
+
+    /// The errors of every robot (index 0, the leader, all zero) at `poses`,
+    /// given the twists each robot reported over the last `dt` seconds.
+    /// Extra poses or twists beyond the observer's size are ignored.
+    pub fn update(
+        &mut self,
+        poses: &[Pose],
+        twists: &[Twist],
+        dt: f64,
+        params: &PlatoonParams,
+    ) -> Vec<NeighbourErrors> {
+        let n = poses.len().min(twists.len()).min(self.refs.len() + 1);
+        let state = |i: usize| NeighbourState {
+            pose: poses[i],
+            twist: twists[i],
+        };
+        let mut out = vec![NeighbourErrors::default(); n];
+        for j in 1..n {
+            let back = (j + 1 < n).then(|| state(j + 1));
+            out[j] = self.refs[j - 1].update(&poses[j], &state(j - 1), back.as_ref(), dt, params);
+        }
+        out
+    }
 }
 
 /// Runs the closed loop of `config` with one local controller per pursuer
@@ -224,6 +241,8 @@ where
     let mut sent: Vec<Twist> = vec![start; n];
     let mut measured = poses.clone();
     let mut row: Vec<RobotSample> = Vec::with_capacity(n);
+    let mut refs = vec![Referencing::new(); n - 1];
+    let mut truth = PlatoonObserver::new(n);
     let noisy = config.noise.position > 0.0 || config.noise.heading > 0.0;
 
     for k in 0..config.step_count() {
@@ -238,6 +257,11 @@ where
             measured.copy_from_slice(&poses);
         }
 
+        let true_errors = if noisy {
+            truth.update(&poses, &sent, dt, &config.platoon)
+        } else {
+            Vec::new()
+        };
         row.clear();
         let (lead, lead_sat) = config.robot.saturate(config.scenario.leader_twist(t));
         row.push(RobotSample {
@@ -257,19 +281,11 @@ where
                 pose: measured[j + 1],
                 twist: sent[j + 1],
             });
-            let seen = neighbour_errors(&measured[j], &front, back.as_ref(), &config.platoon);
+            let seen = refs[j - 1].update(&measured[j], &front, back.as_ref(), dt, &config.platoon);
             let out = controllers[j - 1].control(&seen.error, seen.feedforward);
             let (command, wheel_sat) = config.robot.saturate(out.command);
             let error = if noisy {
-                let truth = NeighbourState {
-                    pose: poses[j - 1],
-                    twist: sent[j - 1],
-                };
-                let truth_back = (j + 1 < n).then(|| NeighbourState {
-                    pose: poses[j + 1],
-                    twist: sent[j + 1],
-                });
-                neighbour_errors(&poses[j], &truth, truth_back.as_ref(), &config.platoon).error
+                true_errors[j].error
             } else {
                 seen.error
             };
