@@ -1,6 +1,335 @@
-//! The `mpcgen` command line (in progress).
+//! The `mpcgen` command line (`INTERFACES.md`): `build`, `eval`, `verify`,
+//! `regen`, `inspect`, `plot`. One top-level error report, exit codes 0
+//! success, 1 verification disagreement, 2 bad input, 3 solver stopped.
+
+use std::path::{Path, PathBuf};
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::error::Error;
+use crate::ir::ExplicitLaw;
+use crate::pipeline::{self, SolveOptions};
+use crate::progress::Progress;
+
+/// Exact explicit MPC: spec → critical regions → no_std Rust.
+#[derive(Debug, Parser)]
+#[command(name = "mpcgen", version, about)]
+pub struct Cli {
+    /// The command.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Solver limits shared by every command that solves.
+#[derive(Debug, Clone, Args)]
+pub struct SolveArgs {
+    /// Stop with exit code 3 beyond this many critical regions.
+    #[arg(long, default_value_t = 200_000)]
+    pub max_regions: usize,
+    /// Stop with exit code 3 after this many seconds of solving.
+    #[arg(long, default_value_t = 3600.0)]
+    pub time_limit: f64,
+    /// Skip the seeded coverage pass after exploration.
+    #[arg(long)]
+    pub no_repair: bool,
+    /// No progress display.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+impl SolveArgs {
+    /// The solver options these flags mean.
+    pub fn options(&self) -> Result<SolveOptions, Error> {
+        if !(self.time_limit > 0.0) {
+            return Err(Error::input(
+                "--time-limit",
+                "must be a positive number of seconds",
+            ));
+        }
+        if self.max_regions == 0 {
+            return Err(Error::input("--max-regions", "must be at least 1"));
+        }
+        Ok(SolveOptions {
+            max_regions: self.max_regions,
+            time_limit: self.time_limit,
+            repair: !self.no_repair,
+            ..SolveOptions::default()
+        })
+    }
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Solve specs and write DIR/NAME.rs and DIR/NAME.law.json.
+    Build {
+        /// Spec files.
+        #[arg(required = true)]
+        specs: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "generated/src")]
+        out_dir: PathBuf,
+        /// Solver limits.
+        #[command(flatten)]
+        solve: SolveArgs,
+    },
+    /// Evaluate the explicit law at the points of a JSON file.
+    Eval {
+        /// Spec file (solved unless --law is given).
+        spec: PathBuf,
+        /// Points file: a JSON array of parameter vectors.
+        #[arg(long)]
+        points: PathBuf,
+        /// Use this law file instead of solving.
+        #[arg(long)]
+        law: Option<PathBuf>,
+        /// Solver limits.
+        #[command(flatten)]
+        solve: SolveArgs,
+    },
+    /// Compare the explicit law with an online QP solve at seeded points.
+    Verify {
+        /// Spec file.
+        spec: PathBuf,
+        /// Number of random points.
+        #[arg(long, default_value_t = 10_000)]
+        samples: usize,
+        /// Seed of the points.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Use this law file instead of solving.
+        #[arg(long)]
+        law: Option<PathBuf>,
+        /// Print the report as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Solver limits.
+        #[command(flatten)]
+        solve: SolveArgs,
+    },
+    /// Rebuild every specs/*.json into generated/ (or check it is current).
+    Regen {
+        /// Write nothing; exit non-zero if a committed file differs.
+        #[arg(long)]
+        check: bool,
+        /// Spec directory.
+        #[arg(long, default_value = "specs")]
+        specs: PathBuf,
+        /// Generated crate source directory.
+        #[arg(long, default_value = "generated/src")]
+        out_dir: PathBuf,
+        /// Solver limits.
+        #[command(flatten)]
+        solve: SolveArgs,
+    },
+    /// Statistics of a law file.
+    Inspect(crate::inspect::InspectArgs),
+    /// SVG of a 2-D slice of a law's partition.
+    Plot(crate::plot::PlotArgs),
+}
 
 /// Runs the command line and returns the process exit code.
 pub fn main() -> i32 {
-    0
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return code;
+        }
+    };
+    match run(&cli.command) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("mpcgen: {e}");
+            e.exit_code()
+        }
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same directory
+/// and a rename, so a failure never leaves a half-written file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+    let name = path.display().to_string();
+    let tmp = path.with_extension(format!(
+        "{}.tmp",
+        path.extension().and_then(|e| e.to_str()).unwrap_or("")
+    ));
+    std::fs::write(&tmp, bytes).map_err(|e| Error::input(&name, format!("cannot write: {e}")))?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::input(&name, format!("cannot write: {e}"))
+    })
+}
+
+/// Reads a law file.
+pub fn read_law(path: &Path) -> Result<ExplicitLaw, Error> {
+    let name = path.display().to_string();
+    let text = std::fs::read(path).map_err(|e| Error::input(&name, format!("cannot read: {e}")))?;
+    serde_json::from_slice(&text).map_err(|e| Error::input(&name, format!("not a law file: {e}")))
+}
+
+fn solve_with_progress(
+    problem: &pipeline::Problem,
+    args: &SolveArgs,
+) -> Result<ExplicitLaw, Error> {
+    let opts = args.options()?;
+    let progress = Progress::new(args.quiet);
+    let report = |regions: usize, queue: usize| progress.update(regions, queue);
+    let law = pipeline::law_of(problem, &opts, Some(&report));
+    progress.finish();
+    law
+}
+
+/// One summary line of a built law.
+pub fn summary(law: &ExplicitLaw) -> String {
+    let t = law.table_stats();
+    let regions = law.regions.len().max(1);
+    format!(
+        "{}: {} regions, {} unique laws, tree depth {}, {} table bytes, {:.3} s ({} LPs, {:.1} LPs/region, {} QPs)",
+        law.provenance.name,
+        law.regions.len(),
+        law.laws.len(),
+        t.depth,
+        t.table_bytes,
+        law.solve.seconds,
+        law.solve.lps,
+        law.solve.lps as f64 / regions as f64,
+        law.solve.qps,
+    )
+}
+
+fn law_json(law: &ExplicitLaw) -> Result<String, Error> {
+    serde_json::to_string_pretty(law)
+        .map(|s| s + "\n")
+        .map_err(|e| Error::Emit(format!("law JSON: {e}")))
+}
+
+fn run(cmd: &Command) -> Result<i32, Error> {
+    match cmd {
+        Command::Build {
+            specs,
+            out_dir,
+            solve,
+        } => {
+            if !out_dir.is_dir() {
+                return Err(Error::input(
+                    out_dir.display().to_string(),
+                    "output directory does not exist",
+                ));
+            }
+            // Solve and emit everything first, then write: a bad spec later
+            // in the list leaves no file of an earlier one half-updated.
+            let mut outputs = Vec::new();
+            for spec in specs {
+                let problem = pipeline::load_problem(spec)?;
+                let law = solve_with_progress(&problem, solve)?;
+                let module = crate::emit::emit_module(&law)?;
+                let json = law_json(&law)?;
+                outputs.push((law, module, json));
+            }
+            for (law, module, json) in outputs {
+                let name = &law.provenance.name;
+                write_atomic(&out_dir.join(format!("{name}.rs")), module.as_bytes())?;
+                write_atomic(&out_dir.join(format!("{name}.law.json")), json.as_bytes())?;
+                println!("{}", summary(&law));
+            }
+            Ok(0)
+        }
+        Command::Eval {
+            spec,
+            points,
+            law,
+            solve,
+        } => {
+            let pname = points.display().to_string();
+            let text = std::fs::read(points)
+                .map_err(|e| Error::input(&pname, format!("cannot read: {e}")))?;
+            let pts: Vec<Vec<f64>> = serde_json::from_slice(&text).map_err(|e| {
+                Error::input(
+                    &pname,
+                    format!("must be a JSON array of number arrays: {e}"),
+                )
+            })?;
+            let law = match law {
+                Some(l) => read_law(l)?,
+                None => solve_with_progress(&pipeline::load_problem(spec)?, solve)?,
+            };
+            for (i, p) in pts.iter().enumerate() {
+                if p.len() != law.n_x {
+                    return Err(Error::input(
+                        &pname,
+                        format!("point [{i}] has {} entries, expected {}", p.len(), law.n_x),
+                    ));
+                }
+            }
+            let out: Vec<_> = pts.iter().map(|p| law.evaluate(p)).collect();
+            println!(
+                "{}",
+                serde_json::to_string(&out).map_err(|e| Error::Emit(e.to_string()))?
+            );
+            Ok(0)
+        }
+        Command::Verify {
+            spec,
+            samples,
+            seed,
+            law,
+            json,
+            solve,
+        } => {
+            let problem = pipeline::load_problem(spec)?;
+            let law = match law {
+                Some(l) => read_law(l)?,
+                None => solve_with_progress(&problem, solve)?,
+            };
+            let rep = crate::verify::verify(&problem, &law, *samples, *seed).map_err(|e| {
+                Error::Solve {
+                    file: spec.display().to_string(),
+                    source: e,
+                }
+            })?;
+            if *json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&rep).map_err(|e| Error::Emit(e.to_string()))?
+                );
+            } else {
+                println!(
+                    "{}: {} samples ({} feasible online)",
+                    law.provenance.name, rep.samples, rep.feasible
+                );
+                for (name, l, tol) in [
+                    ("partition", &rep.partition, rep.tolerance),
+                    ("tree", &rep.tree, rep.tolerance),
+                    ("emitted", &rep.emitted, rep.emitted_tolerance),
+                ] {
+                    println!(
+                        "  {name:<9} largest error {:.3e} (tol {:.0e}), feasibility disagreements {}, points in no region {}",
+                        l.max_error, tol, l.feasibility_disagreements, l.points_in_no_region
+                    );
+                }
+            }
+            if rep.passed() {
+                Ok(0)
+            } else {
+                Err(Error::Verification(format!(
+                    "{}: the explicit law disagrees with the online solve",
+                    law.provenance.name
+                )))
+            }
+        }
+        Command::Regen {
+            check,
+            specs,
+            out_dir,
+            solve,
+        } => {
+            let _ = (check, specs, out_dir, solve.options()?);
+            // Wired to crate::regen once it lands (issue 3).
+            Err(Error::input("regen", "not wired yet"))
+        }
+        Command::Inspect(args) => crate::inspect::run(args).map(|_| 0),
+        Command::Plot(args) => crate::plot::run(args).map(|_| 0),
+    }
 }

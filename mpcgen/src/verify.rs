@@ -181,8 +181,13 @@ pub fn verify(
             .zip(hi)
             .map(|(l, h)| l + (h - l) * rng.random::<f64>())
             .collect();
-        let u = if problem.is_dlqr() {
-            law.evaluate(&x).u
+        let u = if let (true, Some(lqr)) = (problem.is_dlqr(), &problem.lqr) {
+            // DLQR has no QP: the reference is u = -K x from the Riccati gain.
+            Some(
+                (0..lqr.k.nrows())
+                    .map(|i| -(0..x.len()).map(|j| lqr.k[(i, j)] * x[j]).sum::<f64>())
+                    .collect(),
+            )
         } else {
             online.solve(&x)?
         };
