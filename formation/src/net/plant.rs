@@ -1,0 +1,129 @@
+//! The plant: the robots' true motion, simulated apart from the agents.
+//!
+//! It holds the true poses, hands each agent a measurement of its own pose
+//! (with the optional vision noise of [`NoiseParams`]), applies the twists
+//! the agents command by the exact unicycle solution
+//! ([`crate::robot::integrate`]) and logs every step in the form of
+//! [`crate::simulate`]: true poses and the neighbour-referenced errors
+//! computed from them ([`PlatoonObserver`]), so that the metrics judge what
+//! the platoon did, not what the agents believed.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::controller::CommandSource;
+use crate::log::RobotSample;
+use crate::robot::{integrate, Pose, Twist};
+use crate::sim::{PlatoonObserver, SimConfig};
+
+/// One agent's command for a step, as the plant receives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Actuation {
+    /// Twist to apply over the step.
+    pub twist: Twist,
+    /// Error-model input u of the agent's controller.
+    pub u: [f64; 2],
+    /// Whether a limit changed the command.
+    pub saturated: bool,
+    /// Which rule produced it.
+    pub source: CommandSource,
+}
+
+/// True state of the platoon.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    config: SimConfig,
+    rng: ChaCha8Rng,
+    poses: Vec<Pose>,
+    /// The twists applied over the previous step (the leader's initial twist
+    /// before the first), as in [`crate::simulate`].
+    last: Vec<Twist>,
+    /// The errors from the true poses, as `simulate` logs them.
+    observer: PlatoonObserver,
+}
+
+impl Plant {
+    /// The platoon of `config` at its seeded initial placement, the same
+    /// placement [`crate::simulate`] starts from.
+    pub fn new(config: &SimConfig) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let poses = config.initial_poses(&mut rng);
+        let start = config.scenario.leader_twist(0.0);
+        Plant {
+            config: config.clone(),
+            rng,
+            last: vec![start; poses.len()],
+            observer: PlatoonObserver::new(poses.len()),
+            poses,
+        }
+    }
+
+    /// True poses now.
+    pub fn poses(&self) -> &[Pose] {
+        &self.poses
+    }
+
+    /// Twists applied over the previous step.
+    pub fn last_twists(&self) -> &[Twist] {
+        &self.last
+    }
+
+    /// Each robot's measurement of its own pose.
+    pub fn measure(&mut self) -> Vec<Pose> {
+        let n = self.config.noise;
+        if n.position == 0.0 && n.heading == 0.0 {
+            return self.poses.clone();
+        }
+        let poses = self.poses.clone();
+        poses
+            .into_iter()
+            .map(|p| Pose {
+                x: p.x + n.position * standard_normal(&mut self.rng),
+                y: p.y + n.position * standard_normal(&mut self.rng),
+                theta: p.theta + n.heading * standard_normal(&mut self.rng),
+            })
+            .collect()
+    }
+
+    /// The log row for this step with the agents' `commands` (leader
+    /// first); call once per step, before [`Plant::advance`].
+    pub fn samples(&mut self, commands: &[Actuation]) -> Vec<RobotSample> {
+        let errors = self.observer.update(
+            &self.poses,
+            &self.last,
+            self.config.dt,
+            &self.config.platoon,
+        );
+        self.poses
+            .iter()
+            .zip(commands)
+            .zip(errors)
+            .enumerate()
+            .map(|(j, ((pose, a), e))| RobotSample {
+                pose: *pose,
+                command: a.twist,
+                u: a.u,
+                error: if j == 0 { Default::default() } else { e.error },
+                saturated: a.saturated,
+                source: a.source,
+            })
+            .collect()
+    }
+
+    /// Move every robot over one step with its commanded twist, within the
+    /// wheel limits.
+    pub fn advance(&mut self, commands: &[Actuation]) {
+        for ((pose, last), a) in self.poses.iter_mut().zip(&mut self.last).zip(commands) {
+            let (twist, _) = self.config.robot.saturate(a.twist);
+            *pose = integrate(*pose, twist, self.config.dt);
+            *last = twist;
+        }
+    }
+}
+
+/// A standard normal sample (Box-Muller), as the simulator draws its noise.
+fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]: ln is finite
+    let u2: f64 = rng.random();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
