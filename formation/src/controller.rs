@@ -138,3 +138,64 @@ impl LocalController for LinearFeedback {
         }
     }
 }
+
+/// A generated explicit law (MPC or DLQR) behind the runtime's
+/// [`runtime::UnicycleController`]: the law evaluates in its own scalar type
+/// (f32 for the shipped specs), with the runtime's input saturation, its
+/// fallback outside the law's box, and the robot's velocity limits.
+pub struct RuntimeController<L>
+where
+    L: runtime::ExplicitLaw<3, 2, Real = f32>,
+{
+    inner: runtime::UnicycleController<L>,
+}
+
+impl<L> RuntimeController<L>
+where
+    L: runtime::ExplicitLaw<3, 2, Real = f32>,
+{
+    /// Wraps `law` with input limits `input` (|u_v| ≤ input[0], |u_ω| ≤
+    /// input[1]; infinite for none), `fallback`, and the robot's twist limits.
+    pub fn new(
+        law: L,
+        input: [f32; 2],
+        fallback: runtime::Fallback<f32, 3, 2>,
+        robot: &RobotParams,
+    ) -> Result<Self, crate::FormationError> {
+        let limits = twist_limits(robot);
+        let bad = |e: runtime::BoundsError| crate::FormationError::Config(format!("controller limits: {e}"));
+        let input = runtime::Bounds::symmetric(input).map_err(bad)?;
+        let robot = runtime::Bounds::symmetric([limits.v as f32, limits.omega as f32]).map_err(bad)?;
+        Ok(Self {
+            inner: runtime::UnicycleController::new(law, input, fallback, robot),
+        })
+    }
+}
+
+impl<L> LocalController for RuntimeController<L>
+where
+    L: runtime::ExplicitLaw<3, 2, Real = f32>,
+{
+    fn control(&mut self, error: &ErrorState, feedforward: Twist) -> ControlOutput {
+        let e = [error.x as f32, error.y as f32, error.theta as f32];
+        let ff = runtime::Velocity {
+            v: feedforward.v as f32,
+            omega: feedforward.omega as f32,
+        };
+        let out = self.inner.step_error(&e, &ff);
+        let source = match out.source {
+            runtime::Source::Law => CommandSource::Law,
+            runtime::Source::Stop => CommandSource::Stop,
+            _ => CommandSource::Fallback,
+        };
+        ControlOutput {
+            command: Twist {
+                v: f64::from(out.command.v),
+                omega: f64::from(out.command.omega),
+            },
+            u: [f64::from(out.u[0]), f64::from(out.u[1])],
+            saturated: out.saturated,
+            source,
+        }
+    }
+}

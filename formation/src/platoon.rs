@@ -64,11 +64,10 @@ use std::collections::VecDeque;
 use crate::robot::{integrate, wrap_angle, Pose, Twist};
 use crate::tracking::{tracking_error, ErrorState};
 
-/// Speed scale of the regularised curvature κ = ω v / (v² + v₀²), m/s: for
-/// |v| ≫ v₀ it is ω/v, and it goes smoothly to 0 when a robot stands (its
-/// path has no defined curvature then). 5 cm/s is a sixth of the paper's
-/// 0.3 m/s reference speed, so cruising curvature is barely changed
-/// (relative change v₀²/v² ≈ 3 %).
+/// Speed below which the curvature ω/v is replaced by ω·v/v₀² (m/s): equal
+/// at |v| = v₀, going linearly to 0 when a robot stands (its path has no
+/// defined curvature then, and ω/v would blow up). 5 cm/s is a sixth of the
+/// paper's 0.3 m/s reference speed, so cruising curvature is exact.
 const CURVATURE_SPEED_SCALE: f64 = 0.05;
 
 /// Largest |κ| used, 1/m: a turn radius of 0.5 m, tighter than any scenario
@@ -138,11 +137,15 @@ impl PlatoonParams {
     }
 }
 
-/// The curvature of a path traversed with twist `t`, κ ≈ ω/v, regularised
-/// near v = 0 ([`CURVATURE_SPEED_SCALE`]) and clamped to ±[`MAX_CURVATURE`].
+/// The curvature of a path traversed with twist `t`: κ = ω/v, replaced by
+/// ω v/v₀² below v₀ = [`CURVATURE_SPEED_SCALE`], clamped to ±[`MAX_CURVATURE`].
 pub fn path_curvature(t: Twist) -> f64 {
     let v0 = CURVATURE_SPEED_SCALE;
-    let k = t.omega * t.v / (t.v * t.v + v0 * v0);
+    let k = if t.v.abs() >= v0 {
+        t.omega / t.v
+    } else {
+        t.omega * t.v / (v0 * v0)
+    };
     if k.is_finite() {
         k.clamp(-MAX_CURVATURE, MAX_CURVATURE)
     } else {
@@ -209,6 +212,16 @@ impl PathHistory {
         while self.points.len() > 2 && self.points.get(1).is_some_and(|p| p.s <= keep_from) {
             self.points.pop_front();
         }
+    }
+
+    /// Number of recorded points.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Whether nothing was recorded yet.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
     }
 
     /// The newest point, if any.
