@@ -264,6 +264,12 @@ fn check_against_sampling(law: &ExplicitLaw, slice: &Slice) {
     }
     let sampled = hits as f64 * dx * dy;
     let total: f64 = polys.iter().map(|p| area(&p.vertices)).sum();
+    eprintln!(
+        "{}: {} polygons, area {total:.6}, sampled {sampled:.6} ({:+.3} %)",
+        law.provenance.name,
+        polys.len(),
+        100.0 * (total - sampled) / sampled
+    );
     assert!(
         (total - sampled).abs() <= SAMPLED_AREA_REL * sampled,
         "polygon area {total} vs sampled {sampled}"
@@ -297,4 +303,30 @@ fn synthetic_slices_match_sampling() {
         &spatial,
         &parse_slice(&spatial, "2,0", &["1=0.3".into()]).unwrap(),
     );
+}
+
+/// The double integrator's law, solved from its spec.
+fn double_integrator() -> ExplicitLaw {
+    let spec =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../specs/double_integrator.json");
+    mpcgen::pipeline::build_law(&spec, &mpcgen::pipeline::SolveOptions::default())
+        .expect("the double integrator spec solves")
+}
+
+#[test]
+fn double_integrator_slice_matches_sampling() {
+    let law = double_integrator();
+    assert!(law.regions.len() > 1, "a partition with several regions");
+    let slice = parse_slice(&law, "0,1", &[]).unwrap();
+    // The 2-state law's slice is the whole state space: every region meets it.
+    assert_eq!(slice_polygons(&law, &slice).len(), law.regions.len());
+    check_against_sampling(&law, &slice);
+    // Swapped axes draw the same regions with the same areas.
+    let swapped = parse_slice(&law, "1,0", &[]).unwrap();
+    let a: Vec<f64> = areas(&law, &slice).iter().map(|p| p.1).collect();
+    let b: Vec<f64> = areas(&law, &swapped).iter().map(|p| p.1).collect();
+    assert_eq!(a.len(), b.len());
+    for (p, q) in a.iter().zip(&b) {
+        assert!((p - q).abs() < 1e-9 * p.max(1.0), "{p} vs {q}");
+    }
 }

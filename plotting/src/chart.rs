@@ -18,7 +18,7 @@ const CAPTION_SIZE: u32 = 28;
 /// Axis-description font size, pixels.
 pub(crate) const LABEL_SIZE: u32 = 20;
 /// Tick-label font size, pixels.
-const TICK_SIZE: u32 = 16;
+pub(crate) const TICK_SIZE: u32 = 16;
 /// Height of the area below the x axis (tick labels and description), pixels.
 const X_LABEL_AREA: u32 = 45;
 /// Width of the area left of the y axis (tick labels and description), pixels.

@@ -3,7 +3,7 @@
 
 use plotters::prelude::*;
 
-use crate::chart::{self, Axes, HEIGHT, LABEL_SIZE, WIDTH};
+use crate::chart::{self, Axes, HEIGHT, LABEL_SIZE, TICK_SIZE, WIDTH};
 use crate::error::{draw_err, PlotError};
 use crate::palette::heat_colour;
 
@@ -139,6 +139,7 @@ pub fn heat_map_svg(
             .disable_y_mesh()
             .y_desc(value_label)
             .axis_desc_style(("sans-serif", LABEL_SIZE))
+            .label_style(("sans-serif", TICK_SIZE))
             .draw()
             .map_err(draw_err)?;
         let step = (bar_hi - bar_lo) / LEVELS as f64;
