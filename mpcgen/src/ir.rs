@@ -8,6 +8,12 @@
 use serde::{Deserialize, Serialize};
 
 use crate::partition::{AffineLaw, Partition, SolveStats};
+use crate::tree::{build_tree, Child, RegionInput, SearchTree};
+
+mod stats;
+mod walk;
+
+pub use stats::TableStats;
 
 /// Version of the law JSON layout.
 pub const LAW_FORMAT: u32 = 1;
@@ -92,6 +98,8 @@ pub struct ExplicitLaw {
     pub laws: Vec<AffineLaw>,
     /// Solver counters.
     pub solve: SolveStats,
+    /// The point-location tree that the emitted code walks.
+    pub tree: SearchTree,
 }
 
 /// Two laws closer than this (max-abs over F and g, relative to the larger
@@ -126,6 +134,20 @@ impl ExplicitLaw {
             }
             regions.push(RegionEntry { a, b, law: idx });
         }
+        let inputs: Vec<RegionInput<'_>> = regions
+            .iter()
+            .map(|r| RegionInput {
+                a: &r.a,
+                b: &r.b,
+                law: r.law,
+            })
+            .collect();
+        let tree = build_tree(
+            &partition.theta_min,
+            &partition.theta_max,
+            &inputs,
+            laws.len(),
+        );
         ExplicitLaw {
             format: LAW_FORMAT,
             provenance,
@@ -138,7 +160,70 @@ impl ExplicitLaw {
             regions,
             laws,
             solve: partition.stats.clone(),
+            tree,
         }
+    }
+
+    /// Checks the dimensions and every index of the tables (a law read from
+    /// JSON may be inconsistent), so evaluation and emission cannot fail.
+    pub fn validate(&self) -> Result<(), String> {
+        let (n, m) = (self.n_x, self.n_u);
+        if self.x_min.len() != n || self.x_max.len() != n {
+            return Err(format!("x_min/x_max must have n_x = {n} entries"));
+        }
+        if self
+            .x_min
+            .iter()
+            .zip(&self.x_max)
+            .any(|(lo, hi)| !(lo.is_finite() && hi.is_finite() && lo <= hi))
+        {
+            return Err("the region box must be finite with x_min <= x_max".into());
+        }
+        for (k, r) in self.regions.iter().enumerate() {
+            if r.a.len() != r.b.len() * n || r.law >= self.laws.len() {
+                return Err(format!("regions[{k}]: bad shape or law index"));
+            }
+        }
+        for (k, l) in self.laws.iter().enumerate() {
+            if l.f.len() != m * n || l.g.len() != m {
+                return Err(format!("laws[{k}]: F must be {m}x{n} and g {m} long"));
+            }
+        }
+        let t = &self.tree;
+        let planes = t.plane_count();
+        if t.plane_a.len() != planes * n {
+            return Err("tree.plane_a: must have n_x entries per plane".into());
+        }
+        if t.region_facets.len() != self.regions.len() {
+            return Err("tree.region_facets: one list per region".into());
+        }
+        if t.region_facets.iter().flatten().any(|f| f.plane >= planes) {
+            return Err("tree.region_facets: plane index out of range".into());
+        }
+        let child_ok = |c: &Child| match c {
+            Child::Node(i) => *i < t.nodes.len(),
+            Child::Leaf(i) => *i < t.leaves.len(),
+        };
+        if !child_ok(&t.root) {
+            return Err("tree.root: out of range".into());
+        }
+        for (k, node) in t.nodes.iter().enumerate() {
+            if node.plane >= planes || !child_ok(&node.below) || !child_ok(&node.above) {
+                return Err(format!("tree.nodes[{k}]: index out of range"));
+            }
+        }
+        for (k, leaf) in t.leaves.iter().enumerate() {
+            let law_ok = leaf.law.is_none_or(|l| l < self.laws.len());
+            let regions_ok = leaf.regions.iter().all(|r| {
+                self.regions
+                    .get(*r)
+                    .is_some_and(|e| Some(e.law) == leaf.law)
+            });
+            if !law_ok || !regions_ok {
+                return Err(format!("tree.leaves[{k}]: bad law or region index"));
+            }
+        }
+        Ok(())
     }
 
     /// Whether `x` is finite, of the right length and inside the box.
@@ -149,8 +234,26 @@ impl ExplicitLaw {
                 .all(|(v, (lo, hi))| v.is_finite() && *v >= *lo && *v <= *hi)
     }
 
-    /// Reference evaluation of the law at `x`.
+    /// Reference evaluation of the law at `x`: the tree walk of the emitted
+    /// code, in `f64` on the exact tables (what `mpcgen eval` prints).
     pub fn evaluate(&self, x: &[f64]) -> Evaluation {
+        walk::evaluate::<f64>(self, x)
+    }
+
+    /// What the emitted module computes at `x`: the same walk with `x`, the
+    /// tables and every operation rounded to the law's float type. For
+    /// `f64` this equals [`ExplicitLaw::evaluate`].
+    pub fn evaluate_emitted(&self, x: &[f64]) -> Evaluation {
+        match self.float {
+            FloatKind::F32 => walk::evaluate::<f32>(self, x),
+            FloatKind::F64 => walk::evaluate::<f64>(self, x),
+        }
+    }
+
+    /// Evaluation by a linear scan of the region table (first region that
+    /// contains `x` within [`crate::tol::POINT_IN_REGION`]): the partition
+    /// layer, independent of the tree.
+    pub fn evaluate_scan(&self, x: &[f64]) -> Evaluation {
         let none = Evaluation {
             feasible: false,
             u: None,

@@ -34,6 +34,7 @@ pub mod pipeline;
 pub mod plot;
 pub mod progress;
 pub mod qp;
+pub mod regen;
 pub mod spec;
 pub mod tol;
 pub mod tree;

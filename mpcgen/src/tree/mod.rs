@@ -1,1 +1,130 @@
-//! Binary search tree over the partition (see issue 3).
+//! The binary search tree that locates a state in the partition (Tøndel,
+//! Johansen and Bemporad, "Evaluation of piecewise affine control via binary
+//! search tree", Automatica 2003), with a feasibility-exact twist.
+//!
+//! # Design
+//!
+//! * **Hyperplanes**: every region facet, deduplicated up to orientation
+//!   ([`planes::HYPERPLANE_DEDUP_TOL`]), so neighbours that share a facet
+//!   share one table row. A node tests `a·x <= b` (go `below`) else `above`.
+//! * **Pieces**: each region is clipped out of the box as a vertex-described
+//!   polytope ([`polytope`]). The complement of the feasible set, `box ∖ K`,
+//!   is added as "outside" pieces: `K` is convex (an mpQP's feasible set is a
+//!   projection of a polyhedron), its facets are exactly the region facets
+//!   whose hyperplane no other region uses with the opposite orientation,
+//!   and `box ∖ K = ⋃_k box ∩ {h_1 <= 0, …, h_{k-1} <= 0, h_k > 0}`.
+//!   So pieces tile the box and every leaf is certified: `control()` needs no
+//!   extra test to return `None` outside `K`.
+//! * **Labels**: a piece's label is its (deduplicated) law, or "outside".
+//!   A node whose pieces carry one label is a leaf; its region list (the
+//!   regions whose pieces reach it) lets `region()` pick the region by the
+//!   largest smallest slack, with no tolerance.
+//! * **Splits**: among the facet hyperplanes of the node's pieces, the one
+//!   minimising (max labels per side, labels on both sides, max pieces per
+//!   side, index) is chosen: balanced in the leaves that matter (labels), as
+//!   TJB's criterion. Pieces that straddle are clipped exactly into both
+//!   children, so a child holds exactly the pieces that meet its cell.
+//! * **Termination**: a hyperplane once used leaves every piece below it on
+//!   one side, so it is never chosen again on that path; a path has at most
+//!   as many nodes as hyperplanes. Overlapping pieces (a solver defect, e.g.
+//!   two regions sharing volume) cannot be separated; if a node with several
+//!   labels has no splitting hyperplane, or the path reaches [`MAX_DEPTH`],
+//!   the leaf takes the label of the lowest-numbered region (the linear
+//!   scan's rule: first region wins; regions win over "outside") and the
+//!   event is counted in [`TreeStats::resolved_overlaps`].
+
+mod build;
+pub mod planes;
+mod polytope;
+
+use serde::{Deserialize, Serialize};
+
+pub use build::{build_tree, RegionInput};
+pub use planes::{FacetRef, HYPERPLANE_DEDUP_TOL};
+pub use polytope::SIDE_TOL;
+
+/// Longest path the construction will build before resolving a leaf by
+/// priority. Balanced trees of the specs here are ~10-15 deep; 64 only
+/// stops a runaway on a defective (overlapping) partition.
+pub const MAX_DEPTH: usize = 64;
+
+/// A child of a node: another node or a leaf.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Child {
+    /// Index into [`SearchTree::nodes`].
+    Node(usize),
+    /// Index into [`SearchTree::leaves`].
+    Leaf(usize),
+}
+
+/// An internal node: `a·x <= b` of plane `plane` sends x `below`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Node {
+    /// Row of the hyperplane table.
+    pub plane: usize,
+    /// Child for `a·x <= b`.
+    pub below: Child,
+    /// Child for `a·x > b`.
+    pub above: Child,
+}
+
+/// A leaf: one law (or outside the feasible set) and the regions that meet
+/// its cell.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Leaf {
+    /// Index into the law table; `None` outside the feasible set.
+    pub law: Option<usize>,
+    /// Regions (all with this law) whose pieces meet the cell, sorted.
+    pub regions: Vec<usize>,
+}
+
+/// Counters of the construction.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TreeStats {
+    /// Facets of the feasible set (unshared region facets).
+    pub feasible_set_facets: usize,
+    /// Non-empty "outside" pieces of `box ∖ K`.
+    pub outside_pieces: usize,
+    /// Regions whose clipped polytope was empty or thinner than the side
+    /// tolerance (they cannot be reached by the tree).
+    pub empty_regions: usize,
+    /// Leaves whose label had to be resolved by priority (overlap).
+    pub resolved_overlaps: usize,
+}
+
+/// The point-location tree of one law: a flat arena, as emitted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SearchTree {
+    /// Unique hyperplanes: normals, `planes × n_x`, row-major (unit norm).
+    pub plane_a: Vec<f64>,
+    /// Unique hyperplanes: offsets.
+    pub plane_b: Vec<f64>,
+    /// Each region's facets as rows of the hyperplane table.
+    pub region_facets: Vec<Vec<FacetRef>>,
+    /// Internal nodes, root first when the root is a node.
+    pub nodes: Vec<Node>,
+    /// Leaves, deduplicated.
+    pub leaves: Vec<Leaf>,
+    /// The root.
+    pub root: Child,
+    /// Longest root-to-leaf path (number of hyperplane tests).
+    pub depth: usize,
+    /// Construction counters.
+    pub stats: TreeStats,
+}
+
+impl SearchTree {
+    /// Number of unique hyperplanes.
+    pub fn plane_count(&self) -> usize {
+        self.plane_b.len()
+    }
+
+    /// Hyperplanes used by at least one node.
+    pub fn planes_in_tree(&self) -> usize {
+        let mut used: Vec<usize> = self.nodes.iter().map(|n| n.plane).collect();
+        used.sort_unstable();
+        used.dedup();
+        used.len()
+    }
+}

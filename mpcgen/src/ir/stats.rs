@@ -1,0 +1,90 @@
+//! Sizes of the emitted tables and of the tree (`mpcgen inspect`, `build`).
+
+use serde::{Deserialize, Serialize};
+
+use super::{ExplicitLaw, FloatKind};
+
+/// Sizes of a law's emitted tables and tree.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TableStats {
+    /// Critical regions.
+    pub regions: usize,
+    /// Unique laws.
+    pub laws: usize,
+    /// Unique hyperplanes (region facets, shared facets once).
+    pub planes: usize,
+    /// Hyperplanes that some tree node tests.
+    pub planes_in_tree: usize,
+    /// Internal tree nodes.
+    pub nodes: usize,
+    /// Leaves (deduplicated).
+    pub leaves: usize,
+    /// Entries of the leaves' region lists.
+    pub leaf_regions: usize,
+    /// Region facets (entries of the facet table).
+    pub facets: usize,
+    /// Longest root-to-leaf path.
+    pub depth: usize,
+    /// Bytes of one `Real`.
+    pub real_bytes: usize,
+    /// Bytes of one table index (`u16` or `u32`).
+    pub index_bytes: usize,
+    /// Bytes of all emitted `static` tables.
+    pub table_bytes: usize,
+    /// Bytes of the reference region table: every region's halfspaces
+    /// `[a, b]` stored once, in `Real` (the goal's upper bound).
+    pub region_table_bytes: usize,
+}
+
+impl ExplicitLaw {
+    /// Sizes of the tables that [`crate::emit::emit_module`] writes.
+    pub fn table_stats(&self) -> TableStats {
+        let tree = &self.tree;
+        let n = self.n_x;
+        let real_bytes = match self.float {
+            FloatKind::F32 => 4,
+            FloatKind::F64 => 8,
+        };
+        let planes = tree.plane_count();
+        let nodes = tree.nodes.len();
+        let leaves = tree.leaves.len();
+        let leaf_regions: usize = tree.leaves.iter().map(|l| l.regions.len()).sum();
+        let facets: usize = tree.region_facets.iter().map(Vec::len).sum();
+        let largest_index = [
+            nodes + leaves,
+            2 * planes + 1,
+            leaf_regions,
+            facets,
+            self.regions.len(),
+            self.laws.len(),
+        ]
+        .into_iter()
+        .max()
+        .unwrap_or(0);
+        let index_bytes = if largest_index <= usize::from(u16::MAX) {
+            2
+        } else {
+            4
+        };
+        let table_bytes = real_bytes * (planes * (n + 1) + self.laws.len() * self.n_u * (n + 1))
+            + index_bytes
+                * (3 * nodes + 3 * leaves + leaf_regions + 2 * self.regions.len() + facets);
+        let region_table_bytes =
+            real_bytes * (n + 1) * self.regions.iter().map(|r| r.b.len()).sum::<usize>();
+        TableStats {
+            regions: self.regions.len(),
+            laws: self.laws.len(),
+            planes,
+            planes_in_tree: tree.planes_in_tree(),
+            nodes,
+            leaves,
+            leaf_regions,
+            facets,
+            depth: tree.depth,
+            real_bytes,
+            index_bytes,
+            table_bytes,
+            region_table_bytes,
+        }
+    }
+}

@@ -1,0 +1,148 @@
+//! A host interpreter of the emitted tables: the same walk, the same
+//! arithmetic in the same order, in `f64` or `f32`.
+//!
+//! The emitted code computes every dot product as `acc = 0; acc += a_j x_j`
+//! for `j = 0..n` (no fused multiply-add: Rust never contracts), tests a node
+//! as `a·x <= b`, applies a law as `g + f·x`, and picks a leaf's region by
+//! the largest smallest slack `b - a·x` (`a·x - b` for flipped facets),
+//! first region on ties. Running this with `R = f32` on tables rounded to
+//! `f32` reproduces the emitted `f32` module bit for bit.
+
+use std::ops::{Add, Mul, Sub};
+
+use super::{Evaluation, ExplicitLaw};
+use crate::tree::Child;
+
+/// The scalar of an interpretation: `f32` or `f64`.
+pub(crate) trait Real:
+    Copy + PartialOrd + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self>
+{
+    const ZERO: Self;
+    const MAX: Self;
+    fn from_f64(v: f64) -> Self;
+    fn to_f64(self) -> f64;
+}
+
+impl Real for f32 {
+    const ZERO: Self = 0.0;
+    const MAX: Self = f32::MAX;
+    fn from_f64(v: f64) -> Self {
+        v as f32
+    }
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+}
+
+impl Real for f64 {
+    const ZERO: Self = 0.0;
+    const MAX: Self = f64::MAX;
+    fn from_f64(v: f64) -> Self {
+        v
+    }
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+fn dot<R: Real>(a: &[f64], x: &[R]) -> R {
+    let mut acc = R::ZERO;
+    for (ai, xi) in a.iter().zip(x) {
+        acc = acc + R::from_f64(*ai) * *xi;
+    }
+    acc
+}
+
+const NONE: Evaluation = Evaluation {
+    feasible: false,
+    u: None,
+    region: None,
+};
+
+/// Evaluates `law` at `x` exactly as the emitted module with `Real = R` does
+/// (x is first rounded to `R`, as a caller of the module would).
+pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
+    if x.len() != law.n_x {
+        return NONE;
+    }
+    let x: Vec<R> = x.iter().map(|v| R::from_f64(*v)).collect();
+    for ((v, lo), hi) in x.iter().zip(&law.x_min).zip(&law.x_max) {
+        let inside = R::from_f64(*lo) <= *v && *v <= R::from_f64(*hi);
+        if !inside {
+            return NONE;
+        }
+    }
+    let Some(leaf) = locate(law, &x).and_then(|l| law.tree.leaves.get(l)) else {
+        return NONE;
+    };
+    let Some(affine) = leaf.law.and_then(|l| law.laws.get(l)) else {
+        return NONE;
+    };
+    let n = law.n_x;
+    let u: Option<Vec<f64>> = affine
+        .g
+        .iter()
+        .enumerate()
+        .map(|(i, g)| {
+            let f = affine.f.get(i * n..(i + 1) * n)?;
+            Some((R::from_f64(*g) + dot(f, &x)).to_f64())
+        })
+        .collect();
+    let mut best: Option<(usize, R)> = None;
+    for &r in &leaf.regions {
+        let Some(slack) = region_slack(law, r, &x) else {
+            return NONE;
+        };
+        if best.is_none_or(|(_, s)| s < slack) {
+            best = Some((r, slack));
+        }
+    }
+    match (u, best) {
+        (Some(u), Some((r, _))) => Evaluation {
+            feasible: true,
+            u: Some(u),
+            region: Some(r),
+        },
+        _ => NONE,
+    }
+}
+
+/// The leaf reached from the root, in at most `depth` tests.
+fn locate<R: Real>(law: &ExplicitLaw, x: &[R]) -> Option<usize> {
+    let tree = &law.tree;
+    let n = law.n_x;
+    let mut child = tree.root;
+    for _ in 0..tree.depth {
+        let Child::Node(k) = child else { break };
+        let node = tree.nodes.get(k)?;
+        let a = tree.plane_a.get(node.plane * n..(node.plane + 1) * n)?;
+        let b = R::from_f64(*tree.plane_b.get(node.plane)?);
+        child = if dot(a, x) <= b {
+            node.below
+        } else {
+            node.above
+        };
+    }
+    match child {
+        Child::Leaf(l) => Some(l),
+        Child::Node(_) => None,
+    }
+}
+
+/// Smallest slack of `x` over region `r`'s facets (`None` for a bad index;
+/// a region without facets is the whole box: the largest value).
+fn region_slack<R: Real>(law: &ExplicitLaw, r: usize, x: &[R]) -> Option<R> {
+    let tree = &law.tree;
+    let n = law.n_x;
+    let mut worst = R::MAX;
+    for f in tree.region_facets.get(r)? {
+        let a = tree.plane_a.get(f.plane * n..(f.plane + 1) * n)?;
+        let b = R::from_f64(*tree.plane_b.get(f.plane)?);
+        let d = dot(a, x);
+        let s = if f.flip { d - b } else { b - d };
+        if s < worst {
+            worst = s;
+        }
+    }
+    Some(worst)
+}

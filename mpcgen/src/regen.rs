@@ -1,0 +1,258 @@
+//! `mpcgen regen`: rebuild `generated/src` from every `specs/*.json`, or
+//! (`--check`) verify that the committed files are exactly what the tool
+//! would write now.
+//!
+//! Written per spec: `NAME.rs` (the emitted module) and `NAME.law.json` (the
+//! law, with the solver's wall-clock time zeroed so that the same spec gives
+//! the same bytes), and `lib.rs` listing the modules in spec-file order.
+//! Every file is written to a temporary sibling and renamed into place;
+//! module and law files of specs that no longer exist are removed.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use crate::emit::{emit_lib, emit_module};
+use crate::error::Error;
+use crate::ir::{ExplicitLaw, TableStats};
+use crate::pipeline::{self, SolveOptions};
+
+/// One module of a regeneration.
+#[derive(Debug, Clone)]
+pub struct RegenModule {
+    /// Spec (module) name.
+    pub name: String,
+    /// The spec file.
+    pub spec: PathBuf,
+    /// Table and tree sizes.
+    pub stats: TableStats,
+}
+
+/// What [`regen`] did (or, with `check`, found current).
+#[derive(Debug, Clone)]
+pub struct RegenReport {
+    /// The modules, in spec-file order.
+    pub modules: Vec<RegenModule>,
+    /// Files written (empty with `check` or when nothing changed).
+    pub written: Vec<PathBuf>,
+    /// Stale files removed.
+    pub removed: Vec<PathBuf>,
+    /// Whether this was a `--check` run (it then wrote nothing).
+    pub check: bool,
+}
+
+impl fmt::Display for RegenReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for m in &self.modules {
+            let s = &m.stats;
+            writeln!(
+                f,
+                "{}: {} regions, {} unique laws, tree depth {}, {} nodes, {} table bytes (region table {})",
+                m.name, s.regions, s.laws, s.depth, s.nodes, s.table_bytes, s.region_table_bytes
+            )?;
+        }
+        if self.check {
+            write!(
+                f,
+                "regen --check: {} modules are current",
+                self.modules.len()
+            )
+        } else {
+            write!(
+                f,
+                "regen: {} files written, {} unchanged, {} removed",
+                self.written.len(),
+                2 * self.modules.len() + 1 - self.written.len(),
+                self.removed.len()
+            )
+        }
+    }
+}
+
+/// The law as committed: solver wall-clock time zeroed (reproducible bytes).
+pub fn committed_law_json(law: &ExplicitLaw) -> Result<String, Error> {
+    let mut law = law.clone();
+    law.solve.seconds = 0.0;
+    serde_json::to_string_pretty(&law)
+        .map(|s| s + "\n")
+        .map_err(|e| Error::Emit(format!("{}: law JSON: {e}", law.provenance.name)))
+}
+
+/// Whether `name` can be a module name (`SPEC-FORMAT.md`: `[a-z][a-z0-9_]*`,
+/// and not a Rust keyword or `lib`).
+fn valid_module_name(name: &str) -> bool {
+    const RESERVED: &[&str] = &[
+        "abstract", "as", "async", "await", "become", "box", "break", "const", "continue", "crate",
+        "do", "dyn", "else", "enum", "extern", "false", "final", "fn", "for", "gen", "if", "impl",
+        "in", "let", "lib", "loop", "macro", "match", "mod", "move", "mut", "override", "priv",
+        "pub", "ref", "return", "self", "static", "struct", "super", "trait", "true", "try",
+        "type", "typeof", "union", "unsafe", "unsized", "use", "virtual", "where", "while",
+        "yield",
+    ];
+    let mut chars = name.chars();
+    chars.next().is_some_and(|c| c.is_ascii_lowercase())
+        && chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+        && !RESERVED.contains(&name)
+}
+
+/// The spec files of `specs_dir`, sorted by file name.
+fn spec_files(specs_dir: &Path) -> Result<Vec<PathBuf>, Error> {
+    let dir = std::fs::read_dir(specs_dir)
+        .map_err(|e| Error::input(specs_dir.display().to_string(), format!("cannot list: {e}")))?;
+    let mut files = Vec::new();
+    for entry in dir {
+        let entry = entry.map_err(|e| {
+            Error::input(specs_dir.display().to_string(), format!("cannot list: {e}"))
+        })?;
+        let path = entry.path();
+        if path.extension().is_some_and(|x| x == "json") && path.is_file() {
+            files.push(path);
+        }
+    }
+    files.sort();
+    Ok(files)
+}
+
+/// The generated files currently in `dir` (`*.rs`, `*.law.json`).
+fn existing_files(dir: &Path) -> Result<Vec<String>, Error> {
+    if !dir.exists() {
+        return Ok(Vec::new());
+    }
+    let list = std::fs::read_dir(dir)
+        .map_err(|e| Error::input(dir.display().to_string(), format!("cannot list: {e}")))?;
+    let mut names = Vec::new();
+    for entry in list {
+        let entry = entry
+            .map_err(|e| Error::input(dir.display().to_string(), format!("cannot list: {e}")))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.ends_with(".rs") || name.ends_with(".law.json") {
+            names.push(name);
+        }
+    }
+    names.sort();
+    Ok(names)
+}
+
+/// Writes `text` to `path` through a temporary sibling and a rename.
+fn write_atomic(path: &Path, text: &str) -> Result<(), Error> {
+    let tmp = path.with_extension(format!(
+        "{}.tmp",
+        path.extension()
+            .map(|e| e.to_string_lossy())
+            .unwrap_or_default()
+    ));
+    std::fs::write(&tmp, text)
+        .map_err(|e| Error::input(tmp.display().to_string(), format!("cannot write: {e}")))?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        Error::input(
+            path.display().to_string(),
+            format!("cannot rename into place: {e}"),
+        )
+    })
+}
+
+/// Builds every `specs_dir/*.json` (sorted) and writes, or with `check`
+/// compares, `generated_src/{NAME.rs, NAME.law.json, lib.rs}`. With `check`
+/// nothing is written and any differing, missing or extra file is an
+/// [`Error::Verification`] that lists them.
+pub fn regen(
+    specs_dir: &Path,
+    generated_src: &Path,
+    check: bool,
+    opts: &SolveOptions,
+) -> Result<RegenReport, Error> {
+    let mut expected: BTreeMap<String, String> = BTreeMap::new();
+    let mut modules = Vec::new();
+    for spec in spec_files(specs_dir)? {
+        let law = pipeline::build_law(&spec, opts)?;
+        let name = law.provenance.name.clone();
+        if !valid_module_name(&name) {
+            return Err(Error::input(
+                spec.display().to_string(),
+                format!("name: `{name}` cannot be a Rust module name"),
+            ));
+        }
+        if modules.iter().any(|m: &RegenModule| m.name == name) {
+            return Err(Error::input(
+                spec.display().to_string(),
+                format!(
+                    "name: `{name}` is used by another spec in {}",
+                    specs_dir.display()
+                ),
+            ));
+        }
+        expected.insert(format!("{name}.rs"), emit_module(&law)?);
+        expected.insert(format!("{name}.law.json"), committed_law_json(&law)?);
+        modules.push(RegenModule {
+            name,
+            spec,
+            stats: law.table_stats(),
+        });
+    }
+    let names: Vec<String> = modules.iter().map(|m| m.name.clone()).collect();
+    expected.insert("lib.rs".to_string(), emit_lib(&names));
+
+    let existing = existing_files(generated_src)?;
+    let extra: Vec<&String> = existing
+        .iter()
+        .filter(|f| !expected.contains_key(*f))
+        .collect();
+    let mut differing = Vec::new();
+    for (file, text) in &expected {
+        let path = generated_src.join(file);
+        match std::fs::read_to_string(&path) {
+            Ok(old) if old == *text => {}
+            Ok(_) => differing.push((file.clone(), "differs")),
+            Err(_) => differing.push((file.clone(), "missing")),
+        }
+    }
+    if check {
+        if differing.is_empty() && extra.is_empty() {
+            return Ok(RegenReport {
+                modules,
+                written: Vec::new(),
+                removed: Vec::new(),
+                check,
+            });
+        }
+        let mut lines: Vec<String> = differing
+            .iter()
+            .map(|(f, why)| format!("{}: {why}", generated_src.join(f).display()))
+            .collect();
+        lines.extend(extra.iter().map(|f| {
+            format!(
+                "{}: not generated by any spec",
+                generated_src.join(f).display()
+            )
+        }));
+        return Err(Error::Verification(format!(
+            "generated code is stale (run `mpcgen regen`):\n  {}",
+            lines.join("\n  ")
+        )));
+    }
+    std::fs::create_dir_all(generated_src).map_err(|e| {
+        Error::input(
+            generated_src.display().to_string(),
+            format!("cannot create: {e}"),
+        )
+    })?;
+    let mut written = Vec::new();
+    for (file, _) in &differing {
+        let path = generated_src.join(file);
+        write_atomic(&path, &expected[file])?;
+        written.push(path);
+    }
+    let mut removed = Vec::new();
+    for file in extra {
+        let path = generated_src.join(file);
+        std::fs::remove_file(&path)
+            .map_err(|e| Error::input(path.display().to_string(), format!("cannot remove: {e}")))?;
+        removed.push(path);
+    }
+    Ok(RegenReport {
+        modules,
+        written,
+        removed,
+        check,
+    })
+}
