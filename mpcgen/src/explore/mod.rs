@@ -370,7 +370,7 @@ impl Explorer<'_> {
     }
 
     /// Candidate neighbours across one facet with these labels.
-    fn candidates(&self, set: &[usize], labels: &[Label]) -> Vec<Vec<usize>> {
+    fn candidates(&mut self, set: &[usize], labels: &[Label]) -> Vec<Vec<usize>> {
         let moves: Vec<Label> = labels
             .iter()
             .copied()
@@ -408,6 +408,7 @@ impl Explorer<'_> {
             if self.ld.licq(&b) {
                 out.push(b);
             } else {
+                self.stats.licq_rejected += 1;
                 // Repair LICQ by dropping one member of the enlarged set.
                 for drop in 0..b.len() {
                     let mut c = b.clone();
