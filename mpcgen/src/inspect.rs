@@ -10,6 +10,7 @@ use serde::Serialize;
 use crate::error::Error;
 use crate::ir::{ControllerKind, ExplicitLaw, FloatKind, LAW_FORMAT};
 use crate::partition::SolveStats;
+use crate::tree::Child;
 
 /// Arguments of `mpcgen inspect`.
 #[derive(Debug, Clone, clap::Args)]
@@ -20,12 +21,6 @@ pub struct InspectArgs {
     #[arg(long)]
     pub json: bool,
 }
-
-/// Two region facets are one hyperplane when their unit normals and offsets
-/// agree within this after orienting both the same way: neighbours compute a
-/// shared facet from their own KKT systems, so the copies differ by
-/// round-off (~1e-12); distinct facets of a well-scaled law differ by far more.
-pub const HYPERPLANE_TOL: f64 = 1e-8;
 
 /// The figures of one law.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -52,13 +47,101 @@ pub struct LawReport {
     pub unique_laws: usize,
     /// Halfspace rows over all regions (box facets not counted).
     pub halfspaces: usize,
-    /// Distinct hyperplanes among those rows (a facet shared by two
+    /// Unique hyperplanes of the emitted table (a facet shared by two
     /// neighbours counts once).
     pub hyperplanes: usize,
+    /// The search tree.
+    pub tree: TreeFigures,
+    /// Bytes of the emitted `static` tables in each scalar type.
+    pub table_bytes: TableBytes,
+    /// Worst case of one `control()` call of the emitted module.
+    pub control_worst_case: OpCount,
     /// Wall-clock seconds of the solve.
     pub build_seconds: f64,
     /// Solver counters.
     pub solve: SolveStats,
+}
+
+/// Shape of the search tree.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct TreeFigures {
+    /// Longest root-to-leaf path (hyperplane tests), the emitted `DEPTH`.
+    pub depth: usize,
+    /// Internal nodes.
+    pub nodes: usize,
+    /// Leaves (deduplicated).
+    pub leaves: usize,
+    /// Hyperplanes tested by some node.
+    pub planes_in_tree: usize,
+}
+
+/// Table sizes in bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct TableBytes {
+    /// With `Real = f32`.
+    pub f32: usize,
+    /// With `Real = f64`.
+    pub f64: usize,
+    /// With the law's own scalar type (what `NAME.rs` holds).
+    pub emitted: usize,
+}
+
+/// Floating-point work of one call.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct OpCount {
+    /// Float comparisons.
+    pub comparisons: usize,
+    /// Multiply-adds (`acc += a * x`).
+    pub multiply_adds: usize,
+    /// Other additions (the law's offset `g + …`).
+    pub additions: usize,
+}
+
+/// The worst case of one `control()` call of the emitted module
+/// (`emit/module.rs`): the box test (`lo <= v && v <= hi`, 2 comparisons per
+/// coordinate), one dot product of `n_x` multiply-adds and one comparison
+/// per tree node on the path, and at a leaf with a law `n_u` dot products
+/// plus `n_u` offset additions. Each count is the maximum over all leaves,
+/// found by walking the tree, so the worst comparisons and the worst
+/// multiply-adds may come from different leaves.
+pub fn control_worst_case(law: &ExplicitLaw) -> OpCount {
+    let tree = &law.tree;
+    let (n, m) = (law.n_x, law.n_u);
+    let mut worst = OpCount {
+        comparisons: 2 * n,
+        multiply_adds: 0,
+        additions: 0,
+    };
+    // (child, tests on the path to it); iterative to bound stack use.
+    let mut stack = vec![(tree.root, 0usize)];
+    while let Some((child, tests)) = stack.pop() {
+        match child {
+            Child::Node(k) => {
+                if let Some(node) = tree.nodes.get(k) {
+                    stack.push((node.below, tests + 1));
+                    stack.push((node.above, tests + 1));
+                }
+            }
+            Child::Leaf(l) => {
+                let has_law = tree.leaves.get(l).is_some_and(|leaf| leaf.law.is_some());
+                let (macs, adds) = if has_law { (m * n, m) } else { (0, 0) };
+                worst.comparisons = worst.comparisons.max(2 * n + tests);
+                worst.multiply_adds = worst.multiply_adds.max(tests * n + macs);
+                worst.additions = worst.additions.max(adds);
+            }
+        }
+    }
+    worst
+}
+
+/// Table bytes of `law` emitted with scalar type `float`.
+fn table_bytes_as(law: &ExplicitLaw, float: FloatKind) -> usize {
+    if law.float == float {
+        return law.table_stats().table_bytes;
+    }
+    let mut other = law.clone();
+    other.float = float;
+    other.table_stats().table_bytes
 }
 
 /// Reads and checks a law file: JSON of [`ExplicitLaw`], format
@@ -69,7 +152,9 @@ pub fn read_law(path: &Path) -> Result<ExplicitLaw, Error> {
         .map_err(|e| Error::input(&file, format!("cannot read: {e}")))?;
     let law: ExplicitLaw = serde_json::from_str(&text)
         .map_err(|e| Error::input(&file, format!("not a law file: {e}")))?;
-    check_law(&law).map_err(|m| Error::input(&file, m))?;
+    check_law(&law)
+        .and_then(|()| law.validate())
+        .map_err(|m| Error::input(&file, m))?;
     Ok(law)
 }
 
@@ -128,47 +213,6 @@ pub fn check_law(law: &ExplicitLaw) -> Result<(), String> {
     Ok(())
 }
 
-/// Counts the distinct hyperplanes among the region rows: each row `(a, b)`
-/// is oriented so that its first non-zero normal component is positive,
-/// rows are sorted by that component, and a row equal (within
-/// [`HYPERPLANE_TOL`]) to an earlier one in its sorted neighbourhood is a
-/// repeat.
-pub fn count_hyperplanes(law: &ExplicitLaw) -> usize {
-    let n = law.n_x;
-    let mut rows: Vec<Vec<f64>> = law
-        .regions
-        .iter()
-        .flat_map(|r| r.a.chunks_exact(n).zip(&r.b))
-        .map(|(a, b)| {
-            let lead = a
-                .iter()
-                .find(|v| v.abs() > HYPERPLANE_TOL)
-                .copied()
-                .unwrap_or(0.0);
-            let s = if lead < 0.0 { -1.0 } else { 1.0 };
-            a.iter().chain(std::iter::once(b)).map(|v| s * v).collect()
-        })
-        .collect();
-    rows.sort_by(|p, q| p[0].total_cmp(&q[0]));
-    let same = |p: &[f64], q: &[f64]| {
-        p.iter()
-            .zip(q)
-            .all(|(x, y)| (x - y).abs() <= HYPERPLANE_TOL)
-    };
-    let mut distinct = 0;
-    for k in 0..rows.len() {
-        let repeat = rows[..k]
-            .iter()
-            .rev()
-            .take_while(|p| rows[k][0] - p[0] <= HYPERPLANE_TOL)
-            .any(|p| same(p, &rows[k]));
-        if !repeat {
-            distinct += 1;
-        }
-    }
-    distinct
-}
-
 /// The figures of `law`.
 pub fn report(law: &ExplicitLaw) -> LawReport {
     LawReport {
@@ -183,7 +227,19 @@ pub fn report(law: &ExplicitLaw) -> LawReport {
         regions: law.regions.len(),
         unique_laws: law.laws.len(),
         halfspaces: law.regions.iter().map(|r| r.b.len()).sum(),
-        hyperplanes: count_hyperplanes(law),
+        hyperplanes: law.tree.plane_count(),
+        tree: TreeFigures {
+            depth: law.tree.depth,
+            nodes: law.tree.nodes.len(),
+            leaves: law.tree.leaves.len(),
+            planes_in_tree: law.tree.planes_in_tree(),
+        },
+        table_bytes: TableBytes {
+            f32: table_bytes_as(law, FloatKind::F32),
+            f64: table_bytes_as(law, FloatKind::F64),
+            emitted: law.table_stats().table_bytes,
+        },
+        control_worst_case: control_worst_case(law),
         build_seconds: law.solve.seconds,
         solve: law.solve.clone(),
     }
@@ -209,7 +265,30 @@ pub fn render_table(r: &LawReport) -> String {
         ("unique laws", r.unique_laws.to_string()),
         (
             "hyperplanes",
-            format!("{} distinct ({} region rows)", r.hyperplanes, r.halfspaces),
+            format!("{} unique ({} region rows)", r.hyperplanes, r.halfspaces),
+        ),
+        (
+            "search tree",
+            format!(
+                "depth {}, {} nodes, {} leaves, {} planes tested",
+                r.tree.depth, r.tree.nodes, r.tree.leaves, r.tree.planes_in_tree
+            ),
+        ),
+        (
+            "table bytes",
+            format!(
+                "{} as f32, {} as f64 ({float} emitted)",
+                r.table_bytes.f32, r.table_bytes.f64
+            ),
+        ),
+        (
+            "control() worst case",
+            format!(
+                "{} comparisons, {} multiply-adds, {} additions",
+                r.control_worst_case.comparisons,
+                r.control_worst_case.multiply_adds,
+                r.control_worst_case.additions
+            ),
         ),
         (
             "build time",

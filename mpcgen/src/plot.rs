@@ -33,6 +33,10 @@ pub struct PlotArgs {
     /// Instead of the regions, a heat map of input `uK` (for example `u0`).
     #[arg(long, value_name = "uK")]
     pub value: Option<String>,
+    /// Names of the state coordinates for the axes, comma-separated, one
+    /// per state (default `x0,x1,...`).
+    #[arg(long, value_name = "NAMES")]
+    pub labels: Option<String>,
     /// Cells per axis of the heat map grid.
     #[arg(long, default_value_t = DEFAULT_RESOLUTION)]
     pub resolution: usize,
@@ -120,12 +124,29 @@ pub fn slice_polygons(law: &ExplicitLaw, slice: &Slice) -> Vec<RegionSlice> {
     out
 }
 
+/// The default state names `x0, x1, ...`.
+pub fn default_names(n_x: usize) -> Vec<String> {
+    (0..n_x).map(|k| format!("x{k}")).collect()
+}
+
+/// Parses `--labels a,b,c`: exactly one non-empty name per state.
+pub fn parse_labels(text: &str, n_x: usize) -> Result<Vec<String>, Error> {
+    let names: Vec<String> = text.split(',').map(|s| s.trim().to_string()).collect();
+    if names.len() != n_x || names.iter().any(String::is_empty) {
+        return Err(Error::input(
+            "--labels",
+            format!("'{text}': expected {n_x} non-empty comma-separated names"),
+        ));
+    }
+    Ok(names)
+}
+
 /// Axis descriptions and title of a slice plot.
-fn axes(law: &ExplicitLaw, slice: &Slice, what: &str) -> plotting::Axes {
+fn axes(law: &ExplicitLaw, slice: &Slice, names: &[String], what: &str) -> plotting::Axes {
     let (i, j) = slice.dims;
     let fixed: Vec<String> = (0..law.n_x)
         .filter(|&k| k != i && k != j)
-        .map(|k| format!("x{k} = {}", slice.point[k]))
+        .map(|k| format!("{} = {}", names[k], slice.point[k]))
         .collect();
     let title = if fixed.is_empty() {
         format!("{}: {what}", law.provenance.name)
@@ -135,18 +156,19 @@ fn axes(law: &ExplicitLaw, slice: &Slice, what: &str) -> plotting::Axes {
     let (x_range, y_range) = slice_window(law, slice);
     plotting::Axes {
         title,
-        x_label: format!("x{i}"),
-        y_label: format!("x{j}"),
+        x_label: names[i].clone(),
+        y_label: names[j].clone(),
         x_range,
         y_range,
     }
 }
 
 /// The partition slice as SVG: one filled polygon per region meeting the
-/// slice, coloured by law.
+/// slice, coloured by law; `names` label the state coordinates (one each).
 pub fn partition_slice_svg(
     law: &ExplicitLaw,
     slice: &Slice,
+    names: &[String],
 ) -> Result<String, plotting::PlotError> {
     let polygons: Vec<plotting::FilledPolygon> = slice_polygons(law, slice)
         .into_iter()
@@ -156,7 +178,7 @@ pub fn partition_slice_svg(
         })
         .collect();
     let what = format!("{} regions, {} laws", law.regions.len(), law.laws.len());
-    plotting::partition_svg(&axes(law, slice, &what), &polygons)
+    plotting::partition_svg(&axes(law, slice, names, &what), &polygons)
 }
 
 /// The law's `output`-th input on an `resolution × resolution` grid of cell
@@ -186,10 +208,12 @@ pub fn value_grid(
     }
 }
 
-/// A heat map of input `output` over the slice as SVG, region outlines on top.
+/// A heat map of input `output` over the slice as SVG, region outlines on
+/// top; `names` label the state coordinates (one each).
 pub fn value_slice_svg(
     law: &ExplicitLaw,
     slice: &Slice,
+    names: &[String],
     output: usize,
     resolution: usize,
 ) -> Result<String, plotting::PlotError> {
@@ -199,7 +223,7 @@ pub fn value_slice_svg(
         .map(|p| p.vertices)
         .collect();
     let what = format!("u{output}");
-    plotting::heat_map_svg(&axes(law, slice, &what), &grid, &what, &outlines)
+    plotting::heat_map_svg(&axes(law, slice, names, &what), &grid, &what, &outlines)
 }
 
 /// Parses `--dims I,J` against the state dimension.
@@ -315,10 +339,14 @@ pub fn write_atomically(path: &Path, contents: &str) -> Result<(), Error> {
 pub fn run(args: &PlotArgs) -> Result<(), Error> {
     let law = crate::inspect::read_law(&args.law)?;
     let slice = parse_slice(&law, &args.dims, &args.at)?;
+    let names = match &args.labels {
+        Some(text) => parse_labels(text, law.n_x)?,
+        None => default_names(law.n_x),
+    };
     let plot_err =
         |e: plotting::PlotError| Error::input(args.law.display().to_string(), e.to_string());
     let svg = match &args.value {
-        None => partition_slice_svg(&law, &slice).map_err(plot_err)?,
+        None => partition_slice_svg(&law, &slice, &names).map_err(plot_err)?,
         Some(v) => {
             let output = parse_output(v, law.n_u)?;
             if args.resolution == 0 || args.resolution > MAX_RESOLUTION {
@@ -330,7 +358,7 @@ pub fn run(args: &PlotArgs) -> Result<(), Error> {
                     ),
                 ));
             }
-            value_slice_svg(&law, &slice, output, args.resolution).map_err(plot_err)?
+            value_slice_svg(&law, &slice, &names, output, args.resolution).map_err(plot_err)?
         }
     };
     write_atomically(&args.output, &svg)

@@ -7,7 +7,8 @@ use std::collections::BTreeSet;
 use mpcgen::ir::{ControllerKind, ExplicitLaw, FloatKind, Provenance};
 use mpcgen::partition::{AffineLaw, CriticalRegion, Halfspace, Partition, SolveStats};
 use mpcgen::plot::{
-    parse_slice, partition_slice_svg, slice_polygons, value_grid, value_slice_svg, Slice,
+    default_names, parse_labels, parse_slice, partition_slice_svg, slice_polygons, value_grid,
+    value_slice_svg, Slice,
 };
 use plotting::polygon::area;
 
@@ -188,6 +189,8 @@ fn heat_map_values_follow_the_law_on_swapped_axes() {
     // Horizontal axis x2, vertical axis x0, x1 fixed at 0: u1 = x0 + 0.25 in
     // R0 = {x0 + x2 <= 0.5}; 0 in R1 (needs x2 <= 0.9); infeasible otherwise.
     let s = parse_slice(&law, "2,0", &["1=0".into()]).unwrap();
+    let names = parse_labels("a, b ,c", 3).unwrap();
+    assert_eq!(names, ["a", "b", "c"]);
     let n = 40;
     let grid = value_grid(&law, &s, 1, n);
     assert_eq!((grid.nx, grid.ny), (n, n));
@@ -209,8 +212,11 @@ fn heat_map_values_follow_the_law_on_swapped_axes() {
             }
         }
     }
-    let svg = value_slice_svg(&law, &s, 1, n).unwrap();
+    let svg = value_slice_svg(&law, &s, &names, 1, n).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("u1"));
+    // Axis descriptions and the fixed coordinate in the title use the names.
+    assert!(svg.contains("\nc\n</text>") && svg.contains("\na\n</text>"));
+    assert!(svg.contains("b = 0"));
 }
 
 #[test]
@@ -228,6 +234,11 @@ fn bad_slice_arguments_are_named() {
     assert!(msg("0,1", &["2=0.1", "2=0.2"]).contains("given twice"));
     assert!(msg("0,1", &["2=5"]).contains("outside the region box"));
     assert!(msg("0,1", &["2=nan"]).contains("finite"));
+    assert!(parse_labels("a,b", 3)
+        .unwrap_err()
+        .to_string()
+        .starts_with("--labels"));
+    assert!(parse_labels("a,,c", 3).is_err());
     assert!(mpcgen::plot::parse_output("u2", 2).is_err());
     assert!(mpcgen::plot::parse_output("x0", 2).is_err());
     assert_eq!(mpcgen::plot::parse_output("u1", 2).unwrap(), 1);
@@ -239,7 +250,7 @@ fn bad_slice_arguments_are_named() {
 /// the sampled feasible area within [`SAMPLED_AREA_REL`].
 fn check_against_sampling(law: &ExplicitLaw, slice: &Slice) {
     let polys = slice_polygons(law, slice);
-    let svg = partition_slice_svg(law, slice).unwrap();
+    let svg = partition_slice_svg(law, slice, &default_names(law.n_x)).unwrap();
     assert_eq!(svg.matches("<polygon").count(), polys.len());
 
     let (i, j) = slice.dims;

@@ -118,14 +118,39 @@ pub(crate) fn plotting_pixels(size: (u32, u32), title: &str) -> Result<(u32, u32
     Ok(chart.plotting_area().dim_in_pixel())
 }
 
+/// Tick labels for an axis spanning `range`: as many decimals as the
+/// plotters tick step (about a tenth of the span) needs, and no `-0`.
+pub(crate) fn tick_formatter((lo, hi): (f64, f64)) -> impl Fn(&f64) -> String {
+    let step = (hi - lo).abs() / 10.0;
+    let decimals = if step > 0.0 && step.is_finite() {
+        (-step.log10()).ceil().clamp(0.0, 12.0) as usize
+    } else {
+        1
+    };
+    move |v: &f64| {
+        let text = format!("{v:.decimals$}");
+        match text.strip_prefix('-') {
+            Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+            _ => text,
+        }
+    }
+}
+
 /// Draws the mesh (grid, ticks, axis descriptions).
 pub(crate) fn draw_mesh(
     chart: &mut ChartContext<'_, SVGBackend<'_>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
     x_label: &str,
     y_label: &str,
 ) -> Result<(), PlotError> {
+    let (x, y) = {
+        let (x, y) = (chart.x_range(), chart.y_range());
+        ((x.start, x.end), (y.start, y.end))
+    };
+    let (fx, fy) = (tick_formatter(x), tick_formatter(y));
     chart
         .configure_mesh()
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
         .x_desc(x_label)
         .y_desc(y_label)
         .axis_desc_style(("sans-serif", LABEL_SIZE))
@@ -156,6 +181,17 @@ mod tests {
         assert_eq!(padded_range(std::iter::empty()), None);
         let (lo, hi) = padded_range([0.0, 10.0].into_iter()).unwrap();
         assert!((lo + 0.5).abs() < 1e-12 && (hi - 10.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn tick_labels_have_no_negative_zero() {
+        let f = tick_formatter((-1.0, 1.0));
+        assert_eq!(f(&-0.0), "0.0");
+        assert_eq!(f(&-1e-17), "0.0");
+        assert_eq!(f(&-0.2), "-0.2");
+        let f = tick_formatter((-0.3, 0.3));
+        assert_eq!(f(&0.05), "0.05");
+        assert_eq!(tick_formatter((0.0, 600.0))(&100.0), "100");
     }
 
     #[test]

@@ -132,8 +132,10 @@ pub fn heat_map_svg(
             .right_y_label_area_size(70)
             .build_cartesian_2d(0.0..1.0, bar_lo..bar_hi)
             .map_err(draw_err)?;
+        let bar_ticks = chart::tick_formatter((bar_lo, bar_hi));
         bar_chart
             .configure_mesh()
+            .y_label_formatter(&bar_ticks)
             .disable_x_mesh()
             .disable_x_axis()
             .disable_y_mesh()

@@ -1,0 +1,371 @@
+//! `mpcgen inspect`: the figures of a law against independent counts — a
+//! hand-made partition, the hyperplanes counted from the region rows, the
+//! sizes of the `static` tables and the constants of the emitted module
+//! (parsed with `syn`), and the output of the `mpcgen inspect --json` binary.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use mpcgen::inspect::{check_law, control_worst_case, report, LawReport};
+use mpcgen::ir::{ControllerKind, ExplicitLaw, FloatKind, Provenance};
+use mpcgen::partition::{AffineLaw, CriticalRegion, Halfspace, Partition, SolveStats};
+
+/// Two copies of one facet computed from different KKT systems differ by
+/// round-off; the hand-made copies below differ by 1e-13, distinct facets
+/// by O(1).
+const SAME_PLANE: f64 = 1e-9;
+
+fn halfspace(a: &[f64], b: f64) -> Halfspace {
+    let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
+    Halfspace {
+        a: a.iter().map(|v| v / norm).collect(),
+        b: b / norm,
+    }
+}
+
+fn region(halfspaces: Vec<Halfspace>, g: f64) -> CriticalRegion {
+    CriticalRegion {
+        active_set: vec![],
+        halfspaces,
+        law: AffineLaw {
+            f: vec![0.0, 0.0],
+            g: vec![g],
+        },
+        chebyshev_center: vec![0.0; 2],
+        chebyshev_radius: 0.1,
+    }
+}
+
+/// Box [-2,2]×[-1,1]: R0 = {x0 <= 0}, R1 = {x0 >= 0, x1 <= 0, x0 + x1 <= 1.5},
+/// R2 = {x0 >= 0, x1 >= 0, x0 + x1 <= 1.5}; R1 and R2 share a law. Seven
+/// rows on three hyperplanes (x0 = 0, x1 = 0, x0 + x1 = 1.5); one copy of
+/// x0 = 0 is perturbed by round-off.
+fn planar() -> ExplicitLaw {
+    let p = Partition {
+        n_theta: 2,
+        n_out: 1,
+        theta_min: vec![-2.0, -1.0],
+        theta_max: vec![2.0, 1.0],
+        regions: vec![
+            region(vec![halfspace(&[1.0, 0.0], 0.0)], 0.5),
+            region(
+                vec![
+                    halfspace(&[-1.0, 1e-13], 0.0),
+                    halfspace(&[0.0, 1.0], 0.0),
+                    halfspace(&[1.0, 1.0], 1.5),
+                ],
+                -1.0,
+            ),
+            region(
+                vec![
+                    halfspace(&[-1.0, 0.0], 0.0),
+                    halfspace(&[0.0, -1.0], 0.0),
+                    halfspace(&[1.0, 1.0], 1.5),
+                ],
+                -1.0,
+            ),
+        ],
+        stats: SolveStats {
+            candidates: 5,
+            lps: 12,
+            qps: 3,
+            licq_rejected: 0,
+            lower_dimensional: 2,
+            seconds: 0.25,
+        },
+    };
+    ExplicitLaw::from_partition(
+        Provenance {
+            name: "planar".into(),
+            spec_file: "specs/planar.json".into(),
+            spec_hash: "ab".repeat(32),
+            tool_version: "test".into(),
+        },
+        ControllerKind::Mpc,
+        FloatKind::F32,
+        &p,
+    )
+}
+
+/// Distinct hyperplanes among the region rows, by pairwise comparison up
+/// to orientation (quadratic, fine for a test).
+fn distinct_hyperplanes(law: &ExplicitLaw) -> usize {
+    let n = law.n_x;
+    let mut seen: Vec<Vec<f64>> = Vec::new();
+    for r in &law.regions {
+        for (a, b) in r.a.chunks_exact(n).zip(&r.b) {
+            let row: Vec<f64> = a.iter().chain(std::iter::once(b)).copied().collect();
+            let same = |p: &Vec<f64>, sign: f64| {
+                p.iter()
+                    .zip(&row)
+                    .all(|(x, y)| (x - sign * y).abs() < SAME_PLANE)
+            };
+            if !seen.iter().any(|p| same(p, 1.0) || same(p, -1.0)) {
+                seen.push(row);
+            }
+        }
+    }
+    seen.len()
+}
+
+#[test]
+fn planar_report_counts_by_hand() {
+    let law = planar();
+    let r = report(&law);
+    assert_eq!((r.n_x, r.n_u), (2, 1));
+    assert_eq!(r.regions, 3);
+    assert_eq!(r.unique_laws, 2);
+    assert_eq!(r.halfspaces, 7);
+    assert_eq!(r.hyperplanes, 3);
+    assert_eq!(distinct_hyperplanes(&law), 3);
+    assert_eq!(r.spec_hash, "ab".repeat(32));
+    assert_eq!(r.build_seconds, 0.25);
+    assert_eq!(r.solve.lps, 12);
+    // Three regions need at least two tests to tell apart, and the
+    // infeasible corner a third leaf label: depth >= 2.
+    assert!(r.tree.depth >= 2 && r.tree.nodes >= 2, "{:?}", r.tree);
+    // Table bytes: f64 tables hold the same entries as f32 ones, so the
+    // difference is 4 bytes per real: (planes + laws · n_u) · (n_x + 1) reals.
+    let reals = (r.hyperplanes + r.unique_laws * r.n_u) * (r.n_x + 1);
+    assert_eq!(r.table_bytes.f64 - r.table_bytes.f32, 4 * reals);
+    assert_eq!(r.table_bytes.emitted, r.table_bytes.f32);
+    let text = mpcgen::inspect::render_table(&r);
+    assert!(text.contains("regions") && text.contains(&"ab".repeat(32)));
+}
+
+#[test]
+fn a_law_without_facets_costs_the_box_test_and_one_law() {
+    // One region covering the box (the DLQR form): no tree test, so a call
+    // is the box test (2 comparisons per coordinate) and u = F x + g.
+    let p = Partition {
+        n_theta: 3,
+        n_out: 2,
+        theta_min: vec![-1.0; 3],
+        theta_max: vec![1.0; 3],
+        regions: vec![CriticalRegion {
+            active_set: vec![],
+            halfspaces: vec![],
+            law: AffineLaw {
+                f: vec![1.0; 6],
+                g: vec![0.0; 2],
+            },
+            chebyshev_center: vec![0.0; 3],
+            chebyshev_radius: 1.0,
+        }],
+        stats: SolveStats::default(),
+    };
+    let law = ExplicitLaw::from_partition(
+        Provenance {
+            name: "lqr".into(),
+            spec_file: "specs/lqr.json".into(),
+            spec_hash: String::new(),
+            tool_version: "test".into(),
+        },
+        ControllerKind::Dlqr,
+        FloatKind::F64,
+        &p,
+    );
+    let w = control_worst_case(&law);
+    assert_eq!((w.comparisons, w.multiply_adds, w.additions), (6, 6, 2));
+    assert_eq!(report(&law).tree.depth, 0);
+}
+
+#[test]
+fn inconsistent_laws_are_rejected_with_the_key() {
+    let good = planar();
+    assert_eq!(check_law(&good), Ok(()));
+    let mut bad = good.clone();
+    bad.format = 99;
+    assert!(check_law(&bad).unwrap_err().starts_with("format: 99"));
+    let mut bad = good.clone();
+    bad.regions[1].law = 7;
+    assert!(check_law(&bad).unwrap_err().starts_with("regions[1].law"));
+    let mut bad = good.clone();
+    bad.regions[2].a.pop();
+    assert!(check_law(&bad).unwrap_err().starts_with("regions[2].a"));
+    let mut bad = good.clone();
+    bad.x_max[0] = f64::NAN;
+    assert!(check_law(&bad).unwrap_err().starts_with("x_max[0]"));
+    let mut bad = good;
+    bad.laws[0].g.clear();
+    assert!(check_law(&bad).unwrap_err().starts_with("laws[0]"));
+}
+
+/// The constants and `static` table sizes of an emitted module, read from
+/// its source.
+struct Emitted {
+    consts: BTreeMap<String, usize>,
+    table_bytes: usize,
+}
+
+fn eval(expr: &syn::Expr, consts: &BTreeMap<String, usize>) -> usize {
+    match expr {
+        syn::Expr::Lit(syn::ExprLit {
+            lit: syn::Lit::Int(i),
+            ..
+        }) => i.base10_parse().unwrap(),
+        syn::Expr::Path(p) => consts[&p.path.get_ident().unwrap().to_string()],
+        syn::Expr::Binary(b) => {
+            let (l, r) = (eval(&b.left, consts), eval(&b.right, consts));
+            match b.op {
+                syn::BinOp::Add(_) => l + r,
+                syn::BinOp::Mul(_) => l * r,
+                _ => panic!("operator in an array length"),
+            }
+        }
+        syn::Expr::Paren(p) => eval(&p.expr, consts),
+        _ => panic!("unexpected array length"),
+    }
+}
+
+fn type_bytes(
+    ty: &syn::Type,
+    consts: &BTreeMap<String, usize>,
+    aliases: &BTreeMap<String, String>,
+) -> usize {
+    match ty {
+        syn::Type::Array(a) => eval(&a.len, consts) * type_bytes(&a.elem, consts, aliases),
+        syn::Type::Path(p) => {
+            let name = p.path.get_ident().unwrap().to_string();
+            match aliases
+                .get(&name)
+                .map(String::as_str)
+                .unwrap_or(name.as_str())
+            {
+                "f32" | "u32" => 4,
+                "f64" | "u64" => 8,
+                "u16" => 2,
+                "u8" => 1,
+                other => panic!("unknown element type {other}"),
+            }
+        }
+        _ => panic!("unexpected table type"),
+    }
+}
+
+fn parse_emitted(source: &str) -> Emitted {
+    let file = syn::parse_file(source).expect("the emitted module parses");
+    let mut consts = BTreeMap::new();
+    let mut aliases = BTreeMap::new();
+    for item in &file.items {
+        match item {
+            syn::Item::Const(c) if matches!(&*c.ty, syn::Type::Path(p) if p.path.is_ident("usize")) =>
+            {
+                let v = eval(&c.expr, &consts);
+                consts.insert(c.ident.to_string(), v);
+            }
+            syn::Item::Type(t) => {
+                if let syn::Type::Path(p) = &*t.ty {
+                    aliases.insert(t.ident.to_string(), p.path.get_ident().unwrap().to_string());
+                }
+            }
+            _ => {}
+        }
+    }
+    let table_bytes = file
+        .items
+        .iter()
+        .filter_map(|item| match item {
+            syn::Item::Static(s) => Some(type_bytes(&s.ty, &consts, &aliases)),
+            _ => None,
+        })
+        .sum();
+    Emitted {
+        consts,
+        table_bytes,
+    }
+}
+
+fn assert_matches_module(r: &LawReport, module: &Emitted, float: FloatKind, what: &str) {
+    let c = &module.consts;
+    assert_eq!(c["N_X"], r.n_x, "{what}: N_X");
+    assert_eq!(c["N_U"], r.n_u, "{what}: N_U");
+    assert_eq!(c["N_REGIONS"], r.regions, "{what}: N_REGIONS");
+    assert_eq!(c["DEPTH"], r.tree.depth, "{what}: DEPTH");
+    let bytes = match float {
+        FloatKind::F32 => r.table_bytes.f32,
+        FloatKind::F64 => r.table_bytes.f64,
+    };
+    assert_eq!(module.table_bytes, bytes, "{what}: static table bytes");
+    // The worst case walks DEPTH tests after the 2·N_X box comparisons.
+    assert_eq!(
+        r.control_worst_case.comparisons,
+        2 * c["N_X"] + c["DEPTH"],
+        "{what}"
+    );
+    assert!(r.control_worst_case.multiply_adds <= c["DEPTH"] * c["N_X"] + c["N_U"] * c["N_X"]);
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// `mpcgen inspect --json FILE` run as a process, parsed.
+fn inspect_json(law_file: &Path) -> serde_json::Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .arg("inspect")
+        .arg(law_file)
+        .arg("--json")
+        .output()
+        .expect("mpcgen runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("inspect --json prints JSON")
+}
+
+#[test]
+fn double_integrator_figures_agree_with_its_emitted_modules() {
+    let spec = root().join("specs/double_integrator.json");
+    let law = mpcgen::pipeline::build_law(&spec, &Default::default()).unwrap();
+    let r = report(&law);
+    assert_eq!(r.hyperplanes, distinct_hyperplanes(&law));
+    for float in [FloatKind::F32, FloatKind::F64] {
+        let mut as_float = law.clone();
+        as_float.float = float;
+        let module = parse_emitted(&mpcgen::emit::emit_module(&as_float).unwrap());
+        assert_matches_module(
+            &r,
+            &module,
+            float,
+            &format!("double_integrator as {float:?}"),
+        );
+    }
+
+    // The binary reads the written law file and prints the same figures.
+    let dir = std::env::temp_dir().join(format!("mpcgen-inspect-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("double_integrator.law.json");
+    std::fs::write(&file, serde_json::to_string(&law).unwrap()).unwrap();
+    let json = inspect_json(&file);
+    std::fs::remove_dir_all(&dir).ok();
+    assert_eq!(json, serde_json::to_value(&r).unwrap());
+}
+
+#[test]
+fn committed_modules_agree_with_inspect_of_their_laws() {
+    let dir = root().join("generated/src");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let Some(name) = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .and_then(|n| n.strip_suffix(".law.json"))
+        else {
+            continue;
+        };
+        let module_file = dir.join(format!("{name}.rs"));
+        let module = parse_emitted(&std::fs::read_to_string(&module_file).unwrap());
+        let json = inspect_json(&path);
+        let r: ExplicitLaw = mpcgen::inspect::read_law(&path).unwrap();
+        let figures = report(&r);
+        assert_eq!(json, serde_json::to_value(&figures).unwrap(), "{name}");
+        assert_matches_module(&figures, &module, r.float, name);
+        checked += 1;
+    }
+    eprintln!("{checked} committed modules checked");
+}
