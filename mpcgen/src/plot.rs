@@ -33,6 +33,10 @@ pub struct PlotArgs {
     /// Instead of the regions, a heat map of input `uK` (for example `u0`).
     #[arg(long, value_name = "uK")]
     pub value: Option<String>,
+    /// Zoom: draw only `XMIN,XMAX,YMIN,YMAX` of the slice (inside the
+    /// region box; default the whole box).
+    #[arg(long, value_name = "XMIN,XMAX,YMIN,YMAX", allow_hyphen_values = true)]
+    pub window: Option<String>,
     /// Names of the state coordinates for the axes, comma-separated, one
     /// per state (default `x0,x1,...`).
     #[arg(long, value_name = "NAMES")]
@@ -58,15 +62,17 @@ pub const MAX_RESOLUTION: usize = 2000;
 /// that truly meets the slice covers far more than 1e-9 of it.
 pub const SLICE_AREA_TOL: f64 = 1e-9;
 
-/// A 2-D slice of the state space: coordinates `dims` vary, the others are
-/// fixed at their entries of `point` (the `dims` entries of `point` are
-/// ignored).
+/// A 2-D slice of the state space: coordinates `dims` vary over `window`,
+/// the others are fixed at their entries of `point` (the `dims` entries of
+/// `point` are ignored).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Slice {
     /// The two varying coordinates `(i, j)`, `i != j`.
     pub dims: (usize, usize),
     /// A point on the slice (length `n_x`).
     pub point: Vec<f64>,
+    /// The drawn part, `((x_i lo, hi), (x_j lo, hi))`, inside the region box.
+    pub window: ((f64, f64), (f64, f64)),
 }
 
 /// One region's intersection with a slice.
@@ -80,9 +86,8 @@ pub struct RegionSlice {
     pub vertices: Vec<(f64, f64)>,
 }
 
-/// The box of `law` restricted to the slice coordinates, `(x range, y range)`.
-pub fn slice_window(law: &ExplicitLaw, slice: &Slice) -> ((f64, f64), (f64, f64)) {
-    let (i, j) = slice.dims;
+/// The box of `law` restricted to coordinates `(i, j)`, `(x range, y range)`.
+pub fn box_window(law: &ExplicitLaw, (i, j): (usize, usize)) -> ((f64, f64), (f64, f64)) {
     ((law.x_min[i], law.x_max[i]), (law.x_min[j], law.x_max[j]))
 }
 
@@ -97,7 +102,7 @@ pub fn slice_polygons(law: &ExplicitLaw, slice: &Slice) -> Vec<RegionSlice> {
     if !fixed_in_box {
         return Vec::new();
     }
-    let (wx, wy) = slice_window(law, slice);
+    let (wx, wy) = slice.window;
     let start = plotting::polygon::rectangle(wx, wy);
     let min_area = SLICE_AREA_TOL * plotting::polygon::area(&start);
     let mut out = Vec::new();
@@ -146,14 +151,22 @@ fn axes(law: &ExplicitLaw, slice: &Slice, names: &[String], what: &str) -> plott
     let (i, j) = slice.dims;
     let fixed: Vec<String> = (0..law.n_x)
         .filter(|&k| k != i && k != j)
-        .map(|k| format!("{} = {}", names[k], slice.point[k]))
+        .map(|k| {
+            // "θ_e [rad]" reads "θ_e = 0 rad" in a title.
+            match names[k].split_once(" [") {
+                Some((name, unit)) => {
+                    format!("{name} = {} {}", slice.point[k], unit.trim_end_matches(']'))
+                }
+                None => format!("{} = {}", names[k], slice.point[k]),
+            }
+        })
         .collect();
     let title = if fixed.is_empty() {
         format!("{}: {what}", law.provenance.name)
     } else {
         format!("{}: {what}, {}", law.provenance.name, fixed.join(", "))
     };
-    let (x_range, y_range) = slice_window(law, slice);
+    let (x_range, y_range) = slice.window;
     plotting::Axes {
         title,
         x_label: names[i].clone(),
@@ -190,7 +203,7 @@ pub fn value_grid(
     resolution: usize,
 ) -> plotting::Grid {
     let (i, j) = slice.dims;
-    let ((x0, x1), (y0, y1)) = slice_window(law, slice);
+    let ((x0, x1), (y0, y1)) = slice.window;
     let (dx, dy) = ((x1 - x0) / resolution as f64, (y1 - y0) / resolution as f64);
     let mut x = slice.point.clone();
     let mut values = Vec::with_capacity(resolution * resolution);
@@ -295,7 +308,42 @@ pub fn parse_slice(law: &ExplicitLaw, dims: &str, at: &[String]) -> Result<Slice
             ));
         }
     }
-    Ok(Slice { dims, point })
+    Ok(Slice {
+        dims,
+        point,
+        window: box_window(law, dims),
+    })
+}
+
+/// Narrows `slice` to `--window XMIN,XMAX,YMIN,YMAX`, which must be finite,
+/// non-empty and inside the region box.
+pub fn parse_window(law: &ExplicitLaw, slice: &mut Slice, text: &str) -> Result<(), Error> {
+    let bad = |why: String| Error::input("--window", format!("'{text}': {why}"));
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<f64>()
+                .map_err(|_| bad(format!("'{}' is not a number", s.trim())))
+        })
+        .collect::<Result<_, _>>()?;
+    let [x0, x1, y0, y1] = v[..] else {
+        return Err(bad("expected four numbers XMIN,XMAX,YMIN,YMAX".into()));
+    };
+    let ((bx0, bx1), (by0, by1)) = box_window(law, slice.dims);
+    let (i, j) = slice.dims;
+    for (k, lo, hi, blo, bhi) in [(i, x0, x1, bx0, bx1), (j, y0, y1, by0, by1)] {
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(bad(format!("x{k}: need finite values with min < max")));
+        }
+        if lo < blo || hi > bhi {
+            return Err(bad(format!(
+                "x{k}: [{lo}, {hi}] leaves the region box [{blo}, {bhi}]"
+            )));
+        }
+    }
+    slice.window = ((x0, x1), (y0, y1));
+    Ok(())
 }
 
 /// Parses `--value uK` against the input dimension.
@@ -338,7 +386,10 @@ pub fn write_atomically(path: &Path, contents: &str) -> Result<(), Error> {
 /// Runs `mpcgen plot`.
 pub fn run(args: &PlotArgs) -> Result<(), Error> {
     let law = crate::inspect::read_law(&args.law)?;
-    let slice = parse_slice(&law, &args.dims, &args.at)?;
+    let mut slice = parse_slice(&law, &args.dims, &args.at)?;
+    if let Some(w) = &args.window {
+        parse_window(&law, &mut slice, w)?;
+    }
     let names = match &args.labels {
         Some(text) => parse_labels(text, law.n_x)?,
         None => default_names(law.n_x),

@@ -7,8 +7,8 @@ use std::collections::BTreeSet;
 use mpcgen::ir::{ControllerKind, ExplicitLaw, FloatKind, Provenance};
 use mpcgen::partition::{AffineLaw, CriticalRegion, Halfspace, Partition, SolveStats};
 use mpcgen::plot::{
-    default_names, parse_labels, parse_slice, partition_slice_svg, slice_polygons, value_grid,
-    value_slice_svg, Slice,
+    default_names, parse_labels, parse_slice, parse_window, partition_slice_svg, slice_polygons,
+    value_grid, value_slice_svg, Slice,
 };
 use plotting::polygon::area;
 
@@ -147,6 +147,31 @@ fn planar_polygons_have_the_hand_computed_areas() {
 }
 
 #[test]
+fn a_window_keeps_the_regions_inside_it() {
+    let law = planar();
+    let mut slice = parse_slice(&law, "0,1", &[]).unwrap();
+    // Right half: R0 = {x0 <= 0} only touches its edge and is dropped.
+    parse_window(&law, &mut slice, "0,2,-1,1").unwrap();
+    let got = areas(&law, &slice);
+    assert_eq!(got.iter().map(|p| p.0).collect::<Vec<_>>(), [1, 2]);
+    assert!((got[0].1 - 1.875).abs() < EXACT_AREA && (got[1].1 - 1.0).abs() < EXACT_AREA);
+    check_against_sampling(&law, &slice);
+    // A window across the cut: [-1,1]×[0,1] holds R0's 1 and R2's
+    // ∫₀¹ min(1, 1.5 − x1) dx1 = 1 − 0.5²/2 = 0.875.
+    parse_window(&law, &mut slice, "-1,1,0,1").unwrap();
+    let got = areas(&law, &slice);
+    assert_eq!(got.iter().map(|p| p.0).collect::<Vec<_>>(), [0, 2]);
+    assert!(
+        (got[0].1 - 1.0).abs() < EXACT_AREA && (got[1].1 - 0.875).abs() < EXACT_AREA,
+        "{got:?}"
+    );
+    for bad in ["0,3,-1,1", "1,0,-1,1", "0,1,-1", "0,1,a,1"] {
+        let e = parse_window(&law, &mut slice, bad).unwrap_err().to_string();
+        assert!(e.starts_with(&format!("--window: '{bad}'")), "{e}");
+    }
+}
+
+#[test]
 fn swapped_dims_mirror_the_slice() {
     let law = planar();
     let slice = parse_slice(&law, "1,0", &[]).unwrap();
@@ -254,7 +279,7 @@ fn check_against_sampling(law: &ExplicitLaw, slice: &Slice) {
     assert_eq!(svg.matches("<polygon").count(), polys.len());
 
     let (i, j) = slice.dims;
-    let (wx, wy) = ((law.x_min[i], law.x_max[i]), (law.x_min[j], law.x_max[j]));
+    let (wx, wy) = slice.window;
     let (dx, dy) = (
         (wx.1 - wx.0) / SAMPLES as f64,
         (wy.1 - wy.0) / SAMPLES as f64,
