@@ -67,15 +67,17 @@ pub struct AgentParams {
 
 impl AgentParams {
     /// Defaults for sampling time `ts`: fresh up to 2.5 steps (one step is the
-    /// normal latency of the lock-step exchange), held for 1 s (0.3 m of travel
-    /// at cruise speed, a third of the spacing), braking at 0.5 m/s² (0.09 m
+    /// normal latency of the lock-step exchange), held for 1.5 s (0.45 m of
+    /// travel at cruise speed: with the 0.09 m of braking the follower of a
+    /// robot that stopped dead when it fell silent still keeps 0.46 m of the
+    /// 1 m spacing), braking at 0.5 m/s² (0.09 m
     /// to stop from 0.3 m/s) and a cap of 0.75 m/s (the wheels' top speed of
     /// [`RobotParams::default`]).
     pub fn for_sampling_time(ts: f64) -> Self {
         AgentParams {
             ts,
             fresh_age: 2.5 * ts,
-            hold_age: 1.0,
+            hold_age: 1.5,
             decel: 0.5,
             accel: 0.5,
             v_max: 0.75,
@@ -196,9 +198,9 @@ pub struct Agent {
     role: Role,
     front: Option<Track>,
     back: Option<Track>,
-    /// The recorded path of the robot in front, and the time of its last record.
+    /// The recorded path of the robot in front, and the step of its last record.
     referencing: Referencing,
-    referenced_at: Option<f64>,
+    referenced_at: Option<u64>,
     /// Speed cap, m/s: lowered while degraded, raised on recovery.
     cap: f64,
     last: Twist,
@@ -378,8 +380,12 @@ impl Agent {
                 Some((f, a)) => {
                     // One path record per step at the present time (after a gap,
                     // the gap's length: the arc is integrated from v over it).
-                    let since = self.referenced_at.map_or(self.params.ts, |r| t - r);
-                    self.referenced_at = Some(t);
+                    let since = self
+                        .referenced_at
+                        .map_or(1, |r| tick.saturating_sub(r).max(1))
+                        as f64
+                        * self.params.ts;
+                    self.referenced_at = Some(tick);
                     let e = self.referencing.update(
                         &me,
                         &f,

@@ -217,7 +217,7 @@ impl Node {
         // Send phase 0 is the hello, phase k + 1 the step k.
         self.silent
             .iter()
-            .any(|&(a, b)| phase >= a + 1 && phase < b + 1)
+            .any(|&(a, b)| phase > a && phase <= b)
     }
 
     /// Read until the announced datagrams are in (or the deadline passes).
@@ -353,7 +353,7 @@ enum FloodSink {
     Inproc(InprocInjector),
 }
 
-fn flood_loop(sink: FloodSink, flood: Flood, robots: u16, ticks: Receiver<()>) {
+fn flood_loop(sink: FloodSink, flood: Flood, robots: u16, ticks: Receiver<()>, done: Sender<()>) {
     let mut garbage = Garbage::new(flood.seed, flood.target, robots);
     while ticks.recv().is_ok() {
         for _ in 0..flood.per_step {
@@ -363,6 +363,9 @@ fn flood_loop(sink: FloodSink, flood: Flood, robots: u16, ticks: Receiver<()>) {
                 FloodSink::Udp(s, to) => s.send_to(&g, to).map(|_| ()).map_err(|_| ()),
                 FloodSink::Inproc(inj) => inj.inject(flood.target, &g).map_err(|_| ()),
             };
+        }
+        if done.send(()).is_err() {
+            break;
         }
     }
 }
@@ -507,11 +510,12 @@ where
         let (flood_tx, flood_handle) = match (sink, config.flood) {
             (Some(sink), Some(f)) => {
                 let (tx, rx) = mpsc::channel::<()>();
+                let (done_tx, done_rx) = mpsc::channel::<()>();
                 let h = std::thread::Builder::new()
                     .name("flood".into())
-                    .spawn_scoped(scope, move || flood_loop(sink, f, robots, rx))
+                    .spawn_scoped(scope, move || flood_loop(sink, f, robots, rx, done_tx))
                     .map_err(|e| RunError::Config(format!("cannot start flood thread: {e}")))?;
-                (Some(tx), Some(h))
+                (Some((tx, done_rx)), Some(h))
             }
             _ => (None, None),
         };
@@ -558,8 +562,16 @@ where
                     }
                     log.push_step(k as f64 * sim.dt, &plant.samples(&acts))?;
                     plant.advance(&acts);
-                    if let Some(f) = &flood_tx {
-                        let _ = f.send(());
+                    // The flood of a step runs alongside the next step's traffic;
+                    // waiting for the previous one keeps it paced at `per_step`
+                    // per step, so it cannot overrun the socket's receive
+                    // buffer (a flood that does makes the kernel drop
+                    // datagrams: that is loss, counted as dropped).
+                    if let Some((go, done)) = &flood_tx {
+                        if k > 0 {
+                            let _ = done.recv_timeout(AGENT_REPORT_DEADLINE);
+                        }
+                        let _ = go.send(());
                     }
                 }
                 Ok((log, modes))

@@ -51,8 +51,10 @@ pub trait Transport: Send {
     fn id(&self) -> RobotId;
     /// Send one datagram to robot `to` (no delivery guarantee).
     fn send_to(&mut self, to: RobotId, datagram: &[u8]) -> Result<(), NetError>;
-    /// Take the next datagram, waiting at most `timeout` for one.
-    /// `Ok(None)` when none came in time.
+    /// Take the next datagram, waiting for one if `timeout` is not zero;
+    /// `Ok(None)` when none came. The in-process transport waits `timeout`;
+    /// UDP waits one slice of [`MAX_READ_WAIT`] whatever the timeout, so
+    /// callers loop to their own deadline.
     fn recv_timeout(
         &mut self,
         buf: &mut [u8],
@@ -67,7 +69,19 @@ pub struct UdpTransport {
     id: RobotId,
     socket: UdpSocket,
     peers: Vec<SocketAddr>,
+    mode: Option<ReadMode>,
 }
+
+/// How the socket is set to read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ReadMode {
+    NonBlocking,
+    Timeout(Duration),
+}
+
+/// Longest single blocking read: a caller waiting longer loops, so the
+/// socket's timeout setting changes rarely (one value serves every wait).
+pub const MAX_READ_WAIT: Duration = Duration::from_millis(20);
 
 impl UdpTransport {
     /// Bind one socket per robot on 127.0.0.1 (ports chosen by the system)
@@ -89,6 +103,7 @@ impl UdpTransport {
                 id: i as RobotId,
                 socket,
                 peers: peers.clone(),
+                mode: None,
             })
             .collect())
     }
@@ -120,14 +135,32 @@ impl Transport for UdpTransport {
         buf: &mut [u8],
         timeout: Duration,
     ) -> Result<Option<Received>, NetError> {
-        // A zero read timeout means "block forever" to std; keep a floor.
-        let timeout = timeout.max(Duration::from_micros(1));
-        self.socket
-            .set_read_timeout(Some(timeout))
-            .map_err(|source| NetError::Io {
-                op: "set_read_timeout",
-                source,
-            })?;
+        let io = |op| move |source| NetError::Io { op, source };
+        // Linux rounds a socket read timeout up to a scheduler tick (several
+        // ms), so a poll for "anything there now?" uses non-blocking mode,
+        // and every wait the one fixed slice MAX_READ_WAIT (set once).
+        let mode = if timeout.is_zero() {
+            ReadMode::NonBlocking
+        } else {
+            ReadMode::Timeout(MAX_READ_WAIT)
+        };
+        if self.mode != Some(mode) {
+            match mode {
+                ReadMode::NonBlocking => self
+                    .socket
+                    .set_nonblocking(true)
+                    .map_err(io("set_nonblocking"))?,
+                ReadMode::Timeout(t) => {
+                    self.socket
+                        .set_nonblocking(false)
+                        .map_err(io("set_nonblocking"))?;
+                    self.socket
+                        .set_read_timeout(Some(t))
+                        .map_err(io("set_read_timeout"))?;
+                }
+            }
+            self.mode = Some(mode);
+        }
         match self.socket.recv_from(buf) {
             Ok((len, src)) => Ok(Some(Received {
                 from: self

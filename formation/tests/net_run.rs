@@ -1,0 +1,272 @@
+//! Networked runs end to end: agents on their own threads and sockets, a
+//! plant thread, faults injected on the way.
+
+use formation::net::agent::Mode;
+use formation::net::fault::{FaultConfig, GilbertElliott};
+use formation::net::run::{run_networked, Flood, RunConfig, RunReport, Silence, TransportKind};
+use formation::{simulate, LinearFeedback, LocalController, Metrics, RunLog, Scenario, SimConfig};
+
+/// Closest approach that still counts as no collision, m: two robots of
+/// half axle 7.5 cm (`RobotParams::default`) with their wheels touch at
+/// about 0.2 m centre to centre.
+const COLLISION_DISTANCE: f64 = 0.2;
+/// The paper's bounds for its own simulation (section 6): average error
+/// under 5 cm, largest under 40 cm, longitudinal and transversal.
+const MEAN_BOUND: f64 = 0.05;
+const MAX_BOUND: f64 = 0.40;
+
+fn linear() -> LinearFeedback {
+    LinearFeedback {
+        gain: [[1.0, 0.0, 0.0], [0.0, 3.0, 2.0]],
+        limit: [0.3, 1.0],
+    }
+}
+
+fn law(_: usize) -> Box<dyn LocalController + Send> {
+    Box::new(linear())
+}
+
+fn sim(robots: usize, scenario: Scenario, steps: usize) -> SimConfig {
+    SimConfig {
+        robots,
+        scenario,
+        steps: Some(steps),
+        ..SimConfig::default()
+    }
+}
+
+fn run(config: &RunConfig) -> RunReport {
+    run_networked(config, "linear", law).expect("run failed")
+}
+
+/// Bitwise equality of two logs' poses and commands.
+fn same_motion(a: &RunLog, b: &RunLog) -> bool {
+    a.steps() == b.steps()
+        && (0..a.steps()).all(|k| {
+            a.step(k)
+                .iter()
+                .zip(b.step(k))
+                .all(|(x, y)| x.pose == y.pose && x.command == y.command && x.error == y.error)
+        })
+}
+
+fn assert_within_paper_bounds(m: &Metrics, what: &str) {
+    assert!(
+        m.min_distance > COLLISION_DISTANCE,
+        "{what}: collision, min distance {}",
+        m.min_distance
+    );
+    for p in &m.pursuers {
+        for (name, s) in [
+            ("longitudinal", p.longitudinal),
+            ("transversal", p.transversal),
+        ] {
+            assert!(
+                s.mean.abs() < MEAN_BOUND,
+                "{what}: robot {} {name} mean {}",
+                p.robot,
+                s.mean
+            );
+            assert!(
+                s.max_abs < MAX_BOUND,
+                "{what}: robot {} {name} max {}",
+                p.robot,
+                s.max_abs
+            );
+        }
+    }
+}
+
+#[test]
+fn fault_free_runs_reproduce_the_simulation_exactly() {
+    // Without noise the one-step-old message, predicted forward by its own
+    // input, is exactly the pose `simulate` measures: the same platoon.
+    let cfg = sim(5, Scenario::Sinusoid, 300);
+    let reference = simulate(&cfg, "linear", |_| linear()).unwrap();
+    for transport in [TransportKind::Inproc, TransportKind::Udp] {
+        let r = run(&RunConfig::new(cfg.clone(), transport));
+        assert!(
+            same_motion(&r.log, &reference),
+            "{transport:?} differs from simulate"
+        );
+        let m = r.log.messages;
+        // 4 links each way, 301 send phases (hello + 300 steps).
+        assert_eq!(m.sent, 8 * 301);
+        // The last step's messages are never read.
+        assert_eq!(m.received, 8 * 300);
+        assert_eq!((m.dropped, m.rejected, m.stale), (0, 0, 0));
+        assert_eq!(m.max_age, Some(0.1));
+    }
+}
+
+#[test]
+fn same_seed_same_run_under_every_fault() {
+    let mut cfg = RunConfig::new(sim(4, Scenario::Circle, 200), TransportKind::Udp);
+    cfg.faults = FaultConfig {
+        loss: 0.2,
+        jitter_ticks: 2,
+        duplicate: 0.1,
+        reorder: 0.1,
+        seed: 9,
+        ..FaultConfig::default()
+    };
+    let a = run(&cfg);
+    let b = run(&cfg);
+    assert!(same_motion(&a.log, &b.log));
+    assert_eq!(a.log.messages, b.log.messages);
+    let m = a.log.messages;
+    assert!(m.dropped > 0 && m.stale > 0, "faults did not act: {m:?}");
+    // Everything sent was received, dropped, stale or still in flight at the end.
+    let accounted = m.received + m.dropped + m.stale;
+    let extra = a.faults.duplicated;
+    assert!(
+        accounted <= m.sent + extra && accounted + 30 >= m.sent + extra,
+        "{m:?} {:?}",
+        a.faults
+    );
+}
+
+#[test]
+fn ten_robots_over_udp_with_20_percent_loss() {
+    for scenario in Scenario::ALL {
+        let steps = (scenario.default_duration() / 0.1).round() as usize;
+        let mut cfg = RunConfig::new(sim(10, scenario, steps), TransportKind::Udp);
+        cfg.faults = FaultConfig {
+            loss: 0.2,
+            seed: 1,
+            ..FaultConfig::default()
+        };
+        let r = run(&cfg);
+        let m = Metrics::from_log(&r.log);
+        let share = r.log.messages.dropped as f64 / r.log.messages.sent as f64;
+        assert!(
+            (share - 0.2).abs() < 0.03,
+            "{scenario}: dropped share {share}"
+        );
+        assert_within_paper_bounds(&m, &format!("{scenario}, 20 % loss"));
+    }
+}
+
+#[test]
+fn ten_robots_over_udp_with_burst_loss() {
+    // Bursts of mean length 1/p_bad_to_good = 3 datagrams (0.3 s), the bad
+    // state taking p_gb / (p_gb + p_bg) = 15 % of the time, plus 1 % loss in
+    // the good state: 16 % loss in all.
+    let burst = GilbertElliott {
+        p_good_to_bad: 0.0588,
+        p_bad_to_good: 1.0 / 3.0,
+        loss_bad: 1.0,
+    };
+    for scenario in Scenario::ALL {
+        let steps = (scenario.default_duration() / 0.1).round() as usize;
+        let mut cfg = RunConfig::new(sim(10, scenario, steps), TransportKind::Udp);
+        cfg.faults = FaultConfig {
+            loss: 0.01,
+            burst: Some(burst),
+            seed: 2,
+            ..FaultConfig::default()
+        };
+        let r = run(&cfg);
+        let m = Metrics::from_log(&r.log);
+        let coasting: u64 = r.agents.iter().map(|a| a.coasting_steps).sum();
+        assert!(
+            coasting > 0,
+            "{scenario}: bursts never outlasted the fresh age"
+        );
+        assert_within_paper_bounds(&m, &format!("{scenario}, bursts"));
+    }
+}
+
+#[test]
+fn silent_front_robot_makes_follower_stop_and_rejoin() {
+    // Robot 4 of 8 sends nothing from 10 s to 25 s; robot 5 loses it.
+    const FROM: u64 = 100;
+    const TO: u64 = 250;
+    const STEPS: usize = 700;
+    let mut cfg = RunConfig::new(sim(8, Scenario::Straight, STEPS), TransportKind::Udp);
+    cfg.silences = vec![Silence {
+        robot: 4,
+        from_step: FROM,
+        to_step: TO,
+    }];
+    let r = run(&cfg);
+    let m = Metrics::from_log(&r.log);
+    assert!(
+        m.min_distance > COLLISION_DISTANCE,
+        "collision: {}",
+        m.min_distance
+    );
+    let follower = 5;
+    let lost: Vec<usize> = (0..STEPS)
+        .filter(|&k| r.mode(k, follower) == Mode::Lost)
+        .collect();
+    assert!(!lost.is_empty(), "follower never degraded");
+    let first = lost[0] as u64;
+    let last = *lost.last().unwrap() as u64;
+    // The last message is step FROM − 1's; it is too old once its age passes
+    // the hold age: at step FROM − 1 + hold/dt + 1.
+    let hold_steps = (cfg.agent.hold_age / 0.1).round() as u64;
+    assert_eq!(first, FROM + hold_steps, "degraded at step {first}");
+    assert!(last < TO + 2, "still degraded at step {last}");
+    // It stopped: zero speed within the degraded stretch.
+    let speeds: Vec<f64> = r.log.robot(follower).map(|s| s.command.v).collect();
+    assert!(lost.iter().any(|&k| speeds[k] == 0.0), "never stopped");
+    // While silent, robot 4 kept going (it still hears robot 3) and was not
+    // pulled back by its stopped follower (which flags FRONT_LOST): on this
+    // straight line it stays d behind robot 3. (Its logged x_e, eq. 20,
+    // includes the keep-in-the-middle term with robot 5, so the gap is
+    // checked directly. Once robot 5 hears it again, eq. 20 does pull robot 4
+    // back towards the middle while robot 5 catches up: the paper's law.)
+    let gap_error = (FROM as usize..TO as usize)
+        .map(|k| {
+            let row = r.log.step(k);
+            (row[3].pose.distance(&row[4].pose) - 1.0).abs()
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        gap_error < MAX_BOUND,
+        "robot 4 pulled off its place: {gap_error}"
+    );
+    // Rejoined: by the end every pursuer is back near its place.
+    let end = r.log.step(STEPS - 1);
+    for (j, s) in end.iter().enumerate().skip(1) {
+        assert!(
+            s.error.x.abs() < 0.02 && s.error.y.abs() < 0.02,
+            "robot {j} at the end: {:?}",
+            s.error
+        );
+    }
+    assert_eq!(r.mode(STEPS - 1, follower), Mode::Fresh);
+}
+
+#[test]
+fn garbage_flood_changes_nothing() {
+    let mut cfg = RunConfig::new(sim(6, Scenario::FigureEight, 400), TransportKind::Udp);
+    cfg.faults = FaultConfig {
+        loss: 0.2,
+        reorder: 0.05,
+        seed: 4,
+        ..FaultConfig::default()
+    };
+    let quiet = run(&cfg);
+    cfg.flood = Some(Flood {
+        target: 3,
+        per_step: 20,
+        seed: 77,
+    });
+    let flooded = run(&cfg);
+    assert!(
+        same_motion(&quiet.log, &flooded.log),
+        "the flood changed the run (late: {} quiet, {} flooded)",
+        quiet.late,
+        flooded.late
+    );
+    let rejected = flooded.agents[3].rejected.total();
+    assert!(rejected > 1000, "only {rejected} garbage datagrams read");
+    assert_eq!(quiet.agents[3].received, flooded.agents[3].received);
+    assert_eq!(quiet.agents[3].stale, flooded.agents[3].stale);
+    // The same over the in-process transport.
+    cfg.transport = TransportKind::Inproc;
+    let inproc = run(&cfg);
+    assert!(same_motion(&quiet.log, &inproc.log));
+}
