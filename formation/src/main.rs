@@ -20,6 +20,10 @@ enum Command {
     /// Simulate the platoon's closed loop; print the error tables and write
     /// the CSV log, SVG plots and metrics JSON.
     Simulate(SimulateArgs),
+    /// Run the platoon as networked agents (one thread and UDP socket per
+    /// robot on 127.0.0.1, a plant thread), with injected network faults;
+    /// print and write what `simulate` does, plus message counters.
+    Run(Box<formation::net::cli::RunArgs>),
 }
 
 /// Exit code for bad input (a flag, a value), as for `mpcgen`.
@@ -31,6 +35,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Simulate(args) => args.execute(),
+        Command::Run(args) => args.execute(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -12,8 +12,10 @@
 //! - [`plant`]: the robots' true motion.
 //! - [`run`]: the lock-step orchestration behind `formation run`.
 //! - [`flood`]: garbage datagrams for robustness tests.
+//! - [`cli`]: the `formation run` arguments.
 
 pub mod agent;
+pub mod cli;
 pub mod fault;
 pub mod flood;
 pub mod plant;

@@ -215,9 +215,7 @@ struct Node {
 impl Node {
     fn silent_at(&self, phase: u64) -> bool {
         // Send phase 0 is the hello, phase k + 1 the step k.
-        self.silent
-            .iter()
-            .any(|&(a, b)| phase > a && phase <= b)
+        self.silent.iter().any(|&(a, b)| phase > a && phase <= b)
     }
 
     /// Read until the announced datagrams are in (or the deadline passes).
