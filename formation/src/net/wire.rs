@@ -276,6 +276,22 @@ mod tests {
         assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
     }
 
+    /// The example of `formation/docs/wire-format.md`, built independently
+    /// with Python's `struct.pack('<2sBBHHIQ8d', ...)` and `zlib.crc32`.
+    const DOC_EXAMPLE: &str = "464d0101 03000a00 4d000000 207e7500 00000000 \
+        000000000000f83f 00000000000002c0 000000000000c03f 7b14ae47e17a843f \
+        7b14ae47e17a94bf fa7e6abc7493683f 333333333333d33f 9a9999999999a9bf 25a745c5";
+
+    #[test]
+    fn encoding_matches_the_documented_example() {
+        let hex: String = DOC_EXAMPLE.split_whitespace().collect();
+        let want: Vec<u8> = (0..hex.len())
+            .step_by(2)
+            .map(|i| u8::from_str_radix(&hex[i..i + 2], 16).unwrap())
+            .collect();
+        assert_eq!(encode(&sample()).to_vec(), want);
+    }
+
     #[test]
     fn round_trip_is_exact() {
         let m = sample();
