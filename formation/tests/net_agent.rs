@@ -21,12 +21,16 @@ fn law() -> LinearFeedback {
 }
 
 fn agent(id: u16, robots: u16) -> Agent {
+    agent_with(id, robots, PlatoonParams::default())
+}
+
+fn agent_with(id: u16, robots: u16, platoon: PlatoonParams) -> Agent {
     Agent::new(
         id,
         robots,
         Role::Pursuer(Box::new(law())),
         AgentParams::for_sampling_time(DT),
-        PlatoonParams::default(),
+        platoon,
         RobotParams::default(),
     )
 }
@@ -186,7 +190,15 @@ fn silent_front_makes_the_follower_stop_and_it_rejoins() {
 #[test]
 fn back_neighbour_that_lost_us_is_ignored() {
     let (mut ends, _) = InprocTransport::platoon(4);
-    let mut a = agent(2, 4);
+    // K1 = 0.5: the keep-in-the-middle term of eq. 20 weighs the back robot.
+    let mut a = agent_with(
+        2,
+        4,
+        PlatoonParams {
+            k1: 0.5,
+            ..PlatoonParams::default()
+        },
+    );
     let tw = Twist { v: 0.3, omega: 0.0 };
     ends[1]
         .send_to(2, &msg(1, 4, 0, 0.0, Pose::new(0.0, 0.0, 0.0), tw))

@@ -183,7 +183,11 @@ fn silent_front_robot_makes_follower_stop_and_rejoin() {
     const FROM: u64 = 100;
     const TO: u64 = 250;
     const STEPS: usize = 700;
-    let mut cfg = RunConfig::new(sim(8, Scenario::Straight, STEPS), TransportKind::Udp);
+    let mut platoon = sim(8, Scenario::Straight, STEPS);
+    // K1 = 0.5, so that robot 4 would be pulled back by its stopped follower
+    // if it did not drop it as a back neighbour.
+    platoon.platoon.k1 = 0.5;
+    let mut cfg = RunConfig::new(platoon, TransportKind::Udp);
     cfg.silences = vec![Silence {
         robot: 4,
         from_step: FROM,
@@ -269,4 +273,34 @@ fn garbage_flood_changes_nothing() {
     cfg.transport = TransportKind::Inproc;
     let inproc = run(&cfg);
     assert!(same_motion(&quiet.log, &inproc.log));
+}
+
+#[test]
+fn ten_robots_over_udp_with_delay_jitter_duplicates_and_reordering() {
+    for scenario in Scenario::ALL {
+        let steps = (scenario.default_duration() / 0.1).round() as usize;
+        let mut cfg = RunConfig::new(sim(10, scenario, steps), TransportKind::Udp);
+        // 100 ms more latency, up to 100 ms of jitter, 5 % each of loss,
+        // duplicates and held-back datagrams.
+        cfg.faults = FaultConfig {
+            loss: 0.05,
+            delay_ticks: 1,
+            jitter_ticks: 1,
+            duplicate: 0.05,
+            reorder: 0.05,
+            seed: 3,
+            ..FaultConfig::default()
+        };
+        let r = run(&cfg);
+        let m = r.log.messages;
+        assert!(
+            m.stale > 0,
+            "{scenario}: no duplicate or overtaken datagram seen"
+        );
+        assert!(
+            m.mean_age.unwrap() > 0.2,
+            "{scenario}: delay not felt: {m:?}"
+        );
+        assert_within_paper_bounds(&Metrics::from_log(&r.log), &format!("{scenario}, delayed"));
+    }
 }

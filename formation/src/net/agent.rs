@@ -380,10 +380,7 @@ impl Agent {
                 Some((f, a)) => {
                     // One path record per step at the present time (after a gap,
                     // the gap's length: the arc is integrated from v over it).
-                    let since = self
-                        .referenced_at
-                        .map_or(1, |r| tick.saturating_sub(r).max(1))
-                        as f64
+                    let since = self.referenced_at.map_or(1, |r| tick.saturating_sub(r)) as f64
                         * self.params.ts;
                     self.referenced_at = Some(tick);
                     let e = self.referencing.update(
