@@ -10,8 +10,10 @@ use crate::cli::{OutputArgs, PlatoonArgs};
 use crate::controller::{ControllerKind, LinearFeedback, LocalController};
 use crate::error::FormationError;
 use crate::log::MessageStats;
+use crate::report::write_atomic;
 use crate::robot::RobotParams;
 
+use super::agent::AgentStats;
 use super::fault::{FaultConfig, GilbertElliott};
 use super::run::{run_networked, RunConfig, RunError, Silence, TransportKind};
 
@@ -162,8 +164,76 @@ impl RunArgs {
         if !age.is_empty() {
             println!("{age}");
         }
+        let table = format_agent_table(&report.agents);
+        print!("\n{table}");
+        if let Some(dir) = &self.output.out {
+            let path = dir.join(AGENTS_CSV_NAME);
+            write_atomic(&path, format_agent_csv(&report.agents).as_bytes())?;
+            println!("wrote {}", path.display());
+        }
         Ok(())
     }
+}
+
+/// File name of the per-agent message counters inside the output directory.
+pub const AGENTS_CSV_NAME: &str = "messages.csv";
+
+/// Columns of the per-agent counters, in the order of [`agent_row`].
+const AGENT_COLUMNS: [&str; 10] = [
+    "robot",
+    "sent",
+    "received",
+    "rejected",
+    "stale",
+    "fresh_steps",
+    "coasting_steps",
+    "lost_steps",
+    "mean_age_s",
+    "max_age_s",
+];
+
+fn agent_row(j: usize, a: &AgentStats) -> [String; 10] {
+    let (mean, max) = if a.age_count > 0 {
+        (
+            format!("{:.3}", a.age_sum / a.age_count as f64),
+            format!("{:.3}", a.age_max),
+        )
+    } else {
+        ("-".into(), "-".into())
+    };
+    [
+        j.to_string(),
+        a.sent.to_string(),
+        a.received.to_string(),
+        a.rejected.total().to_string(),
+        a.stale.to_string(),
+        a.fresh_steps.to_string(),
+        a.coasting_steps.to_string(),
+        a.lost_steps.to_string(),
+        mean,
+        max,
+    ]
+}
+
+/// Per-agent message counters and how each used its front data, as a table.
+pub fn format_agent_table(agents: &[AgentStats]) -> String {
+    let mut out = String::from("Messages per agent\n");
+    let line =
+        |cells: &[String]| cells.iter().map(|c| format!("{c:>15}")).collect::<String>() + "\n";
+    out += &line(&AGENT_COLUMNS.map(String::from));
+    for (j, a) in agents.iter().enumerate() {
+        out += &line(&agent_row(j, a));
+    }
+    out
+}
+
+/// The same counters as CSV.
+pub fn format_agent_csv(agents: &[AgentStats]) -> String {
+    let mut out = AGENT_COLUMNS.join(",") + "\n";
+    for (j, a) in agents.iter().enumerate() {
+        out += &(agent_row(j, a).join(",") + "\n");
+    }
+    out
 }
 
 /// The line on the age of the neighbour data used, which the tables (with

@@ -104,6 +104,7 @@ impl Plant {
                 command: a.twist,
                 u: a.u,
                 error: if j == 0 { Default::default() } else { e.error },
+                spacing_error: if j == 0 { 0.0 } else { e.front.x },
                 saturated: a.saturated,
                 source: a.source,
             })
