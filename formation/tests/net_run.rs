@@ -3,7 +3,9 @@
 
 use formation::net::agent::Mode;
 use formation::net::fault::{FaultConfig, GilbertElliott};
-use formation::net::run::{run_networked, Flood, RunConfig, RunReport, Silence, TransportKind};
+use formation::net::run::{
+    run_networked, Flood, Pace, RunConfig, RunReport, Silence, TransportKind,
+};
 use formation::{simulate, LinearFeedback, LocalController, Metrics, RunLog, Scenario, SimConfig};
 
 /// Closest approach that still counts as no collision, m: two robots of
@@ -303,4 +305,25 @@ fn ten_robots_over_udp_with_delay_jitter_duplicates_and_reordering() {
         );
         assert_within_paper_bounds(&Metrics::from_log(&r.log), &format!("{scenario}, delayed"));
     }
+}
+
+#[test]
+fn free_running_over_udp_with_20_percent_loss() {
+    // No lock-step: the plant ticks every 5 ms of wall-clock time (20 times
+    // real time) and each agent uses what has arrived by its tick.
+    let mut cfg = RunConfig::new(sim(10, Scenario::Sinusoid, 400), TransportKind::Udp);
+    cfg.pace = Pace::RealTime { speedup: 20.0 };
+    cfg.faults = FaultConfig {
+        loss: 0.2,
+        seed: 5,
+        ..FaultConfig::default()
+    };
+    let started = std::time::Instant::now();
+    let r = run(&cfg);
+    // 400 ticks of 5 ms: the pacing acted.
+    assert!(started.elapsed() >= std::time::Duration::from_millis(1990));
+    let m = r.log.messages;
+    let share = m.dropped as f64 / m.sent as f64;
+    assert!((share - 0.2).abs() < 0.04, "dropped share {share}");
+    assert_within_paper_bounds(&Metrics::from_log(&r.log), "free running, 20 % loss");
 }

@@ -15,7 +15,7 @@ use crate::robot::RobotParams;
 
 use super::agent::AgentStats;
 use super::fault::{FaultConfig, GilbertElliott};
-use super::run::{run_networked, RunConfig, RunError, Silence, TransportKind};
+use super::run::{run_networked, Pace, RunConfig, RunError, Silence, TransportKind};
 
 /// Gain of the reference law `--reference-law`: u = −K e with
 /// K = [[1, 0, 0], [0, 3, 2]] (u_v from x_e; u_ω from y_e and θ_e), the
@@ -65,6 +65,11 @@ pub struct RunArgs {
     /// Age up to which an agent uses (and predicts) a neighbour's last message, s.
     #[arg(long)]
     pub hold_age: Option<f64>,
+    /// Free running at SPEEDUP times real time (1 = real time): agents use
+    /// what has arrived when their tick starts, instead of the reproducible
+    /// lock-step.
+    #[arg(long, value_name = "SPEEDUP")]
+    pub realtime: Option<f64>,
     /// Use the plain linear reference law (u = −K e, K = [[1,0,0],[0,3,2]])
     /// instead of --controller.
     #[arg(long)]
@@ -116,6 +121,14 @@ impl RunArgs {
             .map_err(|e| FormationError::Config(e.to_string()))?;
         let mut config = RunConfig::new(sim, self.transport);
         config.faults = faults;
+        if let Some(speedup) = self.realtime {
+            if !(speedup.is_finite() && speedup > 0.0) {
+                return Err(FormationError::Config(format!(
+                    "--realtime: must be finite and positive, got {speedup}"
+                )));
+            }
+            config.pace = Pace::RealTime { speedup };
+        }
         if let Some(h) = self.hold_age {
             if !(h.is_finite() && h > 0.0) {
                 return Err(FormationError::Config(format!(

@@ -21,6 +21,13 @@
 //! early (a neighbour already in its next send phase) is kept for the next
 //! tick. Anything that does not come from a neighbour's socket is read and
 //! refused as it arrives, whenever that is: garbage cannot change the run.
+//!
+//! # Free running
+//!
+//! With [`Pace::RealTime`] the plant starts tick k at k·dt (scaled) of
+//! wall-clock time and the agents wait for nothing: each uses what its socket
+//! holds when its tick starts. This is the network as it is, timing included,
+//! and so not reproducible from run to run.
 
 use std::collections::BTreeMap;
 use std::net::{Ipv4Addr, SocketAddr, UdpSocket};
@@ -115,6 +122,23 @@ pub struct RunConfig {
     pub flood: Option<Flood>,
     /// How long an agent waits for the datagrams of a tick.
     pub recv_deadline: Duration,
+    /// How the plant paces the ticks.
+    pub pace: Pace,
+}
+
+/// How the plant paces the ticks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pace {
+    /// As fast as the agents go; each agent waits for the datagrams its
+    /// neighbours transmitted (reproducible, see the module docs).
+    LockStep,
+    /// Free running: tick k starts at k·dt / `speedup` of wall-clock time,
+    /// and each agent uses whatever has arrived by then (not reproducible:
+    /// what arrives in time depends on the scheduler).
+    RealTime {
+        /// Simulated seconds per wall-clock second.
+        speedup: f64,
+    },
 }
 
 impl RunConfig {
@@ -129,6 +153,7 @@ impl RunConfig {
             silences: Vec::new(),
             flood: None,
             recv_deadline: Duration::from_secs(2),
+            pace: Pace::LockStep,
         }
     }
 }
@@ -210,6 +235,8 @@ struct Node {
     early: Vec<(RobotId, Vec<u8>)>,
     late: u64,
     deadline: Duration,
+    /// Free running: take neighbour datagrams as they come, wait for none.
+    free: bool,
 }
 
 impl Node {
@@ -220,6 +247,9 @@ impl Node {
 
     /// Read until the announced datagrams are in (or the deadline passes).
     fn gather(&mut self, mut need: BTreeMap<RobotId, u32>) -> Result<(), NetError> {
+        if self.free {
+            need.clear();
+        }
         let early = std::mem::take(&mut self.early);
         for (from, bytes) in early {
             self.take(from, bytes, &mut need);
@@ -261,6 +291,10 @@ impl Node {
     }
 
     fn take(&mut self, from: RobotId, bytes: Vec<u8>, need: &mut BTreeMap<RobotId, u32>) {
+        if self.free {
+            let _ = self.agent.receive(Some(from), &bytes);
+            return;
+        }
         match need.get_mut(&from) {
             Some(c) if *c > 0 => {
                 *c -= 1;
@@ -417,6 +451,13 @@ where
             return Err(RunError::Config(format!("flood: no robot {}", f.target)));
         }
     }
+    if let Pace::RealTime { speedup } = config.pace {
+        if !(speedup.is_finite() && speedup > 0.0) {
+            return Err(RunError::Config(format!(
+                "--realtime: speed-up must be finite and positive, got {speedup}"
+            )));
+        }
+    }
     let robots = n as u16;
     let (ends, sink): (Vec<Box<dyn Transport>>, Option<FloodSink>) = match config.transport {
         TransportKind::Udp => {
@@ -477,6 +518,7 @@ where
             early: Vec::new(),
             late: 0,
             deadline: config.recv_deadline,
+            free: matches!(config.pace, Pace::RealTime { .. }),
         });
     }
 
@@ -519,6 +561,7 @@ where
         };
 
         let sim = config.sim.clone();
+        let sim_pace = config.pace;
         let plant = std::thread::Builder::new()
             .name("plant".into())
             .spawn_scoped(scope, move || -> Result<(RunLog, Vec<Mode>), RunError> {
@@ -539,7 +582,15 @@ where
                     announce(&mut expect, &r);
                 }
                 let mut measured = first;
+                let started = Instant::now();
                 for k in 0..steps {
+                    if let Pace::RealTime { speedup } = sim_pace {
+                        let due = started + Duration::from_secs_f64(k as f64 * sim.dt / speedup);
+                        let now = Instant::now();
+                        if due > now {
+                            std::thread::sleep(due - now);
+                        }
+                    }
                     if k > 0 {
                         measured = plant.measure();
                     }
