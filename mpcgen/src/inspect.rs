@@ -284,7 +284,7 @@ pub fn render_table(r: &LawReport) -> String {
         (
             "control() worst case",
             format!(
-                "{} comparisons, {} multiply-adds, {} additions",
+                "{} comparisons, {} multiply-adds, {} other additions",
                 r.control_worst_case.comparisons,
                 r.control_worst_case.multiply_adds,
                 r.control_worst_case.additions

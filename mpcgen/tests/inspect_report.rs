@@ -365,6 +365,7 @@ fn committed_modules_agree_with_inspect_of_their_laws() {
         let figures = report(&r);
         assert_eq!(json, serde_json::to_value(&figures).unwrap(), "{name}");
         assert_matches_module(&figures, &module, r.float, name);
+        assert_eq!(figures.hyperplanes, distinct_hyperplanes(&r), "{name}");
         checked += 1;
     }
     eprintln!("{checked} committed modules checked");
