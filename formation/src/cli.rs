@@ -7,12 +7,12 @@ use clap::Args;
 
 use crate::controller::ControllerKind;
 use crate::error::FormationError;
-use crate::platoon::PlatoonParams;
+use crate::log::RunLog;
+use crate::platoon::{PlatoonParams, SpeedFeedforward};
 use crate::report::{format_tables, write_outputs};
 use crate::robot::RobotParams;
 use crate::scenario::Scenario;
 use crate::sim::{simulate_with, NoiseParams, PlacementError, SimConfig};
-use crate::log::RunLog;
 
 /// The platoon, its controller and its scenario (shared by every run command).
 #[derive(Debug, Clone, Args)]
@@ -29,9 +29,18 @@ pub struct PlatoonArgs {
     /// Spacing d between robots, m.
     #[arg(long, default_value_t = 1.0)]
     pub spacing: f64,
-    /// K1 of eq. 20, the weight of the keep-in-the-middle term (K2 = 1 − K1).
-    #[arg(long, default_value_t = PlatoonParams::default().k1)]
-    pub k1: f64,
+    /// K1 of eq. 20, the weight of the keep-in-the-middle term (K2 = 1 − K1)
+    /// (default: the controller's, see ControllerKind::platoon_params).
+    #[arg(long)]
+    pub k1: Option<f64>,
+    /// Time constant of the filter on the neighbours' speeds, s (default:
+    /// the controller's).
+    #[arg(long)]
+    pub speed_filter: Option<f64>,
+    /// Speed feedforward: neighbours (the paper's average) or front
+    /// (default: the controller's).
+    #[arg(long, value_parser = parse_feedforward)]
+    pub feedforward: Option<SpeedFeedforward>,
     /// Sampling time, s.
     #[arg(long, default_value_t = 0.1)]
     pub dt: f64,
@@ -56,6 +65,18 @@ pub struct PlatoonArgs {
 }
 
 impl PlatoonArgs {
+    /// The platoon parameters: the controller's tuning
+    /// ([`ControllerKind::platoon_params`]) with the flags given on top.
+    pub fn platoon_params(&self) -> PlatoonParams {
+        let tuned = self.controller.platoon_params(self.spacing);
+        PlatoonParams {
+            k1: self.k1.unwrap_or(tuned.k1),
+            speed_filter: self.speed_filter.unwrap_or(tuned.speed_filter),
+            speed_feedforward: self.feedforward.unwrap_or(tuned.speed_feedforward),
+            ..tuned
+        }
+    }
+
     /// The simulation configuration these arguments describe (validated).
     pub fn sim_config(&self) -> Result<SimConfig, FormationError> {
         let config = SimConfig {
@@ -63,11 +84,7 @@ impl PlatoonArgs {
             scenario: self.scenario,
             dt: self.dt,
             steps: self.steps,
-            platoon: PlatoonParams {
-                spacing: self.spacing,
-                k1: self.k1,
-                ..PlatoonParams::default()
-            },
+            platoon: self.platoon_params(),
             robot: RobotParams::default(),
             noise: NoiseParams {
                 position: self.noise,
@@ -129,6 +146,16 @@ impl SimulateArgs {
 
 fn parse_controller(s: &str) -> Result<ControllerKind, String> {
     s.parse()
+}
+
+fn parse_feedforward(s: &str) -> Result<SpeedFeedforward, String> {
+    match s {
+        "neighbours" => Ok(SpeedFeedforward::Neighbours),
+        "front" => Ok(SpeedFeedforward::Front),
+        _ => Err(format!(
+            "unknown feedforward '{s}' (expected neighbours or front)"
+        )),
+    }
 }
 
 fn parse_scenario(s: &str) -> Result<Scenario, String> {

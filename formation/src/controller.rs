@@ -11,6 +11,7 @@
 use std::fmt;
 use std::str::FromStr;
 
+use crate::platoon::{PlatoonParams, SpeedFeedforward};
 use crate::robot::{RobotParams, Twist};
 use crate::tracking::ErrorState;
 
@@ -66,6 +67,43 @@ impl ControllerKind {
     /// Both kinds, in report order.
     pub const ALL: [ControllerKind; 2] = [ControllerKind::Empc, ControllerKind::Dlqr];
 
+    /// The platoon parameters tuned for this controller at spacing `d`.
+    ///
+    /// Measured on 50 robots without placement errors (peak spacing error,
+    /// eq. 19, of pursuer 1 → pursuer 49; stop-and-go, 230 s):
+    ///
+    /// * Explicit MPC: K1 = 0 and a neighbour-speed filter of τ = 2 s. Its x
+    ///   loop is nearly deadbeat (K_x ≈ 10 1/s, from Q_x/R_v = 2·10⁴), so the
+    ///   one-step-old speed feedforward, unfiltered, amplifies speed ripple
+    ///   up to 2.98 times per robot ([`PlatoonParams::speed_filter`]):
+    ///   τ = 0 gives collisions, τ = 1 s 0.9 → 23 cm, τ = 2 s 1.4 → 13 cm,
+    ///   τ = 4 s 2.0 → 8.8 cm. K1 = 0.5 raises it to 37 cm, and K1 = 1 keeps
+    ///   x_e small only by letting the spacing error drift (21 cm).
+    /// * DLQR: K1 = 0.5 with the front robot's speed as feedforward:
+    ///   1.6 → 2.6 cm (3.9 cm at most along the platoon), against
+    ///   0.9 → 9.6 cm at K1 = 0, and 11 → 2 cm at K1 = 1 (x_e ≤ 2 cm there,
+    ///   but the spacing drifts); with the paper's two-sided speed
+    ///   feedforward at K1 = 1 the platoon oscillates (75 % saturated steps).
+    pub fn platoon_params(self, spacing: f64) -> PlatoonParams {
+        let base = PlatoonParams {
+            spacing,
+            ..PlatoonParams::default()
+        };
+        match self {
+            ControllerKind::Empc => PlatoonParams {
+                k1: 0.0,
+                speed_filter: 2.0,
+                ..base
+            },
+            ControllerKind::Dlqr => PlatoonParams {
+                k1: 0.5,
+                speed_filter: 0.0,
+                speed_feedforward: SpeedFeedforward::Front,
+                ..base
+            },
+        }
+    }
+
     /// The name on the command line and in reports.
     pub fn name(self) -> &'static str {
         match self {
@@ -119,10 +157,10 @@ impl LocalController for LinearFeedback {
         let e = error.to_array();
         let mut saturated = false;
         let mut u = [0.0; 2];
-        for i in 0..2 {
-            let raw = -(self.gain[i][0] * e[0] + self.gain[i][1] * e[1] + self.gain[i][2] * e[2]);
-            u[i] = raw.clamp(-self.limit[i], self.limit[i]);
-            saturated |= u[i] != raw;
+        for ((ui, row), limit) in u.iter_mut().zip(&self.gain).zip(self.limit) {
+            let raw = -(row[0] * e[0] + row[1] * e[1] + row[2] * e[2]);
+            *ui = raw.clamp(-limit, limit);
+            saturated |= *ui != raw;
         }
         let command = apply_error_input(error, feedforward, u);
         let source = if command.v.is_finite() && command.omega.is_finite() {
@@ -139,10 +177,16 @@ impl LocalController for LinearFeedback {
     }
 }
 
+/// Input limits |u_v| ≤ 0.3 m/s, |u_ω| ≤ 1 rad/s of the explicit MPC: the
+/// `constraints` of `specs/unicycle_paper.json` (which the law already
+/// respects; the runtime applies them to its fallback too).
+pub const EMPC_INPUT_LIMITS: [f32; 2] = [0.3, 1.0];
+
 /// A generated explicit law (MPC or DLQR) behind the runtime's
 /// [`runtime::UnicycleController`]: the law evaluates in its own scalar type
 /// (f32 for the shipped specs), with the runtime's input saturation, its
 /// fallback outside the law's box, and the robot's velocity limits.
+#[derive(Clone)]
 pub struct RuntimeController<L>
 where
     L: runtime::ExplicitLaw<3, 2, Real = f32>,
@@ -163,9 +207,12 @@ where
         robot: &RobotParams,
     ) -> Result<Self, crate::FormationError> {
         let limits = twist_limits(robot);
-        let bad = |e: runtime::BoundsError| crate::FormationError::Config(format!("controller limits: {e}"));
+        let bad = |e: runtime::BoundsError| {
+            crate::FormationError::Config(format!("controller limits: {e}"))
+        };
         let input = runtime::Bounds::symmetric(input).map_err(bad)?;
-        let robot = runtime::Bounds::symmetric([limits.v as f32, limits.omega as f32]).map_err(bad)?;
+        let robot =
+            runtime::Bounds::symmetric([limits.v as f32, limits.omega as f32]).map_err(bad)?;
         Ok(Self {
             inner: runtime::UnicycleController::new(law, input, fallback, robot),
         })

@@ -36,10 +36,10 @@ pub use log::{MessageStats, RobotSample, RunLog, RunMeta};
 pub use metrics::{ErrorStats, Metrics, PursuerMetrics, StringStability};
 pub use platoon::{
     neighbour_errors, NeighbourErrors, NeighbourState, PathHistory, PathPoint, PlatoonParams,
-    Referencing,
+    Referencing, SpeedFeedforward,
 };
 pub use report::{format_csv, format_tables, metrics_json, write_outputs, WrittenOutputs};
 pub use robot::{integrate, Pose, RobotParams, Twist, WheelSpeeds};
 pub use scenario::Scenario;
-pub use sim::{simulate, PlatoonObserver, simulate_with, NoiseParams, PlacementError, SimConfig};
+pub use sim::{simulate, simulate_with, NoiseParams, PlacementError, PlatoonObserver, SimConfig};
 pub use tracking::{tracking_error, ErrorState};

@@ -21,6 +21,11 @@ pub struct RobotSample {
     /// The neighbour-referenced error (eq. 18-27) from the true poses (zero
     /// for the leader).
     pub error: ErrorState,
+    /// The keep-distance error (eq. 19: gap to the robot in front along its
+    /// path, minus d) from the true poses, m; 0 for the leader. With K1 > 0
+    /// the controller's x_e mixes it with the keep-in-the-middle term, so
+    /// this is the physical spacing error to report besides x_e.
+    pub spacing_error: f64,
     /// Whether an input, velocity or wheel limit changed the command.
     pub saturated: bool,
     /// Which rule produced the command (the leader's is [`CommandSource::Law`]).

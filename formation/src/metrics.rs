@@ -56,14 +56,18 @@ pub struct PursuerMetrics {
     pub transversal: ErrorStats,
     /// Orientation error θ_e (eq. 27), rad.
     pub orientation: ErrorStats,
+    /// Keep-distance error (eq. 19: gap along the path minus d), m; equal
+    /// to the longitudinal error when K1 = 0.
+    pub spacing: ErrorStats,
 }
 
 /// Does the error grow from robot to robot along the platoon?
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StringStability {
-    /// Per pursuer (robot 1 first): RMS of the position error √(x_e² + y_e²), m.
+    /// Per pursuer (robot 1 first): RMS of the position error
+    /// √(spacing² + y_e²) (spacing error of eq. 19, transversal y_e), m.
     pub rms_position: Vec<f64>,
-    /// Per pursuer: largest position error √(x_e² + y_e²), m.
+    /// Per pursuer: largest position error √(spacing² + y_e²), m.
     pub peak_position: Vec<f64>,
     /// Largest ratio of one pursuer's peak position error to the peak of the
     /// pursuer in front (1 if there is a single pursuer).
@@ -112,6 +116,7 @@ impl Metrics {
                 longitudinal: ErrorStats::of(log.robot(j).map(|s| s.error.x)),
                 transversal: ErrorStats::of(log.robot(j).map(|s| s.error.y)),
                 orientation: ErrorStats::of(log.robot(j).map(|s| s.error.theta)),
+                spacing: ErrorStats::of(log.robot(j).map(|s| s.spacing_error)),
             })
             .collect();
 
@@ -131,12 +136,19 @@ impl Metrics {
         }
         let pursuer_steps = (steps * (n - 1)).max(1) as f64;
 
-        let position = |j: usize| {
-            ErrorStats::of(log.robot(j).map(|s| s.error.x.hypot(s.error.y)))
-        };
+        let position =
+            |j: usize| ErrorStats::of(log.robot(j).map(|s| s.spacing_error.hypot(s.error.y)));
         let pos: Vec<ErrorStats> = (1..n).map(position).collect();
         let peak: Vec<f64> = pos.iter().map(|s| s.max_abs).collect();
-        let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else if a > 0.0 { f64::INFINITY } else { 1.0 };
+        let ratio = |a: f64, b: f64| {
+            if b > 0.0 {
+                a / b
+            } else if a > 0.0 {
+                f64::INFINITY
+            } else {
+                1.0
+            }
+        };
         let max_peak_growth = peak
             .windows(2)
             .map(|w| ratio(w[1], w[0]))

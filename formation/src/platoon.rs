@@ -80,9 +80,28 @@ const MAX_CURVATURE: f64 = 2.0;
 /// the buffer. 1 mm is a thirtieth of one step at cruise speed.
 const MIN_ARC_STEP: f64 = 1e-3;
 
-/// Extra arc length (m) kept in a [`PathHistory`] beyond the spacing, so the
-/// entry just older than the target point is never pruned.
-const HISTORY_MARGIN: f64 = 0.1;
+/// Chord length L (m) over which [`PathHistory::point_behind`] takes the
+/// path's heading and curvature: the heading at s is the mean direction of
+/// the chords P(s−L)→P(s) and P(s)→P(s+L), the curvature their angle over
+/// L. On a circle both are exact (the mean chord direction is the tangent at
+/// P(s)); turns of the robot in front shorter than L (its corrections, and
+/// measurement noise) are averaged out instead of being copied, which
+/// amplified them from robot to robot with the high-gain explicit MPC. 0.5 m
+/// attenuates the sinusoid scenario's 6 m wavelength by about 1 %.
+pub const PATH_CHORD: f64 = 0.5;
+
+/// Extra arc length (m) kept in a [`PathHistory`] beyond the spacing: the
+/// chord behind the target point, plus a record step.
+const HISTORY_MARGIN: f64 = PATH_CHORD + 0.1;
+
+/// Chords shorter than this fraction of [`PATH_CHORD`] (at the newest end of
+/// the record, or where the robot reversed) give no usable direction.
+const MIN_CHORD_FRACTION: f64 = 0.25;
+
+/// Default K1 of eq. 20: 0, keep distance to the robot in front only (eq.
+/// 19 for every pursuer). Per-controller choices, with the measurements
+/// behind them, are in [`crate::ControllerKind::platoon_params`].
+pub const DEFAULT_K1: f64 = 0.0;
 
 /// What a robot knows about one neighbour.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -104,22 +123,55 @@ pub struct PlatoonParams {
     pub lateral_offset: f64,
     /// Heading offset from the robot in front (eq. 27), rad; 0 for a platoon.
     pub heading_offset: f64,
+    /// Time constant τ (s) of the first-order filter on the neighbours'
+    /// reported speeds before they are used as feedforward; 0 for none.
+    ///
+    /// The reported speeds are one step old (they arrive over the network).
+    /// With a one-step-old speed feedforward the transfer from the front
+    /// robot's speed to the follower's, G(z) = (L(z)(z−1)/z + a)/(z − 1 + a)
+    /// with a = K_x·T the loop gain of the x error and L the filter, exceeds
+    /// 1 at some frequency for every τ, so some speed ripple grows along the
+    /// platoon. Its peak over frequency is 2.98 for the explicit MPC's near
+    /// deadbeat a ≈ 0.995 unfiltered and 1.09 with τ = 1 s, while for the
+    /// DLQR's a ≈ 0.095 it is 1.10 unfiltered and only grows with τ; hence
+    /// [`crate::ControllerKind::platoon_params`].
+    pub speed_filter: f64,
+    /// Which neighbours' speeds make the speed feedforward.
+    pub speed_feedforward: SpeedFeedforward,
+}
+
+/// The speed feedforward v_t of a pursuer that has a robot behind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SpeedFeedforward {
+    /// The paper's: v_t = (1 − K1/2)·v_{j−1} + (K1/2)·v_{j+1}, the average of
+    /// the adjacent robots' speeds at K1 = 1, in general the weights of x_e
+    /// (so ẋ_e = v_t − v_p at zero error, the model of eq. 8).
+    Neighbours,
+    /// The robot in front's speed only, whatever K1. The back robot's speed
+    /// arrives one step late like the front one's and closes a second
+    /// delayed loop through it; dropping it measurably damps the platoon
+    /// with K1 > 0 (see [`crate::ControllerKind::platoon_params`]).
+    Front,
 }
 
 impl Default for PlatoonParams {
-    /// d = 1 m as in the paper, K1 = 0.5, and no lateral or heading offsets.
+    /// d = 1 m as in the paper, K1 = 0 (see [`DEFAULT_K1`]), no lateral or
+    /// heading offsets, no speed filter, the paper's speed feedforward.
     fn default() -> Self {
         Self {
             spacing: 1.0,
-            k1: 0.5,
+            k1: DEFAULT_K1,
             lateral_offset: 0.0,
             heading_offset: 0.0,
+            speed_filter: 0.0,
+            speed_feedforward: SpeedFeedforward::Neighbours,
         }
     }
 }
 
 impl PlatoonParams {
-    /// Checks d > 0, 0 ≤ K1 ≤ 1 (so that K2 = 1 − K1 ≥ 0, eq. 21) and finite offsets.
+    /// Checks d > 0, 0 ≤ K1 ≤ 1 (so that K2 = 1 − K1 ≥ 0, eq. 21), finite
+    /// offsets and a finite non-negative speed filter.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.spacing.is_finite() && self.spacing > 0.0) {
             return Err(format!(
@@ -132,6 +184,12 @@ impl PlatoonParams {
         }
         if !(self.lateral_offset.is_finite() && self.heading_offset.is_finite()) {
             return Err("platoon offsets: must be finite".into());
+        }
+        if !(self.speed_filter.is_finite() && self.speed_filter >= 0.0) {
+            return Err(format!(
+                "platoon.speed_filter: must be finite and non-negative, got {}",
+                self.speed_filter
+            ));
         }
         Ok(())
     }
@@ -156,18 +214,29 @@ pub fn path_curvature(t: Twist) -> f64 {
 /// The pose `s` metres further along the arc of curvature `kappa` through
 /// `pose` (backwards for s < 0), with the arc's tangent as heading.
 pub fn shift_along_arc(pose: &Pose, kappa: f64, s: f64) -> Pose {
-    integrate(*pose, Twist { v: 1.0, omega: kappa }, s)
+    integrate(
+        *pose,
+        Twist {
+            v: 1.0,
+            omega: kappa,
+        },
+        s,
+    )
 }
 
-/// One recorded point of a neighbour's path.
+/// One point of a neighbour's path.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PathPoint {
     /// Arc length from the start of the record, m.
     pub s: f64,
-    /// The measured pose.
+    /// The pose: measured position; heading as measured (records) or of the
+    /// path ([`PathHistory::point_behind`]).
     pub pose: Pose,
-    /// The twist reported with it.
+    /// The twist reported with it (interpolated between records).
     pub twist: Twist,
+    /// Curvature of the path there, 1/m ([`path_curvature`] of the twist for
+    /// records; from chords for [`PathHistory::point_behind`]).
+    pub curvature: f64,
 }
 
 /// The recent path of the robot in front: measured poses with the arc length
@@ -189,9 +258,18 @@ impl PathHistory {
     /// `twist.v · dt` along its path in between). Keeps `spacing` plus a
     /// margin of path behind the newest point.
     pub fn push(&mut self, pose: Pose, twist: Twist, dt: f64, spacing: f64) {
-        let ds = if twist.v.is_finite() && dt.is_finite() { twist.v * dt } else { 0.0 };
+        let ds = if twist.v.is_finite() && dt.is_finite() {
+            twist.v * dt
+        } else {
+            0.0
+        };
         let Some(last) = self.points.back().copied() else {
-            self.points.push_back(PathPoint { s: 0.0, pose, twist });
+            self.points.push_back(PathPoint {
+                s: 0.0,
+                pose,
+                twist,
+                curvature: path_curvature(twist),
+            });
             return;
         };
         let s = last.s + ds;
@@ -199,7 +277,12 @@ impl PathHistory {
         while self.points.len() > 1 && self.points.back().is_some_and(|p| p.s > s) {
             self.points.pop_back();
         }
-        let newest = PathPoint { s, pose, twist };
+        let newest = PathPoint {
+            s,
+            pose,
+            twist,
+            curvature: path_curvature(twist),
+        };
         let several = self.points.len() > 1;
         match self.points.back_mut() {
             Some(b) if (s - b.s).abs() < MIN_ARC_STEP && several => {
@@ -229,38 +312,110 @@ impl PathHistory {
         self.points.back()
     }
 
-    /// The point `d` metres behind the newest one along the recorded path
-    /// (interpolated between records); before the record is that long, the
-    /// path is extended straight back from its oldest pose (the robots start
-    /// on a line).
-    pub fn point_behind(&self, d: f64) -> Option<PathPoint> {
-        let newest = *self.points.back()?;
-        let s = newest.s - d;
+    /// The position at arc length `s`, interpolated between records;
+    /// straight on from the ends of the record outside it.
+    fn position_at(&self, s: f64) -> Option<(f64, f64)> {
         let oldest = *self.points.front()?;
+        let newest = *self.points.back()?;
+        let along = |p: &PathPoint, ds: f64| {
+            let q = shift_along_arc(&p.pose, 0.0, ds);
+            (q.x, q.y)
+        };
         if s <= oldest.s {
-            return Some(PathPoint {
-                s,
-                pose: shift_along_arc(&oldest.pose, 0.0, s - oldest.s),
-                twist: oldest.twist,
-            });
+            return Some(along(&oldest, s - oldest.s));
+        }
+        if s >= newest.s {
+            return Some(along(&newest, s - newest.s));
         }
         // First point with arc length ≥ s (s > oldest.s, so i ≥ 1).
         let i = self.points.partition_point(|p| p.s < s);
         let (a, b) = (self.points[i - 1], self.points[i]);
-        let w = if b.s > a.s { (s - a.s) / (b.s - a.s) } else { 1.0 };
-        let lerp = |x: f64, y: f64| x + w * (y - x);
+        let w = if b.s > a.s {
+            (s - a.s) / (b.s - a.s)
+        } else {
+            1.0
+        };
+        Some((
+            a.pose.x + w * (b.pose.x - a.pose.x),
+            a.pose.y + w * (b.pose.y - a.pose.y),
+        ))
+    }
+
+    /// The twist at arc length `s`, interpolated between records.
+    fn twist_at(&self, s: f64) -> Option<Twist> {
+        let oldest = *self.points.front()?;
+        if s <= oldest.s {
+            return Some(oldest.twist);
+        }
+        let i = self.points.partition_point(|p| p.s < s);
+        let Some(&b) = self.points.get(i) else {
+            return self.points.back().map(|p| p.twist);
+        };
+        let a = self.points[i - 1];
+        let w = if b.s > a.s {
+            (s - a.s) / (b.s - a.s)
+        } else {
+            1.0
+        };
+        Some(Twist {
+            v: a.twist.v + w * (b.twist.v - a.twist.v),
+            omega: a.twist.omega + w * (b.twist.omega - a.twist.omega),
+        })
+    }
+
+    /// The point `d` metres behind the newest one along the recorded path:
+    /// the position interpolated between records, the heading and curvature
+    /// of the path from chords of length [`PATH_CHORD`] (falling back to the
+    /// recorded heading and reported twist where a chord is too short).
+    /// Before the record is that long, the path is extended straight back
+    /// from its oldest pose (the robots start on a line).
+    pub fn point_behind(&self, d: f64) -> Option<PathPoint> {
+        let newest = *self.points.back()?;
+        let s = newest.s - d;
+        let (x, y) = self.position_at(s)?;
+        let twist = self.twist_at(s)?;
+        let fallback = self.recorded_heading(s)?;
+        let l = PATH_CHORD;
+        let back = self.position_at(s - l)?;
+        let ahead_len = l.min(newest.s - s);
+        let ahead = self.position_at(s + ahead_len)?;
+        let chord = |from: (f64, f64), to: (f64, f64)| {
+            let (dx, dy) = (to.0 - from.0, to.1 - from.1);
+            (dx.hypot(dy) >= MIN_CHORD_FRACTION * l).then(|| dy.atan2(dx))
+        };
+        let (theta, curvature) = match (chord(back, (x, y)), chord((x, y), ahead)) {
+            (Some(t1), Some(t2)) => {
+                let turn = wrap_angle(t2 - t1);
+                (t1 + 0.5 * turn, turn / (0.5 * (l + ahead_len)))
+            }
+            (Some(t1), None) => (t1, path_curvature(twist)),
+            _ => (fallback, path_curvature(twist)),
+        };
         Some(PathPoint {
             s,
-            pose: Pose {
-                x: lerp(a.pose.x, b.pose.x),
-                y: lerp(a.pose.y, b.pose.y),
-                theta: a.pose.theta + w * wrap_angle(b.pose.theta - a.pose.theta),
-            },
-            twist: Twist {
-                v: lerp(a.twist.v, b.twist.v),
-                omega: lerp(a.twist.omega, b.twist.omega),
-            },
+            pose: Pose { x, y, theta },
+            twist,
+            curvature: curvature.clamp(-MAX_CURVATURE, MAX_CURVATURE),
         })
+    }
+
+    /// The recorded (measured) heading at arc length `s`, interpolated.
+    fn recorded_heading(&self, s: f64) -> Option<f64> {
+        let oldest = *self.points.front()?;
+        if s <= oldest.s {
+            return Some(oldest.pose.theta);
+        }
+        let i = self.points.partition_point(|p| p.s < s);
+        let Some(&b) = self.points.get(i) else {
+            return self.points.back().map(|p| p.pose.theta);
+        };
+        let a = self.points[i - 1];
+        let w = if b.s > a.s {
+            (s - a.s) / (b.s - a.s)
+        } else {
+            1.0
+        };
+        Some(a.pose.theta + w * wrap_angle(b.pose.theta - a.pose.theta))
     }
 }
 
@@ -278,6 +433,31 @@ pub struct NeighbourErrors {
     pub feedforward: Twist,
 }
 
+/// The arc length from the robot behind (at `back`) to the robot at `me`
+/// along a path of curvature `kappa` through both: the chord c between the
+/// positions turned into the arc 2·asin(cκ/2)/κ (exact on a circle, c on a
+/// line), negative when the robot behind is ahead of `me` in `me`'s frame.
+/// Only positions are used, so the heading swings of the robot behind (its
+/// corrections, its measurement noise) do not enter.
+pub fn gap_behind(me: &Pose, back: &Pose, kappa: f64) -> f64 {
+    let chord = me.distance(back);
+    let half = 0.5 * chord * kappa.abs();
+    let arc = if half < 1e-6 {
+        chord
+    } else if half < 1.0 {
+        2.0 * half.asin() / kappa.abs()
+    } else {
+        // Chord longer than the circle's diameter: not on one arc.
+        chord
+    };
+    let ahead = tracking_error(back, me).x > 0.0;
+    if ahead {
+        -arc
+    } else {
+        arc
+    }
+}
+
 /// The neighbour-referenced errors of the robot at `me` (its measured pose)
 /// given its front target `target` (from [`PathHistory::point_behind`]), the
 /// robot in front `front` as last heard and the robot behind `back` (None
@@ -290,16 +470,19 @@ pub fn neighbour_errors(
     params: &PlatoonParams,
 ) -> NeighbourErrors {
     let d = params.spacing;
-    let kappa = path_curvature(target.twist);
+    let kappa = target.curvature;
     let e_f = tracking_error(&target.pose, me);
     let (x_e, back_x, v_t) = match back {
         Some(b) => {
-            let back_target = shift_along_arc(&b.pose, kappa, d);
-            let x_b = tracking_error(&back_target, me).x;
+            let x_b = d - gap_behind(me, &b.pose, kappa);
             let k1 = params.k1;
             let k2 = 1.0 - k1;
             let x_e = k1 * 0.5 * (e_f.x + x_b) + k2 * e_f.x;
-            let v_t = (1.0 - 0.5 * k1) * front.twist.v + 0.5 * k1 * b.twist.v;
+            let w = match params.speed_feedforward {
+                SpeedFeedforward::Neighbours => 0.5 * k1,
+                SpeedFeedforward::Front => 0.0,
+            };
+            let v_t = (1.0 - w) * front.twist.v + w * b.twist.v;
             (x_e, Some(x_b), v_t)
         }
         None => (e_f.x, None, front.twist.v),
@@ -324,6 +507,9 @@ pub fn neighbour_errors(
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Referencing {
     history: PathHistory,
+    /// Low-pass filtered speeds of the robot in front and behind.
+    front_v: Option<f64>,
+    back_v: Option<f64>,
 }
 
 impl Referencing {
@@ -342,12 +528,35 @@ impl Referencing {
         dt: f64,
         params: &PlatoonParams,
     ) -> NeighbourErrors {
-        self.history.push(front.pose, front.twist, dt, params.spacing);
-        let target = self.history.point_behind(params.spacing).unwrap_or(PathPoint {
-            s: 0.0,
-            pose: shift_along_arc(&front.pose, 0.0, -params.spacing),
-            twist: front.twist,
+        self.history
+            .push(front.pose, front.twist, dt, params.spacing);
+        let tau = params.speed_filter;
+        let alpha = if tau > 0.0 { dt / (tau + dt) } else { 1.0 };
+        let filter = |state: &mut Option<f64>, v: f64| -> f64 {
+            let f = match *state {
+                Some(prev) if v.is_finite() => prev + alpha * (v - prev),
+                _ => v,
+            };
+            *state = Some(f);
+            f
+        };
+        let mut front = *front;
+        front.twist.v = filter(&mut self.front_v, front.twist.v);
+        let back = back.map(|b| {
+            let mut b = *b;
+            b.twist.v = filter(&mut self.back_v, b.twist.v);
+            b
         });
+        let (front, back) = (&front, back.as_ref());
+        let target = self
+            .history
+            .point_behind(params.spacing)
+            .unwrap_or(PathPoint {
+                s: 0.0,
+                pose: shift_along_arc(&front.pose, 0.0, -params.spacing),
+                twist: front.twist,
+                curvature: 0.0,
+            });
         neighbour_errors(me, &target, front, back, params)
     }
 

@@ -35,6 +35,11 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), FormationError> 
     })
 }
 
+/// Picks one error signal's statistics from a pursuer's metrics.
+type PickStats = fn(&PursuerMetrics) -> ErrorStats;
+/// Picks one statistic.
+type PickValue = fn(&ErrorStats) -> f64;
+
 /// The three tables of the paper (longitudinal, transversal, orientation
 /// error; rows average, maximum absolute, mean square; one column per
 /// pursuer), followed by the collision, saturation and string-stability lines.
@@ -45,10 +50,11 @@ pub fn format_tables(m: &Metrics) -> String {
         "controller {}, scenario {}, {} robots, {} steps of {} s, d = {} m",
         m.controller, m.scenario, m.robots, m.steps, m.dt, m.spacing
     );
-    let tables: [(&str, &str, fn(&PursuerMetrics) -> ErrorStats); 3] = [
+    let tables: [(&str, &str, PickStats); 4] = [
         ("Longitudinal error", "m", |p| p.longitudinal),
         ("Transversal error", "m", |p| p.transversal),
         ("Orientation error", "rad", |p| p.orientation),
+        ("Spacing error (eq. 19)", "m", |p| p.spacing),
     ];
     for (title, unit, pick) in tables {
         let _ = writeln!(out, "\n{title} ({unit})");
@@ -57,7 +63,7 @@ pub fn format_tables(m: &Metrics) -> String {
             let _ = write!(out, "{:>12}", format!("pursuer {}", p.robot));
         }
         let _ = writeln!(out);
-        let rows: [(&str, fn(&ErrorStats) -> f64); 3] = [
+        let rows: [(&str, PickValue); 3] = [
             ("Average error", |s| s.mean),
             ("Maximum absolute error", |s| s.max_abs),
             ("Mean square error", |s| s.mse),
@@ -96,14 +102,14 @@ pub fn format_tables(m: &Metrics) -> String {
 /// input, errors, saturation and the command's source.
 pub fn format_csv(log: &RunLog) -> String {
     let mut out = String::from(
-        "step,t,robot,x,y,theta,v,omega,u_v,u_omega,x_e,y_e,theta_e,saturated,source\n",
+        "step,t,robot,x,y,theta,v,omega,u_v,u_omega,x_e,y_e,theta_e,spacing_error,saturated,source\n",
     );
     for k in 0..log.steps() {
         let t = log.times()[k];
         for (j, s) in log.step(k).iter().enumerate() {
             let _ = writeln!(
                 out,
-                "{k},{t},{j},{},{},{},{},{},{},{},{},{},{},{},{:?}",
+                "{k},{t},{j},{},{},{},{},{},{},{},{},{},{},{},{},{:?}",
                 s.pose.x,
                 s.pose.y,
                 s.pose.theta,
@@ -114,6 +120,7 @@ pub fn format_csv(log: &RunLog) -> String {
                 s.error.x,
                 s.error.y,
                 s.error.theta,
+                s.spacing_error,
                 u8::from(s.saturated),
                 s.source
             );

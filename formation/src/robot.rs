@@ -88,7 +88,9 @@ impl RobotParams {
             ("max_wheel_speed", self.max_wheel_speed),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(format!("robot.{name}: must be finite and positive, got {v}"));
+                return Err(format!(
+                    "robot.{name}: must be finite and positive, got {v}"
+                ));
             }
         }
         Ok(())
@@ -160,7 +162,10 @@ pub fn integrate(pose: Pose, twist: Twist, dt: f64) -> Pose {
         let d2 = dtheta * dtheta;
         (ds * (1.0 - d2 / 6.0), ds * dtheta * (0.5 - d2 / 24.0))
     } else {
-        (ds * dtheta.sin() / dtheta, ds * (1.0 - dtheta.cos()) / dtheta)
+        (
+            ds * dtheta.sin() / dtheta,
+            ds * (1.0 - dtheta.cos()) / dtheta,
+        )
     };
     Pose {
         x: pose.x + along * c0 - across * s0,

@@ -144,7 +144,10 @@ impl FromStr for Scenario {
             .find(|sc| sc.name() == s)
             .ok_or_else(|| {
                 let names: Vec<_> = Scenario::ALL.iter().map(|s| s.name()).collect();
-                format!("unknown scenario '{s}' (expected one of: {})", names.join(", "))
+                format!(
+                    "unknown scenario '{s}' (expected one of: {})",
+                    names.join(", ")
+                )
             })
     }
 }

@@ -97,6 +97,17 @@ impl Default for SimConfig {
 }
 
 impl SimConfig {
+    /// The default run of `robots` robots on `scenario` with the platoon
+    /// parameters tuned for `kind` ([`ControllerKind::platoon_params`], d = 1 m).
+    pub fn tuned(kind: ControllerKind, robots: usize, scenario: Scenario) -> Self {
+        Self {
+            robots,
+            scenario,
+            platoon: kind.platoon_params(1.0),
+            ..Self::default()
+        }
+    }
+
     /// Checks every parameter; the message names the offending one.
     pub fn validate(&self) -> Result<(), FormationError> {
         let bad = |m: String| Err(FormationError::Config(m));
@@ -269,6 +280,7 @@ where
             command: lead,
             u: [0.0; 2],
             error: Default::default(),
+            spacing_error: 0.0,
             saturated: lead_sat,
             source: CommandSource::Law,
         });
@@ -284,16 +296,13 @@ where
             let seen = refs[j - 1].update(&measured[j], &front, back.as_ref(), dt, &config.platoon);
             let out = controllers[j - 1].control(&seen.error, seen.feedforward);
             let (command, wheel_sat) = config.robot.saturate(out.command);
-            let error = if noisy {
-                true_errors[j].error
-            } else {
-                seen.error
-            };
+            let truth = if noisy { true_errors[j] } else { seen };
             row.push(RobotSample {
                 pose: poses[j],
                 command,
                 u: out.u,
-                error,
+                error: truth.error,
+                spacing_error: truth.front.x,
                 saturated: out.saturated || wheel_sat,
                 source: out.source,
             });
@@ -307,10 +316,11 @@ where
     Ok(log)
 }
 
-/// [`simulate`] with the generated controller of `kind` for every pursuer.
+/// [`simulate`] with the generated controller of `kind` for every pursuer
+/// ([`GeneratedController`]).
 pub fn simulate_with(config: &SimConfig, kind: ControllerKind) -> Result<RunLog, FormationError> {
-    let _ = kind;
+    let _ = (config, kind);
     Err(FormationError::Config(
-        "generated controllers are not wired yet".into(),
+        "generated controllers are not wired yet (runtime impls pending)".into(),
     ))
 }

@@ -30,9 +30,15 @@ fn wheel_speeds_to_twist_eq_3_4() {
         left: 6.0,
         right: 10.0,
     });
-    assert!(close(t.v, 0.4, EXACT) && close(t.omega, 0.5, EXACT), "{t:?}");
+    assert!(
+        close(t.v, 0.4, EXACT) && close(t.omega, 0.5, EXACT),
+        "{t:?}"
+    );
     let w = p.wheel_speeds(t);
-    assert!(close(w.left, 6.0, EXACT) && close(w.right, 10.0, EXACT), "{w:?}");
+    assert!(
+        close(w.left, 6.0, EXACT) && close(w.right, 10.0, EXACT),
+        "{w:?}"
+    );
 }
 
 #[test]
@@ -45,7 +51,10 @@ fn wheel_limit_scales_both_wheels_and_keeps_curvature() {
     // Ω_r = (v + bω)/r = (0.4 + 0.1)/0.05 = 10 → scale 1/2.
     let (t, sat) = p.saturate(Twist { v: 0.4, omega: 0.5 });
     assert!(sat);
-    assert!(close(t.v, 0.2, EXACT) && close(t.omega, 0.25, EXACT), "{t:?}");
+    assert!(
+        close(t.v, 0.2, EXACT) && close(t.omega, 0.25, EXACT),
+        "{t:?}"
+    );
     let (t, sat) = p.saturate(Twist { v: 0.1, omega: 0.1 });
     assert!(!sat && t == Twist { v: 0.1, omega: 0.1 });
 }
@@ -65,11 +74,21 @@ fn exact_step_quarter_circle_and_straight_line() {
     assert!(close(p.x, 1.0, EXACT) && close(p.y, 1.0, EXACT), "{p:?}");
     assert!(close(p.theta, FRAC_PI_2, EXACT));
     // Straight: heading 3π/4, 2 m.
-    let p = integrate(Pose::new(1.0, 1.0, 0.75 * PI), Twist { v: 2.0, omega: 0.0 }, 1.0);
+    let p = integrate(
+        Pose::new(1.0, 1.0, 0.75 * PI),
+        Twist { v: 2.0, omega: 0.0 },
+        1.0,
+    );
     let h = 2.0_f64.sqrt();
-    assert!(close(p.x, 1.0 - h, EXACT) && close(p.y, 1.0 + h, EXACT), "{p:?}");
+    assert!(
+        close(p.x, 1.0 - h, EXACT) && close(p.y, 1.0 + h, EXACT),
+        "{p:?}"
+    );
     // Backwards in time returns to the start.
-    let tw = Twist { v: 0.3, omega: -0.7 };
+    let tw = Twist {
+        v: 0.3,
+        omega: -0.7,
+    };
     let start = Pose::new(0.2, -0.4, 1.0);
     let back = integrate(integrate(start, tw, 2.0), tw, -2.0);
     assert!(close(back.x, start.x, EXACT) && close(back.y, start.y, EXACT));
@@ -97,7 +116,10 @@ fn error_rate_eq_8_matches_the_motion() {
     let target0 = Pose::new(2.0, 1.0, 0.4);
     let pursuer0 = Pose::new(0.5, -0.3, -0.2);
     let tt = Twist { v: 0.3, omega: 0.2 };
-    let tp = Twist { v: 0.5, omega: -0.6 };
+    let tp = Twist {
+        v: 0.5,
+        omega: -0.6,
+    };
     let at = |t: f64| -> ErrorState {
         tracking_error(&integrate(target0, tt, t), &integrate(pursuer0, tp, t))
     };

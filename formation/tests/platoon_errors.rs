@@ -1,12 +1,15 @@
 //! Neighbour-referenced errors (eq. 18-27) and the feedforward against
 //! hand-derived cases, and the 2-D reading on a circle.
 
-use formation::platoon::{PathHistory, Referencing};
+use formation::platoon::{PathHistory, Referencing, PATH_CHORD};
 use formation::robot::integrate;
-use formation::{NeighbourState, PlatoonParams, Pose, Twist};
+use formation::{NeighbourState, PlatoonParams, Pose, SpeedFeedforward, Twist};
 
 /// Round-off allowance for the straight-line cases (sums of a few O(1) terms).
 const EXACT: f64 = 1e-12;
+/// Relative error of the chord curvature (eq. of [`PATH_CHORD`]) from the
+/// linearly interpolated record: the sagitta relative to the chord, ~1e-4.
+const CHORD_CURVATURE_TOL: f64 = 1e-3;
 /// Sagitta of one 3 cm record step on a 4 m circle, 0.03²/(8·4) ≈ 3e-5 m:
 /// the error of interpolating the recorded path linearly between records.
 const CHORD_TOL: f64 = 1e-4;
@@ -32,18 +35,22 @@ fn straight_history(end: Pose, v: f64) -> Referencing {
 
 #[test]
 fn straight_platoon_with_known_offsets() {
-    // Front robot j−1 at (5, 0), robot j at (3.9, 0.05), robot j+1 at (3.1, −0.02),
-    // all heading +x; d = 1, K1 = 0.5 (K2 = 0.5).
+    // Front robot j−1 at (5, 0), robot j at (3.9, 0.05), robot j+1 at (3.1, 0.05),
+    // all heading +x; d = 1, K1 = 0.5 (K2 = 0.5), the paper's speed feedforward.
     let front = NeighbourState {
         pose: Pose::new(5.0, 0.0, 0.0),
         twist: Twist { v: 0.3, omega: 0.0 },
     };
     let back = NeighbourState {
-        pose: Pose::new(3.1, -0.02, 0.0),
+        pose: Pose::new(3.1, 0.05, 0.0),
         twist: Twist { v: 0.2, omega: 0.0 },
     };
     let me = Pose::new(3.9, 0.05, 0.0);
-    let params = PlatoonParams::default();
+    let params = PlatoonParams {
+        k1: 0.5,
+        speed_feedforward: SpeedFeedforward::Neighbours,
+        ..PlatoonParams::default()
+    };
     let mut r = straight_history(front.pose, 0.3);
     let e = r.update(&me, &front, Some(&back), 0.0, &params);
     // eq. 19 (sign of eq. 9): (x_{j−1} − x_j) − d = 1.1 − 1 = 0.1.
@@ -58,16 +65,30 @@ fn straight_platoon_with_known_offsets() {
     assert!(close(e.feedforward.v, 0.275, EXACT) && close(e.feedforward.omega, 0.0, EXACT));
 
     // K1 = 1: pure keep-in-the-middle, and the paper's average speed.
-    let k1 = PlatoonParams {
-        k1: 1.0,
-        ..params
-    };
+    let k1 = PlatoonParams { k1: 1.0, ..params };
     let e = r.update(&me, &front, Some(&back), 0.0, &k1);
     assert!(close(e.error.x, 0.15, EXACT) && close(e.feedforward.v, 0.25, EXACT));
+
+    // The front robot's speed only as feedforward.
+    let front_only = PlatoonParams {
+        speed_feedforward: SpeedFeedforward::Front,
+        ..params
+    };
+    let e = r.update(&me, &front, Some(&back), 0.0, &front_only);
+    assert!(close(e.error.x, 0.125, EXACT) && close(e.feedforward.v, 0.3, EXACT));
 
     // The last robot (no one behind): eq. 19/23, x_e = x_f, v_t = v_{j−1}.
     let e = r.update(&me, &front, None, 0.0, &params);
     assert!(close(e.error.x, 0.1, EXACT) && close(e.feedforward.v, 0.3, EXACT));
+
+    // The gap behind is an arc length along the path: a robot behind that is
+    // offset sideways by 0.3 m at 0.4 m along x is 0.5 m behind.
+    let aside = NeighbourState {
+        pose: Pose::new(3.5, 0.35, 0.0),
+        ..back
+    };
+    let e = r.update(&me, &front, Some(&aside), 0.0, &params);
+    assert!(close(e.back_x.unwrap(), 0.5, EXACT), "{e:?}");
 }
 
 #[test]
@@ -146,7 +167,11 @@ fn a_platoon_on_a_circle_has_zero_error_and_exact_feedforward() {
     assert!(e.error.y.abs() < CHORD_TOL, "{e:?}");
     assert!(e.error.theta.abs() < CHORD_TOL, "{e:?}");
     assert!(close(e.feedforward.v, v, EXACT));
-    assert!(close(e.feedforward.omega, v / radius, EXACT));
+    assert!(close(
+        e.feedforward.omega,
+        v / radius,
+        v / radius * CHORD_CURVATURE_TOL
+    ));
     // The straight-heading reading would have put the target outside the
     // circle: its lateral offset ≈ d²/(2R) = 12.5 cm, which this one avoids.
 }
@@ -162,7 +187,12 @@ fn history_interpolates_and_does_not_grow_while_standing() {
     let p = h.point_behind(1.0).unwrap();
     assert!(close(p.pose.x, 1.97, 1e-9), "{p:?}");
     let len = h.len();
-    assert!(len < 45, "history keeps ~d/step + margin points, got {len}");
+    // d + chord + margin behind the newest point, 3 cm per record, plus ends.
+    let bound = ((1.0 + PATH_CHORD + 0.1) / 0.03).ceil() as usize + 3;
+    assert!(
+        len <= bound,
+        "history keeps (d + chord + margin)/step points, got {len} > {bound}"
+    );
     let stand = Twist { v: 0.0, omega: 0.0 };
     for _ in 0..1000 {
         h.push(Pose::new(2.97, 0.0, 0.0), stand, 0.1, 1.0);
@@ -171,7 +201,12 @@ fn history_interpolates_and_does_not_grow_while_standing() {
     assert!(close(h.point_behind(1.0).unwrap().pose.x, 1.97, 1e-9));
     // Before the record covers d, the path is extended straight back.
     let mut short = PathHistory::new();
-    short.push(Pose::new(1.0, 2.0, std::f64::consts::FRAC_PI_2), twist, 0.1, 1.0);
+    short.push(
+        Pose::new(1.0, 2.0, std::f64::consts::FRAC_PI_2),
+        twist,
+        0.1,
+        1.0,
+    );
     let p = short.point_behind(1.0).unwrap();
     assert!(close(p.pose.x, 1.0, EXACT) && close(p.pose.y, 1.0, EXACT));
 }
