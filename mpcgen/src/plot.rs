@@ -164,7 +164,7 @@ fn axes(law: &ExplicitLaw, slice: &Slice, names: &[String], what: &str) -> plott
     let title = if fixed.is_empty() {
         format!("{}: {what}", law.provenance.name)
     } else {
-        format!("{}: {what}, {}", law.provenance.name, fixed.join(", "))
+        format!("{}, {}: {what}", law.provenance.name, fixed.join(", "))
     };
     let (x_range, y_range) = slice.window;
     plotting::Axes {
@@ -178,19 +178,32 @@ fn axes(law: &ExplicitLaw, slice: &Slice, names: &[String], what: &str) -> plott
 
 /// The partition slice as SVG: one filled polygon per region meeting the
 /// slice, coloured by law; `names` label the state coordinates (one each).
+///
+/// Colours are numbered over the laws present on the slice (in law order),
+/// so a slice with up to [`plotting::PALETTE_LEN`] laws shows each law in a
+/// colour of its own even when the whole law has more.
 pub fn partition_slice_svg(
     law: &ExplicitLaw,
     slice: &Slice,
     names: &[String],
 ) -> Result<String, plotting::PlotError> {
-    let polygons: Vec<plotting::FilledPolygon> = slice_polygons(law, slice)
+    let pieces = slice_polygons(law, slice);
+    let mut present: Vec<usize> = pieces.iter().map(|p| p.law).collect();
+    present.sort_unstable();
+    present.dedup();
+    let polygons: Vec<plotting::FilledPolygon> = pieces
         .into_iter()
         .map(|p| plotting::FilledPolygon {
+            colour: present.binary_search(&p.law).unwrap_or(p.law),
             vertices: p.vertices,
-            colour: p.law,
         })
         .collect();
-    let what = format!("{} regions, {} laws", law.regions.len(), law.laws.len());
+    let what = format!(
+        "{} regions, {} of {} laws",
+        polygons.len(),
+        present.len(),
+        law.laws.len()
+    );
     plotting::partition_svg(&axes(law, slice, names, &what), &polygons)
 }
 

@@ -14,7 +14,7 @@ pub(crate) const HEIGHT: u32 = 600;
 /// Blank border around the chart, pixels.
 const MARGIN: u32 = 15;
 /// Caption font size, pixels.
-const CAPTION_SIZE: u32 = 28;
+const CAPTION_SIZE: u32 = 26;
 /// Axis-description font size, pixels.
 pub(crate) const LABEL_SIZE: u32 = 20;
 /// Tick-label font size, pixels.
