@@ -161,3 +161,44 @@ fn parse_feedforward(s: &str) -> Result<SpeedFeedforward, String> {
 fn parse_scenario(s: &str) -> Result<Scenario, String> {
     s.parse()
 }
+
+/// `formation paper`: the paper's layout (leader + 2 pursuers, d = 1 m) for
+/// both controllers, as Markdown tables next to the paper's Tables 1-6.
+#[derive(Debug, Clone, Args)]
+pub struct PaperArgs {
+    /// Scenarios to run (repeatable; default: all).
+    #[arg(long, value_parser = parse_scenario)]
+    pub scenario: Vec<Scenario>,
+    /// Seed of the placement errors.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+impl PaperArgs {
+    /// Runs each controller on each scenario and prints the comparison.
+    pub fn execute(&self) -> Result<(), FormationError> {
+        let scenarios = if self.scenario.is_empty() {
+            Scenario::ALL.to_vec()
+        } else {
+            self.scenario.clone()
+        };
+        for kind in ControllerKind::ALL {
+            for &scenario in &scenarios {
+                let config = SimConfig {
+                    seed: self.seed,
+                    ..SimConfig::tuned(kind, 3, scenario)
+                };
+                let log = simulate_with(&config, kind)?;
+                let m = crate::Metrics::from_log(&log);
+                print!("{}", crate::paper::comparison_markdown(kind, &m));
+                if let Some((won, total)) = crate::paper::count_beaten(kind, &m) {
+                    println!(
+                        "\n{}/{}: {won} of {total} figures beat the paper's.",
+                        kind, scenario
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+}

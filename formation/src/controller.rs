@@ -246,3 +246,50 @@ where
         }
     }
 }
+/// The local controller of a [`ControllerKind`]: the generated module behind
+/// the runtime, with the DLQR gain (eq. 15, read back from
+/// `generated::unicycle_dlqr` by [`runtime::linear_gain`]) as the saturated
+/// linear fallback outside the law's box.
+#[derive(Clone)]
+pub enum GeneratedController {
+    /// `generated::unicycle_paper` (explicit MPC, eq. 30-31).
+    Empc(RuntimeController<generated::unicycle_paper::Law>),
+    /// `generated::unicycle_dlqr` (DLQR, eq. 28-29), unbounded input; the
+    /// robot's limits still apply.
+    Dlqr(RuntimeController<generated::unicycle_dlqr::Law>),
+}
+
+impl GeneratedController {
+    /// The controller of `kind` for a robot with `robot`'s limits.
+    pub fn new(kind: ControllerKind, robot: &RobotParams) -> Result<Self, crate::FormationError> {
+        let gain = runtime::linear_gain(&generated::unicycle_dlqr::Law).ok_or_else(|| {
+            crate::FormationError::Config(
+                "generated::unicycle_dlqr is not a one-region linear law u = -K x".into(),
+            )
+        })?;
+        let fallback = runtime::Fallback::Linear { gain };
+        Ok(match kind {
+            ControllerKind::Empc => GeneratedController::Empc(RuntimeController::new(
+                generated::unicycle_paper::Law,
+                EMPC_INPUT_LIMITS,
+                fallback,
+                robot,
+            )?),
+            ControllerKind::Dlqr => GeneratedController::Dlqr(RuntimeController::new(
+                generated::unicycle_dlqr::Law,
+                [f32::INFINITY; 2],
+                fallback,
+                robot,
+            )?),
+        })
+    }
+}
+
+impl LocalController for GeneratedController {
+    fn control(&mut self, error: &ErrorState, feedforward: Twist) -> ControlOutput {
+        match self {
+            GeneratedController::Empc(c) => c.control(error, feedforward),
+            GeneratedController::Dlqr(c) => c.control(error, feedforward),
+        }
+    }
+}

@@ -10,6 +10,7 @@
 //!   30-31, both generated) through the `runtime` crate.
 //! * [`scenario`]: the leader's paths.
 //! * [`sim`]: the simulated closed loop.
+//! * [`paper`]: the paper's Tables 1-6 and the comparison with ours.
 //! * [`log`], [`metrics`], [`report`], [`plots`]: the record of a run, its
 //!   metrics in the paper's table form, and the files written from them
 //!   (shared by simulated and networked runs).
@@ -20,6 +21,7 @@ pub mod error;
 pub mod log;
 pub mod metrics;
 pub mod net;
+pub mod paper;
 pub mod platoon;
 pub mod plots;
 pub mod report;
@@ -29,7 +31,8 @@ pub mod sim;
 pub mod tracking;
 
 pub use controller::{
-    CommandSource, ControlOutput, ControllerKind, LinearFeedback, LocalController,
+    CommandSource, ControlOutput, ControllerKind, GeneratedController, LinearFeedback,
+    LocalController,
 };
 pub use error::FormationError;
 pub use log::{MessageStats, RobotSample, RunLog, RunMeta};

@@ -4,7 +4,7 @@
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use formation::cli::SimulateArgs;
+use formation::cli::{PaperArgs, SimulateArgs};
 use formation::FormationError;
 
 /// Neighbour-referenced platoon of differential-drive robots.
@@ -20,6 +20,9 @@ enum Command {
     /// Simulate the platoon's closed loop; print the error tables and write
     /// the CSV log, SVG plots and metrics JSON.
     Simulate(SimulateArgs),
+    /// The paper's layout (leader + 2 pursuers, d = 1 m) with both
+    /// controllers, as Markdown tables next to the paper's Tables 1-6.
+    Paper(PaperArgs),
     /// Run the platoon as networked agents (one thread and UDP socket per
     /// robot on 127.0.0.1, a plant thread), with injected network faults;
     /// print and write what `simulate` does, plus message counters.
@@ -35,6 +38,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Simulate(args) => args.execute(),
+        Command::Paper(args) => args.execute(),
         Command::Run(args) => args.execute(),
     };
     match result {

@@ -17,7 +17,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::controller::{CommandSource, ControllerKind, LocalController};
+use crate::controller::{CommandSource, ControllerKind, GeneratedController, LocalController};
 use crate::error::FormationError;
 use crate::log::{RobotSample, RunLog, RunMeta};
 use crate::platoon::{NeighbourErrors, NeighbourState, PlatoonParams, Referencing};
@@ -319,8 +319,6 @@ where
 /// [`simulate`] with the generated controller of `kind` for every pursuer
 /// ([`GeneratedController`]).
 pub fn simulate_with(config: &SimConfig, kind: ControllerKind) -> Result<RunLog, FormationError> {
-    let _ = (config, kind);
-    Err(FormationError::Config(
-        "generated controllers are not wired yet (runtime impls pending)".into(),
-    ))
+    let proto = GeneratedController::new(kind, &config.robot)?;
+    simulate(config, kind.name(), |_| proto.clone())
 }

@@ -59,3 +59,7 @@ pub use unicycle::{tracking_error, Pose, UnicycleController, UnicycleOutput, Vel
 
 #[cfg(test)]
 mod tests;
+
+// Every generated module's `Law` implements `ExplicitLaw` (hook added by the
+// formation helper so that formation can use the generated laws).
+generated::for_each_module!(impl_explicit_law);

@@ -1,0 +1,76 @@
+//! Closed loop with the real generated controllers (explicit MPC and DLQR
+//! through the runtime), every scenario, 3 and 10 robots: no collision, and
+//! the paper's claim for its own simulation (average longitudinal and
+//! transversal errors under 5 cm, maximum under 40 cm).
+
+mod common;
+
+use formation::{simulate_with, ControllerKind, Metrics, Scenario, SimConfig};
+
+/// The paper's bound on the average longitudinal and transversal errors, m.
+const AVERAGE_BOUND: f64 = 0.05;
+/// The paper's bound on the maximum longitudinal and transversal errors, m.
+const MAXIMUM_BOUND: f64 = 0.40;
+/// Two robots collide when their centres come closer than two footprint
+/// radii of 0.1 m (half axle 7.5 cm plus the wheel and body).
+const COLLISION_DISTANCE: f64 = 0.2;
+
+fn check(kind: ControllerKind, robots: usize, scenario: Scenario) -> Metrics {
+    let config = SimConfig::tuned(kind, robots, scenario);
+    let log = simulate_with(&config, kind).expect("simulation runs");
+    let m = Metrics::from_log(&log);
+    let tag = format!("{kind} / {scenario} / {robots} robots");
+    assert!(
+        m.min_distance > COLLISION_DISTANCE,
+        "{tag}: robots came within {:.3} m",
+        m.min_distance
+    );
+    for p in &m.pursuers {
+        for (name, s) in [
+            ("longitudinal", p.longitudinal),
+            ("transversal", p.transversal),
+            ("spacing", p.spacing),
+        ] {
+            assert!(
+                s.mean.abs() < AVERAGE_BOUND,
+                "{tag}: pursuer {} {name} average {:.4} m",
+                p.robot,
+                s.mean
+            );
+            assert!(
+                s.max_abs < MAXIMUM_BOUND,
+                "{tag}: pursuer {} {name} maximum {:.4} m",
+                p.robot,
+                s.max_abs
+            );
+        }
+    }
+    m
+}
+
+#[test]
+fn explicit_mpc_every_scenario_3_and_10_robots() {
+    for scenario in Scenario::ALL {
+        for robots in [3, 10] {
+            check(ControllerKind::Empc, robots, scenario);
+        }
+    }
+}
+
+#[test]
+fn dlqr_every_scenario_3_and_10_robots() {
+    for scenario in Scenario::ALL {
+        for robots in [3, 10] {
+            check(ControllerKind::Dlqr, robots, scenario);
+        }
+    }
+}
+
+#[test]
+fn the_explicit_law_acts_not_its_fallback() {
+    // Inside the region box the generated law itself gives the input.
+    for kind in ControllerKind::ALL {
+        let m = check(kind, 10, Scenario::Sinusoid);
+        assert_eq!(m.fallback_share, 0.0, "{kind}: fallback acted");
+    }
+}
