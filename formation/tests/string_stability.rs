@@ -1,0 +1,73 @@
+//! A 50-robot platoon with the generated controllers: no collision, and on a
+//! manoeuvring path (sinusoid) the position error does not grow from robot
+//! to robot. Runs last until the last robot has driven the whole manoeuvre.
+
+use formation::{simulate_with, ControllerKind, Metrics, PlacementError, Scenario, SimConfig};
+
+/// Robots in the platoon.
+const ROBOTS: usize = 50;
+/// Two robots collide when their centres come closer than two footprint
+/// radii of 0.1 m.
+const COLLISION_DISTANCE: f64 = 0.2;
+/// The paper's bound on the maximum longitudinal and transversal errors, m.
+const MAXIMUM_BOUND: f64 = 0.40;
+/// Allowed growth of a pursuer's peak position error over the first
+/// pursuer's: 5 % covers the ripple of peaks of equal size along the
+/// platoon, an amplifying platoon exceeds it within a few robots.
+const NO_GROWTH: f64 = 1.05;
+
+/// The run of `kind` on `scenario`, long enough for the last robot
+/// (49 m behind at 0.3 m/s) to complete the scenario, from `placement`.
+fn run(kind: ControllerKind, scenario: Scenario, placement: f64) -> Metrics {
+    let lag = (ROBOTS - 1) as f64 * 1.0 / formation::scenario::CRUISE_SPEED;
+    let config = SimConfig {
+        steps: Some(((scenario.default_duration() + lag) / 0.1).round() as usize),
+        placement: PlacementError {
+            position: placement,
+            heading: placement,
+        },
+        ..SimConfig::tuned(kind, ROBOTS, scenario)
+    };
+    let m = Metrics::from_log(&simulate_with(&config, kind).expect("simulation runs"));
+    assert!(
+        m.min_distance > COLLISION_DISTANCE,
+        "{kind} / {scenario}: robots came within {:.3} m",
+        m.min_distance
+    );
+    for p in &m.pursuers {
+        for (name, s) in [("spacing", p.spacing), ("transversal", p.transversal)] {
+            assert!(
+                s.max_abs < MAXIMUM_BOUND,
+                "{kind} / {scenario}: pursuer {} {name} maximum {:.3} m",
+                p.robot,
+                s.max_abs
+            );
+        }
+    }
+    m
+}
+
+#[test]
+fn errors_do_not_grow_along_50_robots_on_a_sinusoid() {
+    for kind in ControllerKind::ALL {
+        let m = run(kind, Scenario::Sinusoid, 0.0);
+        let peaks = &m.string_stability.peak_position;
+        let first = peaks[0];
+        assert!(first > 0.0, "{kind}: the manoeuvre must excite an error");
+        for (j, &p) in peaks.iter().enumerate() {
+            assert!(
+                p <= NO_GROWTH * first,
+                "{kind}: pursuer {} peak {p:.4} m > {NO_GROWTH} × pursuer 1's {first:.4} m",
+                j + 1
+            );
+        }
+    }
+}
+
+#[test]
+fn fifty_robots_stop_and_go_and_initial_errors_without_collision() {
+    for kind in ControllerKind::ALL {
+        run(kind, Scenario::StopAndGo, 0.0);
+        run(kind, Scenario::Straight, 0.1);
+    }
+}
