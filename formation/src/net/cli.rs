@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use clap::Args;
 
 use crate::cli::{OutputArgs, PlatoonArgs};
-use crate::controller::{ControllerKind, LinearFeedback, LocalController};
+use crate::controller::{ControllerKind, GeneratedController, LinearFeedback, LocalController};
 use crate::error::FormationError;
 use crate::log::MessageStats;
 use crate::report::write_atomic;
@@ -272,11 +272,7 @@ fn generated_controller(
     kind: ControllerKind,
     robot: &RobotParams,
 ) -> Result<Box<dyn LocalController + Send>, FormationError> {
-    let _ = robot;
-    Err(FormationError::Config(format!(
-        "--controller {kind}: the generated controllers are not wired into the crate yet \
-         (use --reference-law)"
-    )))
+    Ok(Box::new(GeneratedController::new(kind, robot)?))
 }
 
 fn into_formation_error(e: RunError) -> FormationError {
