@@ -122,6 +122,21 @@ pub enum Command {
         #[command(flatten)]
         solve: SolveArgs,
     },
+    /// Solve a spec's mpQP only (no tree, no emission) and print the solver's
+    /// statistics as JSON: the solver benchmark's command.
+    Solve {
+        /// Spec file.
+        spec: PathBuf,
+        /// Solver limits.
+        #[command(flatten)]
+        solve: SolveArgs,
+    },
+    /// Print the condensed mpQP of a spec as JSON (h, f, c, g, w, s, box),
+    /// for other solvers (the PPOPT benchmark reads it).
+    ExportMpqp {
+        /// Spec file.
+        spec: PathBuf,
+    },
     /// Statistics of a law file.
     Inspect(crate::inspect::InspectArgs),
     /// SVG of a 2-D slice of a law's partition.
@@ -325,9 +340,44 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             out_dir,
             solve,
         } => {
-            let _ = (check, specs, out_dir, solve.options()?);
-            // Wired to crate::regen once it lands (issue 3).
-            Err(Error::input("regen", "not wired yet"))
+            let opts = solve.options()?;
+            let report = crate::regen::regen(specs, out_dir, *check, &opts)?;
+            print!("{report}");
+            Ok(0)
+        }
+        Command::Solve { spec, solve } => {
+            let problem = pipeline::load_problem(spec)?;
+            let opts = solve.options()?;
+            let progress = Progress::new(solve.quiet);
+            let report = |regions: usize, queue: usize| progress.update(regions, queue);
+            let part = pipeline::solve(&problem, &opts, Some(&report));
+            progress.finish();
+            let part = part?;
+            let out = serde_json::json!({
+                "name": problem.spec.name,
+                "regions": part.regions.len(),
+                "stats": part.stats,
+            });
+            println!("{out}");
+            Ok(0)
+        }
+        Command::ExportMpqp { spec } => {
+            let p = pipeline::load_problem(spec)?;
+            let m = &p.mpqp;
+            let rows = |x: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
+                (0..x.nrows())
+                    .map(|i| x.row(i).iter().cloned().collect())
+                    .collect()
+            };
+            let out = serde_json::json!({
+                "name": p.spec.name,
+                "h": rows(&m.h), "f": rows(&m.f), "c": m.c.as_slice(),
+                "g": rows(&m.g), "w": m.w.as_slice(), "s": rows(&m.s),
+                "outputs": m.n_out,
+                "theta_min": m.theta_min, "theta_max": m.theta_max,
+            });
+            println!("{out}");
+            Ok(0)
         }
         Command::Inspect(args) => crate::inspect::run(args).map(|_| 0),
         Command::Plot(args) => crate::plot::run(args).map(|_| 0),

@@ -275,8 +275,13 @@ fn first_hit(
 }
 
 /// The non-redundant rows (facets) of rows ∩ box, given an interior point
-/// `c`. Rays from `c` along each normal certify most facets without an LP;
-/// the rest get one LP each, against the rows not yet found redundant.
+/// `c`. Rays from `c` along each normal certify most facets without an LP.
+/// The rest follow Clarkson's method: for an undecided row i, one LP
+/// maximises `a_i·θ` over the facets known so far (small), and if that
+/// maximiser violates row i, the ray from `c` towards it first leaves the
+/// polytope through a facet not yet known, which is added; row i is
+/// redundant when the LP stays below `b_i`. LPs therefore have only
+/// `|facets| + 2n` rows, not one per constraint of the region.
 pub fn facets(
     backend: &mut dyn QpBackend,
     rows: &[Row],
@@ -285,8 +290,9 @@ pub fn facets(
     lps: &mut usize,
 ) -> Result<Vec<Facet>, SolveError> {
     let n = bx.lo.len();
-    let mut alive = vec![true; rows.len()];
+    let alive = vec![true; rows.len()];
     let mut witness: Vec<Option<Vec<f64>>> = vec![None; rows.len()];
+    let mut redundant = vec![false; rows.len()];
     for (i, r) in rows.iter().enumerate() {
         let (t, who, unique) = first_hit(rows, &alive, bx, c, &r.a);
         if unique && who == Some(i) && t.is_finite() {
@@ -294,46 +300,71 @@ pub fn facets(
         }
     }
     for i in 0..rows.len() {
-        if witness[i].is_some() {
-            continue;
-        }
-        let r = &rows[i];
-        // max a_i·θ  s.t. the other live rows, the box, and a_i·θ ≤ b_i + 1.
-        let others: Vec<Row> = rows
-            .iter()
-            .enumerate()
-            .filter(|(k, _)| *k != i && alive[*k])
-            .map(|(_, r)| r.clone())
-            .chain(std::iter::once(Row {
-                a: r.a.clone(),
-                b: r.b + 1.0,
-                labels: vec![],
-            }))
-            .collect();
-        let (a, b) = lp_rows(&others, None, bx, false);
-        let q: Vec<f64> = r.a.iter().map(|x| -x).collect();
-        *lps += 1;
-        let sol = backend.solve(None, &q, &a, &b)?;
-        if sol.status != QpStatus::Optimal {
-            // The rows ∩ box contain c, so the LP is feasible and bounded.
-            return Err(SolveError::Numerical(format!(
-                "redundancy LP returned {:?}",
-                sol.status
-            )));
-        }
-        let top = dot(&r.a, &sol.x[..n]);
-        if top > r.b + REDUNDANT_LP_TOL {
-            // The segment from c to the maximiser crosses row i on its facet.
-            let sc = r.slack(c);
-            let t = sc / (sc + (top - r.b));
-            witness[i] = Some(
-                c.iter()
-                    .zip(&sol.x[..n])
-                    .map(|(x, y)| x + t * (y - x))
-                    .collect(),
-            );
-        } else {
-            alive[i] = false;
+        // Each pass either decides row i or adds one new facet, so at most
+        // rows.len() passes; the bound only guards against round-off cycles.
+        let mut passes = 0;
+        while witness[i].is_none() && !redundant[i] {
+            passes += 1;
+            let r = &rows[i];
+            let known: Vec<Row> = rows
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| witness[*k].is_some())
+                .map(|(_, r)| r.clone())
+                .chain(std::iter::once(Row {
+                    a: r.a.clone(),
+                    b: r.b + 1.0,
+                    labels: vec![],
+                }))
+                .collect();
+            let exhaustive = passes > rows.len();
+            let lp_set: Vec<Row> = if exhaustive {
+                // Fallback: the LP against every row not yet found redundant.
+                rows.iter()
+                    .enumerate()
+                    .filter(|(k, _)| *k != i && !redundant[*k])
+                    .map(|(_, r)| r.clone())
+                    .chain(known.last().cloned())
+                    .collect()
+            } else {
+                known
+            };
+            let (a, b) = lp_rows(&lp_set, None, bx, false);
+            let q: Vec<f64> = r.a.iter().map(|x| -x).collect();
+            *lps += 1;
+            let sol = backend.solve(None, &q, &a, &b)?;
+            if sol.status != QpStatus::Optimal {
+                // The rows ∩ box contain c, so the LP is feasible and bounded.
+                return Err(SolveError::Numerical(format!(
+                    "redundancy LP returned {:?}",
+                    sol.status
+                )));
+            }
+            let x = &sol.x[..n];
+            let top = dot(&r.a, x);
+            if top <= r.b + REDUNDANT_LP_TOL {
+                redundant[i] = true;
+                break;
+            }
+            let d: Vec<f64> = x.iter().zip(c).map(|(p, q)| p - q).collect();
+            let live: Vec<bool> = (0..rows.len()).map(|k| !redundant[k]).collect();
+            let (t, who, unique) = first_hit(rows, &live, bx, c, &d);
+            match who {
+                Some(j) if unique && t.is_finite() && witness[j].is_none() => {
+                    witness[j] = Some(c.iter().zip(&d).map(|(p, q)| p + t * q).collect());
+                }
+                _ if exhaustive => {
+                    // The full LP exceeds b_i: row i is a facet; the segment
+                    // from c to the maximiser crosses it on the facet.
+                    let sc = r.slack(c);
+                    let t = sc / (sc + (top - r.b));
+                    witness[i] = Some(c.iter().zip(x).map(|(p, q)| p + t * (q - p)).collect());
+                }
+                _ => {
+                    // Ambiguous ray (ties): decide row i exhaustively next pass.
+                    passes = rows.len();
+                }
+            }
         }
     }
     Ok(witness

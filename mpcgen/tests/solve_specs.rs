@@ -53,3 +53,8 @@ fn unicycle_paper_matches_online_mpc() {
 fn unicycle_dlqr_is_one_region() {
     check("unicycle_dlqr");
 }
+
+#[test]
+fn coupled_masses_matches_online_mpc() {
+    check("coupled_masses");
+}
