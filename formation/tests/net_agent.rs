@@ -12,6 +12,13 @@ use formation::{integrate, LinearFeedback, PlatoonParams, Pose, RobotParams, Twi
 const DT: f64 = 0.1;
 /// Agreement of quantities computed two ways in floating point.
 const EXACT: f64 = 1e-12;
+/// Closest approach allowed in the silence test, m: braking from 0.3 m/s at
+/// 0.5 m/s² takes 0.09 m, and the front robot keeps moving, so the gap
+/// should never fall far below the 1 m spacing; 0.8 m leaves room for the
+/// initial placement error.
+const MIN_GAP: f64 = 0.8;
+/// "Back in place" after the rejoin: 1 cm, a fifth of the 5 cm average bound.
+const REJOINED: f64 = 0.01;
 
 fn law() -> LinearFeedback {
     LinearFeedback {
@@ -179,12 +186,15 @@ fn silent_front_makes_the_follower_stop_and_it_rejoins() {
     // From 0.3 m/s at 0.5 m/s² the stop takes 0.6 s: 6 steps after losing.
     assert!(stopped_at <= lost_at + 7, "stopped at {stopped_at}");
     assert_eq!(a.stats().lost_steps, SILENT_TO - lost_at);
-    assert!(min_gap > 0.8, "closest approach {min_gap} m");
+    assert!(min_gap > MIN_GAP, "closest approach {min_gap} m");
     // Rejoined: back at d behind the front robot at the end.
     let out = a.step(STEPS, me);
     assert_eq!(out.mode, Mode::Fresh);
     let e = out.errors.unwrap().error;
-    assert!(e.x.abs() < 0.01 && e.y.abs() < 0.01, "final error {e:?}");
+    assert!(
+        e.x.abs() < REJOINED && e.y.abs() < REJOINED,
+        "final error {e:?}"
+    );
 }
 
 #[test]

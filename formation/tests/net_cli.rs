@@ -2,6 +2,10 @@
 
 use std::process::Command;
 
+/// Tolerance of the drop share of a short run: 1 206 datagrams, σ of a 20 %
+/// share ≈ 1.2 %, so 6 % is five deviations.
+const SHARE_TOL: f64 = 0.06;
+
 fn formation() -> Command {
     Command::new(env!("CARGO_BIN_EXE_formation"))
 }
@@ -67,7 +71,7 @@ fn run_writes_the_simulate_outputs_and_message_counters() {
     let get = |k: &str| msg[k].as_u64().unwrap();
     let dropped_share = get("dropped") as f64 / get("sent") as f64;
     assert!(
-        (dropped_share - 0.2).abs() < 0.06,
+        (dropped_share - 0.2).abs() < SHARE_TOL,
         "dropped share {dropped_share}"
     );
     assert!(get("stale") > 0, "duplicates should arrive as stale");

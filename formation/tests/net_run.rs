@@ -19,6 +19,23 @@ const COLLISION_DISTANCE: f64 = 0.2;
 /// under 5 cm, largest under 40 cm, longitudinal and transversal.
 const MEAN_BOUND: f64 = 0.05;
 const MAX_BOUND: f64 = 0.40;
+/// Tolerance of an observed drop share against the set loss: a 10-robot run
+/// offers 18 datagrams a step for 600-1260 steps (over 10 000 draws), where
+/// the standard deviation of a 20 % share is under 0.4 %; 3 % also covers
+/// the hello and start-up.
+const SHARE_TOL: f64 = 0.03;
+/// The same for the 400-step free-running run (7 200 draws, σ ≈ 0.5 %).
+const SHARE_TOL_SHORT: f64 = 0.04;
+/// Datagrams that may still be in flight when a run ends: the last step's
+/// (6 for 4 robots), up to 2 steps of jitter (12) and a held-back one each
+/// (6), rounded up.
+const IN_FLIGHT_AT_END: u64 = 30;
+/// "Back in place" after a rejoin: 2 cm in x and y, under half the 5 cm
+/// average bound.
+const REJOINED: f64 = 0.02;
+/// Garbage datagrams the flooded agent must have read: the flood sends 20 a
+/// step for 400 steps (8 000); a quarter of them is plenty to show it acted.
+const MIN_GARBAGE_READ: u64 = 2000;
 
 fn controller(kind: ControllerKind) -> GeneratedController {
     GeneratedController::new(kind, &RobotParams::default()).expect("generated controller")
@@ -134,7 +151,7 @@ fn same_seed_same_run_under_every_fault() {
     let accounted = m.received + m.dropped + m.stale;
     let extra = a.faults.duplicated;
     assert!(
-        accounted <= m.sent + extra && accounted + 30 >= m.sent + extra,
+        accounted <= m.sent + extra && accounted + IN_FLIGHT_AT_END >= m.sent + extra,
         "{m:?} {:?}",
         a.faults
     );
@@ -153,7 +170,7 @@ fn ten_robots_over_udp_with_20_percent_loss() {
         let m = Metrics::from_log(&r.log);
         let share = r.log.messages.dropped as f64 / r.log.messages.sent as f64;
         assert!(
-            (share - 0.2).abs() < 0.03,
+            (share - 0.2).abs() < SHARE_TOL,
             "{kind} {scenario}: dropped share {share}"
         );
         assert_within_paper_bounds(&m, &format!("{kind} {scenario}, 20 % loss"));
@@ -191,15 +208,23 @@ fn ten_robots_over_udp_with_burst_loss() {
 
 #[test]
 fn silent_front_robot_makes_follower_stop_and_rejoin() {
-    // Robot 4 of 8 sends nothing from 10 s to 25 s; robot 5 loses it.
+    // DLQR with K1 = 0.5, so that robot 4 would be pulled back by its
+    // stopped follower if it did not drop it as a back neighbour.
+    silent_front(ControllerKind::Dlqr, Some(0.5));
+    // The explicit MPC with its own tuning (K1 = 0: with K1 = 0.5 its
+    // platoon settles slowly, still 2.2 cm off 45 s after the silence).
+    silent_front(ControllerKind::Empc, None);
+}
+
+/// Robot 4 of 8 sends nothing from 10 s to 25 s; robot 5 loses it.
+fn silent_front(kind: ControllerKind, k1: Option<f64>) {
     const FROM: u64 = 100;
     const TO: u64 = 250;
     const STEPS: usize = 700;
-    let kind = ControllerKind::Empc;
     let mut platoon = sim(kind, 8, Scenario::Straight, STEPS);
-    // K1 = 0.5, so that robot 4 would be pulled back by its stopped follower
-    // if it did not drop it as a back neighbour.
-    platoon.platoon.k1 = 0.5;
+    if let Some(k1) = k1 {
+        platoon.platoon.k1 = k1;
+    }
     let mut cfg = RunConfig::new(platoon, TransportKind::Udp);
     cfg.silences = vec![Silence {
         robot: 4,
@@ -210,24 +235,27 @@ fn silent_front_robot_makes_follower_stop_and_rejoin() {
     let m = Metrics::from_log(&r.log);
     assert!(
         m.min_distance > COLLISION_DISTANCE,
-        "collision: {}",
+        "{kind}: collision: {}",
         m.min_distance
     );
     let follower = 5;
     let lost: Vec<usize> = (0..STEPS)
         .filter(|&k| r.mode(k, follower) == Mode::Lost)
         .collect();
-    assert!(!lost.is_empty(), "follower never degraded");
+    assert!(!lost.is_empty(), "{kind}: follower never degraded");
     let first = lost[0] as u64;
     let last = *lost.last().unwrap() as u64;
     // The last message is step FROM − 1's; it is too old once its age passes
     // the hold age: at step FROM − 1 + hold/dt + 1.
     let hold_steps = (cfg.agent.hold_age / 0.1).round() as u64;
-    assert_eq!(first, FROM + hold_steps, "degraded at step {first}");
-    assert!(last < TO + 2, "still degraded at step {last}");
+    assert_eq!(first, FROM + hold_steps, "{kind}: degraded at step {first}");
+    assert!(last < TO + 2, "{kind}: still degraded at step {last}");
     // It stopped: zero speed within the degraded stretch.
     let speeds: Vec<f64> = r.log.robot(follower).map(|s| s.command.v).collect();
-    assert!(lost.iter().any(|&k| speeds[k] == 0.0), "never stopped");
+    assert!(
+        lost.iter().any(|&k| speeds[k] == 0.0),
+        "{kind}: never stopped"
+    );
     // While silent, robot 4 kept going (it still hears robot 3) and was not
     // pulled back by its stopped follower (which flags FRONT_LOST): on this
     // straight line it stays d behind robot 3. (Its logged x_e, eq. 20,
@@ -242,14 +270,14 @@ fn silent_front_robot_makes_follower_stop_and_rejoin() {
         .fold(0.0, f64::max);
     assert!(
         gap_error < MAX_BOUND,
-        "robot 4 pulled off its place: {gap_error}"
+        "{kind}: robot 4 pulled off its place: {gap_error}"
     );
     // Rejoined: by the end every pursuer is back near its place.
     let end = r.log.step(STEPS - 1);
     for (j, s) in end.iter().enumerate().skip(1) {
         assert!(
-            s.error.x.abs() < 0.02 && s.error.y.abs() < 0.02,
-            "robot {j} at the end: {:?}",
+            s.error.x.abs() < REJOINED && s.error.y.abs() < REJOINED,
+            "{kind}: robot {j} at the end: {:?}",
             s.error
         );
     }
@@ -280,7 +308,10 @@ fn garbage_flood_changes_nothing() {
         flooded.late
     );
     let rejected = flooded.agents[3].rejected.total();
-    assert!(rejected > 1000, "only {rejected} garbage datagrams read");
+    assert!(
+        rejected > MIN_GARBAGE_READ,
+        "only {rejected} garbage datagrams read"
+    );
     assert_eq!(quiet.agents[3].received, flooded.agents[3].received);
     assert_eq!(quiet.agents[3].stale, flooded.agents[3].stale);
     // The same over the in-process transport.
@@ -315,7 +346,9 @@ fn ten_robots_over_udp_with_delay_jitter_duplicates_and_reordering() {
                 "{kind} {scenario}: no duplicate or overtaken datagram seen"
             );
             assert!(
-                m.mean_age.unwrap() > 0.15,
+                // One step of latency is 0.1 s; the extra delay or jitter adds
+                // 0.1 s or 0.05 s on average.
+                m.mean_age.unwrap() > 0.14,
                 "{kind} {scenario}: delay not felt: {m:?}"
             );
             assert_within_paper_bounds(
@@ -340,10 +373,13 @@ fn free_running_over_udp_with_20_percent_loss() {
     };
     let started = std::time::Instant::now();
     let r = run(kind, &cfg);
-    // 400 ticks of 5 ms: the pacing acted.
-    assert!(started.elapsed() >= std::time::Duration::from_millis(1990));
+    // Tick 399 starts 399 × 5 ms = 1.995 s after the first: the pacing acted.
+    assert!(started.elapsed() >= std::time::Duration::from_millis(1995));
     let m = r.log.messages;
     let share = m.dropped as f64 / m.sent as f64;
-    assert!((share - 0.2).abs() < 0.04, "dropped share {share}");
+    assert!(
+        (share - 0.2).abs() < SHARE_TOL_SHORT,
+        "dropped share {share}"
+    );
     assert_within_paper_bounds(&Metrics::from_log(&r.log), "free running, 20 % loss");
 }
