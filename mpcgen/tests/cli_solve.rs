@@ -1,0 +1,119 @@
+//! The solving commands end to end: limits stop with exit 3 and write
+//! nothing; `eval` prints the INTERFACES.md format and agrees with an
+//! online QP solve; `verify` passes on a shipped spec.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use mpcgen::pipeline;
+use mpcgen::verify::OnlineSolver;
+
+fn spec(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.json"))
+}
+
+fn tmp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mpcgen-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn region_limit_stops_with_exit_3_and_writes_nothing() {
+    let out = tmp_dir("limit");
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["build", "--quiet", "--max-regions", "10", "--out-dir"])
+        .arg(&out)
+        .arg(spec("unicycle_paper"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(res.status.code(), Some(3), "{err}");
+    assert!(err.contains("region limit reached"), "{err}");
+    assert_eq!(std::fs::read_dir(&out).unwrap().count(), 0);
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn bad_flag_value_is_exit_2() {
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["solve", "--time-limit=0"])
+        .arg(spec("double_integrator"))
+        .output()
+        .unwrap();
+    assert_eq!(res.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&res.stderr).contains("--time-limit"));
+}
+
+#[test]
+fn eval_prints_interface_format_and_matches_online_solve() {
+    let dir = tmp_dir("eval");
+    let pts = dir.join("points.json");
+    // Inside and feasible, infeasible (x2 = 4.9 overshoots), outside the box.
+    let points: Vec<Vec<f64>> = vec![
+        vec![0.5, -0.3],
+        vec![-1.2, 0.8],
+        vec![4.9, 4.9],
+        vec![6.0, 0.0],
+    ];
+    std::fs::write(&pts, serde_json::to_string(&points).unwrap()).unwrap();
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["eval", "--quiet"])
+        .arg(spec("double_integrator"))
+        .arg("--points")
+        .arg(&pts)
+        .output()
+        .unwrap();
+    assert_eq!(
+        res.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let out: Vec<serde_json::Value> = serde_json::from_slice(&res.stdout).unwrap();
+    assert_eq!(out.len(), points.len());
+    let problem = pipeline::load_problem(&spec("double_integrator")).unwrap();
+    let mut online = OnlineSolver::new(&problem.mpqp);
+    for (p, o) in points.iter().zip(&out) {
+        let inside = p.iter().all(|v| v.abs() <= 5.0);
+        let reference = if inside {
+            online.solve(p).unwrap()
+        } else {
+            None
+        };
+        assert_eq!(
+            o["feasible"].as_bool().unwrap(),
+            reference.is_some(),
+            "{p:?}: {o}"
+        );
+        match reference {
+            Some(u) => {
+                let got = o["u"][0].as_f64().unwrap();
+                assert!((got - u[0]).abs() < 1e-6, "{p:?}: {got} vs {}", u[0]);
+                assert!(o["region"].is_u64());
+            }
+            None => {
+                assert!(o["u"].is_null() && o["region"].is_null());
+            }
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn verify_command_passes_on_coupled_masses() {
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["verify", "--quiet", "--samples", "2000", "--json"])
+        .arg(spec("coupled_masses"))
+        .output()
+        .unwrap();
+    assert_eq!(
+        res.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&res.stdout)
+    );
+    let rep: serde_json::Value = serde_json::from_slice(&res.stdout).unwrap();
+    assert_eq!(rep["samples"], 2000);
+    assert!(rep["partition"]["max_error"].as_f64().unwrap() <= 1e-6);
+}
