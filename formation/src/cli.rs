@@ -37,6 +37,9 @@ pub struct PlatoonArgs {
     /// the controller's).
     #[arg(long)]
     pub speed_filter: Option<f64>,
+    /// Time headway of the spacing policy, s (default: the controller's).
+    #[arg(long)]
+    pub time_headway: Option<f64>,
     /// Speed feedforward: neighbours (the paper's average) or front
     /// (default: the controller's).
     #[arg(long, value_parser = parse_feedforward)]
@@ -73,6 +76,7 @@ impl PlatoonArgs {
             k1: self.k1.unwrap_or(tuned.k1),
             speed_filter: self.speed_filter.unwrap_or(tuned.speed_filter),
             speed_feedforward: self.feedforward.unwrap_or(tuned.speed_feedforward),
+            time_headway: self.time_headway.unwrap_or(tuned.time_headway),
             ..tuned
         }
     }

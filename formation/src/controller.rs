@@ -11,7 +11,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use crate::platoon::{PlatoonParams, SpeedFeedforward};
+use crate::platoon::PlatoonParams;
 use crate::robot::{RobotParams, Twist};
 use crate::tracking::ErrorState;
 
@@ -54,6 +54,10 @@ pub fn apply_error_input(error: &ErrorState, feedforward: Twist, u: [f64; 2]) ->
     }
 }
 
+/// Time headway of the tuned platoons, s: one sampling period of the
+/// shipped controllers (`ts` = 0.1 s in `specs/unicycle_*.json`).
+pub const TUNED_TIME_HEADWAY: f64 = 0.1;
+
 /// The local controllers that the generated modules provide.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ControllerKind {
@@ -67,40 +71,31 @@ impl ControllerKind {
     /// Both kinds, in report order.
     pub const ALL: [ControllerKind; 2] = [ControllerKind::Empc, ControllerKind::Dlqr];
 
-    /// The platoon parameters tuned for this controller at spacing `d`.
+    /// The platoon parameters tuned for this controller at spacing `d`:
+    /// for both, K1 = 0 (keep distance to the robot in front, eq. 19, for
+    /// every pursuer), a time headway of one sampling period, h = 0.1 s
+    /// ([`PlatoonParams::time_headway`]: the spacing is d at 0.3 m/s and 3 cm
+    /// less at standstill), and no speed filter.
     ///
-    /// Measured on 50 robots without placement errors (peak spacing error,
-    /// eq. 19, of pursuer 1 → pursuer 49; stop-and-go, 230 s):
+    /// Measured on 50 robots without placement errors, stop-and-go for 230 s,
+    /// peak spacing error (eq. 19) of pursuer 1 → largest along the platoon
+    /// (README, "String stability"):
     ///
-    /// * Explicit MPC: K1 = 0 and a neighbour-speed filter of τ = 2 s. Its x
-    ///   loop is nearly deadbeat (K_x ≈ 10 1/s, from Q_x/R_v = 2·10⁴), so the
-    ///   one-step-old speed feedforward, unfiltered, amplifies speed ripple
-    ///   up to 2.98 times per robot ([`PlatoonParams::speed_filter`]):
-    ///   τ = 0 gives collisions, τ = 1 s 0.9 → 23 cm, τ = 2 s 1.4 → 13 cm,
-    ///   τ = 4 s 2.0 → 8.8 cm. K1 = 0.5 raises it to 37 cm, and K1 = 1 keeps
-    ///   x_e small only by letting the spacing error drift (21 cm).
-    /// * DLQR: K1 = 0.5 with the front robot's speed as feedforward:
-    ///   1.6 → 2.6 cm (3.9 cm at most along the platoon), against
-    ///   0.9 → 9.6 cm at K1 = 0, and 11 → 2 cm at K1 = 1 (x_e ≤ 2 cm there,
-    ///   but the spacing drifts); with the paper's two-sided speed
-    ///   feedforward at K1 = 1 the platoon oscillates (75 % saturated steps).
+    /// * Explicit MPC: without headway the one-step-old speed feedforward
+    ///   amplifies speed changes along the platoon (no filter: collisions;
+    ///   filtered with τ = 2 s: 1.4 → 12.7 cm); with h = 0.1 s, K_x·h ≈ 1
+    ///   cancels it: 0.15 cm at pursuer 1, < 0.01 cm behind. K1 = 0.5 gives
+    ///   3.7 → 5.4 cm and 60 % saturated steps, K1 = 1 lets the spacing drift
+    ///   by up to 2.5 m (x_e stays ≤ 7.5 cm: only the last robot keeps d).
+    /// * DLQR: 0.15 → 0.58 cm (without headway 0.9 → 9.6 cm); K1 = 0.5 with
+    ///   the front speed as feedforward 1.4 → 1.6 cm, with the paper's
+    ///   two-sided feedforward 1.9 → 2.9 cm; K1 = 1 drifts by 43 cm.
     pub fn platoon_params(self, spacing: f64) -> PlatoonParams {
-        let base = PlatoonParams {
+        PlatoonParams {
             spacing,
+            k1: 0.0,
+            time_headway: TUNED_TIME_HEADWAY,
             ..PlatoonParams::default()
-        };
-        match self {
-            ControllerKind::Empc => PlatoonParams {
-                k1: 0.0,
-                speed_filter: 2.0,
-                ..base
-            },
-            ControllerKind::Dlqr => PlatoonParams {
-                k1: 0.5,
-                speed_filter: 0.0,
-                speed_feedforward: SpeedFeedforward::Front,
-                ..base
-            },
         }
     }
 

@@ -133,11 +133,29 @@ pub struct PlatoonParams {
     /// 1 at some frequency for every τ, so some speed ripple grows along the
     /// platoon. Its peak over frequency is 2.98 for the explicit MPC's near
     /// deadbeat a ≈ 0.995 unfiltered and 1.09 with τ = 1 s, while for the
-    /// DLQR's a ≈ 0.095 it is 1.10 unfiltered and only grows with τ; hence
-    /// [`crate::ControllerKind::platoon_params`].
+    /// DLQR's a ≈ 0.095 it is 1.10 unfiltered and only grows with τ. The
+    /// time headway ([`PlatoonParams::time_headway`]) removes the growth
+    /// instead, so the tuned parameters
+    /// ([`crate::ControllerKind::platoon_params`]) use no filter.
     pub speed_filter: f64,
     /// Which neighbours' speeds make the speed feedforward.
     pub speed_feedforward: SpeedFeedforward,
+    /// Time headway h (s) of the spacing policy: the front target lies
+    /// d + h·(v_{j−1} − v_ref) behind the robot in front along its path
+    /// ([`PlatoonParams::desired_gap`]), so the spacing is exactly d at the
+    /// reference speed and h·v_ref closer at standstill; 0 for constant d.
+    ///
+    /// The neighbours' speeds arrive one step old. Feeding them forward makes
+    /// the speed transfer G(z) from a robot to the one behind exceed 1 at
+    /// some frequency (|G| peaks at 2.98 per robot for the explicit MPC, 1.10
+    /// for the DLQR at h = 0), so speed changes grow along the platoon. A
+    /// headway h adds −K_x h z⁻¹ to the numerator: at K_x·h = 1 (h = one
+    /// sampling period for the explicit MPC's near-deadbeat K_x ≈ 10 1/s)
+    /// the delayed feedforward cancels and G = a/(z − 1 + a), |G| ≤ 1.
+    pub time_headway: f64,
+    /// The reference speed v_ref of the headway policy, m/s (the speed the
+    /// controllers' error model is linearised at).
+    pub reference_speed: f64,
 }
 
 /// The speed feedforward v_t of a pursuer that has a robot behind.
@@ -156,7 +174,8 @@ pub enum SpeedFeedforward {
 
 impl Default for PlatoonParams {
     /// d = 1 m as in the paper, K1 = 0 (see [`DEFAULT_K1`]), no lateral or
-    /// heading offsets, no speed filter, the paper's speed feedforward.
+    /// heading offsets, no speed filter, the paper's speed feedforward,
+    /// constant spacing (no headway).
     fn default() -> Self {
         Self {
             spacing: 1.0,
@@ -165,11 +184,25 @@ impl Default for PlatoonParams {
             heading_offset: 0.0,
             speed_filter: 0.0,
             speed_feedforward: SpeedFeedforward::Neighbours,
+            time_headway: 0.0,
+            reference_speed: crate::scenario::CRUISE_SPEED,
         }
     }
 }
 
 impl PlatoonParams {
+    /// The gap along the path to keep behind a robot in front that moves at
+    /// `front_speed`: d + h·(v − v_ref) ([`PlatoonParams::time_headway`]),
+    /// never below half of d.
+    pub fn desired_gap(&self, front_speed: f64) -> f64 {
+        let d = self.spacing + self.time_headway * (front_speed - self.reference_speed);
+        if d.is_finite() {
+            d.max(0.5 * self.spacing)
+        } else {
+            self.spacing
+        }
+    }
+
     /// Checks d > 0, 0 ≤ K1 ≤ 1 (so that K2 = 1 − K1 ≥ 0, eq. 21), finite
     /// offsets and a finite non-negative speed filter.
     pub fn validate(&self) -> Result<(), String> {
@@ -184,6 +217,15 @@ impl PlatoonParams {
         }
         if !(self.lateral_offset.is_finite() && self.heading_offset.is_finite()) {
             return Err("platoon offsets: must be finite".into());
+        }
+        if !(self.time_headway.is_finite() && self.time_headway >= 0.0) {
+            return Err(format!(
+                "platoon.time_headway: must be finite and non-negative, got {}",
+                self.time_headway
+            ));
+        }
+        if !self.reference_speed.is_finite() {
+            return Err("platoon.reference_speed: must be finite".into());
         }
         if !(self.speed_filter.is_finite() && self.speed_filter >= 0.0) {
             return Err(format!(
@@ -540,6 +582,7 @@ impl Referencing {
             *state = Some(f);
             f
         };
+        let gap = params.desired_gap(front.twist.v);
         let mut front = *front;
         front.twist.v = filter(&mut self.front_v, front.twist.v);
         let back = back.map(|b| {
@@ -548,15 +591,12 @@ impl Referencing {
             b
         });
         let (front, back) = (&front, back.as_ref());
-        let target = self
-            .history
-            .point_behind(params.spacing)
-            .unwrap_or(PathPoint {
-                s: 0.0,
-                pose: shift_along_arc(&front.pose, 0.0, -params.spacing),
-                twist: front.twist,
-                curvature: 0.0,
-            });
+        let target = self.history.point_behind(gap).unwrap_or(PathPoint {
+            s: 0.0,
+            pose: shift_along_arc(&front.pose, 0.0, -gap),
+            twist: front.twist,
+            curvature: 0.0,
+        });
         neighbour_errors(me, &target, front, back, params)
     }
 
