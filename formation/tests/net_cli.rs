@@ -92,6 +92,8 @@ fn bad_network_options_exit_2_naming_the_option() {
         (vec!["--silence", "1:5"], "--silence"),
         (vec!["--transport", "tcp"], "tcp"),
         (vec!["--delay-ms", "1e9"], "--delay-ms"),
+        (vec!["--flood", "2"], "--flood"),
+        (vec!["--flood", "9:10"], "flood: no robot 9"),
     ] {
         let out = formation()
             .args(["run", "--robots", "3", "--steps", "5", "--reference-law"])

@@ -15,7 +15,8 @@ use crate::robot::RobotParams;
 
 use super::agent::AgentStats;
 use super::fault::{FaultConfig, GilbertElliott};
-use super::run::{run_networked, Pace, RunConfig, RunError, Silence, TransportKind};
+use super::run::{run_networked, Flood, Pace, RunConfig, RunError, Silence, TransportKind};
+use super::wire::RejectReason;
 
 /// Gain of the reference law `--reference-law`: u = −K e with
 /// K = [[1, 0, 0], [0, 3, 2]] (u_v from x_e; u_ω from y_e and θ_e), the
@@ -62,6 +63,9 @@ pub struct RunArgs {
     /// A robot that sends nothing for a while: ROBOT:FROM_S:TO_S (repeatable).
     #[arg(long, value_parser = parse_silence)]
     pub silence: Vec<SilenceArg>,
+    /// Garbage aimed at one agent's socket: ROBOT:PER_STEP datagrams a step.
+    #[arg(long, value_parser = parse_flood)]
+    pub flood: Option<(u16, u32)>,
     /// Age up to which an agent uses (and predicts) a neighbour's last message, s.
     #[arg(long)]
     pub hold_age: Option<f64>,
@@ -136,6 +140,13 @@ impl RunArgs {
                 )));
             }
             config.agent.hold_age = h;
+        }
+        if let Some((target, per_step)) = self.flood {
+            config.flood = Some(Flood {
+                target,
+                per_step,
+                seed: faults.seed.wrapping_add(1),
+            });
         }
         for s in &self.silence {
             let step = |t: f64| (t / dt).round() as u64;
@@ -240,11 +251,24 @@ pub fn format_agent_table(agents: &[AgentStats]) -> String {
     out
 }
 
-/// The same counters as CSV.
+/// The same counters as CSV, with the refusals split by reason
+/// (`rejected_length`, `rejected_magic`, ...).
 pub fn format_agent_csv(agents: &[AgentStats]) -> String {
-    let mut out = AGENT_COLUMNS.join(",") + "\n";
+    let mut header: Vec<String> = AGENT_COLUMNS.iter().map(|c| c.to_string()).collect();
+    header.extend(
+        RejectReason::ALL
+            .iter()
+            .map(|r| format!("rejected_{}", r.name())),
+    );
+    let mut out = header.join(",") + "\n";
     for (j, a) in agents.iter().enumerate() {
-        out += &(agent_row(j, a).join(",") + "\n");
+        let mut row: Vec<String> = agent_row(j, a).to_vec();
+        row.extend(
+            RejectReason::ALL
+                .iter()
+                .map(|&r| a.rejected.get(r).to_string()),
+        );
+        out += &(row.join(",") + "\n");
     }
     out
 }
@@ -342,4 +366,17 @@ fn parse_silence(s: &str) -> Result<SilenceArg, String> {
         ));
     }
     Ok(SilenceArg { robot, from, to })
+}
+
+fn parse_flood(s: &str) -> Result<(u16, u32), String> {
+    let (robot, rate) = s
+        .split_once(':')
+        .ok_or_else(|| format!("--flood: expected ROBOT:PER_STEP, got '{s}'"))?;
+    let robot = robot
+        .parse::<u16>()
+        .map_err(|_| format!("--flood: robot '{robot}' is not a robot number"))?;
+    let rate = rate
+        .parse::<u32>()
+        .map_err(|_| format!("--flood: '{rate}' is not a count of datagrams"))?;
+    Ok((robot, rate))
 }
