@@ -109,14 +109,14 @@ fn assert_within_paper_bounds(m: &Metrics, what: &str) {
 fn fault_free_runs_reproduce_the_simulation_exactly() {
     // Without noise the one-step-old message, predicted forward by its own
     // input, is exactly the pose `simulate` measures: the same platoon.
-    for kind in ControllerKind::ALL {
-        let cfg = sim(kind, 5, Scenario::Sinusoid, 300);
+    for (kind, scenario) in every_case() {
+        let cfg = sim(kind, 5, scenario, 300);
         let reference = simulate(&cfg, kind.name(), |_| controller(kind)).unwrap();
         for transport in [TransportKind::Inproc, TransportKind::Udp] {
             let r = run(kind, &RunConfig::new(cfg.clone(), transport));
             assert!(
                 same_motion(&r.log, &reference),
-                "{kind}, {transport:?}: differs from simulate"
+                "{kind} {scenario}, {transport:?}: differs from simulate"
             );
             let m = r.log.messages;
             // 4 links each way, 301 send phases (hello + 300 steps).
