@@ -98,6 +98,17 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
+    /// Whether every state stays inside the box shrunk by `margin` (a
+    /// fraction of each side's width) on every face.
+    pub fn inside(&self, lo: &[f64], hi: &[f64], margin: f64) -> bool {
+        self.states.iter().all(|x| {
+            x.iter().zip(lo.iter().zip(hi)).all(|(v, (l, h))| {
+                let m = margin * (h - l);
+                *v >= l + m && *v <= h - m
+            })
+        })
+    }
+
     /// max_i |x_T,i|.
     pub fn final_norm(&self) -> f64 {
         self.states

@@ -170,10 +170,81 @@ fn run(
         .map_err(|e| format!("clarabel setup: {e:?}"))?;
     solver.solve();
     match solver.solution.status {
-        SolverStatus::Solved => Ok(Some(solver.solution.x.clone())),
+        SolverStatus::Solved => Ok(Some(
+            polish(
+                h,
+                lin,
+                eq,
+                ineq,
+                &solver.solution.s[eq.len()..],
+                &solver.solution.z[eq.len()..],
+            )
+            .unwrap_or_else(|| solver.solution.x.clone()),
+        )),
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => Ok(None),
         other => Err(format!("clarabel status {other:?}")),
     }
+}
+
+/// A polished solution may violate an inequality or have a multiplier of
+/// the wrong sign by at most this (round-off of the KKT solve).
+const POLISH_TOL: f64 = 1e-9;
+
+/// The exact minimiser for the interior-point solution's active set: the
+/// constraints whose multiplier exceeds their slack (strict complementarity
+/// at the IPM's final iterate) are taken as equalities and the KKT system
+///
+/// ```text
+/// [H  Cᵀ] [z]   [−lin]
+/// [C  0 ] [ν] = [ d  ]
+/// ```
+///
+/// solved by LU, removing the IPM's own tolerance (~1e-8 in u) from the
+/// reference. `None` (keep the IPM solution) when the system is singular
+/// (a degenerate active set) or the result is not feasible and dual
+/// feasible to [`POLISH_TOL`].
+fn polish(
+    h: &DMatrix<f64>,
+    lin: &[f64],
+    eq: &[(Vec<(usize, f64)>, f64)],
+    ineq: &[(Vec<(usize, f64)>, f64)],
+    slack: &[f64],
+    dual: &[f64],
+) -> Option<Vec<f64>> {
+    let n = h.nrows();
+    let active: Vec<usize> = (0..ineq.len()).filter(|&i| dual[i] > slack[i]).collect();
+    let rows: Vec<&(Vec<(usize, f64)>, f64)> =
+        eq.iter().chain(active.iter().map(|&i| &ineq[i])).collect();
+    let k = rows.len();
+    let mut kkt = DMatrix::zeros(n + k, n + k);
+    kkt.view_mut((0, 0), (n, n)).copy_from(h);
+    let mut rhs = DVector::zeros(n + k);
+    for (j, l) in lin.iter().enumerate() {
+        rhs[j] = -l;
+    }
+    for (r, (coeffs, d)) in rows.iter().enumerate() {
+        for &(j, v) in coeffs {
+            kkt[(n + r, j)] = v;
+            kkt[(j, n + r)] = v;
+        }
+        rhs[n + r] = *d;
+    }
+    let sol = kkt.lu().solve(&rhs)?;
+    if !sol.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let z: Vec<f64> = sol.iter().take(n).copied().collect();
+    let scale = z.iter().fold(1.0_f64, |m, v| m.max(v.abs()));
+    let feasible = ineq.iter().all(|(coeffs, d)| {
+        let lhs: f64 = coeffs.iter().map(|&(j, v)| v * z[j]).sum();
+        lhs <= d + POLISH_TOL * scale.max(d.abs())
+    });
+    // Multipliers of the active inequalities: ν ≥ 0 (Lagrangian
+    // ½zᵀHz + linᵀz + νᵀ(Cz − d)).
+    let nu = &sol.as_slice()[n + eq.len()..];
+    let nu_scale = nu.iter().fold(1.0_f64, |m, v| m.max(v.abs()));
+    let dual_ok = nu.iter().all(|v| *v >= -POLISH_TOL * nu_scale);
+    (feasible && dual_ok).then_some(z)
 }
 
 impl MpcProblem {

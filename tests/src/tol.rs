@@ -1,19 +1,20 @@
 //! Every tolerance of the conformance suite, named, with the reason for its value.
 
 /// f64 laws against the online QP, as a fraction of each input's scale
-/// (its range where bounded): the explicit law is exact up to round-off
-/// (~1e-13), the interior-point reference is solved to gaps of
-/// [`CLARABEL_TOL`], which moves u₀ by well under 1e-7 of the range.
+/// (its range where bounded): the 1e-6. The explicit law is exact
+/// up to round-off and the reference is polished to its active set's KKT
+/// solution (`reference::polish`), so the measured errors are ~1e-14.
 pub const F64_LAW_TOL: f64 = 1e-6;
 
 /// f32 laws against the online QP, as a fraction of each input's scale.
 /// The law's tables and arithmetic are f32 (ε = 1.2e-7): an affine piece
 /// u = F x + g evaluated with n ≤ 4 terms errs by a few ε·(Σ|F_ij x_j| + |g_i|),
-/// and the gains of the paper's weights (Q/R up to 2·10⁶) make Σ|F_ij x_j|
-/// a few hundred times the input range in the unconstrained regions near
-/// the origin, so a few ε × 300 ≈ 1e-4. The state is rounded to f32 before
-/// the reference solve, so input quantisation is not counted.
-pub const F32_LAW_TOL: f64 = 1e-4;
+/// and near a facet the tree may pick the neighbouring piece, which the
+/// law's continuity bounds by the same order. The state is rounded to f32
+/// before the reference solve, so input quantisation is not counted.
+/// Measured: 5e-7 (unicycle_paper), 9e-8 (unicycle_dlqr); 1e-5 ≈ 80 ε
+/// leaves room for gains up to ~20× the input scale.
+pub const F32_LAW_TOL: f64 = 1e-5;
 
 /// Clarabel's gap and feasibility tolerances for the reference solves:
 /// 100× tighter than its defaults, so the reference's own error is far
@@ -37,12 +38,12 @@ pub const CONSTRAINT_TOL: f64 = 1e-5;
 /// modules), relative to max(1, cost): the 1e-6.
 pub const F64_COST_TOL: f64 = 1e-6;
 
-/// Closed-loop cost, f32 modules, relative: the input differs by up to
-/// [`F32_LAW_TOL`] of its range per step; the cost's sensitivity to u is
-/// first order away from the optimum of the closed loop, so 1e-4 relative
-/// bounds the accumulated difference with margin (measured: see the test
-/// output).
-pub const F32_COST_TOL: f64 = 1e-3;
+/// Closed-loop cost, f32 modules, relative: each input differs from the
+/// online one by at most [`F32_LAW_TOL`] of its range, and the loop is
+/// contracting, so the accumulated cost moves by the same order (measured:
+/// 1.5e-7 for unicycle_paper, 7e-15 for DLQR, where the deviation enters
+/// quadratically).
+pub const F32_COST_TOL: f64 = 1e-5;
 
 /// A closed loop has converged when max |x_i| at the final step is below
 /// this fraction of the region box's half-width.

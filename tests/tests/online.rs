@@ -67,7 +67,7 @@ macro_rules! online_test {
     };
 }
 
-// ENABLE-WHEN-GENERATED generated::for_each_module!(online_test);
+generated::for_each_module!(online_test);
 
 /// Largest difference between `mpcgen`'s condensed online solve and the
 /// uncondensed reference, relative to max(1, |u|): both solve the same
