@@ -41,8 +41,8 @@ pub struct RunArgs {
     /// Probability that a datagram is lost (in the good state when --burst is given).
     #[arg(long, default_value_t = 0.0)]
     pub loss: f64,
-    /// Bursty loss (Gilbert-Elliott): P_GOOD_TO_BAD,P_BAD_TO_GOOD[,LOSS_IN_BAD]
-    /// (loss in the bad state defaults to 1).
+    /// Bursty loss (Gilbert-Elliott): `P_GOOD_TO_BAD,P_BAD_TO_GOOD` or
+    /// `P_GOOD_TO_BAD,P_BAD_TO_GOOD,LOSS_IN_BAD` (loss in the bad state defaults to 1).
     #[arg(long, value_parser = parse_burst)]
     pub burst: Option<GilbertElliott>,
     /// Delay of every datagram, ms (rounded up to whole sampling periods).
@@ -74,7 +74,7 @@ pub struct RunArgs {
     /// lock-step.
     #[arg(long, value_name = "SPEEDUP")]
     pub realtime: Option<f64>,
-    /// Use the plain linear reference law (u = −K e, K = [[1,0,0],[0,3,2]])
+    /// Use the plain linear reference law (u = −K e, K = `[[1,0,0],[0,3,2]]`)
     /// instead of --controller.
     #[arg(long)]
     pub reference_law: bool,

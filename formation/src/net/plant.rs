@@ -1,7 +1,7 @@
 //! The plant: the robots' true motion, simulated apart from the agents.
 //!
 //! It holds the true poses, hands each agent a measurement of its own pose
-//! (with the optional vision noise of [`NoiseParams`]), applies the twists
+//! (with the optional vision noise of [`crate::sim::NoiseParams`]), applies the twists
 //! the agents command by the exact unicycle solution
 //! ([`crate::robot::integrate`]) and logs every step in the form of
 //! [`crate::simulate`]: true poses and the neighbour-referenced errors
