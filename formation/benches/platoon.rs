@@ -1,3 +1,4 @@
+#![allow(missing_docs)] // criterion_group!/criterion_main! generate undocumented items
 //! Simulated robot-steps per second of a 50-robot platoon with the explicit
 //! MPC (`generated::unicycle_paper` through the runtime): the whole closed
 //! loop of `formation::simulate` (pose measurement, path records,

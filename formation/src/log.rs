@@ -102,6 +102,12 @@ impl RunLog {
         })
     }
 
+    /// Reserves room for `steps` more steps (avoids regrowing the log).
+    pub fn reserve(&mut self, steps: usize) {
+        self.times.reserve(steps);
+        self.samples.reserve(steps.saturating_mul(self.meta.robots));
+    }
+
     /// Appends one step at time `t`: exactly one sample per robot, leader first.
     pub fn push_step(&mut self, t: f64, robots: &[RobotSample]) -> Result<(), FormationError> {
         if robots.len() != self.meta.robots {

@@ -142,6 +142,16 @@ pub fn count_beaten(kind: ControllerKind, m: &Metrics) -> Option<(usize, usize)>
     Some((won, total))
 }
 
+/// A figure as the paper prints it (4 decimals), or with 3 significant
+/// digits in scientific form below 10⁻³, where 4 decimals would show 0.
+fn figure(v: f64) -> String {
+    if v != 0.0 && v.abs() < 1e-3 {
+        format!("{v:.2e}")
+    } else {
+        format!("{v:.4}")
+    }
+}
+
 /// Markdown tables of a 3-robot run next to the paper's (ours | paper per
 /// pursuer; a figure of ours that beats the paper's is marked ✓).
 pub fn comparison_markdown(kind: ControllerKind, m: &Metrics) -> String {
@@ -177,7 +187,12 @@ pub fn comparison_markdown(kind: ControllerKind, m: &Metrics) -> String {
                 } else {
                     ""
                 };
-                let _ = write!(out, " {ours:.4}{mark} | {:.4} |", published[row]);
+                let _ = write!(
+                    out,
+                    " {}{mark} | {} |",
+                    figure(ours),
+                    figure(published[row])
+                );
             }
             let _ = writeln!(out);
         }

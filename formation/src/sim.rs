@@ -247,6 +247,7 @@ where
         spacing: config.platoon.spacing,
     })?;
 
+    log.reserve(config.step_count());
     // Before the first step every robot reports the leader's initial twist.
     let start = config.scenario.leader_twist(0.0);
     let mut sent: Vec<Twist> = vec![start; n];
