@@ -123,6 +123,25 @@ mod tests {
         }
     }
 
+    /// Large angles, where the split reduction matters: f32 up to 5000 rad
+    /// (k < 2¹², the exactness limit of k·A, k·B), f64 up to 10⁵ rad. The
+    /// f32 input's own rounding is excluded (std evaluates the same f32
+    /// value in f64); the result is one rounding of r plus the polynomial.
+    #[test]
+    fn sin_cos_stays_accurate_for_large_angles() {
+        for i in 0..=5_000 {
+            let x = i as f32 * 0.999_7 + 0.123;
+            let (s, c) = sin_cos(x);
+            let xd = x as f64;
+            assert!((s as f64 - xd.sin()).abs() < F32_TRIG_TOL, "sin {x}");
+            assert!((c as f64 - xd.cos()).abs() < F32_TRIG_TOL, "cos {x}");
+            let y = -(i as f64) * 20.000_3 - 0.321;
+            let (s, c) = sin_cos(y);
+            assert!((s - y.sin()).abs() < F64_TRIG_TOL, "sin {y}");
+            assert!((c - y.cos()).abs() < F64_TRIG_TOL, "cos {y}");
+        }
+    }
+
     #[test]
     fn sin_cos_of_non_finite_is_nan() {
         for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {

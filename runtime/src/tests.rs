@@ -177,3 +177,63 @@ fn unicycle_feedforward_signs_and_robot_limits() {
     assert_eq!(out.source, Source::Stop);
     assert_eq!((out.command.v, out.command.omega), (0.0, 0.0));
 }
+
+/// A tiny deterministic generator (no dependency): 64-bit LCG, top bits.
+struct Lcg(u64);
+impl Lcg {
+    fn next_f32(&mut self) -> f32 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        // Any bit pattern, so NaN, ±∞, subnormals and huge values all occur.
+        f32::from_bits((self.0 >> 32) as u32)
+    }
+}
+
+#[test]
+fn any_input_gives_a_finite_command_within_the_limits() {
+    let robot = Bounds::new([-0.5, -1.0], [0.5, 1.0]).unwrap();
+    let gain = [[1.0, 0.0, 0.0], [0.0, 2.0, 0.5]];
+    let mut rng = Lcg(7);
+    for fallback in [
+        Fallback::HoldLast,
+        Fallback::Zero,
+        Fallback::Linear { gain },
+    ] {
+        let mut c =
+            UnicycleController::new(Law, Bounds::symmetric([0.3, 1.0]).unwrap(), fallback, robot);
+        for _ in 0..20_000 {
+            let mut v = [0.0_f32; 8];
+            for (k, x) in v.iter_mut().enumerate() {
+                // Half the draws small (inside the box), half arbitrary bits.
+                let r = rng.next_f32();
+                *x = if k % 2 == 0 && r.is_finite() {
+                    r.clamp(-1.0, 1.0)
+                } else {
+                    r
+                };
+            }
+            let out = c.step(
+                &Pose {
+                    x: v[0],
+                    y: v[1],
+                    theta: v[2],
+                },
+                &Velocity {
+                    v: v[3],
+                    omega: v[4],
+                },
+                &Pose {
+                    x: v[5],
+                    y: v[6],
+                    theta: v[7],
+                },
+            );
+            let cmd = [out.command.v, out.command.omega];
+            assert!(cmd.iter().all(|x| x.is_finite()), "{v:?} -> {out:?}");
+            assert!(robot.contains(&cmd), "{v:?} -> {out:?}");
+            assert!(out.u.iter().all(|x| x.is_finite()), "{v:?} -> {out:?}");
+        }
+    }
+}
