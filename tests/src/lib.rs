@@ -11,6 +11,7 @@ pub mod reference;
 pub mod riccati;
 pub mod sample;
 pub mod tol;
+pub mod zoh;
 
 use std::path::PathBuf;
 

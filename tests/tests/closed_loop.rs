@@ -267,3 +267,79 @@ mod unicycle {
         track(generated::unicycle_dlqr::Law, "unicycle_dlqr", 0.2, START);
     }
 }
+
+mod plant {
+    //! The discrete model the loops (and the reference) run on, against an
+    //! independent discretisation.
+
+    use conformance::{load, spec_names, zoh};
+    use mpcgen::spec::{ModelSpec, Problem};
+    use nalgebra::DMatrix;
+
+    /// ZOH of `mpcgen` (nalgebra's Padé `exp`) against the Taylor
+    /// scaling-and-squaring here, relative to max(1, |entry|): both are
+    /// accurate to a few ulp of the exponential's norm.
+    const ZOH_TOL: f64 = 1e-12;
+
+    #[test]
+    fn discrete_models_match_an_independent_zero_order_hold() {
+        let mut checked = 0;
+        for name in spec_names() {
+            let problem = load(&name);
+            let Problem::Mpc(m) = &problem.spec.problem else {
+                continue;
+            };
+            let model = problem.model.as_ref().expect("model");
+            let (a, b, ts) = match &m.model {
+                ModelSpec::Discrete { a, b } => (a.clone(), b.clone(), None),
+                ModelSpec::Continuous { a, b, ts } => (a.clone(), b.clone(), Some(*ts)),
+                ModelSpec::UnicycleError { v_ref, w_ref, ts } => {
+                    // SPEC-FORMAT.md: A = [[0, w, 0], [−w, 0, v], [0, 0, 0]],
+                    // B = [[1, 0], [0, 0], [0, 1]].
+                    let a = DMatrix::from_row_slice(
+                        3,
+                        3,
+                        &[0.0, *w_ref, 0.0, -w_ref, 0.0, *v_ref, 0.0, 0.0, 0.0],
+                    );
+                    let b = DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+                    (a, b, Some(*ts))
+                }
+            };
+            let (ad, bd) = match ts {
+                Some(ts) => zoh::zoh(&a, &b, ts),
+                None => (a, b),
+            };
+            let err = (&ad - &model.a).amax().max((&bd - &model.b).amax());
+            assert!(
+                err <= ZOH_TOL * ad.amax().max(1.0),
+                "{name}: model differs by {err:e}"
+            );
+            checked += 1;
+        }
+        assert!(checked > 0);
+    }
+
+    #[test]
+    fn unicycle_model_at_w_zero_matches_the_closed_form() {
+        // w = 0: A_c² = 0, so A = I + T A_c, B = T B_c + T²/2 A_c B_c:
+        // A = [[1, 0, 0], [0, 1, vT], [0, 0, 1]], B = [[T, 0], [0, vT²/2], [0, T]].
+        let problem = load("unicycle_paper");
+        let model = problem.model.as_ref().expect("model");
+        let Problem::Mpc(m) = &problem.spec.problem else {
+            panic!("not an MPC spec")
+        };
+        let ModelSpec::UnicycleError {
+            v_ref: v,
+            w_ref,
+            ts: t,
+        } = m.model
+        else {
+            panic!("not a unicycle model")
+        };
+        assert_eq!(w_ref, 0.0, "the closed form below is for w = 0");
+        let a = DMatrix::from_row_slice(3, 3, &[1.0, 0.0, 0.0, 0.0, 1.0, v * t, 0.0, 0.0, 1.0]);
+        let b = DMatrix::from_row_slice(3, 2, &[t, 0.0, 0.0, v * t * t / 2.0, 0.0, t]);
+        assert!((&a - &model.a).amax() < 1e-15, "A = {}", model.a);
+        assert!((&b - &model.b).amax() < 1e-15, "B = {}", model.b);
+    }
+}
