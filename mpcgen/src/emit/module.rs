@@ -5,8 +5,10 @@
 //! * `PLANES[k] = [b, a_0, …, a_{n-1}]`: unique hyperplanes `a·x <= b`.
 //! * `NODES[i] = [plane, below, above]`: a child code `c < N_NODES` is a node,
 //!   otherwise leaf `c - N_NODES`; `ROOT` is the root's code.
-//! * `LEAVES[l] = [law, first, end]`: the leaf's law (`N_LAWS` means
-//!   outside the feasible set) and its slice `first..end` of `LEAF_REGIONS`.
+//! * `LEAVES[l] = [law, first, end, guard_first, guard_end]`: the leaf's law
+//!   (`N_LAWS` means outside the feasible set), its slice of `LEAF_REGIONS`
+//!   and its slice of `GUARDS` (facet codes of the feasible set that cut the
+//!   leaf's cell: x is feasible iff no guard has negative slack).
 //! * `REGION_FACETS[r] = [first, end]`: a slice of `FACETS`, whose entries are
 //!   `plane << 1 | flip` (flip: the region is on `a·x >= b`).
 //! * `LAWS[l][i] = [g_i, f_i0, …, f_i(n-1)]`: `u_i = g_i + f_i·x`.
@@ -60,20 +62,25 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         })
         .collect();
     let root = code(tree.root);
+    let facet_code = |f: &crate::tree::FacetRef| index(f.plane << 1 | usize::from(f.flip));
     let mut leaves = Vec::new();
     let mut leaf_regions = Vec::new();
+    let mut guards = Vec::new();
     for leaf in &tree.leaves {
         let l = index(leaf.law.unwrap_or(law.laws.len()));
         let first = index(leaf_regions.len());
         leaf_regions.extend(leaf.regions.iter().map(|r| index(*r)));
         let end = index(leaf_regions.len());
-        leaves.push(quote! { [#l, #first, #end] });
+        let guard_first = index(guards.len());
+        guards.extend(leaf.guards.iter().map(facet_code));
+        let guard_end = index(guards.len());
+        leaves.push(quote! { [#l, #first, #end, #guard_first, #guard_end] });
     }
     let mut region_facets = Vec::new();
     let mut facets = Vec::new();
     for rf in &tree.region_facets {
         let first = index(facets.len());
-        facets.extend(rf.iter().map(|f| index(f.plane << 1 | usize::from(f.flip))));
+        facets.extend(rf.iter().map(facet_code));
         let end = index(facets.len());
         region_facets.push(quote! { [#first, #end] });
     }
@@ -109,6 +116,7 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
     let n_leaves = index(stats.leaves);
     let n_leaf_regions = index(stats.leaf_regions);
     let n_facets = index(stats.facets);
+    let n_guards = index(stats.guards);
     let n_laws = index(stats.laws);
     let module_doc = format!(
         " Explicit controller `{}`: {} regions, {} unique laws, tree depth {}, {} table bytes.",
@@ -118,6 +126,13 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         tree.depth,
         stats.table_bytes
     );
+
+    // A one-leaf tree has DEPTH = 0: the walk loop is then empty, by design.
+    let lint = if tree.depth == 0 {
+        quote! { #[allow(clippy::reversed_empty_ranges)] }
+    } else {
+        quote! {}
+    };
 
     Ok(quote! {
         #![doc = #module_doc]
@@ -148,12 +163,14 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         const N_LEAVES: usize = #n_leaves;
         const N_LEAF_REGIONS: usize = #n_leaf_regions;
         const N_FACETS: usize = #n_facets;
+        const N_GUARDS: usize = #n_guards;
         const N_LAWS: usize = #n_laws;
         const ROOT: Idx = #root;
 
         static PLANES: [[Real; N_X + 1]; N_PLANES] = [#(#planes),*];
         static NODES: [[Idx; 3]; N_NODES] = [#(#nodes),*];
-        static LEAVES: [[Idx; 3]; N_LEAVES] = [#(#leaves),*];
+        static LEAVES: [[Idx; 5]; N_LEAVES] = [#(#leaves),*];
+        static GUARDS: [Idx; N_GUARDS] = [#(#guards),*];
         static LEAF_REGIONS: [Idx; N_LEAF_REGIONS] = [#(#leaf_regions),*];
         static REGION_FACETS: [[Idx; 2]; N_REGIONS] = [#(#region_facets),*];
         static FACETS: [Idx; N_FACETS] = [#(#facets),*];
@@ -162,7 +179,7 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         /// First optimal input u_0*(x); None outside the feasible set,
         /// outside the region box, or when x has a non-finite entry.
         pub fn control(x: &[Real; N_X]) -> Option<[Real; N_U]> {
-            let [law, _, _] = *LEAVES.get(locate(x)?)?;
+            let [law, _, _, _, _] = leaf(x)?;
             let law = LAWS.get(law as usize)?;
             let mut u: [Real; N_U] = [0.0; N_U];
             for (ui, row) in u.iter_mut().zip(law.iter()) {
@@ -176,7 +193,7 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         /// rules: of the regions that meet x's leaf, the one whose smallest
         /// slack at x is largest.
         pub fn region(x: &[Real; N_X]) -> Option<usize> {
-            let [_, first, end] = *LEAVES.get(locate(x)?)?;
+            let [_, first, end, _, _] = leaf(x)?;
             let candidates = LEAF_REGIONS.get(first as usize..end as usize)?;
             let mut best: Option<(usize, Real)> = None;
             for r in candidates.iter() {
@@ -204,6 +221,7 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
 
         /// The leaf of x: the box test (false for NaN), then at most DEPTH
         /// hyperplane tests from the root.
+        #lint
         fn locate(x: &[Real; N_X]) -> Option<usize> {
             for ((v, lo), hi) in x.iter().zip(X_MIN.iter()).zip(X_MAX.iter()) {
                 let inside = *lo <= *v && *v <= *hi;
@@ -222,14 +240,32 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
             (child as usize).checked_sub(N_NODES)
         }
 
+        /// The leaf of a feasible x: its cell's guards all hold.
+        fn leaf(x: &[Real; N_X]) -> Option<[Idx; 5]> {
+            let leaf = *LEAVES.get(locate(x)?)?;
+            let [_, _, _, first, end] = leaf;
+            for g in GUARDS.get(first as usize..end as usize)?.iter() {
+                if facet_slack(*g, x)? < 0.0 {
+                    return None;
+                }
+            }
+            Some(leaf)
+        }
+
+        /// Slack of x in the facet with code f: `b - a·x`, or `a·x - b`
+        /// when the facet is flipped (low bit set).
+        fn facet_slack(f: Idx, x: &[Real; N_X]) -> Option<Real> {
+            let (b, a) = PLANES.get((f >> 1) as usize)?.split_first()?;
+            let d = dot(a, x);
+            Some(if f & 1 == 0 { *b - d } else { d - *b })
+        }
+
         /// The smallest slack of x over region r's facets.
         fn region_slack(r: usize, x: &[Real; N_X]) -> Option<Real> {
             let [first, end] = *REGION_FACETS.get(r)?;
             let mut worst = Real::MAX;
             for f in FACETS.get(first as usize..end as usize)?.iter() {
-                let (b, a) = PLANES.get((*f >> 1) as usize)?.split_first()?;
-                let d = dot(a, x);
-                let s = if *f & 1 == 0 { *b - d } else { d - *b };
+                let s = facet_slack(*f, x)?;
                 if s < worst {
                     worst = s;
                 }

@@ -23,6 +23,10 @@ pub struct TableStats {
     pub leaf_regions: usize,
     /// Region facets (entries of the facet table).
     pub facets: usize,
+    /// Entries of the leaves' guard lists (feasible-set facets).
+    pub guards: usize,
+    /// Facets of the feasible set.
+    pub feasible_set_facets: usize,
     /// Longest root-to-leaf path.
     pub depth: usize,
     /// Bytes of one `Real`.
@@ -31,8 +35,9 @@ pub struct TableStats {
     pub index_bytes: usize,
     /// Bytes of all emitted `static` tables.
     pub table_bytes: usize,
-    /// Bytes of the reference region table: every region's halfspaces
-    /// `[a, b]` stored once, in `Real` (the goal's upper bound).
+    /// Bytes of the reference region table (the goal's upper bound): every
+    /// region's halfspaces `[a, b]` stored once in `Real`, the unique law
+    /// table, and a law index per region.
     pub region_table_bytes: usize,
 }
 
@@ -50,11 +55,13 @@ impl ExplicitLaw {
         let leaves = tree.leaves.len();
         let leaf_regions: usize = tree.leaves.iter().map(|l| l.regions.len()).sum();
         let facets: usize = tree.region_facets.iter().map(Vec::len).sum();
+        let guards: usize = tree.leaves.iter().map(|l| l.guards.len()).sum();
         let largest_index = [
             nodes + leaves,
             2 * planes + 1,
             leaf_regions,
             facets,
+            guards,
             self.regions.len(),
             self.laws.len(),
         ]
@@ -66,11 +73,22 @@ impl ExplicitLaw {
         } else {
             4
         };
-        let table_bytes = real_bytes * (planes * (n + 1) + self.laws.len() * self.n_u * (n + 1))
+        let law_bytes = real_bytes * self.laws.len() * self.n_u * (n + 1);
+        let table_bytes = real_bytes * planes * (n + 1)
+            + law_bytes
             + index_bytes
-                * (3 * nodes + 3 * leaves + leaf_regions + 2 * self.regions.len() + facets);
+                * (3 * nodes
+                    + 5 * leaves
+                    + leaf_regions
+                    + guards
+                    + 2 * self.regions.len()
+                    + facets);
+        // The reference: every region's halfspaces once, the same unique law
+        // table, and one law index per region (what a scan needs to answer).
         let region_table_bytes =
-            real_bytes * (n + 1) * self.regions.iter().map(|r| r.b.len()).sum::<usize>();
+            real_bytes * (n + 1) * self.regions.iter().map(|r| r.b.len()).sum::<usize>()
+                + law_bytes
+                + index_bytes * self.regions.len();
         TableStats {
             regions: self.regions.len(),
             laws: self.laws.len(),
@@ -80,6 +98,8 @@ impl ExplicitLaw {
             leaves,
             leaf_regions,
             facets,
+            guards,
+            feasible_set_facets: tree.stats.feasible_set_facets,
             depth: tree.depth,
             real_bytes,
             index_bytes,

@@ -5,13 +5,14 @@
 //! for `j = 0..n` (no fused multiply-add: Rust never contracts), tests a node
 //! as `a·x <= b`, applies a law as `g + f·x`, and picks a leaf's region by
 //! the largest smallest slack `b - a·x` (`a·x - b` for flipped facets),
-//! first region on ties. Running this with `R = f32` on tables rounded to
+//! first region on ties; a leaf's guards (facets of the feasible set) pass
+//! when their slack is not negative. Running this with `R = f32` on tables rounded to
 //! `f32` reproduces the emitted `f32` module bit for bit.
 
 use std::ops::{Add, Mul, Sub};
 
 use super::{Evaluation, ExplicitLaw};
-use crate::tree::Child;
+use crate::tree::{Child, FacetRef};
 
 /// The scalar of an interpretation: `f32` or `f64`.
 pub(crate) trait Real:
@@ -75,6 +76,13 @@ pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
     let Some(leaf) = locate(law, &x).and_then(|l| law.tree.leaves.get(l)) else {
         return NONE;
     };
+    for g in &leaf.guards {
+        match facet_slack(law, g, &x) {
+            Some(s) if s < R::ZERO => return NONE,
+            Some(_) => {}
+            None => return NONE,
+        }
+    }
     let Some(affine) = leaf.law.and_then(|l| law.laws.get(l)) else {
         return NONE;
     };
@@ -129,17 +137,22 @@ fn locate<R: Real>(law: &ExplicitLaw, x: &[R]) -> Option<usize> {
     }
 }
 
+/// Slack of `x` in facet `f`: `b - a·x`, or `a·x - b` when flipped.
+fn facet_slack<R: Real>(law: &ExplicitLaw, f: &FacetRef, x: &[R]) -> Option<R> {
+    let tree = &law.tree;
+    let n = law.n_x;
+    let a = tree.plane_a.get(f.plane * n..(f.plane + 1) * n)?;
+    let b = R::from_f64(*tree.plane_b.get(f.plane)?);
+    let d = dot(a, x);
+    Some(if f.flip { d - b } else { b - d })
+}
+
 /// Smallest slack of `x` over region `r`'s facets (`None` for a bad index;
 /// a region without facets is the whole box: the largest value).
 fn region_slack<R: Real>(law: &ExplicitLaw, r: usize, x: &[R]) -> Option<R> {
-    let tree = &law.tree;
-    let n = law.n_x;
     let mut worst = R::MAX;
-    for f in tree.region_facets.get(r)? {
-        let a = tree.plane_a.get(f.plane * n..(f.plane + 1) * n)?;
-        let b = R::from_f64(*tree.plane_b.get(f.plane)?);
-        let d = dot(a, x);
-        let s = if f.flip { d - b } else { b - d };
+    for f in law.tree.region_facets.get(r)? {
+        let s = facet_slack(law, f, x)?;
         if s < worst {
             worst = s;
         }

@@ -17,18 +17,18 @@ pub struct RegionInput<'a> {
     pub law: usize,
 }
 
-/// A region clipped to a cell, or a piece of the outside of `K`.
+/// A region clipped to a cell.
 #[derive(Debug, Clone)]
 struct Piece {
-    /// `None` outside the feasible set.
+    /// The region's law (always `Some`; `Option` to compare with leaves).
     label: Option<usize>,
-    /// The region, or `None` for outside pieces.
+    /// The region.
     region: Option<usize>,
     poly: Polytope,
 }
 
 impl Piece {
-    /// Lower sorts first: regions by index, outside last.
+    /// Lower sorts first: regions by index.
     fn priority(&self) -> usize {
         self.region.unwrap_or(usize::MAX)
     }
@@ -41,6 +41,8 @@ struct Builder {
     n_labels: usize,
     tol: f64,
     criterion: Criterion,
+    /// Facets of the feasible set `K` (the region's side as in a facet).
+    feasible_facets: Vec<FacetRef>,
     nodes: Vec<Node>,
     leaves: BTreeMap<Leaf, usize>,
     depth: usize,
@@ -105,26 +107,16 @@ pub fn build_tree(
     for f in region_facets.iter().flatten() {
         orientations[f.plane][usize::from(f.flip)] = true;
     }
-    let mut rest = Some(boxed);
-    for (k, o) in orientations.iter().enumerate() {
-        let flip = match o {
-            [true, false] => false,
-            [false, true] => true,
-            _ => continue,
-        };
-        stats.feasible_set_facets += 1;
-        let Some(q) = rest.take() else { break };
-        // K lies on the `flip` side of plane k; its outside is the other one.
-        if let Some(poly) = q.clip(&planes, k, !flip, tol) {
-            stats.outside_pieces += 1;
-            pieces.push(Piece {
-                label: None,
-                region: None,
-                poly,
-            });
-        }
-        rest = q.clip(&planes, k, flip, tol);
-    }
+    let feasible_facets: Vec<FacetRef> = orientations
+        .iter()
+        .enumerate()
+        .filter_map(|(plane, o)| match o {
+            [true, false] => Some(FacetRef { plane, flip: false }),
+            [false, true] => Some(FacetRef { plane, flip: true }),
+            _ => None,
+        })
+        .collect();
+    stats.feasible_set_facets = feasible_facets.len();
 
     // Greedy splitting is a heuristic: build with each split criterion and
     // keep the shallowest tree (then the smallest), as the goals are on depth.
@@ -132,15 +124,16 @@ pub fn build_tree(
         let mut b = Builder {
             planes: planes.clone(),
             n_facet_planes,
-            n_labels: n_laws + 1,
+            n_labels: n_laws.max(1),
             tol,
             criterion,
+            feasible_facets: feasible_facets.clone(),
             nodes: Vec::new(),
             leaves: BTreeMap::new(),
             depth: 0,
             stats: stats.clone(),
         };
-        let root = b.build(pieces.clone(), 0);
+        let root = b.build(pieces.clone(), Some(boxed.clone()), 0);
         (b, root)
     };
     let size = |b: &Builder| (b.depth, b.nodes.len() + b.leaves.len());
@@ -167,7 +160,8 @@ pub fn build_tree(
 }
 
 /// Split criteria tried (see [`Builder::score`]).
-const CRITERIA: [Criterion; 4] = [
+const CRITERIA: [Criterion; 5] = [
+    Criterion::Lookahead,
     Criterion::Labels,
     Criterion::Pieces,
     Criterion::LabelSum,
@@ -186,11 +180,31 @@ enum Criterion {
     LabelSum,
     /// (⌈log2 max labels⌉, labels on both sides): the depth lower bound.
     LabelLog,
+    /// Lookahead: of the best candidates by `Labels`, the one whose greedy
+    /// subtrees are shallowest.
+    Lookahead,
 }
+
+/// Lookahead is used on nodes with at most this many pieces: near the root
+/// of a large partition each trial split costs a full candidate ranking
+/// per child, and there the greedy ranking is already balanced.
+const LOOKAHEAD_PIECES: usize = 150;
+
+/// Nodes with at most this many pieces get a bounded exhaustive search for
+/// a shallower subtree than the greedy one.
+const SEARCH_PIECES: usize = 40;
+
+/// Trial splits per search: bounds the search at well under a second.
+const SEARCH_BUDGET: usize = 500;
+
+/// Candidates tried by the lookahead: enough to escape the greedy choice's
+/// common traps (a balanced split that straddles many labels), few enough to
+/// keep the build at a few seconds.
+const LOOKAHEAD_WIDTH: usize = 6;
 
 impl Builder {
     fn label_index(&self, label: Option<usize>) -> usize {
-        label.unwrap_or(self.n_labels - 1)
+        label.unwrap_or(0)
     }
 
     fn distinct_labels(&self, pieces: &[Piece]) -> usize {
@@ -206,19 +220,44 @@ impl Builder {
         count
     }
 
-    fn build(&mut self, pieces: Vec<Piece>, depth: usize) -> Child {
+    /// The subtree of a cell (`None` when thinner than the tolerance) and the
+    /// pieces that meet it.
+    fn build(&mut self, pieces: Vec<Piece>, cell: Option<Polytope>, depth: usize) -> Child {
         self.depth = self.depth.max(depth);
         if self.distinct_labels(&pieces) <= 1 {
-            return self.leaf(&pieces, false);
+            return self.leaf(&pieces, cell.as_ref(), false);
         }
         if depth >= MAX_DEPTH {
             self.stats.resolved_overlaps += 1;
-            return self.leaf(&pieces, true);
+            return self.leaf(&pieces, cell.as_ref(), true);
         }
         let Some(plane) = self.best_split(&pieces) else {
             self.stats.resolved_overlaps += 1;
-            return self.leaf(&pieces, true);
+            return self.leaf(&pieces, cell.as_ref(), true);
         };
+        let (below, above) = self.split(pieces, plane);
+        let (cell_below, cell_above) = match &cell {
+            Some(c) => (
+                c.clip(&self.planes, plane, false, self.tol),
+                c.clip(&self.planes, plane, true, self.tol),
+            ),
+            None => (None, None),
+        };
+        let id = self.nodes.len();
+        self.nodes.push(Node {
+            plane,
+            below: Child::Leaf(0),
+            above: Child::Leaf(0),
+        });
+        let below = self.build(below, cell_below, depth + 1);
+        let above = self.build(above, cell_above, depth + 1);
+        self.nodes[id].below = below;
+        self.nodes[id].above = above;
+        Child::Node(id)
+    }
+
+    /// The pieces below and above `plane`, straddlers clipped into both.
+    fn split(&self, pieces: Vec<Piece>, plane: usize) -> (Vec<Piece>, Vec<Piece>) {
         let mut below = Vec::new();
         let mut above = Vec::new();
         for p in pieces {
@@ -235,22 +274,97 @@ impl Builder {
                 }
             }
         }
-        let id = self.nodes.len();
-        self.nodes.push(Node {
-            plane,
-            below: Child::Leaf(0),
-            above: Child::Leaf(0),
-        });
-        let below = self.build(below, depth + 1);
-        let above = self.build(above, depth + 1);
-        self.nodes[id].below = below;
-        self.nodes[id].above = above;
-        Child::Node(id)
+        (below, above)
+    }
+
+    /// Depth of the greedy (`Labels`) subtree of `pieces`, without storing it.
+    fn estimate(&self, pieces: Vec<Piece>, depth: usize) -> usize {
+        if self.distinct_labels(&pieces) <= 1 || depth >= MAX_DEPTH {
+            return 0;
+        }
+        let Some(score) = self.ranked(&pieces, Criterion::Labels).first().copied() else {
+            return 0;
+        };
+        let (below, above) = self.split(pieces, score[3]);
+        1 + self
+            .estimate(below, depth + 1)
+            .max(self.estimate(above, depth + 1))
+    }
+
+    /// Whether a tree of depth at most `d` exists for `pieces`, trying the
+    /// candidates in `Labels` rank order; `budget` bounds the trial splits.
+    /// Returns the first plane of such a tree (`Some(None)` for a leaf).
+    fn feasible(&self, pieces: &[Piece], d: usize, budget: &mut usize) -> Option<Option<usize>> {
+        let labels = self.distinct_labels(pieces);
+        if labels <= 1 {
+            return Some(None);
+        }
+        if d == 0 || (1usize << d.min(63)) < labels || *budget == 0 {
+            return None;
+        }
+        for score in self.ranked(pieces, Criterion::Labels) {
+            if *budget == 0 {
+                return None;
+            }
+            *budget -= 1;
+            let (below, above) = self.split(pieces.to_vec(), score[3]);
+            if self.feasible(&below, d - 1, budget).is_some()
+                && self.feasible(&above, d - 1, budget).is_some()
+            {
+                return Some(Some(score[3]));
+            }
+        }
+        None
+    }
+
+    /// The split to make: the best-ranked candidate, or with
+    /// [`Criterion::Lookahead`] (on nodes of at most [`LOOKAHEAD_PIECES`]
+    /// pieces) the one of the [`LOOKAHEAD_WIDTH`] best by labels whose
+    /// children have the shallowest greedy subtrees.
+    fn best_split(&self, pieces: &[Piece]) -> Option<usize> {
+        if self.criterion != Criterion::Lookahead || pieces.len() > LOOKAHEAD_PIECES {
+            let criterion = match self.criterion {
+                Criterion::Lookahead => Criterion::Labels,
+                c => c,
+            };
+            return self.ranked(pieces, criterion).first().map(|s| s[3]);
+        }
+        if pieces.len() <= SEARCH_PIECES {
+            // Small node: the shallowest tree that a bounded search finds.
+            let mut d = self.estimate(pieces.to_vec(), 0);
+            let mut plane = None;
+            while d > 0 {
+                let mut budget = SEARCH_BUDGET;
+                match self.feasible(pieces, d - 1, &mut budget) {
+                    Some(Some(p)) => {
+                        plane = Some(p);
+                        d -= 1;
+                    }
+                    _ => break,
+                }
+            }
+            if plane.is_some() {
+                return plane;
+            }
+        }
+        let ranked = self.ranked(pieces, Criterion::Labels);
+        let mut best: Option<([usize; 3], usize)> = None;
+        for (rank, score) in ranked.iter().take(LOOKAHEAD_WIDTH).enumerate() {
+            let (below, above) = self.split(pieces.to_vec(), score[3]);
+            let (eb, ea) = (self.estimate(below, 0), self.estimate(above, 0));
+            let key = [eb.max(ea), eb + ea, rank];
+            if best.is_none_or(|(b, _)| key < b) {
+                best = Some((key, score[3]));
+            }
+        }
+        best.map(|(_, plane)| plane)
     }
 
     /// A leaf of the pieces' label; with `resolve`, the label of the
-    /// highest-priority piece (the pieces carry several labels).
-    fn leaf(&mut self, pieces: &[Piece], resolve: bool) -> Child {
+    /// highest-priority piece (the pieces carry several labels). Its guards
+    /// are the facets of `K` that the cell does not lie inside of; a cell
+    /// that no piece meets is outside `K` (no law).
+    fn leaf(&mut self, pieces: &[Piece], cell: Option<&Polytope>, resolve: bool) -> Child {
         let label = if resolve {
             pieces
                 .iter()
@@ -266,18 +380,32 @@ impl Builder {
             .collect();
         regions.sort_unstable();
         regions.dedup();
+        let guards = match (label, cell) {
+            (Some(_), Some(cell)) => self
+                .feasible_facets
+                .iter()
+                .filter(|f| {
+                    let inside = if f.flip { Side::Above } else { Side::Below };
+                    cell.side(&self.planes, f.plane, self.tol) != inside
+                })
+                .copied()
+                .collect(),
+            (Some(_), None) => self.feasible_facets.clone(),
+            (None, _) => Vec::new(),
+        };
         let leaf = Leaf {
             law: label,
             regions,
+            guards,
         };
         let next = self.leaves.len();
         Child::Leaf(*self.leaves.entry(leaf).or_insert(next))
     }
 
-    /// The candidate plane that ranks best by the criterion, among the region facets
-    /// active at some vertex of the pieces; `None` if every candidate leaves
-    /// all pieces on one side.
-    fn best_split(&self, pieces: &[Piece]) -> Option<usize> {
+    /// Candidate planes (region facets active at some vertex of the pieces)
+    /// that put some piece strictly on each side, best first by `criterion`;
+    /// each entry's last element is the plane.
+    fn ranked(&self, pieces: &[Piece], criterion: Criterion) -> Vec<[usize; 4]> {
         let mut candidates: Vec<usize> = pieces
             .iter()
             .flat_map(|p| {
@@ -292,7 +420,7 @@ impl Builder {
         candidates.dedup();
         let mut stamp_below = vec![usize::MAX; self.n_labels];
         let mut stamp_above = vec![usize::MAX; self.n_labels];
-        let mut best: Option<[usize; 4]> = None;
+        let mut ranked = Vec::new();
         for &k in &candidates {
             let (mut lb, mut la, mut pb, mut pa) = (0, 0, 0, 0);
             for p in pieces {
@@ -316,17 +444,16 @@ impl Builder {
             if pb == 0 || pa == 0 {
                 continue;
             }
-            let score = match self.criterion {
-                Criterion::Labels => [lb.max(la), lb + la, pb.max(pa), k],
+            let score = match criterion {
+                Criterion::Labels | Criterion::Lookahead => [lb.max(la), lb + la, pb.max(pa), k],
                 Criterion::Pieces => [pb.max(pa), pb + pa, lb.max(la), k],
                 Criterion::LabelSum => [lb + la, lb.max(la), pb.max(pa), k],
                 Criterion::LabelLog => [ceil_log2(lb.max(la)), lb + la, pb.max(pa), k],
             };
-            if best.is_none_or(|b| score < b) {
-                best = Some(score);
-            }
+            ranked.push(score);
         }
-        best.map(|s| s[3])
+        ranked.sort_unstable();
+        ranked
     }
 }
 

@@ -8,17 +8,21 @@
 //!   ([`planes::HYPERPLANE_DEDUP_TOL`]), so neighbours that share a facet
 //!   share one table row. A node tests `a·x <= b` (go `below`) else `above`.
 //! * **Pieces**: each region is clipped out of the box as a vertex-described
-//!   polytope ([`polytope`]). The complement of the feasible set, `box ∖ K`,
-//!   is added as "outside" pieces: `K` is convex (an mpQP's feasible set is a
-//!   projection of a polyhedron), its facets are exactly the region facets
-//!   whose hyperplane no other region uses with the opposite orientation,
-//!   and `box ∖ K = ⋃_k box ∩ {h_1 <= 0, …, h_{k-1} <= 0, h_k > 0}`.
-//!   So pieces tile the box and every leaf is certified: `control()` needs no
-//!   extra test to return `None` outside `K`.
-//! * **Labels**: a piece's label is its (deduplicated) law, or "outside".
-//!   A node whose pieces carry one label is a leaf; its region list (the
-//!   regions whose pieces reach it) lets `region()` pick the region by the
-//!   largest smallest slack, with no tolerance.
+//!   polytope ([`polytope`]); a node's pieces are its regions clipped to its
+//!   cell, exactly, so a child holds exactly the regions that meet it.
+//! * **Feasibility guards**: `K` is convex (an mpQP's feasible set is a
+//!   projection of a polyhedron) and its facets are exactly the region
+//!   facets whose hyperplane no other region uses with the opposite
+//!   orientation. Each leaf keeps the facets of `K` that cut its cell (the
+//!   cell is tracked as a polytope too), so `control()` tests only those,
+//!   typically none or a few, and returns `None` outside `K`. (Outer leaves
+//!   built from pieces of `box ∖ K` were tried first: they tripled the node
+//!   count of the 4-state spec and added three levels.)
+//! * **Labels**: a piece's label is its (deduplicated) law. A node whose
+//!   pieces carry one label is a leaf; its region list (the regions whose
+//!   pieces reach it) lets `region()` pick the region by the largest
+//!   smallest slack, with no tolerance. A cell that no piece meets is
+//!   outside `K`: a leaf without law.
 //! * **Splits**: among the facet hyperplanes of the node's pieces, the one
 //!   minimising (max labels per side, labels on both sides, max pieces per
 //!   side, index) is chosen: balanced in the leaves that matter (labels), as
@@ -30,7 +34,7 @@
 //!   two regions sharing volume) cannot be separated; if a node with several
 //!   labels has no splitting hyperplane, or the path reaches [`MAX_DEPTH`],
 //!   the leaf takes the label of the lowest-numbered region (the linear
-//!   scan's rule: first region wins; regions win over "outside") and the
+//!   scan's rule: first region wins) and the
 //!   event is counted in [`TreeStats::resolved_overlaps`].
 
 mod build;
@@ -69,14 +73,17 @@ pub struct Node {
     pub above: Child,
 }
 
-/// A leaf: one law (or outside the feasible set) and the regions that meet
-/// its cell.
+/// A leaf: one law (or outside the feasible set), the regions that meet its
+/// cell, and the feasible-set facets that cut the cell.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct Leaf {
     /// Index into the law table; `None` outside the feasible set.
     pub law: Option<usize>,
     /// Regions (all with this law) whose pieces meet the cell, sorted.
     pub regions: Vec<usize>,
+    /// Facets of the feasible set `K` that cut the cell: x reaching the leaf
+    /// is feasible iff it satisfies all of them.
+    pub guards: Vec<FacetRef>,
 }
 
 /// Counters of the construction.
@@ -84,8 +91,6 @@ pub struct Leaf {
 pub struct TreeStats {
     /// Facets of the feasible set (unshared region facets).
     pub feasible_set_facets: usize,
-    /// Non-empty "outside" pieces of `box ∖ K`.
-    pub outside_pieces: usize,
     /// Regions whose clipped polytope was empty or thinner than the side
     /// tolerance (they cannot be reached by the tree).
     pub empty_regions: usize,

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 pub const HYPERPLANE_DEDUP_TOL: f64 = 1e-8;
 
 /// A region facet as a reference into the hyperplane table.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct FacetRef {
     /// Row of [`super::SearchTree::plane_a`] / `plane_b`.
     pub plane: usize,
