@@ -3,7 +3,7 @@
 # side by side in one run. Prints a Markdown table for BENCHMARKS.md.
 # Usage: bench/run.sh [SPEC...]   (default: the shipped MPC specs)
 # PPOPT is installed into bench/.venv from PyPI on first use.
-set -euo pipefail
+set -eu
 cd "$(dirname "$0")/.."
 venv=bench/.venv
 if [ ! -x "$venv/bin/python" ]; then
@@ -29,7 +29,8 @@ for spec in "${specs[@]}"; do
   lpr=$(echo "$line" | sed -E 's/.* ([0-9.]+) LPs\/region.*/\1/')
   ./target/release/mpcgen export-mpqp "$spec" > "$tmp/$name.mpqp.json"
   for alg in $algorithms; do
-    res=$(timeout "${PPOPT_TIMEOUT:-900}" "$venv/bin/python" bench/ppopt_solve.py "$tmp/$name.mpqp.json" "$alg" 2>/dev/null || echo '{"seconds": null, "regions": null}')
+    res=$(timeout "${PPOPT_TIMEOUT:-900}" "$venv/bin/python" bench/ppopt_solve.py "$tmp/$name.mpqp.json" "$alg" 2>/dev/null | tail -n 1 || echo '{"seconds": null, "regions": null}')
+    [ -n "$res" ] || res='{"seconds": null, "regions": null}'
     psec=$(echo "$res" | python3 -c 'import json,sys; d=json.load(sys.stdin); print("timeout" if d["seconds"] is None else "%.3f" % d["seconds"])')
     preg=$(echo "$res" | python3 -c 'import json,sys; d=json.load(sys.stdin); print("-" if d["regions"] is None else d["regions"])')
     ratio=$(python3 -c "print('-' if '$psec' == 'timeout' else '%.0f×' % (float('$psec') / max(float('$wall'), 1e-9)))")

@@ -44,8 +44,10 @@ pub const ACTIVE_SLACK: f64 = 1e-6;
 pub const FACET_STEP_REL: f64 = 1e-5;
 
 /// Seeded points sampled over the box in the final coverage pass, per
-/// parameter dimension.
-pub const REPAIR_SAMPLES_PER_DIM: usize = 400;
+/// parameter dimension. The pass is a safety net behind the per-facet
+/// coverage check (it has found no hole in any test here); each sample in
+/// the infeasible part of the box costs one QP, so the count stays modest.
+pub const REPAIR_SAMPLES_PER_DIM: usize = 100;
 
 /// Facets with more coinciding labels than this try only single moves and
 /// the full combined move, not every subset (2^k candidates).
