@@ -354,54 +354,60 @@ impl PathHistory {
         self.points.back()
     }
 
-    /// The position at arc length `s`, interpolated between records;
-    /// straight on from the ends of the record outside it.
-    fn position_at(&self, s: f64) -> Option<(f64, f64)> {
+    /// The index of the first record with arc length ≥ `s`, for
+    /// `oldest < s < newest` (so 1 ≤ i < len): an interpolation guess (the
+    /// records are nearly evenly spaced, one per step) corrected by walking,
+    /// which is exact for any spacing.
+    fn locate(&self, s: f64, oldest: f64, newest: f64) -> usize {
+        let last = self.points.len() - 1;
+        let guess = ((s - oldest) / (newest - oldest) * last as f64) as usize;
+        let mut i = guess.clamp(1, last);
+        while i < last && self.points[i].s < s {
+            i += 1;
+        }
+        while i > 1 && self.points[i - 1].s >= s {
+            i -= 1;
+        }
+        i
+    }
+
+    /// The record at arc length `s`: position, measured heading and reported
+    /// twist interpolated between records (one search); outside the record
+    /// the path goes straight on from its ends, with the end's twist.
+    fn interpolate(&self, s: f64) -> Option<PathPoint> {
         let oldest = *self.points.front()?;
         let newest = *self.points.back()?;
-        let along = |p: &PathPoint, ds: f64| {
-            let q = shift_along_arc(&p.pose, 0.0, ds);
-            (q.x, q.y)
+        let straight_on = |p: &PathPoint| PathPoint {
+            s,
+            pose: shift_along_arc(&p.pose, 0.0, s - p.s),
+            ..*p
         };
         if s <= oldest.s {
-            return Some(along(&oldest, s - oldest.s));
+            return Some(straight_on(&oldest));
         }
         if s >= newest.s {
-            return Some(along(&newest, s - newest.s));
+            return Some(straight_on(&newest));
         }
-        // First point with arc length ≥ s (s > oldest.s, so i ≥ 1).
-        let i = self.points.partition_point(|p| p.s < s);
+        let i = self.locate(s, oldest.s, newest.s);
         let (a, b) = (self.points[i - 1], self.points[i]);
         let w = if b.s > a.s {
             (s - a.s) / (b.s - a.s)
         } else {
             1.0
         };
-        Some((
-            a.pose.x + w * (b.pose.x - a.pose.x),
-            a.pose.y + w * (b.pose.y - a.pose.y),
-        ))
-    }
-
-    /// The twist at arc length `s`, interpolated between records.
-    fn twist_at(&self, s: f64) -> Option<Twist> {
-        let oldest = *self.points.front()?;
-        if s <= oldest.s {
-            return Some(oldest.twist);
-        }
-        let i = self.points.partition_point(|p| p.s < s);
-        let Some(&b) = self.points.get(i) else {
-            return self.points.back().map(|p| p.twist);
-        };
-        let a = self.points[i - 1];
-        let w = if b.s > a.s {
-            (s - a.s) / (b.s - a.s)
-        } else {
-            1.0
-        };
-        Some(Twist {
-            v: a.twist.v + w * (b.twist.v - a.twist.v),
-            omega: a.twist.omega + w * (b.twist.omega - a.twist.omega),
+        let lerp = |x: f64, y: f64| x + w * (y - x);
+        Some(PathPoint {
+            s,
+            pose: Pose {
+                x: lerp(a.pose.x, b.pose.x),
+                y: lerp(a.pose.y, b.pose.y),
+                theta: a.pose.theta + w * wrap_angle(b.pose.theta - a.pose.theta),
+            },
+            twist: Twist {
+                v: lerp(a.twist.v, b.twist.v),
+                omega: lerp(a.twist.omega, b.twist.omega),
+            },
+            curvature: lerp(a.curvature, b.curvature),
         })
     }
 
@@ -414,50 +420,30 @@ impl PathHistory {
     pub fn point_behind(&self, d: f64) -> Option<PathPoint> {
         let newest = *self.points.back()?;
         let s = newest.s - d;
-        let (x, y) = self.position_at(s)?;
-        let twist = self.twist_at(s)?;
-        let fallback = self.recorded_heading(s)?;
+        let here = self.interpolate(s)?;
+        let (x, y) = (here.pose.x, here.pose.y);
         let l = PATH_CHORD;
-        let back = self.position_at(s - l)?;
+        let back = self.interpolate(s - l)?.pose;
         let ahead_len = l.min(newest.s - s);
-        let ahead = self.position_at(s + ahead_len)?;
-        let chord = |from: (f64, f64), to: (f64, f64)| {
-            let (dx, dy) = (to.0 - from.0, to.1 - from.1);
+        let ahead = self.interpolate(s + ahead_len)?.pose;
+        let chord = |from: &Pose, to: &Pose| {
+            let (dx, dy) = (to.x - from.x, to.y - from.y);
             (dx.hypot(dy) >= MIN_CHORD_FRACTION * l).then(|| dy.atan2(dx))
         };
-        let (theta, curvature) = match (chord(back, (x, y)), chord((x, y), ahead)) {
+        let (theta, curvature) = match (chord(&back, &here.pose), chord(&here.pose, &ahead)) {
             (Some(t1), Some(t2)) => {
                 let turn = wrap_angle(t2 - t1);
                 (t1 + 0.5 * turn, turn / (0.5 * (l + ahead_len)))
             }
-            (Some(t1), None) => (t1, path_curvature(twist)),
-            _ => (fallback, path_curvature(twist)),
+            (Some(t1), None) => (t1, path_curvature(here.twist)),
+            _ => (here.pose.theta, path_curvature(here.twist)),
         };
         Some(PathPoint {
             s,
             pose: Pose { x, y, theta },
-            twist,
+            twist: here.twist,
             curvature: curvature.clamp(-MAX_CURVATURE, MAX_CURVATURE),
         })
-    }
-
-    /// The recorded (measured) heading at arc length `s`, interpolated.
-    fn recorded_heading(&self, s: f64) -> Option<f64> {
-        let oldest = *self.points.front()?;
-        if s <= oldest.s {
-            return Some(oldest.pose.theta);
-        }
-        let i = self.points.partition_point(|p| p.s < s);
-        let Some(&b) = self.points.get(i) else {
-            return self.points.back().map(|p| p.pose.theta);
-        };
-        let a = self.points[i - 1];
-        let w = if b.s > a.s {
-            (s - a.s) / (b.s - a.s)
-        } else {
-            1.0
-        };
-        Some(a.pose.theta + w * wrap_angle(b.pose.theta - a.pose.theta))
     }
 }
 
@@ -469,7 +455,7 @@ pub struct NeighbourErrors {
     /// Tracking error of the front target (eq. 19 in x, before offsets).
     pub front: ErrorState,
     /// x of the back target in this robot's frame (eq. 18's second half), if
-    /// there is a robot behind.
+    /// there is a robot behind and K1 > 0 (the term is unused at K1 = 0).
     pub back_x: Option<f64>,
     /// Feedforward (v_t, ω_t) from the neighbours.
     pub feedforward: Twist,
@@ -514,7 +500,7 @@ pub fn neighbour_errors(
     let d = params.spacing;
     let kappa = target.curvature;
     let e_f = tracking_error(&target.pose, me);
-    let (x_e, back_x, v_t) = match back {
+    let (x_e, back_x, v_t) = match back.filter(|_| params.k1 > 0.0) {
         Some(b) => {
             let x_b = d - gap_behind(me, &b.pose, kappa);
             let k1 = params.k1;
