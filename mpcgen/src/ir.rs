@@ -10,9 +10,11 @@ use serde::{Deserialize, Serialize};
 use crate::partition::{AffineLaw, Partition, SolveStats};
 use crate::tree::{build_tree, Child, RegionInput, SearchTree};
 
+mod bound;
 mod stats;
 mod walk;
 
+pub use bound::RoundoffBound;
 pub use stats::TableStats;
 
 /// Version of the law JSON layout.
