@@ -17,8 +17,10 @@
 //!   along the path of the robot in front: robot j keeps a [`PathHistory`] of
 //!   the poses it measured of robot j−1, with their arc length integrated from
 //!   the speeds j−1 reported, and its *front target* is the point of that path
-//!   d metres behind robot j−1, with the path's heading there. On a straight
-//!   line this is (x_{j−1} − d, y_{j−1}, θ_{j−1}). The front error e_f is the
+//!   d metres behind robot j−1, with the path's heading and curvature there
+//!   taken from chords of [`PATH_CHORD`]. On a straight line this is
+//!   (x_{j−1} − d, y_{j−1}, θ_{j−1}). (With a time headway h the distance is
+//!   d + h·(v_{j−1} − v_ref), [`PlatoonParams::desired_gap`].) The front error e_f is the
 //!   tracking error (eq. 9-11) of this target in robot j's frame, so its x is
 //!   the keep-distance error of eq. 19 (the gap along the path minus d) and its
 //!   y and θ are eq. 26 and 27, with the lateral and heading offsets
@@ -39,11 +41,12 @@
 //!   designed for (eq. 8). The paper's eq. 19 and 26-27 are written with the
 //!   opposite sign, and eq. 23 with the sign of eq. 9: a typographical
 //!   inconsistency, not a different law.
-//! * **Keep in the middle (eq. 18).** The *back target* is the pose robot j+1
-//!   reaches d metres ahead on the arc of the path's curvature at robot j's
-//!   target (the path that j+1 follows too); its x in robot j's frame is
-//!   x_b = d − (gap behind) on a straight line. The offset from the midpoint of
-//!   the neighbours is then (x_f + x_b)/2 = ((x_{j−1} − x_j) − (x_j − x_{j+1}))/2:
+//! * **Keep in the middle (eq. 18).** The gap behind is the arc length from
+//!   robot j+1 to robot j along a path of the curvature at robot j's target
+//!   (the path j+1 follows too), from the two positions only
+//!   ([`gap_behind`]), and x_b = d − (gap behind): on a straight line
+//!   x_b = d − (x_j − x_{j+1}). The offset from the midpoint of the
+//!   neighbours is then (x_f + x_b)/2 = ((x_{j−1} − x_j) − (x_j − x_{j+1}))/2:
 //!   eq. 18 halved.
 //! * **Weighting (eq. 20-21).** x_e = K1·(x_f + x_b)/2 + K2·x_f with
 //!   K2 = 1 − K1; the last robot uses x_e = x_f (eq. 19, 22-23). The halving of
@@ -54,7 +57,8 @@
 //! * **Feedforward (section 5).** v_t = (1 − K1/2)·v_{j−1} + (K1/2)·v_{j+1}:
 //!   the average of the adjacent robots' speeds, as the paper says, at K1 = 1,
 //!   and the speed of the robot in front at K1 = 0 or for the last robot; in
-//!   general the same weights as x_e. ω_t = κ·v_t with κ the path's
+//!   general the same weights as x_e ([`SpeedFeedforward::Neighbours`];
+//!   [`SpeedFeedforward::Front`] uses v_{j−1} whatever K1). ω_t = κ·v_t with κ the path's
 //!   curvature at the target: the angular velocity robot j−1 had there,
 //!   rescaled to the speed the target moves at now (equal to ω_{j−1} on any
 //!   path of constant curvature).

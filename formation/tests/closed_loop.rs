@@ -14,12 +14,16 @@ const MAXIMUM_BOUND: f64 = 0.40;
 /// Two robots collide when their centres come closer than two footprint
 /// radii of 0.1 m (half axle 7.5 cm plus the wheel and body).
 const COLLISION_DISTANCE: f64 = 0.2;
+/// The law's input is f32 (relative rounding 6e-8); 1e-6 on |u| ≤ 1 covers it.
+const F32_INPUT_TOL: f64 = 1e-6;
 
 fn check(kind: ControllerKind, robots: usize, scenario: Scenario) -> Metrics {
     let config = SimConfig::tuned(kind, robots, scenario);
     let log = simulate_with(&config, kind).expect("simulation runs");
     let m = Metrics::from_log(&log);
     let tag = format!("{kind} / {scenario} / {robots} robots");
+    // Inside the region box the generated law itself gives every input.
+    assert_eq!(m.fallback_share, 0.0, "{tag}: the runtime's fallback acted");
     assert!(
         m.min_distance > COLLISION_DISTANCE,
         "{tag}: robots came within {:.3} m",
@@ -67,10 +71,22 @@ fn dlqr_every_scenario_3_and_10_robots() {
 }
 
 #[test]
-fn the_explicit_law_acts_not_its_fallback() {
-    // Inside the region box the generated law itself gives the input.
-    for kind in ControllerKind::ALL {
-        let m = check(kind, 10, Scenario::Sinusoid);
-        assert_eq!(m.fallback_share, 0.0, "{kind}: fallback acted");
+fn the_explicit_mpc_uses_its_input_limits() {
+    // The explicit MPC works at its input bounds (|u_v| ≤ 0.3, |u_ω| ≤ 1, eq.
+    // 30-31 with the spec's constraints) during the initial transient,
+    // never beyond them.
+    let config = SimConfig::tuned(ControllerKind::Empc, 10, Scenario::Sinusoid);
+    let log = simulate_with(&config, ControllerKind::Empc).unwrap();
+    let mut at_bound = 0;
+    for j in 1..10 {
+        for s in log.robot(j) {
+            assert!(
+                s.u[0].abs() <= 0.3 + F32_INPUT_TOL && s.u[1].abs() <= 1.0 + F32_INPUT_TOL,
+                "{:?}",
+                s.u
+            );
+            at_bound += usize::from(s.u[1].abs() > 1.0 - F32_INPUT_TOL);
+        }
     }
+    assert!(at_bound > 0, "the initial errors drive u_ω to its bound");
 }
