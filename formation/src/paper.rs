@@ -145,7 +145,9 @@ pub fn count_beaten(kind: ControllerKind, m: &Metrics) -> Option<(usize, usize)>
 /// A figure as the paper prints it (4 decimals), or with 3 significant
 /// digits in scientific form below 10⁻³, where 4 decimals would show 0.
 fn figure(v: f64) -> String {
-    if v != 0.0 && v.abs() < 1e-3 {
+    /// Below this magnitude four decimals would print 0.0000 or 0.000x.
+    const SMALL: f64 = 1e-3;
+    if v != 0.0 && v.abs() < SMALL {
         format!("{v:.2e}")
     } else {
         format!("{v:.4}")

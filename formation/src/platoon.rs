@@ -474,7 +474,9 @@ pub struct NeighbourErrors {
 pub fn gap_behind(me: &Pose, back: &Pose, kappa: f64) -> f64 {
     let chord = me.distance(back);
     let half = 0.5 * chord * kappa.abs();
-    let arc = if half < 1e-6 {
+    // Below this half-angle asin(h)/h = 1 to f64 precision (h²/6 < 2e-13).
+    const STRAIGHT_HALF_ANGLE: f64 = 1e-6;
+    let arc = if half < STRAIGHT_HALF_ANGLE {
         chord
     } else if half < 1.0 {
         2.0 * half.asin() / kappa.abs()

@@ -7,6 +7,9 @@ use formation::{NeighbourState, PlatoonParams, Pose, SpeedFeedforward, Twist};
 
 /// Round-off allowance for the straight-line cases (sums of a few O(1) terms).
 const EXACT: f64 = 1e-12;
+/// Linear interpolation between records 3 cm apart: round-off of a few
+/// operations on O(1) values, plus the decimal 0.03·k of the test's input.
+const INTERP_TOL: f64 = 1e-9;
 /// Relative error of the chord curvature (eq. of [`PATH_CHORD`]) from the
 /// linearly interpolated record: the sagitta relative to the chord, ~1e-4.
 const CHORD_CURVATURE_TOL: f64 = 1e-3;
@@ -185,7 +188,7 @@ fn history_interpolates_and_does_not_grow_while_standing() {
     }
     // Newest at x = 2.97; 1 m behind: 1.97, between records.
     let p = h.point_behind(1.0).unwrap();
-    assert!(close(p.pose.x, 1.97, 1e-9), "{p:?}");
+    assert!(close(p.pose.x, 1.97, INTERP_TOL), "{p:?}");
     let len = h.len();
     // d + chord + margin behind the newest point, 3 cm per record, plus ends.
     let bound = ((1.0 + PATH_CHORD + 0.1) / 0.03).ceil() as usize + 3;
@@ -198,7 +201,7 @@ fn history_interpolates_and_does_not_grow_while_standing() {
         h.push(Pose::new(2.97, 0.0, 0.0), stand, 0.1, 1.0);
     }
     assert!(h.len() <= len + 1);
-    assert!(close(h.point_behind(1.0).unwrap().pose.x, 1.97, 1e-9));
+    assert!(close(h.point_behind(1.0).unwrap().pose.x, 1.97, INTERP_TOL));
     // Before the record covers d, the path is extended straight back.
     let mut short = PathHistory::new();
     short.push(
