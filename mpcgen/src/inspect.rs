@@ -93,17 +93,25 @@ pub struct OpCount {
     pub comparisons: usize,
     /// Multiply-adds (`acc += a * x`).
     pub multiply_adds: usize,
-    /// Other additions (the law's offset `g + …`).
+    /// Other additions and subtractions (guard slacks `b − a·x`, the
+    /// law's offset `g + …`).
     pub additions: usize,
 }
 
 /// The worst case of one `control()` call of the emitted module
-/// (`emit/module.rs`): the box test (`lo <= v && v <= hi`, 2 comparisons per
-/// coordinate), one dot product of `n_x` multiply-adds and one comparison
-/// per tree node on the path, and at a leaf with a law `n_u` dot products
-/// plus `n_u` offset additions. Each count is the maximum over all leaves,
-/// found by walking the tree, so the worst comparisons and the worst
-/// multiply-adds may come from different leaves.
+/// (`emit/module.rs`):
+///
+/// * the box test, `lo <= v && v <= hi`: 2 comparisons per coordinate;
+/// * one test per tree node on the path, `a·x <= b`: `n_x` multiply-adds
+///   and 1 comparison;
+/// * at the leaf, each feasibility guard, `b − a·x < 0`: `n_x`
+///   multiply-adds, 1 subtraction and 1 comparison;
+/// * at a leaf with a law, `u_i = g_i + f_i·x`: `n_u · n_x` multiply-adds
+///   and `n_u` additions.
+///
+/// Each count is the maximum over all leaves, found by walking the tree, so
+/// the worst comparisons and the worst multiply-adds may come from
+/// different leaves.
 pub fn control_worst_case(law: &ExplicitLaw) -> OpCount {
     let tree = &law.tree;
     let (n, m) = (law.n_x, law.n_u);
@@ -123,11 +131,18 @@ pub fn control_worst_case(law: &ExplicitLaw) -> OpCount {
                 }
             }
             Child::Leaf(l) => {
-                let has_law = tree.leaves.get(l).is_some_and(|leaf| leaf.law.is_some());
-                let (macs, adds) = if has_law { (m * n, m) } else { (0, 0) };
-                worst.comparisons = worst.comparisons.max(2 * n + tests);
-                worst.multiply_adds = worst.multiply_adds.max(tests * n + macs);
-                worst.additions = worst.additions.max(adds);
+                let Some(leaf) = tree.leaves.get(l) else {
+                    continue;
+                };
+                let guards = leaf.guards.len();
+                let (macs, adds) = if leaf.law.is_some() {
+                    (m * n, m)
+                } else {
+                    (0, 0)
+                };
+                worst.comparisons = worst.comparisons.max(2 * n + tests + guards);
+                worst.multiply_adds = worst.multiply_adds.max((tests + guards) * n + macs);
+                worst.additions = worst.additions.max(guards + adds);
             }
         }
     }

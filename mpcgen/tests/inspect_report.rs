@@ -122,9 +122,8 @@ fn planar_report_counts_by_hand() {
     assert_eq!(r.spec_hash, "ab".repeat(32));
     assert_eq!(r.build_seconds, 0.25);
     assert_eq!(r.solve.lps, 12);
-    // Three regions need at least two tests to tell apart, and the
-    // infeasible corner a third leaf label: depth >= 2.
-    assert!(r.tree.depth >= 2 && r.tree.nodes >= 2, "{:?}", r.tree);
+    // Two laws need at least one test to tell apart.
+    assert!(r.tree.depth >= 1 && r.tree.nodes >= 1, "{:?}", r.tree);
     // Table bytes: f64 tables hold the same entries as f32 ones, so the
     // difference is 4 bytes per real: (planes + laws · n_u) · (n_x + 1) reals.
     let reals = (r.hyperplanes + r.unique_laws * r.n_u) * (r.n_x + 1);
@@ -169,6 +168,63 @@ fn a_law_without_facets_costs_the_box_test_and_one_law() {
     let w = control_worst_case(&law);
     assert_eq!((w.comparisons, w.multiply_adds, w.additions), (6, 6, 2));
     assert_eq!(report(&law).tree.depth, 0);
+}
+
+#[test]
+fn one_split_and_one_guard_cost_by_hand() {
+    // Box [-2, 2]: R0 = {x <= 0} with u = 2x, R1 = {0 <= x <= 1} with u = 1;
+    // infeasible for x > 1. The only split that separates the two laws is
+    // x <= 0 (one node); the feasible set's facet x <= 1 cuts only R1's
+    // cell, so that leaf has one guard. Worst case (R1's leaf): box 2 +
+    // test 1 + guard 1 comparisons; (1 test + 1 guard) · 1 + 1 · 1 law
+    // multiply-adds; 1 guard subtraction + 1 offset addition.
+    let line = |a: f64, b: f64| Halfspace { a: vec![a], b };
+    let p = Partition {
+        n_theta: 1,
+        n_out: 1,
+        theta_min: vec![-2.0],
+        theta_max: vec![2.0],
+        regions: vec![
+            CriticalRegion {
+                active_set: vec![],
+                halfspaces: vec![line(1.0, 0.0)],
+                law: AffineLaw {
+                    f: vec![2.0],
+                    g: vec![0.0],
+                },
+                chebyshev_center: vec![-1.0],
+                chebyshev_radius: 1.0,
+            },
+            CriticalRegion {
+                active_set: vec![0],
+                halfspaces: vec![line(-1.0, 0.0), line(1.0, 1.0)],
+                law: AffineLaw {
+                    f: vec![0.0],
+                    g: vec![1.0],
+                },
+                chebyshev_center: vec![0.5],
+                chebyshev_radius: 0.5,
+            },
+        ],
+        stats: SolveStats::default(),
+    };
+    let law = ExplicitLaw::from_partition(
+        Provenance {
+            name: "line".into(),
+            spec_file: "specs/line.json".into(),
+            spec_hash: String::new(),
+            tool_version: "test".into(),
+        },
+        ControllerKind::Mpc,
+        FloatKind::F64,
+        &p,
+    );
+    let r = report(&law);
+    assert_eq!((r.tree.depth, r.tree.nodes, r.hyperplanes), (1, 1, 2));
+    let w = r.control_worst_case;
+    assert_eq!((w.comparisons, w.multiply_adds, w.additions), (4, 3, 2));
+    // The law itself: infeasible beyond x = 1.
+    assert!(law.evaluate(&[0.9]).feasible && !law.evaluate(&[1.1]).feasible);
 }
 
 #[test]
@@ -288,13 +344,19 @@ fn assert_matches_module(r: &LawReport, module: &Emitted, float: FloatKind, what
         FloatKind::F64 => r.table_bytes.f64,
     };
     assert_eq!(module.table_bytes, bytes, "{what}: static table bytes");
-    // The worst case walks DEPTH tests after the 2·N_X box comparisons.
-    assert_eq!(
-        r.control_worst_case.comparisons,
-        2 * c["N_X"] + c["DEPTH"],
+    // The worst case walks at most DEPTH tests after the 2·N_X box
+    // comparisons, then at most N_GUARDS guards.
+    let guards = c.get("N_GUARDS").copied().unwrap_or(0);
+    let w = r.control_worst_case;
+    assert!(w.comparisons >= 2 * c["N_X"] + c["DEPTH"], "{what}");
+    assert!(
+        w.comparisons <= 2 * c["N_X"] + c["DEPTH"] + guards,
         "{what}"
     );
-    assert!(r.control_worst_case.multiply_adds <= c["DEPTH"] * c["N_X"] + c["N_U"] * c["N_X"]);
+    assert!(
+        w.multiply_adds <= (c["DEPTH"] + guards) * c["N_X"] + c["N_U"] * c["N_X"],
+        "{what}"
+    );
 }
 
 fn root() -> PathBuf {
@@ -368,5 +430,16 @@ fn committed_modules_agree_with_inspect_of_their_laws() {
         assert_eq!(figures.hyperplanes, distinct_hyperplanes(&r), "{name}");
         checked += 1;
     }
-    eprintln!("{checked} committed modules checked");
+    // Every spec has its committed module (`mpcgen regen`).
+    let specs = std::fs::read_dir(root().join("specs"))
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "json")
+        })
+        .count();
+    assert_eq!(checked, specs, "one committed law and module per spec");
 }
