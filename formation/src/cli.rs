@@ -62,6 +62,9 @@ pub struct PlatoonArgs {
     /// Half-width of the initial heading errors of the pursuers, rad.
     #[arg(long, default_value_t = PlacementError::default().heading)]
     pub placement_heading: f64,
+    /// Initial spacing of the robots, m (default: --spacing).
+    #[arg(long)]
+    pub initial_gap: Option<f64>,
     /// Seed of the placement errors and the noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -97,6 +100,7 @@ impl PlatoonArgs {
             placement: PlacementError {
                 position: self.placement,
                 heading: self.placement_heading,
+                gap: self.initial_gap,
             },
             seed: self.seed,
         };

@@ -36,23 +36,26 @@ pub struct NoiseParams {
     pub heading: f64,
 }
 
-/// Bounds of the initial placement errors: each pursuer starts uniformly
-/// within ±`position` (m, in x and y) and ±`heading` (rad) of its place
-/// d·j behind the leader on the leader's initial line.
+/// The initial placement: pursuer j starts `gap`·j behind the leader on the
+/// leader's initial line (`gap` = d unless given), displaced uniformly within
+/// ±`position` (m, in x and y) and ±`heading` (rad).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlacementError {
     /// Half-width of the position error, m.
     pub position: f64,
     /// Half-width of the heading error, rad.
     pub heading: f64,
+    /// Initial spacing between robots, m; `None`: the platoon's d.
+    pub gap: Option<f64>,
 }
 
 impl Default for PlacementError {
-    /// ±10 cm and ±0.1 rad.
+    /// ±10 cm and ±0.1 rad at spacing d.
     fn default() -> Self {
         Self {
             position: 0.1,
             heading: 0.1,
+            gap: None,
         }
     }
 }
@@ -133,6 +136,13 @@ impl SimConfig {
                 return bad(format!("{name}: must be finite and non-negative, got {v}"));
             }
         }
+        if let Some(g) = self.placement.gap {
+            if !(g.is_finite() && g > 0.0) {
+                return bad(format!(
+                    "placement.gap: must be finite and positive, got {g}"
+                ));
+            }
+        }
         self.platoon.validate().map_err(FormationError::Config)?;
         self.robot.validate().map_err(FormationError::Config)?;
         Ok(())
@@ -145,10 +155,10 @@ impl SimConfig {
             .max(1)
     }
 
-    /// The initial poses, leader first: robot j at (−j·d, 0) heading +x,
+    /// The initial poses, leader first: robot j at (−j·gap, 0) heading +x,
     /// pursuers displaced by seeded uniform placement errors.
     pub fn initial_poses(&self, rng: &mut ChaCha8Rng) -> Vec<Pose> {
-        let d = self.platoon.spacing;
+        let d = self.placement.gap.unwrap_or(self.platoon.spacing);
         let p = self.placement;
         (0..self.robots)
             .map(|j| {

@@ -90,3 +90,34 @@ fn the_explicit_mpc_uses_its_input_limits() {
     }
     assert!(at_bound > 0, "the initial errors drive u_ω to its bound");
 }
+
+#[test]
+fn outside_the_region_box_the_dlqr_fallback_brings_the_mpc_back() {
+    // Robots start 2.5 m apart for d = 1 m: x_e = 1.5 m, outside the explicit
+    // MPC's box (|x_e| ≤ 1), so the runtime's saturated DLQR fallback acts
+    // until the gap closes, then the law takes over.
+    let kind = ControllerKind::Empc;
+    let mut config = SimConfig::tuned(kind, 3, Scenario::Straight);
+    config.placement.gap = Some(2.5);
+    let log = simulate_with(&config, kind).unwrap();
+    let m = Metrics::from_log(&log);
+    assert!(m.fallback_share > 0.0, "the fallback never acted");
+    assert!(m.min_distance > COLLISION_DISTANCE);
+    for j in 1..3 {
+        let first_law = log
+            .robot(j)
+            .position(|s| s.source == formation::CommandSource::Law)
+            .expect("the law takes over");
+        assert!(log
+            .robot(j)
+            .take(first_law)
+            .all(|s| s.error.x > 1.0 - F32_INPUT_TOL));
+        let tail: Vec<_> = log.robot(j).skip(log.steps() - 100).collect();
+        assert!(tail
+            .iter()
+            .all(|s| s.source == formation::CommandSource::Law));
+        assert!(tail
+            .iter()
+            .all(|s| s.error.x.abs() < AVERAGE_BOUND && s.error.y.abs() < AVERAGE_BOUND));
+    }
+}

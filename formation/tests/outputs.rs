@@ -19,6 +19,7 @@ fn small_run() -> formation::RunLog {
         placement: PlacementError {
             position: 0.05,
             heading: 0.05,
+            gap: None,
         },
         ..SimConfig::default()
     };

@@ -25,6 +25,7 @@ fn run(kind: ControllerKind, scenario: Scenario, placement: f64) -> Metrics {
         placement: PlacementError {
             position: placement,
             heading: placement,
+            gap: None,
         },
         ..SimConfig::tuned(kind, ROBOTS, scenario)
     };
