@@ -21,6 +21,9 @@ const SAMPLED_AREA_REL: f64 = 0.01;
 /// most (boundary length × cell size), about 0.3 % of the feasible area of
 /// the double integrator's slice at this resolution.
 const SAMPLES: usize = 600;
+/// A sample point lies strictly inside a region when every slack exceeds
+/// this: far above round-off, far below any region the solver keeps.
+const STRICTLY_INSIDE: f64 = 1e-9;
 
 fn halfspace(a: &[f64], b: f64) -> Halfspace {
     let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -95,8 +98,9 @@ fn planar() -> ExplicitLaw {
     law_of(&p, "planar")
 }
 
-/// Box [-1,1]³: R0 = {x0 + x1 + x2 <= 0.5} with u = (x2, x0 − x1 + 0.25),
-/// R1 = {x0 + x1 + x2 >= 0.5, x2 <= 0.9} with u = (0, 0).
+/// Box [-1,1]³, feasible set K = {x0 + x2 <= 1.4} (convex, as an mpQP's
+/// is): R0 = K ∩ {x0 + x1 + x2 <= 0.5} with u = (x2, x0 − x1 + 0.25),
+/// R1 = K ∩ {x0 + x1 + x2 >= 0.5} with u = (0, 0).
 fn spatial() -> ExplicitLaw {
     let p = Partition {
         n_theta: 3,
@@ -105,7 +109,10 @@ fn spatial() -> ExplicitLaw {
         theta_max: vec![1.0; 3],
         regions: vec![
             region(
-                vec![halfspace(&[1.0, 1.0, 1.0], 0.5)],
+                vec![
+                    halfspace(&[1.0, 1.0, 1.0], 0.5),
+                    halfspace(&[1.0, 0.0, 1.0], 1.4),
+                ],
                 &[0.0, 0.0, 1.0, 1.0, -1.0, 0.0],
                 &[0.0, 0.25],
                 3,
@@ -113,7 +120,7 @@ fn spatial() -> ExplicitLaw {
             region(
                 vec![
                     halfspace(&[-1.0, -1.0, -1.0], -0.5),
-                    halfspace(&[0.0, 0.0, 1.0], 0.9),
+                    halfspace(&[1.0, 0.0, 1.0], 1.4),
                 ],
                 &[0.0; 6],
                 &[0.0, 0.0],
@@ -184,39 +191,42 @@ fn swapped_dims_mirror_the_slice() {
 #[test]
 fn fixed_coordinates_move_the_slice() {
     let law = spatial();
-    // x2 = 0.5: R0 = {x0 + x1 <= 0}, R1 = {x0 + x1 >= 0}, half the square each.
+    let close = |got: &[(usize, f64)], want: &[(usize, f64)]| {
+        got.len() == want.len()
+            && got
+                .iter()
+                .zip(want)
+                .all(|(g, w)| g.0 == w.0 && (g.1 - w.1).abs() < EXACT_AREA)
+    };
+    // x2 = 0.5: K = {x0 <= 0.9}; R0 = {x0 + x1 <= 0} loses the corner
+    // x0 > 0.9, x1 <= −x0 (∫_{0.9}^{1} (1 − x0) dx0 = 0.005), R1 the strip
+    // x0 > 0.9, x1 >= −x0 (∫_{0.9}^{1} (1 + x0) dx0 = 0.195).
     let s = parse_slice(&law, "0,1", &["2=0.5".into()]).unwrap();
     let got = areas(&law, &s);
-    assert_eq!(got.len(), 2);
-    assert!(
-        got.iter().all(|(_, a)| (a - 2.0).abs() < EXACT_AREA),
-        "{got:?}"
-    );
-    // x2 = 0.95: R1 is cut off by x2 <= 0.9; R0 = {x0 + x1 <= -0.45} has area
-    // (2 − 0.45)² / 2.
+    assert!(close(&got, &[(0, 1.995), (1, 1.805)]), "{got:?}");
+    // x2 = 0.95: K = {x0 <= 0.45}; R0 = {x0 + x1 <= −0.45} has area
+    // 1.55²/2 less the corner x0 > 0.45 (0.1²/2); R1 the rest of
+    // {x0 <= 0.45}, 1.45 · 2 − R0.
     let s = parse_slice(&law, "0,1", &["2=0.95".into()]).unwrap();
+    let r0 = 1.55f64.powi(2) / 2.0 - 0.005;
     let got = areas(&law, &s);
-    assert_eq!(got.len(), 1);
-    assert_eq!(got[0].0, 0);
-    assert!(
-        (got[0].1 - 1.55f64.powi(2) / 2.0).abs() < EXACT_AREA,
-        "{got:?}"
-    );
-    // x2 = -1 leaves R1 the corner x0 + x1 >= 1.5, area 0.5²/2.
+    assert!(close(&got, &[(0, r0), (1, 2.9 - r0)]), "{got:?}");
+    // x2 = −1: K is the whole square; R1 is the corner x0 + x1 >= 1.5.
     let s = parse_slice(&law, "0,1", &["2=-1".into()]).unwrap();
     let got = areas(&law, &s);
-    assert!((got[1].1 - 0.125).abs() < EXACT_AREA, "{got:?}");
+    assert!(close(&got, &[(0, 4.0 - 0.125), (1, 0.125)]), "{got:?}");
 }
 
 #[test]
 fn heat_map_values_follow_the_law_on_swapped_axes() {
     let law = spatial();
     // Horizontal axis x2, vertical axis x0, x1 fixed at 0: u1 = x0 + 0.25 in
-    // R0 = {x0 + x2 <= 0.5}; 0 in R1 (needs x2 <= 0.9); infeasible otherwise.
+    // R0 = {x0 + x2 <= 0.5}; 0 in R1 up to x0 + x2 <= 1.4; infeasible beyond.
+    // 37 cells per axis put no cell centre on either line.
     let s = parse_slice(&law, "2,0", &["1=0".into()]).unwrap();
     let names = parse_labels("a, b ,c", 3).unwrap();
     assert_eq!(names, ["a", "b", "c"]);
-    let n = 40;
+    let n = 37;
     let grid = value_grid(&law, &s, 1, n);
     assert_eq!((grid.nx, grid.ny), (n, n));
     let h = 2.0 / n as f64;
@@ -225,7 +235,7 @@ fn heat_map_values_follow_the_law_on_swapped_axes() {
             let (x2, x0) = (-1.0 + (c as f64 + 0.5) * h, -1.0 + (r as f64 + 0.5) * h);
             let want = if x0 + x2 <= 0.5 {
                 Some(x0 + 0.25)
-            } else if x2 <= 0.9 {
+            } else if x0 + x2 <= 1.4 {
                 Some(0.0)
             } else {
                 None
@@ -311,16 +321,44 @@ fn check_against_sampling(law: &ExplicitLaw, slice: &Slice) {
         "polygon area {total} vs sampled {sampled}"
     );
     // Every region seen by sampling has a polygon; a polygon the grid
-    // missed must be smaller than a few cells.
+    // missed (a sliver between sample rows) holds no sample point strictly
+    // inside its region, by the region's own rows.
     let drawn: BTreeSet<usize> = polys.iter().map(|p| p.region).collect();
     assert!(seen.is_subset(&drawn), "sampled {seen:?}, drawn {drawn:?}");
+    let n = law.n_x;
     for p in polys.iter().filter(|p| !seen.contains(&p.region)) {
-        assert!(
-            area(&p.vertices) < 4.0 * dx * dy,
-            "region {} (area {}) never sampled",
-            p.region,
-            area(&p.vertices)
+        let entry = &law.regions[p.region];
+        let (lo, hi) = p.vertices.iter().fold(
+            (
+                (f64::INFINITY, f64::INFINITY),
+                (f64::NEG_INFINITY, f64::NEG_INFINITY),
+            ),
+            |(lo, hi), v| {
+                (
+                    (lo.0.min(v.0), lo.1.min(v.1)),
+                    (hi.0.max(v.0), hi.1.max(v.1)),
+                )
+            },
         );
+        let cells = |a: f64, b: f64, w0: f64, d: f64| {
+            let first = ((a - w0) / d - 0.5).floor().max(0.0) as usize;
+            let last = (((b - w0) / d - 0.5).ceil().max(0.0) as usize).min(SAMPLES - 1);
+            first..=last
+        };
+        for r in cells(lo.1, hi.1, wy.0, dy) {
+            x[j] = wy.0 + (r as f64 + 0.5) * dy;
+            for c in cells(lo.0, hi.0, wx.0, dx) {
+                x[i] = wx.0 + (c as f64 + 0.5) * dx;
+                let inside = entry.a.chunks_exact(n).zip(&entry.b).all(|(a, b)| {
+                    b - a.iter().zip(&x).map(|(a, x)| a * x).sum::<f64>() > STRICTLY_INSIDE
+                });
+                assert!(
+                    !inside || !law.in_box(&x),
+                    "region {} missed at {x:?}",
+                    p.region
+                );
+            }
+        }
     }
 }
 
@@ -364,5 +402,19 @@ fn double_integrator_slice_matches_sampling() {
     assert_eq!(a.len(), b.len());
     for (p, q) in a.iter().zip(&b) {
         assert!((p - q).abs() < 1e-9 * p.max(1.0), "{p} vs {q}");
+    }
+}
+
+#[test]
+fn unicycle_paper_slices_match_sampling() {
+    // The committed 3-state law (mpcgen regen), on slices θ_e = const
+    // through the band around the origin where its regions are.
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../generated/src/unicycle_paper.law.json");
+    let law = mpcgen::inspect::read_law(&file).unwrap();
+    for theta in ["2=0", "2=0.3", "2=-1.2"] {
+        let mut slice = parse_slice(&law, "0,1", &[theta.into()]).unwrap();
+        parse_window(&law, &mut slice, "-0.3,0.3,-0.1,0.1").unwrap();
+        check_against_sampling(&law, &slice);
     }
 }
