@@ -75,6 +75,7 @@ pub fn line_chart_svg(
                 .configure_series_labels()
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
+                .label_font(("sans-serif", chart::TICK_SIZE))
                 .position(SeriesLabelPosition::UpperRight)
                 .draw()
                 .map_err(draw_err)?;
