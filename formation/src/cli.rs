@@ -62,6 +62,10 @@ pub struct PlatoonArgs {
     /// Half-width of the initial heading errors of the pursuers, rad.
     #[arg(long, default_value_t = PlacementError::default().heading)]
     pub placement_heading: f64,
+    /// Smooth the measured poses with a predictor-corrector of this gain in
+    /// (0, 1] (default: raw measurements).
+    #[arg(long)]
+    pub pose_filter: Option<f64>,
     /// Initial spacing of the robots, m (default: --spacing).
     #[arg(long)]
     pub initial_gap: Option<f64>,
@@ -103,6 +107,7 @@ impl PlatoonArgs {
                 gap: self.initial_gap,
             },
             seed: self.seed,
+            pose_filter: self.pose_filter,
         };
         config.validate()?;
         Ok(config)

@@ -9,6 +9,7 @@
 //! * [`controller`]: local controllers (DLQR eq. 28-29, explicit MPC eq.
 //!   30-31, both generated) through the `runtime` crate.
 //! * [`scenario`]: the leader's paths.
+//! * [`estimate`]: smoothing of noisy pose measurements.
 //! * [`sim`]: the simulated closed loop.
 //! * [`paper`]: the paper's Tables 1-6 and the comparison with ours.
 //! * [`log`], [`metrics`], [`report`], [`plots`]: the record of a run, its
@@ -18,6 +19,7 @@
 pub mod cli;
 pub mod controller;
 pub mod error;
+pub mod estimate;
 pub mod log;
 pub mod metrics;
 pub mod net;

@@ -19,6 +19,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::controller::{CommandSource, ControllerKind, GeneratedController, LocalController};
 use crate::error::FormationError;
+use crate::estimate::PoseFilter;
 use crate::log::{RobotSample, RunLog, RunMeta};
 use crate::platoon::{NeighbourErrors, NeighbourState, PlatoonParams, Referencing};
 use crate::robot::{integrate, Pose, RobotParams, Twist};
@@ -81,6 +82,9 @@ pub struct SimConfig {
     pub placement: PlacementError,
     /// Seed of the placement and noise generator.
     pub seed: u64,
+    /// Gain of a [`PoseFilter`] applied to every measured pose (predicting
+    /// with the twist the robot reported); `None`: raw measurements.
+    pub pose_filter: Option<f64>,
 }
 
 impl Default for SimConfig {
@@ -95,6 +99,7 @@ impl Default for SimConfig {
             noise: NoiseParams::default(),
             placement: PlacementError::default(),
             seed: 1,
+            pose_filter: None,
         }
     }
 }
@@ -141,6 +146,11 @@ impl SimConfig {
                 return bad(format!(
                     "placement.gap: must be finite and positive, got {g}"
                 ));
+            }
+        }
+        if let Some(g) = self.pose_filter {
+            if !(g > 0.0 && g <= 1.0) {
+                return bad(format!("pose_filter: the gain must lie in (0, 1], got {g}"));
             }
         }
         self.platoon.validate().map_err(FormationError::Config)?;
@@ -266,6 +276,15 @@ where
     let mut refs = vec![Referencing::new(); n - 1];
     let mut truth = PlatoonObserver::new(n);
     let noisy = config.noise.position > 0.0 || config.noise.heading > 0.0;
+    let mut filters: Vec<PoseFilter> = match config.pose_filter {
+        Some(g) => vec![
+            PoseFilter::new(g).ok_or_else(|| {
+                FormationError::Config(format!("pose_filter: the gain must lie in (0, 1], got {g}"))
+            })?;
+            n
+        ],
+        None => Vec::new(),
+    };
 
     for k in 0..config.step_count() {
         let t = k as f64 * dt;
@@ -277,6 +296,9 @@ where
             }
         } else {
             measured.copy_from_slice(&poses);
+        }
+        for ((m, f), twist) in measured.iter_mut().zip(filters.iter_mut()).zip(&sent) {
+            *m = f.update(*m, *twist, dt);
         }
 
         let true_errors = if noisy {
