@@ -56,8 +56,9 @@ pub struct LawReport {
     pub table_bytes: TableBytes,
     /// Worst case of one `control()` call of the emitted module.
     pub control_worst_case: OpCount,
-    /// Wall-clock seconds of the solve.
-    pub build_seconds: f64,
+    /// Wall-clock seconds of the solve; `None` when the file records none
+    /// (`mpcgen regen` writes 0 so committed files are reproducible).
+    pub build_seconds: Option<f64>,
     /// Solver counters.
     pub solve: SolveStats,
 }
@@ -255,7 +256,9 @@ pub fn report(law: &ExplicitLaw) -> LawReport {
             emitted: law.table_stats().table_bytes,
         },
         control_worst_case: control_worst_case(law),
-        build_seconds: law.solve.seconds,
+        // `mpcgen regen` writes 0 for byte-reproducible files, and a DLQR
+        // law has no solve: neither is a measured time.
+        build_seconds: (law.solve.seconds > 0.0).then_some(law.solve.seconds),
         solve: law.solve.clone(),
     }
 }
@@ -308,8 +311,12 @@ pub fn render_table(r: &LawReport) -> String {
         (
             "build time",
             format!(
-                "{:.2} s ({} candidates, {} LPs, {} QPs)",
-                r.build_seconds, r.solve.candidates, r.solve.lps, r.solve.qps
+                "{} ({} candidates, {} LPs, {} QPs)",
+                r.build_seconds
+                    .map_or("not recorded".to_string(), |s| format!("{s:.2} s")),
+                r.solve.candidates,
+                r.solve.lps,
+                r.solve.qps
             ),
         ),
     ];

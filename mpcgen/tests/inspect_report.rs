@@ -120,7 +120,7 @@ fn planar_report_counts_by_hand() {
     assert_eq!(r.hyperplanes, 3);
     assert_eq!(distinct_hyperplanes(&law), 3);
     assert_eq!(r.spec_hash, "ab".repeat(32));
-    assert_eq!(r.build_seconds, 0.25);
+    assert_eq!(r.build_seconds, Some(0.25));
     assert_eq!(r.solve.lps, 12);
     // Two laws need at least one test to tell apart.
     assert!(r.tree.depth >= 1 && r.tree.nodes >= 1, "{:?}", r.tree);
@@ -168,6 +168,9 @@ fn a_law_without_facets_costs_the_box_test_and_one_law() {
     let w = control_worst_case(&law);
     assert_eq!((w.comparisons, w.multiply_adds, w.additions), (6, 6, 2));
     assert_eq!(report(&law).tree.depth, 0);
+    // No solve ran: no build time to report.
+    assert_eq!(report(&law).build_seconds, None);
+    assert!(mpcgen::inspect::render_table(&report(&law)).contains("not recorded"));
 }
 
 #[test]
