@@ -40,7 +40,7 @@ pub struct SolveArgs {
 impl SolveArgs {
     /// The solver options these flags mean.
     pub fn options(&self) -> Result<SolveOptions, Error> {
-        if !(self.time_limit > 0.0) {
+        if self.time_limit.is_nan() || self.time_limit <= 0.0 {
             return Err(Error::input(
                 "--time-limit",
                 "must be a positive number of seconds",

@@ -93,6 +93,7 @@ impl LeastDistance {
         let n_out = p.n_out;
         let lt_inv = l_inv.transpose();
         let hinv = &lt_inv * &l_inv;
+        debug_assert_eq!(lt_inv.ncols(), nz);
         Ok(LeastDistance {
             m,
             d,
@@ -101,10 +102,6 @@ impl LeastDistance {
             t_out: lt_inv.rows(0, n_out).into_owned(),
             hinv_f_out: (&hinv * &p.f).rows(0, n_out).into_owned(),
             hinv_c_out: (&hinv * &p.c).rows(0, n_out).into_owned(),
-        })
-        .map(|ld: LeastDistance| {
-            debug_assert_eq!(ld.t_out.ncols(), nz);
-            ld
         })
     }
 
