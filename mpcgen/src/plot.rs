@@ -248,8 +248,9 @@ pub fn value_slice_svg(
         .into_iter()
         .map(|p| p.vertices)
         .collect();
-    let what = format!("u{output}");
-    plotting::heat_map_svg(&axes(law, slice, names, &what), &grid, &what, &outlines)
+    let value = format!("u{output}");
+    let what = format!("{value} (grey: infeasible)");
+    plotting::heat_map_svg(&axes(law, slice, names, &what), &grid, &value, &outlines)
 }
 
 /// Parses `--dims I,J` against the state dimension.
