@@ -143,7 +143,7 @@ pub fn twist_limits(robot: &RobotParams) -> Twist {
 pub struct LinearFeedback {
     /// K, rows u_v and u_ω.
     pub gain: [[f64; 3]; 2],
-    /// |u_v| ≤ limit[0], |u_ω| ≤ limit[1].
+    /// `|u_v| ≤ limit[0]`, `|u_ω| ≤ limit[1]`.
     pub limit: [f64; 2],
 }
 
@@ -193,8 +193,8 @@ impl<L> RuntimeController<L>
 where
     L: runtime::ExplicitLaw<3, 2, Real = f32>,
 {
-    /// Wraps `law` with input limits `input` (|u_v| ≤ input[0], |u_ω| ≤
-    /// input[1]; infinite for none), `fallback`, and the robot's twist limits.
+    /// Wraps `law` with input limits `input` (`|u_v| ≤ input[0]`,
+    /// `|u_ω| ≤ input[1]`; infinite for none), `fallback`, and the robot's twist limits.
     pub fn new(
         law: L,
         input: [f32; 2],

@@ -6,6 +6,7 @@
 //! * [`tracking`]: the target-tracking error (eq. 8-11).
 //! * [`platoon`]: the neighbour-referenced errors (eq. 18-27) and the
 //!   feedforward from neighbours, with the 2-D reading documented there.
+//! * [`path`]: the recorded path of the robot in front.
 //! * [`controller`]: local controllers (DLQR eq. 28-29, explicit MPC eq.
 //!   30-31, both generated) through the `runtime` crate.
 //! * [`scenario`]: the leader's paths.
@@ -24,6 +25,7 @@ pub mod log;
 pub mod metrics;
 pub mod net;
 pub mod paper;
+pub mod path;
 pub mod platoon;
 pub mod plots;
 pub mod report;
