@@ -35,6 +35,9 @@ pub struct SolveArgs {
     /// No progress display.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Worker threads for the exploration (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
 }
 
 impl SolveArgs {
@@ -53,6 +56,7 @@ impl SolveArgs {
             max_regions: self.max_regions,
             time_limit: self.time_limit,
             repair: !self.no_repair,
+            threads: self.threads,
             ..SolveOptions::default()
         })
     }

@@ -181,8 +181,9 @@ pub fn solve(
     if let (true, Some(lqr)) = (problem.is_dlqr(), &problem.lqr) {
         return Ok(dlqr_partition(problem, lqr));
     }
-    let mut backend = crate::qp::default_backend();
-    explore::explore(&problem.mpqp, &mut backend, opts, progress).map_err(|e| match e {
+    let make =
+        || -> Box<dyn crate::qp::QpBackend + Send> { Box::new(crate::qp::default_backend()) };
+    explore::explore(&problem.mpqp, &make, opts, progress).map_err(|e| match e {
         SolveError::InfeasibleEverywhere => {
             let path = match problem.spec.problem {
                 SpecProblem::Mpqp(_) => "mpqp",

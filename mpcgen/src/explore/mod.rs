@@ -10,6 +10,12 @@
 //! algebraic pre-checks cost an LP (the Chebyshev ball), and facets cost an
 //! LP only when a ray from the centre cannot certify them.
 //!
+//! Exploration runs in waves, so that it parallelises (rayon) and stays
+//! deterministic: every region of the current wave proposes its candidates,
+//! the new ones are sorted and their regions built in parallel (one LP
+//! backend per thread), then inserted in that sorted order. The partition is
+//! the same, in the same order, for any number of threads.
+//!
 //! A step just across each facet's witness point checks that a candidate
 //! region really covers the other side; where none does (a partition that is
 //! not facet-to-facet, or a degenerate neighbour more than one move away), a
@@ -19,12 +25,13 @@
 
 pub mod kkt;
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::{BTreeSet, HashMap};
 use std::time::Instant;
 
 use nalgebra::DMatrix;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use crate::error::SolveError;
 use crate::geometry::{self, Bounds, Label, Precheck, Row};
@@ -53,6 +60,11 @@ pub const REPAIR_SAMPLES_PER_DIM: usize = 100;
 /// the full combined move, not every subset (2^k candidates).
 pub const MAX_COMBINED_LABELS: usize = 6;
 
+/// A seed's region must contain the seed point up to this: the point came
+/// from a QP solved to ~1e-9, so its slacks in its own region are at least
+/// that negative; 1e-7 leaves margin and is still far below any region size.
+pub const SEED_CONTAINS: f64 = 1e-7;
+
 /// Limits and switches of one solve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ExploreOptions {
@@ -64,6 +76,8 @@ pub struct ExploreOptions {
     pub seed: u64,
     /// Run the seeded coverage pass.
     pub repair: bool,
+    /// Worker threads (0: rayon's default, one per core).
+    pub threads: usize,
 }
 
 impl Default for ExploreOptions {
@@ -73,23 +87,56 @@ impl Default for ExploreOptions {
             time_limit: 3600.0,
             seed: 0x6d70_6367_656e,
             repair: true,
+            threads: 0,
         }
     }
 }
 
 /// Callback for progress reports (regions found, queue length).
-pub type ProgressFn<'a> = &'a dyn Fn(usize, usize);
+pub type ProgressFn<'a> = &'a (dyn Fn(usize, usize) + Sync);
 
-struct Explorer<'a> {
+/// Makes one LP/QP backend (one per worker thread).
+pub type BackendFactory<'a> = &'a (dyn Fn() -> Box<dyn QpBackend + Send> + Sync);
+
+/// What is fixed during a solve (shared by the workers).
+struct Context<'a> {
     mp: &'a Mpqp,
     ld: LeastDistance,
     bx: Bounds,
-    backend: &'a mut dyn QpBackend,
+}
+
+/// A built region with the rows of its facets and their witness points.
+struct Built {
+    region: CriticalRegion,
+    facets: Vec<(Row, Vec<f64>)>,
+}
+
+/// Counters of one worker task, summed into [`SolveStats`].
+#[derive(Default)]
+struct Counts {
+    lps: usize,
+    lower_dimensional: usize,
+    licq_rejected: usize,
+}
+
+impl Counts {
+    fn add_to(&self, s: &mut SolveStats) {
+        s.lps += self.lps;
+        s.lower_dimensional += self.lower_dimensional;
+        s.licq_rejected += self.licq_rejected;
+    }
+}
+
+struct Explorer<'a> {
+    cx: Context<'a>,
+    make_backend: BackendFactory<'a>,
+    backend: Box<dyn QpBackend + Send>,
     regions: Vec<CriticalRegion>,
     /// Active set → region index (None: not a full-dimensional LICQ region).
     seen: HashMap<Vec<usize>, Option<usize>>,
-    queue: VecDeque<usize>,
-    /// Facet rows (with labels) of each region, for crossing.
+    /// Regions found but not yet crossed.
+    frontier: Vec<usize>,
+    /// Facet rows (with labels) and witness points of each region.
     facet_rows: Vec<Vec<(Row, Vec<f64>)>>,
     stats: SolveStats,
     opts: &'a ExploreOptions,
@@ -99,22 +146,41 @@ struct Explorer<'a> {
 /// Solves the mpQP into a partition of its feasible part of the box.
 pub fn explore(
     mp: &Mpqp,
-    backend: &mut dyn QpBackend,
+    make_backend: BackendFactory<'_>,
+    opts: &ExploreOptions,
+    progress: Option<ProgressFn<'_>>,
+) -> Result<Partition, SolveError> {
+    if opts.threads == 0 {
+        return explore_in_pool(mp, make_backend, opts, progress);
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads)
+        .build()
+        .map_err(|e| SolveError::Numerical(format!("thread pool: {e}")))?;
+    pool.install(|| explore_in_pool(mp, make_backend, opts, progress))
+}
+
+fn explore_in_pool(
+    mp: &Mpqp,
+    make_backend: BackendFactory<'_>,
     opts: &ExploreOptions,
     progress: Option<ProgressFn<'_>>,
 ) -> Result<Partition, SolveError> {
     let start = Instant::now();
     let mut ex = Explorer {
-        mp,
-        ld: LeastDistance::new(mp)?,
-        bx: Bounds {
-            lo: mp.theta_min.clone(),
-            hi: mp.theta_max.clone(),
+        cx: Context {
+            mp,
+            ld: LeastDistance::new(mp)?,
+            bx: Bounds {
+                lo: mp.theta_min.clone(),
+                hi: mp.theta_max.clone(),
+            },
         },
-        backend,
+        make_backend,
+        backend: make_backend(),
         regions: Vec::new(),
         seen: HashMap::new(),
-        queue: VecDeque::new(),
+        frontier: Vec::new(),
         facet_rows: Vec::new(),
         stats: SolveStats::default(),
         opts,
@@ -161,6 +227,117 @@ pub fn explore(
     })
 }
 
+/// The region of one active set (pure: safe to run on any worker).
+fn build_region(
+    cx: &Context<'_>,
+    backend: &mut dyn QpBackend,
+    set: &[usize],
+    counts: &mut Counts,
+) -> Result<Option<Built>, SolveError> {
+    let Some(data) = cx.ld.region(set) else {
+        counts.licq_rejected += 1;
+        return Ok(None);
+    };
+    let rows = match geometry::precheck(data.rows, &cx.bx) {
+        Precheck::Empty => {
+            counts.lower_dimensional += 1;
+            return Ok(None);
+        }
+        Precheck::Rows(r) => r,
+    };
+    let Some((center, radius)) = geometry::chebyshev(backend, &rows, &cx.bx, &mut counts.lps)?
+    else {
+        counts.lower_dimensional += 1;
+        return Ok(None);
+    };
+    if radius <= geometry::FULL_DIM_REL * cx.bx.diameter() {
+        counts.lower_dimensional += 1;
+        return Ok(None);
+    }
+    let facets = geometry::facets(backend, &rows, &cx.bx, &center, &mut counts.lps)?;
+    let kept: Vec<(Row, Vec<f64>)> = facets
+        .into_iter()
+        .map(|f| (rows[f.row].clone(), f.witness))
+        .collect();
+    let region = CriticalRegion {
+        active_set: set.to_vec(),
+        halfspaces: kept
+            .iter()
+            .map(|(r, _)| Halfspace {
+                a: r.a.clone(),
+                b: r.b,
+            })
+            .collect(),
+        law: data.law,
+        chebyshev_center: center,
+        chebyshev_radius: radius,
+    };
+    Ok(Some(Built {
+        region,
+        facets: kept,
+    }))
+}
+
+/// Candidate neighbours across one facet with these labels (pure).
+fn candidates(
+    cx: &Context<'_>,
+    set: &[usize],
+    labels: &[Label],
+    counts: &mut Counts,
+) -> Vec<Vec<usize>> {
+    let moves: Vec<Label> = labels
+        .iter()
+        .copied()
+        .filter(|l| !matches!(l, Label::Param(_)))
+        .collect();
+    let k = moves.len();
+    let mut subsets: Vec<Vec<Label>> = Vec::new();
+    if k <= MAX_COMBINED_LABELS {
+        for mask in 1u32..(1 << k) {
+            subsets.push(
+                (0..k)
+                    .filter(|b| mask & (1 << b) != 0)
+                    .map(|b| moves[b])
+                    .collect(),
+            );
+        }
+    } else {
+        subsets.extend(moves.iter().map(|m| vec![*m]));
+        subsets.push(moves.clone());
+    }
+    // Fewer changes first: the generic neighbour is a single move.
+    subsets.sort_by_key(|s| s.len());
+    let mut out: Vec<Vec<usize>> = Vec::new();
+    for sub in subsets {
+        let mut b: Vec<usize> = set.to_vec();
+        for l in &sub {
+            match l {
+                Label::Dual(i) => b.retain(|x| x != i),
+                Label::Primal(j) => b.push(*j),
+                Label::Param(_) => {}
+            }
+        }
+        b.sort_unstable();
+        b.dedup();
+        if cx.ld.licq(&b) {
+            out.push(b);
+        } else {
+            counts.licq_rejected += 1;
+            // Repair LICQ by dropping one member of the enlarged set.
+            for drop in 0..b.len() {
+                let mut c = b.clone();
+                c.remove(drop);
+                if c.as_slice() != set && cx.ld.licq(&c) {
+                    out.push(c);
+                }
+            }
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    out.retain(|c| seen.insert(c.clone()));
+    out
+}
+
 impl Explorer<'_> {
     fn check_limits(&self) -> Result<(), SolveError> {
         if self.regions.len() > self.opts.max_regions {
@@ -179,10 +356,11 @@ impl Explorer<'_> {
     }
 
     fn random_point(&self, rng: &mut ChaCha8Rng) -> Vec<f64> {
-        self.bx
+        self.cx
+            .bx
             .lo
             .iter()
-            .zip(&self.bx.hi)
+            .zip(&self.cx.bx.hi)
             .map(|(l, h)| l + (h - l) * rng.random::<f64>())
             .collect()
     }
@@ -197,28 +375,30 @@ impl Explorer<'_> {
     /// t of all (normalised) constraints over (z, θ) in the box. Errors with
     /// [`SolveError::InfeasibleEverywhere`] when no θ of the box is feasible.
     fn deep_point(&mut self) -> Result<Vec<f64>, SolveError> {
-        let (nz, nt, m) = (self.mp.n_z(), self.mp.n_theta(), self.mp.n_constraints());
+        let mp = self.cx.mp;
+        let bx = &self.cx.bx;
+        let (nz, nt, m) = (mp.n_z(), mp.n_theta(), mp.n_constraints());
         let cols = nz + nt + 1;
         let mut a = DMatrix::zeros(m + 2 * nt + 1, cols);
         let mut b = Vec::with_capacity(m + 2 * nt + 1);
         for i in 0..m {
-            let norm = (self.mp.g.row(i).norm_squared() + self.mp.s.row(i).norm_squared())
+            let norm = (mp.g.row(i).norm_squared() + mp.s.row(i).norm_squared())
                 .sqrt()
                 .max(f64::MIN_POSITIVE);
             for j in 0..nz {
-                a[(i, j)] = self.mp.g[(i, j)] / norm;
+                a[(i, j)] = mp.g[(i, j)] / norm;
             }
             for j in 0..nt {
-                a[(i, nz + j)] = -self.mp.s[(i, j)] / norm;
+                a[(i, nz + j)] = -mp.s[(i, j)] / norm;
             }
             a[(i, cols - 1)] = 1.0;
-            b.push(self.mp.w[i] / norm);
+            b.push(mp.w[i] / norm);
         }
         for j in 0..nt {
             a[(m + 2 * j, nz + j)] = 1.0;
-            b.push(self.bx.hi[j]);
+            b.push(bx.hi[j]);
             a[(m + 2 * j + 1, nz + j)] = -1.0;
-            b.push(-self.bx.lo[j]);
+            b.push(-bx.lo[j]);
         }
         a[(m + 2 * nt, cols - 1)] = 1.0;
         b.push(1.0);
@@ -237,32 +417,23 @@ impl Explorer<'_> {
     /// Solves the QP at θ and adds the region of its optimal active set
     /// (a linearly independent subset with non-negative multipliers).
     fn seed_at(&mut self, theta: &[f64]) -> Result<Option<usize>, SolveError> {
-        let (nz, m) = (self.mp.n_z(), self.mp.n_constraints());
-        let lin: Vec<f64> = (&self.mp.f * nalgebra::DVector::from_column_slice(theta) + &self.mp.c)
+        let mp = self.cx.mp;
+        let (nz, m) = (mp.n_z(), mp.n_constraints());
+        let lin: Vec<f64> = (&mp.f * nalgebra::DVector::from_column_slice(theta) + &mp.c)
             .iter()
             .cloned()
             .collect();
-        let rhs: Vec<f64> = (0..m)
-            .map(|i| {
-                self.mp.w[i]
-                    + self
-                        .mp
-                        .s
-                        .row(i)
-                        .dot(&nalgebra::RowDVector::from_row_slice(theta))
-            })
-            .collect();
+        let thr = nalgebra::RowDVector::from_row_slice(theta);
+        let rhs: Vec<f64> = (0..m).map(|i| mp.w[i] + mp.s.row(i).dot(&thr)).collect();
         self.stats.qps += 1;
-        let sol = self
-            .backend
-            .solve(Some(&self.mp.h), &lin, &self.mp.g, &rhs)?;
+        let sol = self.backend.solve(Some(&mp.h), &lin, &mp.g, &rhs)?;
         if sol.status != QpStatus::Optimal {
             return Ok(None);
         }
         let z = nalgebra::DVector::from_column_slice(&sol.x[..nz]);
-        let gz = &self.mp.g * &z;
+        let gz = &mp.g * &z;
         let mut active: Vec<(usize, f64)> = (0..m)
-            .filter(|&i| !self.ld.param_only[i])
+            .filter(|&i| !self.cx.ld.param_only[i])
             .filter(|&i| rhs[i] - gz[i] <= ACTIVE_SLACK * rhs[i].abs().max(1.0))
             .map(|i| (i, sol.duals[i]))
             .collect();
@@ -273,7 +444,7 @@ impl Explorer<'_> {
             let mut trial = basis.clone();
             trial.push(*i);
             trial.sort_unstable();
-            if self.ld.licq(&trial) {
+            if self.cx.ld.licq(&trial) {
                 basis = trial;
             }
         }
@@ -286,7 +457,7 @@ impl Explorer<'_> {
         }
         for set in tries {
             if let Some(idx) = self.try_set(set)? {
-                if self.regions[idx].contains(theta, 1e-7) {
+                if self.regions[idx].contains(theta, SEED_CONTAINS) {
                     return Ok(Some(idx));
                 }
             }
@@ -294,167 +465,106 @@ impl Explorer<'_> {
         Ok(None)
     }
 
-    /// Region of an active set, computed once; queued when new and full-dimensional.
-    fn try_set(&mut self, set: Vec<usize>) -> Result<Option<usize>, SolveError> {
-        if let Some(r) = self.seen.get(&set) {
-            return Ok(*r);
-        }
+    /// Records the outcome of a candidate; queues a new full-dimensional region.
+    fn insert(
+        &mut self,
+        set: Vec<usize>,
+        built: Option<Built>,
+    ) -> Result<Option<usize>, SolveError> {
         self.stats.candidates += 1;
-        let result = self.build_region(&set)?;
+        let result = built.map(|b| {
+            self.regions.push(b.region);
+            self.facet_rows.push(b.facets);
+            self.regions.len() - 1
+        });
         self.seen.insert(set, result);
         if let Some(idx) = result {
-            self.queue.push_back(idx);
+            self.frontier.push(idx);
             self.check_limits()?;
         }
         Ok(result)
     }
 
-    fn build_region(&mut self, set: &[usize]) -> Result<Option<usize>, SolveError> {
-        let Some(data) = self.ld.region(set) else {
-            self.stats.licq_rejected += 1;
-            return Ok(None);
-        };
-        let rows = match geometry::precheck(data.rows, &self.bx) {
-            Precheck::Empty => {
-                self.stats.lower_dimensional += 1;
-                return Ok(None);
-            }
-            Precheck::Rows(r) => r,
-        };
-        let Some((center, radius)) =
-            geometry::chebyshev(&mut *self.backend, &rows, &self.bx, &mut self.stats.lps)?
-        else {
-            self.stats.lower_dimensional += 1;
-            return Ok(None);
-        };
-        if radius <= geometry::FULL_DIM_REL * self.bx.diameter() {
-            self.stats.lower_dimensional += 1;
-            return Ok(None);
+    /// Region of one active set, built here (sequential path of the seeds).
+    fn try_set(&mut self, set: Vec<usize>) -> Result<Option<usize>, SolveError> {
+        if let Some(r) = self.seen.get(&set) {
+            return Ok(*r);
         }
-        let facets = geometry::facets(
-            &mut *self.backend,
-            &rows,
-            &self.bx,
-            &center,
-            &mut self.stats.lps,
-        )?;
-        let kept: Vec<(Row, Vec<f64>)> = facets
-            .into_iter()
-            .map(|f| (rows[f.row].clone(), f.witness))
-            .collect();
-        let region = CriticalRegion {
-            active_set: set.to_vec(),
-            halfspaces: kept
-                .iter()
-                .map(|(r, _)| Halfspace {
-                    a: r.a.clone(),
-                    b: r.b,
-                })
-                .collect(),
-            law: data.law,
-            chebyshev_center: center,
-            chebyshev_radius: radius,
-        };
-        self.regions.push(region);
-        self.facet_rows.push(kept);
-        Ok(Some(self.regions.len() - 1))
+        let mut counts = Counts::default();
+        let built = build_region(&self.cx, &mut *self.backend, &set, &mut counts)?;
+        counts.add_to(&mut self.stats);
+        self.insert(set, built)
     }
 
+    /// Crosses the facets of every region of the frontier, wave by wave,
+    /// until no new region appears.
     fn drain(&mut self, progress: Option<ProgressFn<'_>>) -> Result<(), SolveError> {
-        while let Some(idx) = self.queue.pop_front() {
+        while !self.frontier.is_empty() {
             self.check_limits()?;
-            self.cross_facets(idx)?;
-            if let Some(p) = progress {
-                p(self.regions.len(), self.queue.len());
-            }
-        }
-        Ok(())
-    }
-
-    /// Candidate neighbours across one facet with these labels.
-    fn candidates(&mut self, set: &[usize], labels: &[Label]) -> Vec<Vec<usize>> {
-        let moves: Vec<Label> = labels
-            .iter()
-            .copied()
-            .filter(|l| !matches!(l, Label::Param(_)))
-            .collect();
-        let k = moves.len();
-        let mut subsets: Vec<Vec<Label>> = Vec::new();
-        if k <= MAX_COMBINED_LABELS {
-            for mask in 1u32..(1 << k) {
-                subsets.push(
-                    (0..k)
-                        .filter(|b| mask & (1 << b) != 0)
-                        .map(|b| moves[b])
-                        .collect(),
-                );
-            }
-        } else {
-            subsets.extend(moves.iter().map(|m| vec![*m]));
-            subsets.push(moves.clone());
-        }
-        // Fewer changes first: the generic neighbour is a single move.
-        subsets.sort_by_key(|s| s.len());
-        let mut out: Vec<Vec<usize>> = Vec::new();
-        for sub in subsets {
-            let mut b: Vec<usize> = set.to_vec();
-            for l in &sub {
-                match l {
-                    Label::Dual(i) => b.retain(|x| x != i),
-                    Label::Primal(j) => b.push(*j),
-                    Label::Param(_) => {}
-                }
-            }
-            b.sort_unstable();
-            b.dedup();
-            if self.ld.licq(&b) {
-                out.push(b);
-            } else {
-                self.stats.licq_rejected += 1;
-                // Repair LICQ by dropping one member of the enlarged set.
-                for drop in 0..b.len() {
-                    let mut c = b.clone();
-                    c.remove(drop);
-                    if c.as_slice() != set && self.ld.licq(&c) {
-                        out.push(c);
+            let wave = std::mem::take(&mut self.frontier);
+            // 1. Candidates of every facet of the wave (cheap, algebraic).
+            let mut counts = Counts::default();
+            let mut per_facet: Vec<(usize, usize, Vec<Vec<usize>>)> = Vec::new();
+            for &r in &wave {
+                let set = self.regions[r].active_set.clone();
+                for (k, (row, _)) in self.facet_rows[r].iter().enumerate() {
+                    if row.labels.iter().all(|l| matches!(l, Label::Param(_))) {
+                        continue; // beyond is infeasible
                     }
+                    per_facet.push((r, k, candidates(&self.cx, &set, &row.labels, &mut counts)));
                 }
             }
-        }
-        let mut seen = std::collections::HashSet::new();
-        out.retain(|c| seen.insert(c.clone()));
-        out
-    }
-
-    fn cross_facets(&mut self, idx: usize) -> Result<(), SolveError> {
-        let set = self.regions[idx].active_set.clone();
-        let facets = self.facet_rows[idx].clone();
-        let step = FACET_STEP_REL * self.bx.diameter();
-        for (row, witness) in facets {
-            let beyond_infeasible = row.labels.iter().all(|l| matches!(l, Label::Param(_)));
-            if beyond_infeasible {
-                continue;
-            }
-            let mut found = Vec::new();
-            for cand in self.candidates(&set, &row.labels) {
-                if let Some(r) = self.try_set(cand)? {
-                    found.push(r);
-                }
-            }
-            // Coverage: the point just across the facet must lie in a region.
-            let out: Vec<f64> = witness
+            counts.add_to(&mut self.stats);
+            // 2. New candidates, sorted, built in parallel, inserted in order.
+            let fresh: BTreeSet<Vec<usize>> = per_facet
                 .iter()
-                .zip(&row.a)
-                .map(|(w, a)| w + step * a)
+                .flat_map(|(_, _, c)| c.iter())
+                .filter(|c| !self.seen.contains_key(*c))
+                .cloned()
                 .collect();
-            if !self.bx.contains(&out) {
-                continue;
+            let fresh: Vec<Vec<usize>> = fresh.into_iter().collect();
+            let cx = &self.cx;
+            let make = self.make_backend;
+            let built: Vec<Result<(Option<Built>, Counts), SolveError>> = fresh
+                .par_iter()
+                .map_init(make, |backend, set| {
+                    let mut c = Counts::default();
+                    build_region(cx, &mut **backend, set, &mut c).map(|b| (b, c))
+                })
+                .collect();
+            for (set, res) in fresh.into_iter().zip(built) {
+                let (b, c) = res?;
+                c.add_to(&mut self.stats);
+                self.insert(set, b)?;
             }
-            let covered = found
-                .iter()
-                .any(|&r| self.regions[r].contains(&out, crate::tol::POINT_IN_REGION));
-            if !covered && self.locate(&out).is_none() {
-                self.seed_at(&out)?;
+            // 3. Coverage: the point just across each facet must lie in a region.
+            let step = FACET_STEP_REL * self.cx.bx.diameter();
+            let mut uncovered = Vec::new();
+            for (r, k, cands) in &per_facet {
+                let (row, witness) = &self.facet_rows[*r][*k];
+                let out: Vec<f64> = witness
+                    .iter()
+                    .zip(&row.a)
+                    .map(|(w, a)| w + step * a)
+                    .collect();
+                if !self.cx.bx.contains(&out) {
+                    continue;
+                }
+                let covered = cands.iter().any(|c| {
+                    matches!(self.seen.get(c), Some(Some(i))
+                        if self.regions[*i].contains(&out, crate::tol::POINT_IN_REGION))
+                });
+                if !covered && self.locate(&out).is_none() {
+                    uncovered.push(out);
+                }
+            }
+            for out in uncovered {
+                if self.locate(&out).is_none() {
+                    self.seed_at(&out)?;
+                }
+            }
+            if let Some(p) = progress {
+                p(self.regions.len(), self.frontier.len());
             }
         }
         Ok(())
