@@ -102,3 +102,37 @@ fn fifty_robots_with_initial_errors_without_collision() {
         run(kind, Scenario::Sinusoid, 0.1);
     }
 }
+
+#[test]
+fn fifty_robots_under_measurement_noise_without_collision() {
+    // 1 cm / 0.01 rad pose noise: the DLQR on raw measurements; the explicit
+    // MPC, whose near bang-bang law reacts to every centimetre, with the pose
+    // filter (README: on raw measurements its wiggles grow along the platoon
+    // until robots touch).
+    let noise = formation::NoiseParams {
+        position: 0.01,
+        heading: 0.01,
+    };
+    for (kind, filter) in [
+        (ControllerKind::Dlqr, None),
+        (ControllerKind::Empc, Some(0.15)),
+    ] {
+        let scenario = Scenario::Sinusoid;
+        let lag = (ROBOTS - 1) as f64 / formation::scenario::CRUISE_SPEED;
+        let config = SimConfig {
+            steps: Some(((scenario.default_duration() + lag) / 0.1).round() as usize),
+            noise,
+            pose_filter: filter,
+            ..SimConfig::tuned(kind, ROBOTS, scenario)
+        };
+        let m = Metrics::from_log(&simulate_with(&config, kind).unwrap());
+        assert!(
+            m.min_distance > COLLISION_DISTANCE,
+            "{kind}: robots came within {:.3} m",
+            m.min_distance
+        );
+        for p in &m.pursuers {
+            assert!(p.spacing.max_abs < MAXIMUM_BOUND && p.transversal.max_abs < MAXIMUM_BOUND);
+        }
+    }
+}
