@@ -121,3 +121,27 @@ fn outside_the_region_box_the_dlqr_fallback_brings_the_mpc_back() {
             .all(|s| s.error.x.abs() < AVERAGE_BOUND && s.error.y.abs() < AVERAGE_BOUND));
     }
 }
+
+#[test]
+fn two_robots_follow_on_every_scenario() {
+    for kind in ControllerKind::ALL {
+        for scenario in Scenario::ALL {
+            check(kind, 2, scenario);
+        }
+    }
+}
+
+#[test]
+fn every_figure_of_the_papers_tables_1_to_6_is_beaten() {
+    // The paper's layout (leader + 2 pursuers, d = 1 m), default placement
+    // (seed 1): |average|, maximum absolute and mean square of each error of
+    // each pursuer no larger than the published figure (README; other seeds
+    // lose a few maxima set by the initial placement).
+    for kind in ControllerKind::ALL {
+        for scenario in Scenario::ALL {
+            let m = check(kind, 3, scenario);
+            let (won, total) = formation::paper::count_beaten(kind, &m).unwrap();
+            assert_eq!((won, total), (18, 18), "{kind} / {scenario}");
+        }
+    }
+}
