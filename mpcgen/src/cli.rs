@@ -2,7 +2,7 @@
 //! `regen`, `inspect`, `plot`. One top-level error report, exit codes 0
 //! success, 1 verification disagreement, 2 bad input, 3 solver stopped.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
@@ -166,27 +166,8 @@ pub fn main() -> i32 {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same directory
-/// and a rename, so a failure never leaves a half-written file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    let name = path.display().to_string();
-    let tmp = path.with_extension(format!(
-        "{}.tmp",
-        path.extension().and_then(|e| e.to_str()).unwrap_or("")
-    ));
-    std::fs::write(&tmp, bytes).map_err(|e| Error::input(&name, format!("cannot write: {e}")))?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::input(&name, format!("cannot write: {e}"))
-    })
-}
-
-/// Reads a law file.
-pub fn read_law(path: &Path) -> Result<ExplicitLaw, Error> {
-    let name = path.display().to_string();
-    let text = std::fs::read(path).map_err(|e| Error::input(&name, format!("cannot read: {e}")))?;
-    serde_json::from_slice(&text).map_err(|e| Error::input(&name, format!("not a law file: {e}")))
-}
+pub use crate::fsio::write_atomic;
+pub use crate::inspect::read_law;
 
 fn solve_with_progress(
     problem: &pipeline::Problem,

@@ -24,6 +24,7 @@ pub mod cli;
 pub mod emit;
 pub mod error;
 pub mod explore;
+pub mod fsio;
 pub mod geometry;
 pub mod inspect;
 pub mod ir;

@@ -13,7 +13,7 @@
 //! [`plotting::polygon`]). Regions whose slice has no area (they miss the
 //! slice or only touch it along an edge) are left out.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use crate::error::Error;
 use crate::ir::ExplicitLaw;
@@ -378,25 +378,6 @@ pub fn parse_output(text: &str, n_u: usize) -> Result<usize, Error> {
     Ok(k)
 }
 
-/// Writes `contents` to `path` through a temporary file in the same
-/// directory and a rename, so a reader never sees half a file.
-pub fn write_atomically(path: &Path, contents: &str) -> Result<(), Error> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| Error::input(path.display().to_string(), "not a file path"))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(".tmp");
-    let tmp = path.with_file_name(tmp_name);
-    let fail =
-        |e: std::io::Error| Error::input(path.display().to_string(), format!("cannot write: {e}"));
-    std::fs::write(&tmp, contents).map_err(fail)?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        fail(e)
-    })
-}
-
 /// Runs `mpcgen plot`.
 pub fn run(args: &PlotArgs) -> Result<(), Error> {
     let law = crate::inspect::read_law(&args.law)?;
@@ -426,5 +407,5 @@ pub fn run(args: &PlotArgs) -> Result<(), Error> {
             value_slice_svg(&law, &slice, &names, output, args.resolution).map_err(plot_err)?
         }
     };
-    write_atomically(&args.output, &svg)
+    crate::fsio::write_atomic(&args.output, svg.as_bytes())
 }
