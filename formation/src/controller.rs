@@ -33,7 +33,8 @@ pub struct ControlOutput {
     pub command: Twist,
     /// The error-model input u = (u_v, u_ω) that was applied.
     pub u: [f64; 2],
-    /// Whether an input or velocity limit changed the command.
+    /// Whether the input was at or clipped by an input limit, or a velocity
+    /// limit changed the command.
     pub saturated: bool,
     /// Which rule produced the command.
     pub source: CommandSource,
@@ -187,14 +188,22 @@ where
     L: runtime::ExplicitLaw<3, 2, Real = f32>,
 {
     inner: runtime::UnicycleController<L>,
+    input: [f32; 2],
 }
+
+/// Relative distance to an input bound within which an input of the law
+/// counts as at the bound (an explicit MPC's saturated regions give the
+/// bound exactly, up to f32 rounding of its tables).
+const AT_BOUND: f32 = 1e-5;
 
 impl<L> RuntimeController<L>
 where
     L: runtime::ExplicitLaw<3, 2, Real = f32>,
 {
     /// Wraps `law` with input limits `input` (`|u_v| ≤ input[0]`,
-    /// `|u_ω| ≤ input[1]`; infinite for none), `fallback`, and the robot's twist limits.
+    /// `|u_ω| ≤ input[1]`; infinite for none), `fallback`, and the robot's
+    /// twist limits. A step counts as saturated when the runtime clamped the
+    /// input or the command, or the law's input is at one of these bounds.
     pub fn new(
         law: L,
         input: [f32; 2],
@@ -205,11 +214,12 @@ where
         let bad = |e: runtime::BoundsError| {
             crate::FormationError::Config(format!("controller limits: {e}"))
         };
-        let input = runtime::Bounds::symmetric(input).map_err(bad)?;
+        let input_bounds = runtime::Bounds::symmetric(input).map_err(bad)?;
         let robot =
             runtime::Bounds::symmetric([limits.v as f32, limits.omega as f32]).map_err(bad)?;
         Ok(Self {
-            inner: runtime::UnicycleController::new(law, input, fallback, robot),
+            inner: runtime::UnicycleController::new(law, input_bounds, fallback, robot),
+            input,
         })
     }
 }
@@ -236,7 +246,13 @@ where
                 omega: f64::from(out.command.omega),
             },
             u: [f64::from(out.u[0]), f64::from(out.u[1])],
-            saturated: out.saturated,
+            // Clamped by the runtime, or the law itself at an input bound.
+            saturated: out.saturated
+                || out
+                    .u
+                    .iter()
+                    .zip(self.input)
+                    .any(|(u, limit)| u.abs() >= limit * (1.0 - AT_BOUND)),
             source,
         }
     }

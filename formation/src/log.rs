@@ -26,7 +26,8 @@ pub struct RobotSample {
     /// the controller's x_e mixes it with the keep-in-the-middle term, so
     /// this is the physical spacing error to report besides x_e.
     pub spacing_error: f64,
-    /// Whether an input, velocity or wheel limit changed the command.
+    /// Whether the command was at or clipped by an input, velocity or
+    /// wheel limit.
     pub saturated: bool,
     /// Which rule produced the command (the leader's is [`CommandSource::Law`]).
     pub source: CommandSource,

@@ -95,7 +95,8 @@ pub struct Metrics {
     pub pursuers: Vec<PursuerMetrics>,
     /// Smallest distance between any two robots over the run, m.
     pub min_distance: f64,
-    /// Share of pursuer steps in which a limit changed the command.
+    /// Share of pursuer steps with the input at a bound or a limit changing
+    /// the command.
     pub saturated_share: f64,
     /// Share of pursuer steps in which the runtime's fallback (or a stop) acted.
     pub fallback_share: f64,
