@@ -274,6 +274,103 @@ fn first_hit(
     (best.0, best.1, unique)
 }
 
+/// Tries to certify row i as a facet without an LP: a ray from `c` that
+/// first leaves rows ∩ box through row i alone hits it in the relative
+/// interior of its facet. Start along `a_i`; while another row (or a box
+/// face) blocks first, bend the ray parallel to every blocker met so far
+/// (Gram-Schmidt), at most `n - 1` times. Returns the hit point.
+fn ray_certificate(
+    rows: &[Row],
+    alive: &[bool],
+    bx: &Bounds,
+    c: &[f64],
+    i: usize,
+) -> Option<Vec<f64>> {
+    let n = c.len();
+    let mut d = rows[i].a.clone();
+    let mut blockers: Vec<Vec<f64>> = Vec::new();
+    for _ in 0..n {
+        if dot(&rows[i].a, &d) <= RAY_MARGIN {
+            return None; // bent away from row i: it can no longer be hit
+        }
+        let (t, who, unique) = first_blocker(rows, alive, bx, c, &d);
+        match who {
+            Blocker::Row(k) if k == i => {
+                return (unique && t.is_finite())
+                    .then(|| c.iter().zip(&d).map(|(x, v)| x + t * v).collect());
+            }
+            Blocker::Row(k) => blockers.push(rows[k].a.clone()),
+            Blocker::Box(j) => {
+                let mut e = vec![0.0; n];
+                e[j] = 1.0;
+                blockers.push(e);
+            }
+            Blocker::None => return None,
+        }
+        // d ← a_i projected on the orthogonal complement of the blockers.
+        let mut basis: Vec<Vec<f64>> = Vec::new();
+        for b in &blockers {
+            let mut v = b.clone();
+            for q in &basis {
+                let p = dot(&v, q);
+                v.iter_mut().zip(q).for_each(|(x, y)| *x -= p * y);
+            }
+            let norm = dot(&v, &v).sqrt();
+            if norm > ZERO_NORMAL {
+                basis.push(v.iter().map(|x| x / norm).collect());
+            }
+        }
+        d = rows[i].a.clone();
+        for q in &basis {
+            let p = dot(&d, q);
+            d.iter_mut().zip(q).for_each(|(x, y)| *x -= p * y);
+        }
+    }
+    None
+}
+
+/// What a ray meets first.
+enum Blocker {
+    Row(usize),
+    Box(usize),
+    None,
+}
+
+/// As [`first_hit`], naming the box coordinate when a box face is first.
+fn first_blocker(
+    rows: &[Row],
+    alive: &[bool],
+    bx: &Bounds,
+    c: &[f64],
+    d: &[f64],
+) -> (f64, Blocker, bool) {
+    let (t, who, unique) = first_hit(rows, alive, bx, c, d);
+    match who {
+        Some(k) => (t, Blocker::Row(k), unique),
+        None if t.is_finite() => {
+            // Which box face: the coordinate whose bound is reached at t.
+            let j = (0..c.len()).filter(|&j| d[j] != 0.0).min_by(|&a, &b| {
+                let ta = if d[a] > 0.0 {
+                    (bx.hi[a] - c[a]) / d[a]
+                } else {
+                    (bx.lo[a] - c[a]) / d[a]
+                };
+                let tb = if d[b] > 0.0 {
+                    (bx.hi[b] - c[b]) / d[b]
+                } else {
+                    (bx.lo[b] - c[b]) / d[b]
+                };
+                ta.total_cmp(&tb)
+            });
+            match j {
+                Some(j) => (t, Blocker::Box(j), unique),
+                None => (t, Blocker::None, false),
+            }
+        }
+        None => (t, Blocker::None, false),
+    }
+}
+
 /// The non-redundant rows (facets) of rows ∩ box, given an interior point
 /// `c`. Rays from `c` along each normal certify most facets without an LP.
 /// The rest follow Clarkson's method: for an undecided row i, one LP
@@ -293,11 +390,8 @@ pub fn facets(
     let alive = vec![true; rows.len()];
     let mut witness: Vec<Option<Vec<f64>>> = vec![None; rows.len()];
     let mut redundant = vec![false; rows.len()];
-    for (i, r) in rows.iter().enumerate() {
-        let (t, who, unique) = first_hit(rows, &alive, bx, c, &r.a);
-        if unique && who == Some(i) && t.is_finite() {
-            witness[i] = Some(c.iter().zip(&r.a).map(|(x, d)| x + t * d).collect());
-        }
+    for (i, w) in witness.iter_mut().enumerate() {
+        *w = ray_certificate(rows, &alive, bx, c, i);
     }
     for i in 0..rows.len() {
         // Each pass either decides row i or adds one new facet, so at most
