@@ -86,7 +86,7 @@ impl ControllerKind {
     ///   amplifies speed changes along the platoon (no filter: collisions;
     ///   filtered with τ = 2 s: 1.4 → 12.7 cm); with h = 0.1 s, K_x·h ≈ 1
     ///   cancels it: 0.15 cm at pursuer 1, < 0.01 cm behind. K1 = 0.5 gives
-    ///   3.7 → 5.4 cm and 60 % saturated steps, K1 = 1 lets the spacing drift
+    ///   3.7 → 5.4 cm with 60 % of the commands clipped, K1 = 1 lets the spacing drift
     ///   by up to 2.5 m (x_e stays ≤ 7.5 cm: only the last robot keeps d).
     /// * DLQR: 0.15 → 0.58 cm (without headway 0.9 → 9.6 cm); K1 = 0.5 with
     ///   the front speed as feedforward 1.4 → 1.6 cm, with the paper's
