@@ -32,25 +32,26 @@ const N_FACETS: usize = 0;
 const N_GUARDS: usize = 0;
 const N_LAWS: usize = 1;
 const ROOT: Idx = 0;
-static PLANES: [[Real; N_X + 1]; N_PLANES] = [];
+static PLANE_A: [[Real; N_X]; N_PLANES] = [];
+static PLANE_B: [Real; N_PLANES] = [];
 static NODES: [[Idx; 3]; N_NODES] = [];
 static LEAVES: [[Idx; 5]; N_LEAVES] = [[0, 0, 1, 0, 0]];
 static GUARDS: [Idx; N_GUARDS] = [];
 static LEAF_REGIONS: [Idx; N_LEAF_REGIONS] = [0];
 static REGION_FACETS: [[Idx; 2]; N_REGIONS] = [[0, 0]];
 static FACETS: [Idx; N_FACETS] = [];
-static LAWS: [[[Real; N_X + 1]; N_U]; N_LAWS] = [
-    [[0.0, -0.95124924, 0.0, 0.0], [0.0, 0.0, -2.9012423, -1.3210248]],
+static LAW_F: [[[Real; N_X]; N_U]; N_LAWS] = [
+    [[-0.95124924, 0.0, 0.0], [0.0, -2.9012423, -1.3210248]],
 ];
+static LAW_G: [[Real; N_U]; N_LAWS] = [[0.0, 0.0]];
 /// First optimal input u_0*(x); None outside the feasible set,
 /// outside the region box, or when x has a non-finite entry.
 pub fn control(x: &[Real; N_X]) -> Option<[Real; N_U]> {
     let [law, _, _, _, _] = leaf(x)?;
-    let law = LAWS.get(law as usize)?;
-    let mut u: [Real; N_U] = [0.0; N_U];
-    for (ui, row) in u.iter_mut().zip(law.iter()) {
-        let (g, f) = row.split_first()?;
-        *ui = *g + dot(f, x);
+    let f = LAW_F.get(law as usize)?;
+    let mut u = *LAW_G.get(law as usize)?;
+    for (ui, fi) in u.iter_mut().zip(f.iter()) {
+        *ui += dot(fi, x);
     }
     Some(u)
 }
@@ -74,13 +75,10 @@ pub fn region(x: &[Real; N_X]) -> Option<usize> {
     }
     best.map(|(r, _)| r)
 }
-/// `a·x`, summed in index order.
-fn dot(a: &[Real], x: &[Real; N_X]) -> Real {
-    let mut acc: Real = 0.0;
-    for (ai, xi) in a.iter().zip(x.iter()) {
-        acc += *ai * *xi;
-    }
-    acc
+/// `a·x`, summed pairwise (halves first: a shorter dependency chain).
+#[inline(always)]
+fn dot(a: &[Real; N_X], x: &[Real; N_X]) -> Real {
+    (a[0] * x[0]) + ((a[1] * x[1]) + (a[2] * x[2]))
 }
 /// The leaf of x: the box test (false for NaN), then at most DEPTH
 /// hyperplane tests from the root.
@@ -97,7 +95,8 @@ fn locate(x: &[Real; N_X]) -> Option<usize> {
         let Some([plane, below, above]) = NODES.get(child as usize).copied() else {
             break;
         };
-        let (b, a) = PLANES.get(plane as usize)?.split_first()?;
+        let a = PLANE_A.get(plane as usize)?;
+        let b = PLANE_B.get(plane as usize)?;
         child = if dot(a, x) <= *b { below } else { above };
     }
     (child as usize).checked_sub(N_NODES)
@@ -116,7 +115,8 @@ fn leaf(x: &[Real; N_X]) -> Option<[Idx; 5]> {
 /// Slack of x in the facet with code f: `b - a·x`, or `a·x - b`
 /// when the facet is flipped (low bit set).
 fn facet_slack(f: Idx, x: &[Real; N_X]) -> Option<Real> {
-    let (b, a) = PLANES.get((f >> 1) as usize)?.split_first()?;
+    let a = PLANE_A.get((f >> 1) as usize)?;
+    let b = PLANE_B.get((f >> 1) as usize)?;
     let d = dot(a, x);
     Some(if f & 1 == 0 { *b - d } else { d - *b })
 }

@@ -3,8 +3,9 @@
 //! would write now.
 //!
 //! Written per spec: `NAME.rs` (the emitted module) and `NAME.law.json` (the
-//! law, with the solver's wall-clock time zeroed so that the same spec gives
-//! the same bytes), and `lib.rs` listing the modules in spec-file order.
+//! law, with the solver's wall-clock time and LP count zeroed so that the
+//! same spec gives the same bytes, see [`committed_law_json`]), and `lib.rs`
+//! listing the modules in spec-file order.
 //! Every file is written to a temporary sibling and renamed into place;
 //! module and law files of specs that no longer exist are removed.
 
@@ -69,10 +70,14 @@ impl fmt::Display for RegenReport {
     }
 }
 
-/// The law as committed: solver wall-clock time zeroed (reproducible bytes).
+/// The law as committed, with the two solver counters that are not a
+/// function of the spec zeroed, so that the same spec gives the same bytes:
+/// the wall-clock time, and the LP count (regions are built in parallel, and
+/// which thread's LP settles a shared facet first varies run to run).
 pub fn committed_law_json(law: &ExplicitLaw) -> Result<String, Error> {
     let mut law = law.clone();
     law.solve.seconds = 0.0;
+    law.solve.lps = 0;
     serde_json::to_string_pretty(&law)
         .map(|s| s + "\n")
         .map_err(|e| Error::Emit(format!("{}: law JSON: {e}", law.provenance.name)))

@@ -2,7 +2,7 @@
 //!
 //! Tables (all `static`, row-major, indices of type `Idx`):
 //!
-//! * `PLANES[k] = [b, a_0, …, a_{n-1}]`: unique hyperplanes `a·x <= b`.
+//! * `PLANE_A[k]`, `PLANE_B[k]`: unique hyperplanes `a·x <= b`.
 //! * `NODES[i] = [plane, below, above]`: a child code `c < N_NODES` is a node,
 //!   otherwise leaf `c - N_NODES`; `ROOT` is the root's code.
 //! * `LEAVES[l] = [law, first, end, guard_first, guard_end]`: the leaf's law
@@ -11,7 +11,10 @@
 //!   leaf's cell: x is feasible iff no guard has negative slack).
 //! * `REGION_FACETS[r] = [first, end]`: a slice of `FACETS`, whose entries are
 //!   `plane << 1 | flip` (flip: the region is on `a·x >= b`).
-//! * `LAWS[l][i] = [g_i, f_i0, …, f_i(n-1)]`: `u_i = g_i + f_i·x`.
+//! * `LAW_F[l][i]`, `LAW_G[l][i]`: `u_i = g_i + f_i·x`.
+//!
+//! Every dot product is the pairwise sum [`pairwise_dot`] of its products
+//! (`(a0 x0 + a1 x1) + (a2 x2 + a3 x3)` for n = 4), with constant indices.
 //!
 //! The routine reads tables only with `.get()` (a miss returns `None`), the
 //! walk loop runs at most `DEPTH` times, and floats see only `+ - *` and
@@ -45,13 +48,15 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         Child::Leaf(l) => index(n_nodes + l),
     };
 
-    let mut planes = Vec::with_capacity(tree.plane_count());
+    let mut plane_a = Vec::with_capacity(tree.plane_count());
+    let mut plane_b = Vec::with_capacity(tree.plane_count());
     for k in 0..tree.plane_count() {
-        let mut row = vec![float(tree.plane_b[k], kind, "hyperplane offset")?];
-        for v in &tree.plane_a[k * n..(k + 1) * n] {
-            row.push(float(*v, kind, "hyperplane normal")?);
-        }
-        planes.push(quote! { [#(#row),*] });
+        plane_b.push(float(tree.plane_b[k], kind, "hyperplane offset")?);
+        let row = tree.plane_a[k * n..(k + 1) * n]
+            .iter()
+            .map(|v| float(*v, kind, "hyperplane normal"))
+            .collect::<Result<Vec<_>, _>>()?;
+        plane_a.push(quote! { [#(#row),*] });
     }
     let nodes: Vec<TokenStream> = tree
         .nodes
@@ -84,18 +89,26 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         let end = index(facets.len());
         region_facets.push(quote! { [#first, #end] });
     }
-    let mut laws = Vec::new();
+    let mut law_f = Vec::new();
+    let mut law_g = Vec::new();
     for affine in &law.laws {
         let mut rows = Vec::new();
-        for (i, g) in affine.g.iter().enumerate() {
-            let mut row = vec![float(*g, kind, "law offset")?];
-            for v in &affine.f[i * n..(i + 1) * n] {
-                row.push(float(*v, kind, "law gain")?);
-            }
+        for i in 0..law.n_u {
+            let row = affine.f[i * n..(i + 1) * n]
+                .iter()
+                .map(|v| float(*v, kind, "law gain"))
+                .collect::<Result<Vec<_>, _>>()?;
             rows.push(quote! { [#(#row),*] });
         }
-        laws.push(quote! { [#(#rows),*] });
+        law_f.push(quote! { [#(#rows),*] });
+        let g = affine
+            .g
+            .iter()
+            .map(|v| float(*v, kind, "law offset"))
+            .collect::<Result<Vec<_>, _>>()?;
+        law_g.push(quote! { [#(#g),*] });
     }
+    let dot_expr = pairwise_dot(0, n);
     let x_min = law
         .x_min
         .iter()
@@ -167,24 +180,25 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         const N_LAWS: usize = #n_laws;
         const ROOT: Idx = #root;
 
-        static PLANES: [[Real; N_X + 1]; N_PLANES] = [#(#planes),*];
+        static PLANE_A: [[Real; N_X]; N_PLANES] = [#(#plane_a),*];
+        static PLANE_B: [Real; N_PLANES] = [#(#plane_b),*];
         static NODES: [[Idx; 3]; N_NODES] = [#(#nodes),*];
         static LEAVES: [[Idx; 5]; N_LEAVES] = [#(#leaves),*];
         static GUARDS: [Idx; N_GUARDS] = [#(#guards),*];
         static LEAF_REGIONS: [Idx; N_LEAF_REGIONS] = [#(#leaf_regions),*];
         static REGION_FACETS: [[Idx; 2]; N_REGIONS] = [#(#region_facets),*];
         static FACETS: [Idx; N_FACETS] = [#(#facets),*];
-        static LAWS: [[[Real; N_X + 1]; N_U]; N_LAWS] = [#(#laws),*];
+        static LAW_F: [[[Real; N_X]; N_U]; N_LAWS] = [#(#law_f),*];
+        static LAW_G: [[Real; N_U]; N_LAWS] = [#(#law_g),*];
 
         /// First optimal input u_0*(x); None outside the feasible set,
         /// outside the region box, or when x has a non-finite entry.
         pub fn control(x: &[Real; N_X]) -> Option<[Real; N_U]> {
             let [law, _, _, _, _] = leaf(x)?;
-            let law = LAWS.get(law as usize)?;
-            let mut u: [Real; N_U] = [0.0; N_U];
-            for (ui, row) in u.iter_mut().zip(law.iter()) {
-                let (g, f) = row.split_first()?;
-                *ui = *g + dot(f, x);
+            let f = LAW_F.get(law as usize)?;
+            let mut u = *LAW_G.get(law as usize)?;
+            for (ui, fi) in u.iter_mut().zip(f.iter()) {
+                *ui += dot(fi, x);
             }
             Some(u)
         }
@@ -210,13 +224,10 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
             best.map(|(r, _)| r)
         }
 
-        /// `a·x`, summed in index order.
-        fn dot(a: &[Real], x: &[Real; N_X]) -> Real {
-            let mut acc: Real = 0.0;
-            for (ai, xi) in a.iter().zip(x.iter()) {
-                acc += *ai * *xi;
-            }
-            acc
+        /// `a·x`, summed pairwise (halves first: a shorter dependency chain).
+        #[inline(always)]
+        fn dot(a: &[Real; N_X], x: &[Real; N_X]) -> Real {
+            #dot_expr
         }
 
         /// The leaf of x: the box test (false for NaN), then at most DEPTH
@@ -234,7 +245,8 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
                 let Some([plane, below, above]) = NODES.get(child as usize).copied() else {
                     break;
                 };
-                let (b, a) = PLANES.get(plane as usize)?.split_first()?;
+                let a = PLANE_A.get(plane as usize)?;
+                let b = PLANE_B.get(plane as usize)?;
                 child = if dot(a, x) <= *b { below } else { above };
             }
             (child as usize).checked_sub(N_NODES)
@@ -255,7 +267,8 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         /// Slack of x in the facet with code f: `b - a·x`, or `a·x - b`
         /// when the facet is flipped (low bit set).
         fn facet_slack(f: Idx, x: &[Real; N_X]) -> Option<Real> {
-            let (b, a) = PLANES.get((f >> 1) as usize)?.split_first()?;
+            let a = PLANE_A.get((f >> 1) as usize)?;
+            let b = PLANE_B.get((f >> 1) as usize)?;
             let d = dot(a, x);
             Some(if f & 1 == 0 { *b - d } else { d - *b })
         }
@@ -273,4 +286,17 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
             Some(worst)
         }
     })
+}
+
+/// The pairwise sum of `a[j] * x[j]` for `j` in `lo..hi` (`hi > lo`): the
+/// first half (rounded down) plus the second, as
+/// [`crate::ir::ExplicitLaw::evaluate_emitted`] sums it.
+fn pairwise_dot(lo: usize, hi: usize) -> TokenStream {
+    if hi - lo <= 1 {
+        let j = index(lo);
+        return quote! { a[#j] * x[#j] };
+    }
+    let mid = lo + (hi - lo) / 2;
+    let (p, q) = (pairwise_dot(lo, mid), pairwise_dot(mid, hi));
+    quote! { (#p) + (#q) }
 }

@@ -1,9 +1,9 @@
 //! A host interpreter of the emitted tables: the same walk, the same
 //! arithmetic in the same order, in `f64` or `f32`.
 //!
-//! The emitted code computes every dot product as `acc = 0; acc += a_j x_j`
-//! for `j = 0..n` (no fused multiply-add: Rust never contracts), tests a node
-//! as `a·x <= b`, applies a law as `g + f·x`, and picks a leaf's region by
+//! The emitted code computes every dot product as the pairwise sum of its
+//! products (no fused multiply-add: Rust never contracts), tests a node as
+//! `a·x <= b`, applies a law as `g + f·x`, and picks a leaf's region by
 //! the largest smallest slack `b - a·x` (`a·x - b` for flipped facets),
 //! first region on ties; a leaf's guards (facets of the feasible set) pass
 //! when their slack is not negative. Running this with `R = f32` on tables rounded to
@@ -46,12 +46,18 @@ impl Real for f64 {
     }
 }
 
+/// `a·x` as the emitted `dot`: the pairwise sum of the products, first
+/// half (rounded down) plus second half.
 fn dot<R: Real>(a: &[f64], x: &[R]) -> R {
-    let mut acc = R::ZERO;
-    for (ai, xi) in a.iter().zip(x) {
-        acc = acc + R::from_f64(*ai) * *xi;
+    let n = a.len().min(x.len());
+    if n <= 1 {
+        return match (a.first(), x.first()) {
+            (Some(a), Some(x)) => R::from_f64(*a) * *x,
+            _ => R::ZERO,
+        };
     }
-    acc
+    let mid = n / 2;
+    dot(&a[..mid], &x[..mid]) + dot(&a[mid..n], &x[mid..n])
 }
 
 const NONE: Evaluation = Evaluation {
