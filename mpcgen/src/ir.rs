@@ -15,7 +15,7 @@ mod stats;
 mod walk;
 
 pub use bound::RoundoffBound;
-pub use stats::TableStats;
+pub use stats::{PlaneLayout, TableStats};
 
 /// Version of the law JSON layout.
 pub const LAW_FORMAT: u32 = 1;

@@ -2,15 +2,19 @@
 //!
 //! Tables (all `static`, row-major, indices of type `Idx`):
 //!
-//! * `PLANE_A[k]`, `PLANE_B[k]`: unique hyperplanes `a·x <= b`.
-//! * `NODES[i] = [plane, below, above]`: a child code `c < N_NODES` is a node,
+//! * `NODE_A[i]`, `NODE_B[i]`, `NODE_NEXT[i] = [below, above]`: node `i`
+//!   tests `a·x <= b` (its hyperplane is stored inline: the walk's only
+//!   dependent load per level); a child code `c < N_NODES` is a node,
 //!   otherwise leaf `c - N_NODES`; `ROOT` is the root's code.
-//! * `LEAVES[l] = [law, first, end, guard_first, guard_end]`: the leaf's law
-//!   (`N_LAWS` means outside the feasible set), its slice of `LEAF_REGIONS`
-//!   and its slice of `GUARDS` (facet codes of the feasible set that cut the
-//!   leaf's cell: x is feasible iff no guard has negative slack).
-//! * `REGION_FACETS[r] = [first, end]`: a slice of `FACETS`, whose entries are
-//!   `plane << 1 | flip` (flip: the region is on `a·x >= b`).
+//! * `PLANE_A[k]`, `PLANE_B[k]`: region facets that no node tests. A facet
+//!   code is `slot << 1 | flip` (flip: the region is on `a·x >= b`), with
+//!   `slot < N_NODES` a node's hyperplane and `N_NODES + k` row `k` here.
+//! * `LEAVES[l] = [law, region_end, guard_end]`: the leaf's law (`N_LAWS`
+//!   means outside the feasible set), and the ends of its slices of
+//!   `LEAF_REGIONS` and `GUARDS` (each slice starts where leaf `l - 1`'s
+//!   ends). Guards are the feasible set's facets that cut the leaf's cell:
+//!   x is feasible iff none has negative slack.
+//! * `REGION_FACETS[r]`: the end of region `r`'s slice of `FACETS`.
 //! * `LAW_F[l][i]`, `LAW_G[l][i]`: `u_i = g_i + f_i·x`.
 //!
 //! Every dot product is the pairwise sum [`pairwise_dot`] of its products
@@ -48,46 +52,51 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         Child::Leaf(l) => index(n_nodes + l),
     };
 
-    let mut plane_a = Vec::with_capacity(tree.plane_count());
-    let mut plane_b = Vec::with_capacity(tree.plane_count());
-    for k in 0..tree.plane_count() {
-        plane_b.push(float(tree.plane_b[k], kind, "hyperplane offset")?);
-        let row = tree.plane_a[k * n..(k + 1) * n]
+    // Hyperplane storage: each node holds its hyperplane inline (one load
+    // less per level); a facet refers to a plane by slot: the first node
+    // that tests it, else a row of PLANE_A/PLANE_B after the nodes.
+    let layout = law.plane_layout();
+    let row_of = |k: usize| -> Result<(TokenStream, TokenStream), Error> {
+        let b = float(tree.plane_b[k], kind, "hyperplane offset")?;
+        let a = tree.plane_a[k * n..(k + 1) * n]
             .iter()
             .map(|v| float(*v, kind, "hyperplane normal"))
             .collect::<Result<Vec<_>, _>>()?;
-        plane_a.push(quote! { [#(#row),*] });
+        Ok((quote! { [#(#a),*] }, b))
+    };
+    let (mut node_a, mut node_b, mut node_next) = (Vec::new(), Vec::new(), Vec::new());
+    for node in &tree.nodes {
+        let (a, b) = row_of(node.plane)?;
+        node_a.push(a);
+        node_b.push(b);
+        let (below, above) = (code(node.below), code(node.above));
+        node_next.push(quote! { [#below, #above] });
     }
-    let nodes: Vec<TokenStream> = tree
-        .nodes
-        .iter()
-        .map(|node| {
-            let (p, b, a) = (index(node.plane), code(node.below), code(node.above));
-            quote! { [#p, #b, #a] }
-        })
-        .collect();
+    let (mut plane_a, mut plane_b) = (Vec::new(), Vec::new());
+    for &k in &layout.extra {
+        let (a, b) = row_of(k)?;
+        plane_a.push(a);
+        plane_b.push(b);
+    }
     let root = code(tree.root);
-    let facet_code = |f: &crate::tree::FacetRef| index(f.plane << 1 | usize::from(f.flip));
+    let facet_code =
+        |f: &crate::tree::FacetRef| index(layout.slot[f.plane] << 1 | usize::from(f.flip));
     let mut leaves = Vec::new();
     let mut leaf_regions = Vec::new();
     let mut guards = Vec::new();
     for leaf in &tree.leaves {
         let l = index(leaf.law.unwrap_or(law.laws.len()));
-        let first = index(leaf_regions.len());
         leaf_regions.extend(leaf.regions.iter().map(|r| index(*r)));
         let end = index(leaf_regions.len());
-        let guard_first = index(guards.len());
         guards.extend(leaf.guards.iter().map(facet_code));
         let guard_end = index(guards.len());
-        leaves.push(quote! { [#l, #first, #end, #guard_first, #guard_end] });
+        leaves.push(quote! { [#l, #end, #guard_end] });
     }
     let mut region_facets = Vec::new();
     let mut facets = Vec::new();
     for rf in &tree.region_facets {
-        let first = index(facets.len());
         facets.extend(rf.iter().map(facet_code));
-        let end = index(facets.len());
-        region_facets.push(quote! { [#first, #end] });
+        region_facets.push(index(facets.len()));
     }
     let mut law_f = Vec::new();
     let mut law_g = Vec::new();
@@ -124,7 +133,7 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
     let n_u = index(law.n_u);
     let n_regions = index(law.regions.len());
     let depth = index(tree.depth);
-    let n_planes = index(stats.planes);
+    let n_planes = index(layout.extra.len());
     let n_nodes_lit = index(n_nodes);
     let n_leaves = index(stats.leaves);
     let n_leaf_regions = index(stats.leaf_regions);
@@ -180,13 +189,15 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         const N_LAWS: usize = #n_laws;
         const ROOT: Idx = #root;
 
+        static NODE_A: [[Real; N_X]; N_NODES] = [#(#node_a),*];
+        static NODE_B: [Real; N_NODES] = [#(#node_b),*];
+        static NODE_NEXT: [[Idx; 2]; N_NODES] = [#(#node_next),*];
         static PLANE_A: [[Real; N_X]; N_PLANES] = [#(#plane_a),*];
         static PLANE_B: [Real; N_PLANES] = [#(#plane_b),*];
-        static NODES: [[Idx; 3]; N_NODES] = [#(#nodes),*];
-        static LEAVES: [[Idx; 5]; N_LEAVES] = [#(#leaves),*];
+        static LEAVES: [[Idx; 3]; N_LEAVES] = [#(#leaves),*];
         static GUARDS: [Idx; N_GUARDS] = [#(#guards),*];
         static LEAF_REGIONS: [Idx; N_LEAF_REGIONS] = [#(#leaf_regions),*];
-        static REGION_FACETS: [[Idx; 2]; N_REGIONS] = [#(#region_facets),*];
+        static REGION_FACETS: [Idx; N_REGIONS] = [#(#region_facets),*];
         static FACETS: [Idx; N_FACETS] = [#(#facets),*];
         static LAW_F: [[[Real; N_X]; N_U]; N_LAWS] = [#(#law_f),*];
         static LAW_G: [[Real; N_U]; N_LAWS] = [#(#law_g),*];
@@ -194,9 +205,9 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         /// First optimal input u_0*(x); None outside the feasible set,
         /// outside the region box, or when x has a non-finite entry.
         pub fn control(x: &[Real; N_X]) -> Option<[Real; N_U]> {
-            let [law, _, _, _, _] = leaf(x)?;
-            let f = LAW_F.get(law as usize)?;
-            let mut u = *LAW_G.get(law as usize)?;
+            let (law, _) = leaf(x)?;
+            let f = LAW_F.get(law)?;
+            let mut u = *LAW_G.get(law)?;
             for (ui, fi) in u.iter_mut().zip(f.iter()) {
                 *ui += dot(fi, x);
             }
@@ -207,8 +218,13 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         /// rules: of the regions that meet x's leaf, the one whose smallest
         /// slack at x is largest.
         pub fn region(x: &[Real; N_X]) -> Option<usize> {
-            let [_, first, end, _, _] = leaf(x)?;
-            let candidates = LEAF_REGIONS.get(first as usize..end as usize)?;
+            let (_, l) = leaf(x)?;
+            let first = match l.checked_sub(1) {
+                Some(p) => LEAVES.get(p)?[1] as usize,
+                None => 0,
+            };
+            let end = LEAVES.get(l)?[1] as usize;
+            let candidates = LEAF_REGIONS.get(first..end)?;
             let mut best: Option<(usize, Real)> = None;
             for r in candidates.iter() {
                 let r = *r as usize;
@@ -242,42 +258,53 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
             }
             let mut child = ROOT;
             for _ in 0..DEPTH {
-                let Some([plane, below, above]) = NODES.get(child as usize).copied() else {
+                let c = child as usize;
+                let (Some(a), Some(b), Some(next)) = (NODE_A.get(c), NODE_B.get(c), NODE_NEXT.get(c))
+                else {
                     break;
                 };
-                let a = PLANE_A.get(plane as usize)?;
-                let b = PLANE_B.get(plane as usize)?;
-                child = if dot(a, x) <= *b { below } else { above };
+                child = if dot(a, x) <= *b { next[0] } else { next[1] };
             }
             (child as usize).checked_sub(N_NODES)
         }
 
-        /// The leaf of a feasible x: its cell's guards all hold.
-        fn leaf(x: &[Real; N_X]) -> Option<[Idx; 5]> {
-            let leaf = *LEAVES.get(locate(x)?)?;
-            let [_, _, _, first, end] = leaf;
-            for g in GUARDS.get(first as usize..end as usize)?.iter() {
+        /// The law and leaf of a feasible x: its cell's guards all hold.
+        fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
+            let l = locate(x)?;
+            let [law, _, end] = *LEAVES.get(l)?;
+            let first = match l.checked_sub(1) {
+                Some(p) => LEAVES.get(p)?[2] as usize,
+                None => 0,
+            };
+            for g in GUARDS.get(first..end as usize)?.iter() {
                 if facet_slack(*g, x)? < 0.0 {
                     return None;
                 }
             }
-            Some(leaf)
+            Some((law as usize, l))
         }
 
         /// Slack of x in the facet with code f: `b - a·x`, or `a·x - b`
         /// when the facet is flipped (low bit set).
         fn facet_slack(f: Idx, x: &[Real; N_X]) -> Option<Real> {
-            let a = PLANE_A.get((f >> 1) as usize)?;
-            let b = PLANE_B.get((f >> 1) as usize)?;
+            let slot = (f >> 1) as usize;
+            let (a, b) = match slot.checked_sub(N_NODES) {
+                None => (NODE_A.get(slot)?, NODE_B.get(slot)?),
+                Some(k) => (PLANE_A.get(k)?, PLANE_B.get(k)?),
+            };
             let d = dot(a, x);
             Some(if f & 1 == 0 { *b - d } else { d - *b })
         }
 
         /// The smallest slack of x over region r's facets.
         fn region_slack(r: usize, x: &[Real; N_X]) -> Option<Real> {
-            let [first, end] = *REGION_FACETS.get(r)?;
+            let first = match r.checked_sub(1) {
+                Some(p) => *REGION_FACETS.get(p)? as usize,
+                None => 0,
+            };
+            let end = *REGION_FACETS.get(r)? as usize;
             let mut worst = Real::MAX;
-            for f in FACETS.get(first as usize..end as usize)?.iter() {
+            for f in FACETS.get(first..end)?.iter() {
                 let s = facet_slack(*f, x)?;
                 if s < worst {
                     worst = s;

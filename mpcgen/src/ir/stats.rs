@@ -41,7 +41,38 @@ pub struct TableStats {
     pub region_table_bytes: usize,
 }
 
+/// Where the emitted module stores each hyperplane (see `emit::module`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlaneLayout {
+    /// Per plane: its slot, the first node that tests it, or `nodes + k`
+    /// for row `k` of the extra plane table.
+    pub slot: Vec<usize>,
+    /// Planes that no node tests, in slot order.
+    pub extra: Vec<usize>,
+}
+
 impl ExplicitLaw {
+    /// The hyperplane layout of the emitted tables.
+    pub fn plane_layout(&self) -> PlaneLayout {
+        let tree = &self.tree;
+        let mut slot = vec![usize::MAX; tree.plane_count()];
+        for (i, node) in tree.nodes.iter().enumerate() {
+            if let Some(s) = slot.get_mut(node.plane) {
+                if *s == usize::MAX {
+                    *s = i;
+                }
+            }
+        }
+        let mut extra = Vec::new();
+        for (k, s) in slot.iter_mut().enumerate() {
+            if *s == usize::MAX {
+                *s = tree.nodes.len() + extra.len();
+                extra.push(k);
+            }
+        }
+        PlaneLayout { slot, extra }
+    }
+
     /// Sizes of the tables that [`crate::emit::emit_module`] writes.
     pub fn table_stats(&self) -> TableStats {
         let tree = &self.tree;
@@ -56,9 +87,10 @@ impl ExplicitLaw {
         let leaf_regions: usize = tree.leaves.iter().map(|l| l.regions.len()).sum();
         let facets: usize = tree.region_facets.iter().map(Vec::len).sum();
         let guards: usize = tree.leaves.iter().map(|l| l.guards.len()).sum();
+        let extra_planes = self.plane_layout().extra.len();
         let largest_index = [
             nodes + leaves,
-            2 * planes + 1,
+            2 * (nodes + extra_planes) + 1,
             leaf_regions,
             facets,
             guards,
@@ -74,15 +106,13 @@ impl ExplicitLaw {
             4
         };
         let law_bytes = real_bytes * self.laws.len() * self.n_u * (n + 1);
-        let table_bytes = real_bytes * planes * (n + 1)
+        // Node hyperplanes inline, the other planes once, the laws; indices:
+        // two children per node, three per leaf, one end per region, and the
+        // region, guard and facet lists.
+        let table_bytes = real_bytes * (nodes + extra_planes) * (n + 1)
             + law_bytes
             + index_bytes
-                * (3 * nodes
-                    + 5 * leaves
-                    + leaf_regions
-                    + guards
-                    + 2 * self.regions.len()
-                    + facets);
+                * (2 * nodes + 3 * leaves + leaf_regions + guards + self.regions.len() + facets);
         // The reference: every region's halfspaces once, the same unique law
         // table, and one law index per region (what a scan needs to answer).
         let region_table_bytes =
