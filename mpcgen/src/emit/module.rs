@@ -256,16 +256,35 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
                     return None;
                 }
             }
-            let mut child = ROOT;
-            for _ in 0..DEPTH {
-                let c = child as usize;
-                let (Some(a), Some(b), Some(next)) = (NODE_A.get(c), NODE_B.get(c), NODE_NEXT.get(c))
-                else {
+            // Two levels per step: both children's tests run while the
+            // node's own is computed, halving the dependent chain. Each step
+            // descends two levels (or stops at a leaf), so (DEPTH + 1) / 2
+            // steps reach every leaf.
+            let mut child = ROOT as usize;
+            for _ in 0..DEPTH.div_ceil(2) {
+                let Some(next) = NODE_NEXT.get(child) else {
                     break;
                 };
-                child = if dot(a, x) <= *b { next[0] } else { next[1] };
+                let [below, above] = [next[0] as usize, next[1] as usize];
+                let via_below = step(below, x).unwrap_or(below);
+                let via_above = step(above, x).unwrap_or(above);
+                child = if test(child, x)? { via_below } else { via_above };
             }
-            (child as usize).checked_sub(N_NODES)
+            child.checked_sub(N_NODES)
+        }
+
+        /// Whether x is on the `below` side of node c's hyperplane.
+        #[inline(always)]
+        fn test(c: usize, x: &[Real; N_X]) -> Option<bool> {
+            Some(dot(NODE_A.get(c)?, x) <= *NODE_B.get(c)?)
+        }
+
+        /// The child that node c sends x to (None when c is a leaf).
+        #[inline(always)]
+        fn step(c: usize, x: &[Real; N_X]) -> Option<usize> {
+            let next = NODE_NEXT.get(c)?;
+            let [below, above] = [next[0] as usize, next[1] as usize];
+            Some(if test(c, x)? { below } else { above })
         }
 
         /// The law and leaf of a feasible x: its cell's guards all hold.
