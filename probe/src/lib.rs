@@ -47,7 +47,8 @@ macro_rules! probe {
             /// fallback); returns whether the law acted.
             #[export_name = concat!("probe_", stringify!($name), "_step")]
             pub extern "C" fn step(x: &[Real; N_X], u: &mut [Real; N_U]) -> bool {
-                let mut c = super::Controller::new(Law, super::Bounds::unbounded(), super::Fallback::Zero);
+                let mut c =
+                    super::Controller::new(Law, super::Bounds::unbounded(), super::Fallback::Zero);
                 let out = c.step(x);
                 *u = out.u;
                 out.source == super::Source::Law

@@ -8,7 +8,7 @@
 //!   ([`planes::HYPERPLANE_DEDUP_TOL`]), so neighbours that share a facet
 //!   share one table row. A node tests `a·x <= b` (go `below`) else `above`.
 //! * **Pieces**: each region is clipped out of the box as a vertex-described
-//!   polytope ([`polytope`]); a node's pieces are its regions clipped to its
+//!   polytope (module `polytope`); a node's pieces are its regions clipped to its
 //!   cell, exactly, so a child holds exactly the regions that meet it.
 //! * **Feasibility guards**: `K` is convex (an mpQP's feasible set is a
 //!   projection of a polyhedron) and its facets are exactly the region
@@ -23,11 +23,16 @@
 //!   pieces reach it) lets `region()` pick the region by the largest
 //!   smallest slack, with no tolerance. A cell that no piece meets is
 //!   outside `K`: a leaf without law.
-//! * **Splits**: among the facet hyperplanes of the node's pieces, the one
-//!   minimising (max labels per side, labels on both sides, max pieces per
-//!   side, index) is chosen: balanced in the leaves that matter (labels), as
-//!   TJB's criterion. Pieces that straddle are clipped exactly into both
-//!   children, so a child holds exactly the pieces that meet its cell.
+//! * **Splits**: candidates are the facet hyperplanes of the node's pieces
+//!   that leave some piece strictly on each side. Several rankings are
+//!   tried and the shallowest tree (then the smallest) is kept: TJB's
+//!   balance of pieces, the balance of labels (max labels per side, then
+//!   labels on both sides, then pieces), fewest straddled labels, the
+//!   ⌈log2⌉ depth bound, and a lookahead that, on nodes of at most 150
+//!   pieces, picks among the 6 best candidates by labels the one whose
+//!   greedy subtrees are shallowest; nodes of at most 40 pieces also get a
+//!   bounded exhaustive search (500 trial splits) for a shallower subtree.
+//!   Pieces that straddle are clipped exactly into both children.
 //! * **Termination**: a hyperplane once used leaves every piece below it on
 //!   one side, so it is never chosen again on that path; a path has at most
 //!   as many nodes as hyperplanes. Overlapping pieces (a solver defect, e.g.
