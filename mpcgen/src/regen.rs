@@ -100,6 +100,20 @@ fn valid_module_name(name: &str) -> bool {
         && !RESERVED.contains(&name)
 }
 
+/// `spec` named as `DIR/FILE`, `DIR` the last component of `specs_dir`.
+fn canonical_spec_file(specs_dir: &Path, spec: &Path) -> String {
+    let file = spec.file_name().map(|f| f.to_string_lossy().into_owned());
+    let dir = specs_dir
+        .canonicalize()
+        .ok()
+        .and_then(|d| d.file_name().map(|f| f.to_string_lossy().into_owned()));
+    match (dir, file) {
+        (Some(d), Some(f)) => format!("{d}/{f}"),
+        (None, Some(f)) => f,
+        _ => spec.display().to_string(),
+    }
+}
+
 /// The spec files of `specs_dir`, sorted by file name.
 fn spec_files(specs_dir: &Path) -> Result<Vec<PathBuf>, Error> {
     let dir = std::fs::read_dir(specs_dir)
@@ -169,7 +183,10 @@ pub fn regen(
     let mut expected: BTreeMap<String, String> = BTreeMap::new();
     let mut modules = Vec::new();
     for spec in spec_files(specs_dir)? {
-        let law = pipeline::build_law(&spec, opts)?;
+        let mut law = pipeline::build_law(&spec, opts)?;
+        // The spec file as `DIR/FILE` (the specs folder's own name), so the
+        // committed bytes do not depend on where regen was run from.
+        law.provenance.spec_file = canonical_spec_file(specs_dir, &spec);
         let name = law.provenance.name.clone();
         if !valid_module_name(&name) {
             return Err(Error::input(
