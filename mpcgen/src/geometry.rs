@@ -329,6 +329,76 @@ fn ray_certificate(
     None
 }
 
+/// Vertex enumeration (every `n` of the known rows and box faces) is used
+/// for redundancy only up to this many combinations: in 2-4 dimensions with
+/// a dozen facets that is far cheaper than one LP; beyond, LPs are cheaper.
+pub const VERTEX_MAX_COMBINATIONS: usize = 4000;
+
+/// A vertex satisfies a row when its slack is at least `-VERTEX_TOL`; vertex
+/// coordinates carry the round-off of an n×n solve (~1e-13 relative), so
+/// 1e-9 separates "on or inside" from "cuts the polytope" reliably.
+pub const VERTEX_TOL: f64 = 1e-9;
+
+/// A square system is singular (no vertex) when its determinant is below this
+/// (unit-norm rows: the determinant is a volume of unit vectors).
+const VERTEX_SINGULAR: f64 = 1e-10;
+
+/// The vertices of rows ∩ box by brute force over n-subsets of the rows and
+/// box faces, or None when there are too many subsets (or n > 4).
+fn enumerate_vertices(rows: &[&Row], bx: &Bounds) -> Option<Vec<Vec<f64>>> {
+    let n = bx.lo.len();
+    if !(1..=4).contains(&n) {
+        return None;
+    }
+    // All hyperplanes: the rows, then the 2n box faces.
+    let mut planes: Vec<(Vec<f64>, f64)> = rows.iter().map(|r| (r.a.clone(), r.b)).collect();
+    for j in 0..n {
+        let mut e = vec![0.0; n];
+        e[j] = 1.0;
+        planes.push((e.clone(), bx.hi[j]));
+        e[j] = -1.0;
+        planes.push((e, -bx.lo[j]));
+    }
+    let m = planes.len();
+    let mut combos = 1usize;
+    for k in 0..n {
+        combos = combos.saturating_mul(m - k) / (k + 1);
+    }
+    if combos > VERTEX_MAX_COMBINATIONS {
+        return None;
+    }
+    let mut out: Vec<Vec<f64>> = Vec::new();
+    let mut idx: Vec<usize> = (0..n).collect();
+    loop {
+        let a = nalgebra::DMatrix::from_fn(n, n, |r, c| planes[idx[r]].0[c]);
+        if a.determinant().abs() > VERTEX_SINGULAR {
+            if let Some(inv) = a.try_inverse() {
+                let b = nalgebra::DVector::from_fn(n, |r, _| planes[idx[r]].1);
+                let v: Vec<f64> = (inv * b).iter().cloned().collect();
+                let inside = planes
+                    .iter()
+                    .all(|(pa, pb)| pb - dot(pa, &v) >= -VERTEX_TOL);
+                if inside {
+                    out.push(v);
+                }
+            }
+        }
+        // Next n-subset in lexicographic order.
+        let mut k = n;
+        while k > 0 && idx[k - 1] == m - n + k - 1 {
+            k -= 1;
+        }
+        if k == 0 {
+            break;
+        }
+        idx[k - 1] += 1;
+        for j in k..n {
+            idx[j] = idx[j - 1] + 1;
+        }
+    }
+    (!out.is_empty()).then_some(out)
+}
+
 /// What a ray meets first.
 enum Blocker {
     Row(usize),
@@ -393,6 +463,9 @@ pub fn facets(
     for (i, w) in witness.iter_mut().enumerate() {
         *w = ray_certificate(rows, &alive, bx, c, i);
     }
+    // Vertices of (known facets) ∩ box, recomputed when a facet is added.
+    let mut vertices: Option<Vec<Vec<f64>>> = None;
+    let mut known_count = usize::MAX;
     for i in 0..rows.len() {
         // Each pass either decides row i or adds one new facet, so at most
         // rows.len() passes; the bound only guards against round-off cycles.
@@ -400,6 +473,26 @@ pub fn facets(
         while witness[i].is_none() && !redundant[i] {
             passes += 1;
             let r = &rows[i];
+            // Without an LP: if every vertex of (known facets) ∩ box (a
+            // bounded polytope containing the region) satisfies row i, the
+            // row is redundant.
+            let count = witness.iter().filter(|w| w.is_some()).count();
+            if count != known_count {
+                known_count = count;
+                let known: Vec<&Row> = rows
+                    .iter()
+                    .zip(&witness)
+                    .filter(|(_, w)| w.is_some())
+                    .map(|(r, _)| r)
+                    .collect();
+                vertices = enumerate_vertices(&known, bx);
+            }
+            if let Some(vs) = &vertices {
+                if vs.iter().all(|v| r.slack(v) >= -VERTEX_TOL) {
+                    redundant[i] = true;
+                    break;
+                }
+            }
             let known: Vec<Row> = rows
                 .iter()
                 .enumerate()
