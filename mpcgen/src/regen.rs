@@ -152,23 +152,6 @@ fn existing_files(dir: &Path) -> Result<Vec<String>, Error> {
     Ok(names)
 }
 
-/// Writes `text` to `path` through a temporary sibling and a rename.
-fn write_atomic(path: &Path, text: &str) -> Result<(), Error> {
-    let tmp = path.with_extension(format!(
-        "{}.tmp",
-        path.extension()
-            .map(|e| e.to_string_lossy())
-            .unwrap_or_default()
-    ));
-    std::fs::write(&tmp, text)
-        .map_err(|e| Error::input(tmp.display().to_string(), format!("cannot write: {e}")))?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        Error::input(
-            path.display().to_string(),
-            format!("cannot rename into place: {e}"),
-        )
-    })
-}
 
 /// Builds every `specs_dir/*.json` (sorted) and writes, or with `check`
 /// compares, `generated_src/{NAME.rs, NAME.law.json, lib.rs}`. With `check`
@@ -261,7 +244,7 @@ pub fn regen(
     let mut written = Vec::new();
     for (file, _) in &differing {
         let path = generated_src.join(file);
-        write_atomic(&path, &expected[file])?;
+        crate::fsio::write_atomic(&path, expected[file].as_bytes())?;
         written.push(path);
     }
     let mut removed = Vec::new();

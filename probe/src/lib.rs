@@ -58,3 +58,43 @@ macro_rules! probe {
 }
 
 generated::for_each_module!(probe);
+
+/// The firmware path of a pursuer: tracking error (eq. 9-11), the paper's
+/// explicit MPC, feedforward, robot limits, and the DLQR gain (read back
+/// from its one-region law) as the saturated linear fallback. Writes
+/// (v_p, ω_p) and returns the `Source` that acted as a number.
+#[export_name = "probe_unicycle_step"]
+pub extern "C" fn unicycle_step(
+    target: &[f32; 3],
+    target_velocity: &[f32; 2],
+    pursuer: &[f32; 3],
+    command: &mut [f32; 2],
+) -> u8 {
+    use runtime::{linear_gain, Pose, UnicycleController, Velocity};
+    let pose = |p: &[f32; 3]| Pose {
+        x: p[0],
+        y: p[1],
+        theta: p[2],
+    };
+    let fallback = match linear_gain(&generated::unicycle_dlqr::Law) {
+        Some(gain) => Fallback::Linear { gain },
+        None => Fallback::Zero,
+    };
+    let limits = |lo: [f32; 2], hi: [f32; 2]| Bounds::new(lo, hi).unwrap_or(Bounds::unbounded());
+    let mut c = UnicycleController::new(
+        generated::unicycle_paper::Law,
+        limits([-0.3, -1.0], [0.3, 1.0]),
+        fallback,
+        limits([-0.5, -2.0], [0.5, 2.0]),
+    );
+    let out = c.step(
+        &pose(target),
+        &Velocity {
+            v: target_velocity[0],
+            omega: target_velocity[1],
+        },
+        &pose(pursuer),
+    );
+    *command = [out.command.v, out.command.omega];
+    out.source as u8
+}
