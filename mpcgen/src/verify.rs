@@ -59,11 +59,50 @@ impl<'a> OnlineSolver<'a> {
         let sol = self
             .backend
             .solve(Some(&self.mp.h), &lin, &self.mp.g, &rhs)?;
-        Ok(match sol.status {
-            QpStatus::Optimal => Some(sol.x[..self.mp.n_out].to_vec()),
-            _ => None,
-        })
+        if sol.status != QpStatus::Optimal {
+            return Ok(None);
+        }
+        let z = polish(self.mp, &lin, &rhs, &sol.x, &sol.duals).unwrap_or(sol.x);
+        Ok(Some(z[..self.mp.n_out].to_vec()))
     }
+}
+
+/// Polishing accepts the exact KKT point of the identified active set only
+/// when it is primal feasible and dual feasible to this: the interior-point
+/// solution itself is accurate to ~1e-8, so a polished point that is worse
+/// than that is a misidentified active set and is discarded.
+pub const POLISH_TOL: f64 = 1e-9;
+
+/// The exact minimiser for the active set of an interior-point solution
+/// (constraints whose multiplier exceeds their slack): solve
+/// `[H Gᵀ_A; G_A 0] [z; λ] = [−q; b_A]` and keep it when feasible with
+/// `λ ≥ 0`. None when the system is singular (LICQ fails) or the check fails.
+fn polish(mp: &Mpqp, q: &[f64], b: &[f64], x: &[f64], duals: &[f64]) -> Option<Vec<f64>> {
+    let nz = mp.n_z();
+    let gx = &mp.g * DVector::from_column_slice(x);
+    let active: Vec<usize> = (0..b.len())
+        .filter(|&i| duals[i] > (b[i] - gx[i]).max(0.0))
+        .collect();
+    let na = active.len();
+    let mut k = nalgebra::DMatrix::zeros(nz + na, nz + na);
+    k.view_mut((0, 0), (nz, nz)).copy_from(&mp.h);
+    let mut rhs = DVector::zeros(nz + na);
+    for j in 0..nz {
+        rhs[j] = -q[j];
+    }
+    for (r, &i) in active.iter().enumerate() {
+        for j in 0..nz {
+            k[(nz + r, j)] = mp.g[(i, j)];
+            k[(j, nz + r)] = mp.g[(i, j)];
+        }
+        rhs[nz + r] = b[i];
+    }
+    let sol = k.lu().solve(&rhs)?;
+    let z: Vec<f64> = sol.rows(0, nz).iter().cloned().collect();
+    let lambda_ok = (0..na).all(|r| sol[nz + r] >= -POLISH_TOL);
+    let gz = &mp.g * DVector::from_column_slice(&z);
+    let primal_ok = (0..b.len()).all(|i| gz[i] <= b[i] + POLISH_TOL * b[i].abs().max(1.0));
+    (lambda_ok && primal_ok && z.iter().all(|v| v.is_finite())).then_some(z)
 }
 
 /// Results of one layer of verification.
@@ -150,10 +189,6 @@ fn update(
     }
 }
 
-/// The f32 tolerance of the emitted layer, relative to the input range.
-/// See `emit` for its derivation; kept here as the verification bound.
-pub const F32_TOL_REL: f64 = 1e-4;
-
 /// Compares the law with the online solve at `samples` seeded points of the box.
 pub fn verify(
     problem: &Problem,
@@ -169,10 +204,17 @@ pub fn verify(
     let mut rep = VerifyReport {
         samples,
         tolerance: LAW_TOL_REL,
-        emitted_tolerance: match law.float {
-            crate::ir::FloatKind::F64 => LAW_TOL_REL,
-            crate::ir::FloatKind::F32 => F32_TOL_REL,
-        },
+        // The emitted layer may differ from the exact law by the a priori
+        // round-off bound of its float type (`ir::bound`), on top of the
+        // law's own tolerance.
+        emitted_tolerance: LAW_TOL_REL
+            + law
+                .roundoff_bound()
+                .output
+                .iter()
+                .zip(&scale)
+                .map(|(b, s)| b / s)
+                .fold(0.0, f64::max),
         ..Default::default()
     };
     for _ in 0..samples {
