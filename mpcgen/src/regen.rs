@@ -152,7 +152,6 @@ fn existing_files(dir: &Path) -> Result<Vec<String>, Error> {
     Ok(names)
 }
 
-
 /// Builds every `specs_dir/*.json` (sorted) and writes, or with `check`
 /// compares, `generated_src/{NAME.rs, NAME.law.json, lib.rs}`. With `check`
 /// nothing is written and any differing, missing or extra file is an
