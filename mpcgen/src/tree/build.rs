@@ -2,6 +2,8 @@
 
 use std::collections::BTreeMap;
 
+use rayon::prelude::*;
+
 use super::planes::{FacetRef, PlaneTable};
 use super::polytope::{Polytope, Side, SIDE_TOL};
 use super::{Child, Leaf, Node, SearchTree, TreeStats, MAX_DEPTH};
@@ -137,13 +139,18 @@ pub fn build_tree(
         (b, root)
     };
     let size = |b: &Builder| (b.depth, b.nodes.len() + b.leaves.len());
-    let (mut b, mut root) = run(CRITERIA[0]);
-    for criterion in &CRITERIA[1..] {
-        let (other, other_root) = run(*criterion);
-        if size(&other) < size(&b) {
-            (b, root) = (other, other_root);
-        }
-    }
+    // The criteria are independent: build them in parallel, then keep the
+    // first smallest in CRITERIA order (the same choice as one by one).
+    let built: Vec<(Builder, Child)> = CRITERIA.par_iter().map(|c| run(*c)).collect();
+    let best = built
+        .iter()
+        .enumerate()
+        .min_by_key(|(i, (b, _))| (size(b), *i))
+        .map_or(0, |(i, _)| i);
+    let (b, root) = built
+        .into_iter()
+        .nth(best)
+        .unwrap_or_else(|| run(CRITERIA[0]));
     let mut leaves: Vec<(usize, Leaf)> = b.leaves.into_iter().map(|(l, i)| (i, l)).collect();
     leaves.sort_by_key(|(i, _)| *i);
     let n_planes = b.n_facet_planes;
