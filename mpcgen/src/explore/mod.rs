@@ -56,6 +56,15 @@ pub const FACET_STEP_REL: f64 = 1e-5;
 /// the infeasible part of the box costs one QP, so the count stays modest.
 pub const REPAIR_SAMPLES_PER_DIM: usize = 100;
 
+/// A point is beyond a proved supporting hyperplane of the feasible set
+/// when it exceeds it by this: well above round-off of the facet rows
+/// (~1e-12), far below the coverage step (1e-5 of the box diameter).
+pub const OUTER_MARGIN: f64 = 1e-9;
+
+/// A facet witness is in the facet's relative interior when every other
+/// facet and the box have slack above this fraction of the box diameter.
+pub const RELATIVE_INTERIOR_REL: f64 = 1e-7;
+
 /// Facets with more coinciding labels than this try only single moves and
 /// the full combined move, not every subset (2^k candidates).
 pub const MAX_COMBINED_LABELS: usize = 6;
@@ -141,6 +150,12 @@ struct Explorer<'a> {
     stats: SolveStats,
     opts: &'a ExploreOptions,
     start: Instant,
+    /// Whether the last [`Explorer::seed_at`] found the QP infeasible.
+    last_seed_infeasible: bool,
+    /// Supporting hyperplanes `a·θ ≤ b` of the feasible set K, proved by an
+    /// infeasible QP just beyond a relative-interior point of a region facet
+    /// (see [`Explorer::drain`]); points beyond one are infeasible.
+    outer: Vec<(Vec<f64>, f64)>,
 }
 
 /// Solves the mpQP into a partition of its feasible part of the box.
@@ -185,6 +200,8 @@ fn explore_in_pool(
         stats: SolveStats::default(),
         opts,
         start,
+        last_seed_infeasible: false,
+        outer: Vec::new(),
     };
     let theta0 = ex.deep_point()?;
     ex.seed_at(&theta0)?;
@@ -210,7 +227,7 @@ fn explore_in_pool(
         let samples = REPAIR_SAMPLES_PER_DIM * mp.n_theta();
         for _ in 0..samples {
             let p = ex.random_point(&mut rng);
-            if ex.locate(&p).is_none() {
+            if !ex.beyond_outer(&p) && ex.locate(&p).is_none() {
                 ex.seed_at(&p)?;
                 ex.drain(progress)?;
             }
@@ -427,6 +444,7 @@ impl Explorer<'_> {
         let rhs: Vec<f64> = (0..m).map(|i| mp.w[i] + mp.s.row(i).dot(&thr)).collect();
         self.stats.qps += 1;
         let sol = self.backend.solve(Some(&mp.h), &lin, &mp.g, &rhs)?;
+        self.last_seed_infeasible = sol.status == QpStatus::Infeasible;
         if sol.status != QpStatus::Optimal {
             return Ok(None);
         }
@@ -463,6 +481,29 @@ impl Explorer<'_> {
             }
         }
         Ok(None)
+    }
+
+    /// Whether θ lies strictly beyond a proved supporting hyperplane of K.
+    fn beyond_outer(&self, theta: &[f64]) -> bool {
+        self.outer
+            .iter()
+            .any(|(a, b)| geometry::dot(a, theta) > b + OUTER_MARGIN)
+    }
+
+    /// Whether facet k's witness of region r is strictly inside every other
+    /// facet of r and the box (so it is in the facet's relative interior).
+    fn witness_in_relative_interior(&self, r: usize, k: usize) -> bool {
+        let margin = RELATIVE_INTERIOR_REL * self.cx.bx.diameter();
+        let (_, w) = &self.facet_rows[r][k];
+        let inside_box = w
+            .iter()
+            .zip(self.cx.bx.lo.iter().zip(&self.cx.bx.hi))
+            .all(|(x, (l, h))| x - l > margin && h - x > margin);
+        inside_box
+            && self.facet_rows[r]
+                .iter()
+                .enumerate()
+                .all(|(j, (row, _))| j == k || row.slack(w) > margin)
     }
 
     /// Records the outcome of a candidate; queues a new full-dimensional region.
@@ -554,13 +595,25 @@ impl Explorer<'_> {
                     matches!(self.seen.get(c), Some(Some(i))
                         if self.regions[*i].contains(&out, crate::tol::POINT_IN_REGION))
                 });
-                if !covered && self.locate(&out).is_none() {
-                    uncovered.push(out);
+                if !covered && !self.beyond_outer(&out) && self.locate(&out).is_none() {
+                    uncovered.push((*r, *k, out));
                 }
             }
-            for out in uncovered {
-                if self.locate(&out).is_none() {
-                    self.seed_at(&out)?;
+            for (r, k, out) in uncovered {
+                if self.beyond_outer(&out) || self.locate(&out).is_some() {
+                    continue;
+                }
+                self.seed_at(&out)?;
+                if self.last_seed_infeasible && self.witness_in_relative_interior(r, k) {
+                    // K is convex and contains the region's half-ball at the
+                    // witness w (w in the relative interior of the facet), and
+                    // the point one step beyond w is infeasible, so ∂K passes
+                    // within one step of w; the only hyperplane through w
+                    // that supports such a set is the facet's own. So K lies
+                    // below it, up to a slab thinner than the facet step,
+                    // which the coverage check cannot resolve either.
+                    let (row, _) = &self.facet_rows[r][k];
+                    self.outer.push((row.a.clone(), row.b));
                 }
             }
             if let Some(p) = progress {
