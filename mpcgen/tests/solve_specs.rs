@@ -58,3 +58,22 @@ fn unicycle_dlqr_is_one_region() {
 fn coupled_masses_matches_online_mpc() {
     check("coupled_masses");
 }
+
+#[test]
+fn partition_is_the_same_for_one_and_two_threads() {
+    // Deterministic output: same spec, same partition in the same order,
+    // whatever the number of worker threads.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../specs/coupled_masses.json");
+    let problem = pipeline::load_problem(&path).unwrap();
+    let solve = |threads| {
+        let opts = SolveOptions {
+            threads,
+            ..SolveOptions::default()
+        };
+        pipeline::solve(&problem, &opts, None).unwrap()
+    };
+    let (one, two) = (solve(1), solve(2));
+    assert_eq!(one.regions, two.regions);
+    assert_eq!(one.stats.lps, two.stats.lps);
+    assert_eq!(one.stats.candidates, two.stats.candidates);
+}
