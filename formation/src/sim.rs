@@ -194,8 +194,9 @@ fn uniform(rng: &mut ChaCha8Rng, h: f64) -> f64 {
 }
 
 /// A standard normal sample (Box-Muller; the rand crate alone has no normal
-/// distribution).
-fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
+/// distribution). Shared with the networked plant, which must draw the same
+/// noise as the simulator.
+pub(crate) fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]: ln is finite
     let u2: f64 = rng.random();
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()

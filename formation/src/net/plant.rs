@@ -8,13 +8,13 @@
 //! computed from them ([`PlatoonObserver`]), so that the metrics judge what
 //! the platoon did, not what the agents believed.
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::controller::CommandSource;
 use crate::log::RobotSample;
 use crate::robot::{integrate, Pose, Twist};
-use crate::sim::{PlatoonObserver, SimConfig};
+use crate::sim::{standard_normal, PlatoonObserver, SimConfig};
 
 /// One agent's command for a step, as the plant receives it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -120,11 +120,4 @@ impl Plant {
             *last = twist;
         }
     }
-}
-
-/// A standard normal sample (Box-Muller), as the simulator draws its noise.
-fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]: ln is finite
-    let u2: f64 = rng.random();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
