@@ -26,6 +26,15 @@ use crate::partition::AffineLaw;
 /// whose multipliers would carry an error amplification above 1e5.
 pub const LICQ_PIVOT: f64 = 1e-10;
 
+/// A dependency M_j = Σ α_i M_i is exact when its residual is below this
+/// (unit rows; LICQ failure leaves round-off ~1e-14), and a coefficient
+/// α_i above it takes part in the ratio test.
+pub const DEPENDENCY_TOL: f64 = 1e-9;
+
+/// Ratios within this (relative) of the minimum tie in the ratio test: the
+/// multipliers at a facet point carry the facet computation's round-off.
+pub const RATIO_TIE_TOL: f64 = 1e-7;
+
 /// A constraint row of G shorter than this (relative to the largest row)
 /// has no decision variable in it and becomes a parameter-only row.
 pub const ZERO_ROW_REL: f64 = 1e-12;
@@ -128,6 +137,46 @@ impl LeastDistance {
         } else {
             None
         }
+    }
+
+    /// The exchange when constraint `j` becomes active on a facet of the
+    /// region of `set` but `set ∪ {j}` violates LICQ: with the dependency
+    /// M_j = Σ α_i M_i (i ∈ set), adding j with multiplier t keeps v fixed
+    /// when λ_set becomes λ(θ) − t α, so dual feasibility allows t up to
+    /// min over α_i > 0 of λ_i(θ)/α_i, and the constraints attaining that
+    /// minimum are the ones that leave (the dual simplex ratio test). At the
+    /// facet point θ this returns the leaving constraints (ties included),
+    /// an empty list when no α_i is positive (t is unbounded: a dual ray, so
+    /// the parameters beyond the facet are infeasible), or None when M_j is
+    /// not in the span of the set's rows (then the dependency is not exact
+    /// and the caller falls back to trying every exchange).
+    pub fn leaving(&self, set: &[usize], j: usize, theta: &[f64]) -> Option<Vec<usize>> {
+        let chol = self.gram_factor(set)?;
+        let ma = self.m.select_rows(set);
+        let mj = self.m.row(j).transpose();
+        let alpha = chol.solve(&(&ma * &mj));
+        let residual = (ma.transpose() * &alpha - &mj).norm();
+        if residual > DEPENDENCY_TOL {
+            return None;
+        }
+        let th = DVector::from_column_slice(theta);
+        let da = self.dm.select_rows(set);
+        let dv = DVector::from_iterator(set.len(), set.iter().map(|&i| self.d[i]));
+        let lambda = -chol.solve(&(dv + da * th));
+        let ratios: Vec<(usize, f64)> = (0..set.len())
+            .filter(|&i| alpha[i] > DEPENDENCY_TOL)
+            .map(|i| (set[i], lambda[i].max(0.0) / alpha[i]))
+            .collect();
+        let Some(min) = ratios.iter().map(|r| r.1).reduce(f64::min) else {
+            return Some(Vec::new());
+        };
+        Some(
+            ratios
+                .into_iter()
+                .filter(|r| r.1 <= min + RATIO_TIE_TOL * (1.0 + min))
+                .map(|r| r.0)
+                .collect(),
+        )
     }
 
     /// The region rows and law of `set`, or None when LICQ fails.

@@ -300,8 +300,31 @@ fn candidates(
     cx: &Context<'_>,
     set: &[usize],
     labels: &[Label],
+    witness: &[f64],
     counts: &mut Counts,
 ) -> Vec<Vec<usize>> {
+    // The generic degenerate move: one constraint j becomes active and
+    // set ∪ {j} violates LICQ. The ratio test at the facet's witness names
+    // the constraint that leaves, instead of trying every exchange.
+    if let [Label::Primal(j)] = labels {
+        let mut b = set.to_vec();
+        b.push(*j);
+        b.sort_unstable();
+        if !cx.ld.licq(&b) {
+            counts.licq_rejected += 1;
+            if let Some(leaving) = cx.ld.leaving(set, *j, witness) {
+                return leaving
+                    .into_iter()
+                    .map(|k| {
+                        let mut c = b.clone();
+                        c.retain(|x| *x != k);
+                        c
+                    })
+                    .filter(|c| cx.ld.licq(c))
+                    .collect();
+            }
+        }
+    }
     let moves: Vec<Label> = labels
         .iter()
         .copied()
@@ -548,11 +571,12 @@ impl Explorer<'_> {
             let mut per_facet: Vec<(usize, usize, Vec<Vec<usize>>)> = Vec::new();
             for &r in &wave {
                 let set = self.regions[r].active_set.clone();
-                for (k, (row, _)) in self.facet_rows[r].iter().enumerate() {
+                for (k, (row, witness)) in self.facet_rows[r].iter().enumerate() {
                     if row.labels.iter().all(|l| matches!(l, Label::Param(_))) {
                         continue; // beyond is infeasible
                     }
-                    per_facet.push((r, k, candidates(&self.cx, &set, &row.labels, &mut counts)));
+                    let cands = candidates(&self.cx, &set, &row.labels, witness, &mut counts);
+                    per_facet.push((r, k, cands));
                 }
             }
             counts.add_to(&mut self.stats);
