@@ -236,17 +236,17 @@ pub struct Facet {
 }
 
 /// First hyperplane hit by the ray `c + t d`, t > 0, among rows and the box:
-/// `(t, Some(row) or None for a box facet, unique)`.
+/// `(t, the row or box face, whether it is ahead of the next by RAY_MARGIN)`.
 fn first_hit(
     rows: &[Row],
     active: &[bool],
     bx: &Bounds,
     c: &[f64],
     d: &[f64],
-) -> (f64, Option<usize>, bool) {
-    let mut best = (f64::INFINITY, None);
+) -> (f64, Blocker, bool) {
+    let mut best = (f64::INFINITY, Blocker::None);
     let mut second = f64::INFINITY;
-    let mut consider = |t: f64, who: Option<usize>| {
+    let mut consider = |t: f64, who: Blocker| {
         if t < best.0 {
             second = best.0;
             best = (t, who);
@@ -260,14 +260,14 @@ fn first_hit(
         }
         let rate = dot(&r.a, d);
         if rate > 0.0 {
-            consider(r.slack(c) / rate, Some(i));
+            consider(r.slack(c) / rate, Blocker::Row(i));
         }
     }
     for j in 0..c.len() {
         if d[j] > 0.0 {
-            consider((bx.hi[j] - c[j]) / d[j], None);
+            consider((bx.hi[j] - c[j]) / d[j], Blocker::Box(j));
         } else if d[j] < 0.0 {
-            consider((bx.lo[j] - c[j]) / d[j], None);
+            consider((bx.lo[j] - c[j]) / d[j], Blocker::Box(j));
         }
     }
     let unique = second > best.0 * (1.0 + RAY_MARGIN) + RAY_MARGIN * 1e-3;
@@ -293,7 +293,7 @@ fn ray_certificate(
         if dot(&rows[i].a, &d) <= RAY_MARGIN {
             return None; // bent away from row i: it can no longer be hit
         }
-        let (t, who, unique) = first_blocker(rows, alive, bx, c, &d);
+        let (t, who, unique) = first_hit(rows, alive, bx, c, &d);
         match who {
             Blocker::Row(k) if k == i => {
                 return (unique && t.is_finite())
@@ -401,44 +401,12 @@ fn enumerate_vertices(rows: &[&Row], bx: &Bounds) -> Option<Vec<Vec<f64>>> {
 
 /// What a ray meets first.
 enum Blocker {
+    /// A row (its index).
     Row(usize),
+    /// The box face of this coordinate.
     Box(usize),
+    /// Nothing (the ray direction is zero).
     None,
-}
-
-/// As [`first_hit`], naming the box coordinate when a box face is first.
-fn first_blocker(
-    rows: &[Row],
-    alive: &[bool],
-    bx: &Bounds,
-    c: &[f64],
-    d: &[f64],
-) -> (f64, Blocker, bool) {
-    let (t, who, unique) = first_hit(rows, alive, bx, c, d);
-    match who {
-        Some(k) => (t, Blocker::Row(k), unique),
-        None if t.is_finite() => {
-            // Which box face: the coordinate whose bound is reached at t.
-            let j = (0..c.len()).filter(|&j| d[j] != 0.0).min_by(|&a, &b| {
-                let ta = if d[a] > 0.0 {
-                    (bx.hi[a] - c[a]) / d[a]
-                } else {
-                    (bx.lo[a] - c[a]) / d[a]
-                };
-                let tb = if d[b] > 0.0 {
-                    (bx.hi[b] - c[b]) / d[b]
-                } else {
-                    (bx.lo[b] - c[b]) / d[b]
-                };
-                ta.total_cmp(&tb)
-            });
-            match j {
-                Some(j) => (t, Blocker::Box(j), unique),
-                None => (t, Blocker::None, false),
-            }
-        }
-        None => (t, Blocker::None, false),
-    }
 }
 
 /// The non-redundant rows (facets) of rows ∩ box, given an interior point
@@ -537,7 +505,7 @@ pub fn facets(
             let live: Vec<bool> = (0..rows.len()).map(|k| !redundant[k]).collect();
             let (t, who, unique) = first_hit(rows, &live, bx, c, &d);
             match who {
-                Some(j) if unique && t.is_finite() && witness[j].is_none() => {
+                Blocker::Row(j) if unique && t.is_finite() && witness[j].is_none() => {
                     witness[j] = Some(c.iter().zip(&d).map(|(p, q)| p + t * q).collect());
                 }
                 _ if exhaustive => {

@@ -52,6 +52,18 @@ impl Mpqp {
     pub fn n_constraints(&self) -> usize {
         self.g.nrows()
     }
+
+    /// The QP at one parameter: the linear term `Fθ + c` and the right-hand
+    /// side `w + Sθ` of `min ½ zᵀHz + (Fθ + c)ᵀz s.t. Gz ≤ w + Sθ`.
+    pub fn qp_at(&self, theta: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let th = DVector::from_column_slice(theta);
+        let lin = (&self.f * &th + &self.c).iter().cloned().collect();
+        let thr = th.transpose();
+        let rhs = (0..self.n_constraints())
+            .map(|i| self.w[i] + self.s.row(i).dot(&thr))
+            .collect();
+        (lin, rhs)
+    }
 }
 
 /// The MPC data that condensing needs.

@@ -1,6 +1,6 @@
 //! Comparison of an explicit law with the online QP solve of the same problem.
 
-use nalgebra::{DVector, RowDVector};
+use nalgebra::DVector;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -50,12 +50,10 @@ impl<'a> OnlineSolver<'a> {
         theta: &[f64],
         margin: f64,
     ) -> Result<Option<Vec<f64>>, SolveError> {
-        let th = DVector::from_column_slice(theta);
-        let lin: Vec<f64> = (&self.mp.f * &th + &self.mp.c).iter().cloned().collect();
-        let thr = RowDVector::from_row_slice(theta);
-        let rhs: Vec<f64> = (0..self.mp.n_constraints())
-            .map(|i| self.mp.w[i] + self.mp.s.row(i).dot(&thr) - margin * self.mp.g.row(i).norm())
-            .collect();
+        let (lin, mut rhs) = self.mp.qp_at(theta);
+        for (i, r) in rhs.iter_mut().enumerate() {
+            *r -= margin * self.mp.g.row(i).norm();
+        }
         let sol = self
             .backend
             .solve(Some(&self.mp.h), &lin, &self.mp.g, &rhs)?;

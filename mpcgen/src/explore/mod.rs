@@ -459,12 +459,7 @@ impl Explorer<'_> {
     fn seed_at(&mut self, theta: &[f64]) -> Result<Option<usize>, SolveError> {
         let mp = self.cx.mp;
         let (nz, m) = (mp.n_z(), mp.n_constraints());
-        let lin: Vec<f64> = (&mp.f * nalgebra::DVector::from_column_slice(theta) + &mp.c)
-            .iter()
-            .cloned()
-            .collect();
-        let thr = nalgebra::RowDVector::from_row_slice(theta);
-        let rhs: Vec<f64> = (0..m).map(|i| mp.w[i] + mp.s.row(i).dot(&thr)).collect();
+        let (lin, rhs) = mp.qp_at(theta);
         self.stats.qps += 1;
         let sol = self.backend.solve(Some(&mp.h), &lin, &mp.g, &rhs)?;
         self.last_seed_infeasible = sol.status == QpStatus::Infeasible;
