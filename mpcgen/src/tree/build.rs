@@ -1,11 +1,11 @@
 //! Tree construction: pieces, feasible-set facets, balanced splits.
 
-use std::collections::BTreeMap;
-
-use rayon::prelude::*;
+use std::collections::{BTreeMap, HashMap};
+use std::rc::Rc;
 
 use super::planes::{FacetRef, PlaneTable};
 use super::polytope::{Polytope, Side, SIDE_TOL};
+use super::store::{PolyId, PolyStore};
 use super::{Child, Leaf, Node, SearchTree, TreeStats, MAX_DEPTH};
 
 /// One region's halfspaces `a_i·x <= b_i` (unit rows, box excluded).
@@ -20,33 +20,44 @@ pub struct RegionInput<'a> {
 }
 
 /// A region clipped to a cell.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Copy)]
 struct Piece {
-    /// The region's law (always `Some`; `Option` to compare with leaves).
-    label: Option<usize>,
-    /// The region.
-    region: Option<usize>,
-    poly: Polytope,
+    /// The region's law.
+    label: usize,
+    /// The region (lower index wins an overlap).
+    region: usize,
+    /// The clipped polytope.
+    poly: PolyId,
 }
 
-impl Piece {
-    /// Lower sorts first: regions by index.
-    fn priority(&self) -> usize {
-        self.region.unwrap_or(usize::MAX)
-    }
-}
-
-struct Builder {
-    planes: PlaneTable,
-    /// Region-facet planes are `0..n_facet_planes`; box facets follow.
-    n_facet_planes: usize,
+/// What the builders of all criteria share: the polytopes and the answers
+/// that depend only on a set of pieces (each piece set is named by its
+/// sorted polytope ids: a polytope belongs to one region).
+struct Search {
+    store: PolyStore,
     n_labels: usize,
-    tol: f64,
+    /// Region-facet planes in `Labels` rank order, per piece set.
+    ranked: HashMap<Vec<PolyId>, Rc<[u32]>>,
+    /// Depth of the greedy `Labels` subtree, per piece set.
+    estimates: HashMap<Vec<PolyId>, usize>,
+}
+
+struct Builder<'s> {
+    search: &'s mut Search,
     criterion: Criterion,
     /// Facets of the feasible set `K` (the region's side as in a facet).
-    feasible_facets: Vec<FacetRef>,
+    feasible_facets: &'s [FacetRef],
     nodes: Vec<Node>,
     leaves: BTreeMap<Leaf, usize>,
+    depth: usize,
+    stats: TreeStats,
+}
+
+/// A finished tree of one criterion.
+struct Built {
+    nodes: Vec<Node>,
+    leaves: BTreeMap<Leaf, usize>,
+    root: Child,
     depth: usize,
     stats: TreeStats,
 }
@@ -88,17 +99,23 @@ pub fn build_tree(
     let boxed = Polytope::from_box(x_min, x_max, &lower, &upper);
     let mut stats = TreeStats::default();
 
+    let mut search = Search {
+        store: PolyStore::new(planes, n_facet_planes, tol),
+        n_labels: n_laws.max(1),
+        ranked: HashMap::new(),
+        estimates: HashMap::new(),
+    };
     let mut pieces = Vec::new();
     for (r, (input, facets)) in regions.iter().zip(&region_facets).enumerate() {
         let mut poly = Some(boxed.clone());
         for f in facets {
-            poly = poly.and_then(|p| p.clip(&planes, f.plane, f.flip, tol));
+            poly = poly.and_then(|p| p.clip(&search.store.planes, f.plane, f.flip, tol));
         }
         match poly {
             Some(poly) => pieces.push(Piece {
-                label: Some(input.law),
-                region: Some(r),
-                poly,
+                label: input.law,
+                region: r,
+                poly: search.store.insert(poly),
             }),
             None => stats.empty_regions += 1,
         }
@@ -121,52 +138,49 @@ pub fn build_tree(
     stats.feasible_set_facets = feasible_facets.len();
 
     // Greedy splitting is a heuristic: build with each split criterion and
-    // keep the shallowest tree (then the smallest), as the goals are on depth.
-    let run = |criterion: Criterion| {
+    // keep the shallowest tree (then the smallest, then the first in
+    // CRITERIA order), as the goals are on depth.
+    let mut best: Option<Built> = None;
+    for criterion in CRITERIA {
         let mut b = Builder {
-            planes: planes.clone(),
-            n_facet_planes,
-            n_labels: n_laws.max(1),
-            tol,
+            search: &mut search,
             criterion,
-            feasible_facets: feasible_facets.clone(),
+            feasible_facets: &feasible_facets,
             nodes: Vec::new(),
             leaves: BTreeMap::new(),
             depth: 0,
             stats: stats.clone(),
         };
         let root = b.build(pieces.clone(), Some(boxed.clone()), 0);
-        (b, root)
-    };
-    let size = |b: &Builder| (b.depth, b.nodes.len() + b.leaves.len());
-    // The criteria are independent: build them in parallel, then keep the
-    // first smallest in CRITERIA order (the same choice as one by one).
-    let built: Vec<(Builder, Child)> = CRITERIA.par_iter().map(|c| run(*c)).collect();
-    let best = built
-        .iter()
-        .enumerate()
-        .min_by_key(|(i, (b, _))| (size(b), *i))
-        .map_or(0, |(i, _)| i);
-    let (b, root) = built
-        .into_iter()
-        .nth(best)
-        .unwrap_or_else(|| run(CRITERIA[0]));
+        let built = Built {
+            nodes: b.nodes,
+            leaves: b.leaves,
+            root,
+            depth: b.depth,
+            stats: b.stats,
+        };
+        let size = |b: &Built| (b.depth, b.nodes.len() + b.leaves.len());
+        if best.as_ref().is_none_or(|b| size(&built) < size(b)) {
+            best = Some(built);
+        }
+    }
+    let b = best.expect("CRITERIA is not empty");
     let mut leaves: Vec<(usize, Leaf)> = b.leaves.into_iter().map(|(l, i)| (i, l)).collect();
     leaves.sort_by_key(|(i, _)| *i);
-    let n_planes = b.n_facet_planes;
+    let planes = &search.store.planes;
     SearchTree {
-        plane_a: b.planes.a[..n_planes * n].to_vec(),
-        plane_b: b.planes.b[..n_planes].to_vec(),
+        plane_a: planes.a[..n_facet_planes * n].to_vec(),
+        plane_b: planes.b[..n_facet_planes].to_vec(),
         region_facets,
         nodes: b.nodes,
         leaves: leaves.into_iter().map(|(_, l)| l).collect(),
-        root,
+        root: b.root,
         depth: b.depth,
         stats: b.stats,
     }
 }
 
-/// Split criteria tried (see [`Builder::score`]).
+/// Split criteria tried (see [`Search::scores`]).
 const CRITERIA: [Criterion; 5] = [
     Criterion::Lookahead,
     Criterion::Labels,
@@ -209,74 +223,41 @@ const SEARCH_BUDGET: usize = 500;
 /// keep the build at a few seconds.
 const LOOKAHEAD_WIDTH: usize = 6;
 
-impl Builder {
-    fn label_index(&self, label: Option<usize>) -> usize {
-        label.unwrap_or(0)
-    }
-
+impl Search {
     fn distinct_labels(&self, pieces: &[Piece]) -> usize {
         let mut seen = vec![false; self.n_labels];
         let mut count = 0;
         for p in pieces {
-            let i = self.label_index(p.label);
-            if !seen[i] {
-                seen[i] = true;
+            if !seen[p.label] {
+                seen[p.label] = true;
                 count += 1;
             }
         }
         count
     }
 
-    /// The subtree of a cell (`None` when thinner than the tolerance) and the
-    /// pieces that meet it.
-    fn build(&mut self, pieces: Vec<Piece>, cell: Option<Polytope>, depth: usize) -> Child {
-        self.depth = self.depth.max(depth);
-        if self.distinct_labels(&pieces) <= 1 {
-            return self.leaf(&pieces, cell.as_ref(), false);
-        }
-        if depth >= MAX_DEPTH {
-            self.stats.resolved_overlaps += 1;
-            return self.leaf(&pieces, cell.as_ref(), true);
-        }
-        let Some(plane) = self.best_split(&pieces) else {
-            self.stats.resolved_overlaps += 1;
-            return self.leaf(&pieces, cell.as_ref(), true);
-        };
-        let (below, above) = self.split(pieces, plane);
-        let (cell_below, cell_above) = match &cell {
-            Some(c) => (
-                c.clip(&self.planes, plane, false, self.tol),
-                c.clip(&self.planes, plane, true, self.tol),
-            ),
-            None => (None, None),
-        };
-        let id = self.nodes.len();
-        self.nodes.push(Node {
-            plane,
-            below: Child::Leaf(0),
-            above: Child::Leaf(0),
-        });
-        let below = self.build(below, cell_below, depth + 1);
-        let above = self.build(above, cell_above, depth + 1);
-        self.nodes[id].below = below;
-        self.nodes[id].above = above;
-        Child::Node(id)
+    /// The name of a piece set: its sorted polytope ids.
+    fn key(pieces: &[Piece]) -> Vec<PolyId> {
+        let mut key: Vec<PolyId> = pieces.iter().map(|p| p.poly).collect();
+        key.sort_unstable();
+        key
     }
 
     /// The pieces below and above `plane`, straddlers clipped into both.
-    fn split(&self, pieces: Vec<Piece>, plane: usize) -> (Vec<Piece>, Vec<Piece>) {
+    fn split(&mut self, pieces: &[Piece], plane: usize) -> (Vec<Piece>, Vec<Piece>) {
         let mut below = Vec::new();
         let mut above = Vec::new();
         for p in pieces {
-            match p.poly.side(&self.planes, plane, self.tol) {
-                Side::Below => below.push(p),
-                Side::Above => above.push(p),
+            match self.store.side(p.poly, plane) {
+                Side::Below => below.push(*p),
+                Side::Above => above.push(*p),
                 Side::Straddle => {
-                    if let Some(poly) = p.poly.clip(&self.planes, plane, false, self.tol) {
-                        below.push(Piece { poly, ..p.clone() });
+                    let [b, a] = self.store.clip(p.poly, plane);
+                    if let Some(poly) = b {
+                        below.push(Piece { poly, ..*p });
                     }
-                    if let Some(poly) = p.poly.clip(&self.planes, plane, true, self.tol) {
-                        above.push(Piece { poly, ..p });
+                    if let Some(poly) = a {
+                        above.push(Piece { poly, ..*p });
                     }
                 }
             }
@@ -284,155 +265,25 @@ impl Builder {
         (below, above)
     }
 
-    /// Depth of the greedy (`Labels`) subtree of `pieces`, without storing it.
-    fn estimate(&self, pieces: Vec<Piece>, depth: usize) -> usize {
-        if self.distinct_labels(&pieces) <= 1 || depth >= MAX_DEPTH {
-            return 0;
-        }
-        let Some(score) = self.ranked(&pieces, Criterion::Labels).first().copied() else {
-            return 0;
-        };
-        let (below, above) = self.split(pieces, score[3]);
-        1 + self
-            .estimate(below, depth + 1)
-            .max(self.estimate(above, depth + 1))
-    }
-
-    /// Whether a tree of depth at most `d` exists for `pieces`, trying the
-    /// candidates in `Labels` rank order; `budget` bounds the trial splits.
-    /// Returns the first plane of such a tree (`Some(None)` for a leaf).
-    fn feasible(&self, pieces: &[Piece], d: usize, budget: &mut usize) -> Option<Option<usize>> {
-        let labels = self.distinct_labels(pieces);
-        if labels <= 1 {
-            return Some(None);
-        }
-        if d == 0 || (1usize << d.min(63)) < labels || *budget == 0 {
-            return None;
-        }
-        for score in self.ranked(pieces, Criterion::Labels) {
-            if *budget == 0 {
-                return None;
-            }
-            *budget -= 1;
-            let (below, above) = self.split(pieces.to_vec(), score[3]);
-            if self.feasible(&below, d - 1, budget).is_some()
-                && self.feasible(&above, d - 1, budget).is_some()
-            {
-                return Some(Some(score[3]));
-            }
-        }
-        None
-    }
-
-    /// The split to make: the best-ranked candidate, or with
-    /// [`Criterion::Lookahead`] (on nodes of at most [`LOOKAHEAD_PIECES`]
-    /// pieces) the one of the [`LOOKAHEAD_WIDTH`] best by labels whose
-    /// children have the shallowest greedy subtrees.
-    fn best_split(&self, pieces: &[Piece]) -> Option<usize> {
-        if self.criterion != Criterion::Lookahead || pieces.len() > LOOKAHEAD_PIECES {
-            let criterion = match self.criterion {
-                Criterion::Lookahead => Criterion::Labels,
-                c => c,
-            };
-            return self.ranked(pieces, criterion).first().map(|s| s[3]);
-        }
-        if pieces.len() <= SEARCH_PIECES {
-            // Small node: the shallowest tree that a bounded search finds.
-            let mut d = self.estimate(pieces.to_vec(), 0);
-            let mut plane = None;
-            while d > 0 {
-                let mut budget = SEARCH_BUDGET;
-                match self.feasible(pieces, d - 1, &mut budget) {
-                    Some(Some(p)) => {
-                        plane = Some(p);
-                        d -= 1;
-                    }
-                    _ => break,
-                }
-            }
-            if plane.is_some() {
-                return plane;
-            }
-        }
-        let ranked = self.ranked(pieces, Criterion::Labels);
-        let mut best: Option<([usize; 3], usize)> = None;
-        for (rank, score) in ranked.iter().take(LOOKAHEAD_WIDTH).enumerate() {
-            let (below, above) = self.split(pieces.to_vec(), score[3]);
-            let (eb, ea) = (self.estimate(below, 0), self.estimate(above, 0));
-            let key = [eb.max(ea), eb + ea, rank];
-            if best.is_none_or(|(b, _)| key < b) {
-                best = Some((key, score[3]));
-            }
-        }
-        best.map(|(_, plane)| plane)
-    }
-
-    /// A leaf of the pieces' label; with `resolve`, the label of the
-    /// highest-priority piece (the pieces carry several labels). Its guards
-    /// are the facets of `K` that the cell does not lie inside of; a cell
-    /// that no piece meets is outside `K` (no law).
-    fn leaf(&mut self, pieces: &[Piece], cell: Option<&Polytope>, resolve: bool) -> Child {
-        let label = if resolve {
-            pieces
-                .iter()
-                .min_by_key(|p| p.priority())
-                .and_then(|p| p.label)
-        } else {
-            pieces.first().and_then(|p| p.label)
-        };
-        let mut regions: Vec<usize> = pieces
-            .iter()
-            .filter(|p| label.is_some() && p.label == label)
-            .filter_map(|p| p.region)
-            .collect();
-        regions.sort_unstable();
-        regions.dedup();
-        let guards = match (label, cell) {
-            (Some(_), Some(cell)) => self
-                .feasible_facets
-                .iter()
-                .filter(|f| {
-                    let inside = if f.flip { Side::Above } else { Side::Below };
-                    cell.side(&self.planes, f.plane, self.tol) != inside
-                })
-                .copied()
-                .collect(),
-            (Some(_), None) => self.feasible_facets.clone(),
-            (None, _) => Vec::new(),
-        };
-        let leaf = Leaf {
-            law: label,
-            regions,
-            guards,
-        };
-        let next = self.leaves.len();
-        Child::Leaf(*self.leaves.entry(leaf).or_insert(next))
-    }
-
     /// Candidate planes (region facets active at some vertex of the pieces)
     /// that put some piece strictly on each side, best first by `criterion`;
     /// each entry's last element is the plane.
-    fn ranked(&self, pieces: &[Piece], criterion: Criterion) -> Vec<[usize; 4]> {
-        let mut candidates: Vec<usize> = pieces
+    fn scores(&mut self, pieces: &[Piece], criterion: Criterion) -> Vec<[usize; 4]> {
+        let mut candidates: Vec<u32> = pieces
             .iter()
-            .flat_map(|p| {
-                p.poly
-                    .vertices
-                    .iter()
-                    .flat_map(|v| v.active.iter().copied())
-            })
-            .filter(|k| *k < self.n_facet_planes)
+            .flat_map(|p| self.store.active(p.poly).iter().copied())
             .collect();
         candidates.sort_unstable();
         candidates.dedup();
         let mut stamp_below = vec![usize::MAX; self.n_labels];
         let mut stamp_above = vec![usize::MAX; self.n_labels];
         let mut ranked = Vec::new();
-        for &k in &candidates {
+        for k in candidates {
+            let k = k as usize;
             let (mut lb, mut la, mut pb, mut pa) = (0, 0, 0, 0);
             for p in pieces {
-                let side = p.poly.side(&self.planes, k, self.tol);
-                let l = self.label_index(p.label);
+                let side = self.store.side(p.poly, k);
+                let l = p.label;
                 if side != Side::Above {
                     pb += 1;
                     if stamp_below[l] != k {
@@ -461,6 +312,199 @@ impl Builder {
         }
         ranked.sort_unstable();
         ranked
+    }
+
+    /// The candidate planes in `Labels` rank order (remembered per set).
+    fn ranked(&mut self, pieces: &[Piece]) -> Rc<[u32]> {
+        let key = Self::key(pieces);
+        if let Some(r) = self.ranked.get(&key) {
+            return Rc::clone(r);
+        }
+        let r: Rc<[u32]> = self
+            .scores(pieces, Criterion::Labels)
+            .iter()
+            .map(|s| s[3] as u32)
+            .collect();
+        self.ranked.insert(key, Rc::clone(&r));
+        r
+    }
+
+    /// Depth of the greedy (`Labels`) subtree of `pieces`, without storing
+    /// it (remembered per set). It terminates as the tree does: a plane once
+    /// split on is no candidate below it.
+    fn estimate(&mut self, pieces: &[Piece]) -> usize {
+        if self.distinct_labels(pieces) <= 1 {
+            return 0;
+        }
+        let key = Self::key(pieces);
+        if let Some(d) = self.estimates.get(&key) {
+            return *d;
+        }
+        let d = match self.ranked(pieces).first() {
+            None => 0,
+            Some(&plane) => {
+                let (below, above) = self.split(pieces, plane as usize);
+                1 + self.estimate(&below).max(self.estimate(&above))
+            }
+        };
+        self.estimates.insert(key, d);
+        d
+    }
+
+    /// Whether a tree of depth at most `d` exists for `pieces`, trying the
+    /// candidates in `Labels` rank order; `budget` bounds the trial splits.
+    /// Returns the first plane of such a tree (`Some(None)` for a leaf).
+    fn feasible(
+        &mut self,
+        pieces: &[Piece],
+        d: usize,
+        budget: &mut usize,
+    ) -> Option<Option<usize>> {
+        let labels = self.distinct_labels(pieces);
+        if labels <= 1 {
+            return Some(None);
+        }
+        if d == 0 || (1usize << d.min(63)) < labels || *budget == 0 {
+            return None;
+        }
+        for &plane in self.ranked(pieces).iter() {
+            if *budget == 0 {
+                return None;
+            }
+            *budget -= 1;
+            let (below, above) = self.split(pieces, plane as usize);
+            if self.feasible(&below, d - 1, budget).is_some()
+                && self.feasible(&above, d - 1, budget).is_some()
+            {
+                return Some(Some(plane as usize));
+            }
+        }
+        None
+    }
+}
+
+impl Builder<'_> {
+    /// The subtree of a cell (`None` when thinner than the tolerance) and the
+    /// pieces that meet it.
+    fn build(&mut self, pieces: Vec<Piece>, cell: Option<Polytope>, depth: usize) -> Child {
+        self.depth = self.depth.max(depth);
+        if self.search.distinct_labels(&pieces) <= 1 {
+            return self.leaf(&pieces, cell.as_ref(), false);
+        }
+        if depth >= MAX_DEPTH {
+            self.stats.resolved_overlaps += 1;
+            return self.leaf(&pieces, cell.as_ref(), true);
+        }
+        let Some(plane) = self.best_split(&pieces) else {
+            self.stats.resolved_overlaps += 1;
+            return self.leaf(&pieces, cell.as_ref(), true);
+        };
+        let (below, above) = self.search.split(&pieces, plane);
+        let (cell_below, cell_above) = match &cell {
+            Some(c) => {
+                let (planes, tol) = (&self.search.store.planes, self.search.store.tol());
+                (
+                    c.clip(planes, plane, false, tol),
+                    c.clip(planes, plane, true, tol),
+                )
+            }
+            None => (None, None),
+        };
+        let id = self.nodes.len();
+        self.nodes.push(Node {
+            plane,
+            below: Child::Leaf(0),
+            above: Child::Leaf(0),
+        });
+        let below = self.build(below, cell_below, depth + 1);
+        let above = self.build(above, cell_above, depth + 1);
+        self.nodes[id].below = below;
+        self.nodes[id].above = above;
+        Child::Node(id)
+    }
+
+    /// The split to make: the best-ranked candidate, or with
+    /// [`Criterion::Lookahead`] (on nodes of at most [`LOOKAHEAD_PIECES`]
+    /// pieces) the one of the [`LOOKAHEAD_WIDTH`] best by labels whose
+    /// children have the shallowest greedy subtrees.
+    fn best_split(&mut self, pieces: &[Piece]) -> Option<usize> {
+        let search = &mut *self.search;
+        match self.criterion {
+            Criterion::Lookahead if pieces.len() <= LOOKAHEAD_PIECES => {}
+            Criterion::Lookahead | Criterion::Labels => {
+                return search.ranked(pieces).first().map(|&k| k as usize)
+            }
+            c => return search.scores(pieces, c).first().map(|s| s[3]),
+        }
+        if pieces.len() <= SEARCH_PIECES {
+            // Small node: the shallowest tree that a bounded search finds.
+            let mut d = search.estimate(pieces);
+            let mut plane = None;
+            while d > 0 {
+                let mut budget = SEARCH_BUDGET;
+                match search.feasible(pieces, d - 1, &mut budget) {
+                    Some(Some(p)) => {
+                        plane = Some(p);
+                        d -= 1;
+                    }
+                    _ => break,
+                }
+            }
+            if plane.is_some() {
+                return plane;
+            }
+        }
+        let ranked = search.ranked(pieces);
+        let mut best: Option<([usize; 3], usize)> = None;
+        for (rank, &plane) in ranked.iter().take(LOOKAHEAD_WIDTH).enumerate() {
+            let (below, above) = search.split(pieces, plane as usize);
+            let (eb, ea) = (search.estimate(&below), search.estimate(&above));
+            let key = [eb.max(ea), eb + ea, rank];
+            if best.is_none_or(|(b, _)| key < b) {
+                best = Some((key, plane as usize));
+            }
+        }
+        best.map(|(_, plane)| plane)
+    }
+
+    /// A leaf of the pieces' label; with `resolve`, the label of the
+    /// highest-priority piece (the pieces carry several labels). Its guards
+    /// are the facets of `K` that the cell does not lie inside of; a cell
+    /// that no piece meets is outside `K` (no law).
+    fn leaf(&mut self, pieces: &[Piece], cell: Option<&Polytope>, resolve: bool) -> Child {
+        let label = if resolve {
+            pieces.iter().min_by_key(|p| p.region).map(|p| p.label)
+        } else {
+            pieces.first().map(|p| p.label)
+        };
+        let mut regions: Vec<usize> = pieces
+            .iter()
+            .filter(|p| Some(p.label) == label)
+            .map(|p| p.region)
+            .collect();
+        regions.sort_unstable();
+        regions.dedup();
+        let (planes, tol) = (&self.search.store.planes, self.search.store.tol());
+        let guards = match (label, cell) {
+            (Some(_), Some(cell)) => self
+                .feasible_facets
+                .iter()
+                .filter(|f| {
+                    let inside = if f.flip { Side::Above } else { Side::Below };
+                    cell.side(planes, f.plane, tol) != inside
+                })
+                .copied()
+                .collect(),
+            (Some(_), None) => self.feasible_facets.to_vec(),
+            (None, _) => Vec::new(),
+        };
+        let leaf = Leaf {
+            law: label,
+            regions,
+            guards,
+        };
+        let next = self.leaves.len();
+        Child::Leaf(*self.leaves.entry(leaf).or_insert(next))
     }
 }
 

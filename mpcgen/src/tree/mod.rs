@@ -45,6 +45,7 @@
 mod build;
 pub mod planes;
 mod polytope;
+mod store;
 
 use serde::{Deserialize, Serialize};
 

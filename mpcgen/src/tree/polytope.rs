@@ -8,7 +8,11 @@
 //! them). Regions here have at most a few dimensions and a few dozen
 //! vertices, so the quadratic edge search is cheap, and the vertex sets
 //! classify a polytope against any hyperplane exactly: it lies below iff
-//! every vertex does.
+//! every vertex does. [`Polytope::split`] makes both halves in one pass
+//! (the crossing points are shared).
+//!
+//! Storage is flat (coordinates row-major, active sets in one list) so that
+//! a clip allocates a handful of vectors, not two per vertex.
 
 use super::planes::PlaneTable;
 
@@ -23,13 +27,6 @@ pub const SIDE_TOL: f64 = 1e-9;
 /// this (they are unit vectors, so this is an angle of ~1e-9 rad).
 const RANK_TOL: f64 = 1e-9;
 
-/// A vertex and the sorted ids of the hyperplanes active at it.
-#[derive(Debug, Clone)]
-pub(crate) struct Vertex {
-    pub x: Vec<f64>,
-    pub active: Vec<usize>,
-}
-
 /// Where a polytope lies with respect to a hyperplane.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Side {
@@ -41,39 +38,73 @@ pub(crate) enum Side {
 /// A convex polytope given by its vertices.
 #[derive(Debug, Clone)]
 pub(crate) struct Polytope {
-    pub vertices: Vec<Vertex>,
+    n: usize,
+    /// Vertex coordinates, `vertices × n`, row-major.
+    x: Vec<f64>,
+    /// Active plane ids of all vertices; vertex `i`'s sorted set is
+    /// `active[span[i].0..span[i].1]` (a merged vertex's old set stays
+    /// behind unused).
+    active: Vec<u32>,
+    span: Vec<(u32, u32)>,
 }
 
 impl Polytope {
+    fn empty(n: usize) -> Self {
+        Polytope {
+            n,
+            x: Vec::new(),
+            active: Vec::new(),
+            span: Vec::new(),
+        }
+    }
+
     /// The box `lo <= x <= hi`; `planes` must hold its facets, `x_j <= hi_j`
     /// at id `upper[j]` and `x_j >= lo_j` at id `lower[j]`.
     pub fn from_box(lo: &[f64], hi: &[f64], lower: &[usize], upper: &[usize]) -> Self {
         let n = lo.len();
-        let mut vertices = Vec::with_capacity(1 << n);
+        let mut p = Polytope::empty(n);
+        let mut active = Vec::with_capacity(n);
         for mask in 0..(1usize << n) {
-            let mut x = Vec::with_capacity(n);
-            let mut active = Vec::with_capacity(n);
+            active.clear();
             for j in 0..n {
                 if mask & (1 << j) != 0 {
-                    x.push(hi[j]);
-                    active.push(upper[j]);
+                    p.x.push(hi[j]);
+                    active.push(upper[j] as u32);
                 } else {
-                    x.push(lo[j]);
-                    active.push(lower[j]);
+                    p.x.push(lo[j]);
+                    active.push(lower[j] as u32);
                 }
             }
             active.sort_unstable();
-            vertices.push(Vertex { x, active });
+            let start = p.active.len() as u32;
+            p.active.extend_from_slice(&active);
+            p.span.push((start, p.active.len() as u32));
         }
-        Polytope { vertices }
+        p
+    }
+
+    /// Number of vertices.
+    pub fn len(&self) -> usize {
+        self.span.len()
+    }
+
+    /// Coordinates of vertex `i`.
+    fn vertex(&self, i: usize) -> &[f64] {
+        &self.x[i * self.n..(i + 1) * self.n]
+    }
+
+    /// Sorted ids of the planes active at vertex `i`.
+    pub fn active(&self, i: usize) -> &[u32] {
+        let (a, b) = self.span[i];
+        &self.active[a as usize..b as usize]
     }
 
     /// Side of hyperplane `k`: below when no vertex is above it by more than
     /// `tol`, above likewise, else straddling.
     pub fn side(&self, planes: &PlaneTable, k: usize, tol: f64) -> Side {
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for v in &self.vertices {
-            let s = planes.value(k, &v.x);
+        for v in self.x.chunks_exact(self.n) {
+            let s = planes.value(k, v);
             lo = lo.min(s);
             hi = hi.max(s);
         }
@@ -89,63 +120,154 @@ impl Polytope {
     /// `self ∩ {a_k·x <= b_k}` (or `>=` when `above`), `None` when that is
     /// empty or thinner than `tol`.
     pub fn clip(&self, planes: &PlaneTable, k: usize, above: bool, tol: f64) -> Option<Polytope> {
-        let n = planes.n;
-        let sign = if above { -1.0 } else { 1.0 };
-        let s: Vec<f64> = self
-            .vertices
-            .iter()
-            .map(|v| sign * planes.value(k, &v.x))
-            .collect();
-        // Thin or empty on the kept side.
-        if s.iter().all(|v| *v >= -tol) {
-            return None;
+        let [below, over] = self.cut(planes, k, tol, [!above, above]);
+        if above {
+            over
+        } else {
+            below
         }
-        let mut out: Vec<Vertex> = Vec::new();
-        for (v, sv) in self.vertices.iter().zip(&s) {
-            if *sv <= tol {
-                let mut v = v.clone();
-                if sv.abs() <= tol {
-                    insert_sorted(&mut v.active, k);
+    }
+
+    /// Both halves of `self` cut by hyperplane `k`: `[below, above]`, each
+    /// `None` when empty or thinner than `tol`.
+    pub fn split(&self, planes: &PlaneTable, k: usize, tol: f64) -> [Option<Polytope>; 2] {
+        self.cut(planes, k, tol, [true, true])
+    }
+
+    /// The halves of `self` below and above plane `k` that `want` asks for.
+    fn cut(
+        &self,
+        planes: &PlaneTable,
+        k: usize,
+        tol: f64,
+        want: [bool; 2],
+    ) -> [Option<Polytope>; 2] {
+        let n = self.n;
+        let s: Vec<f64> = self.x.chunks_exact(n).map(|v| planes.value(k, v)).collect();
+        // A half is thin or empty when no vertex lies strictly inside it.
+        let want = [
+            want[0] && s.iter().any(|v| *v < -tol),
+            want[1] && s.iter().any(|v| *v > tol),
+        ];
+        if !want[0] && !want[1] {
+            return [None, None];
+        }
+        let k32 = k as u32;
+        let mut out = [Polytope::empty(n), Polytope::empty(n)];
+        for (i, si) in s.iter().enumerate() {
+            let on = si.abs() <= tol;
+            for (half, part) in out.iter_mut().enumerate() {
+                let kept = if half == 0 { *si <= tol } else { *si >= -tol };
+                if want[half] && kept {
+                    part.push(self.vertex(i), self.active(i), on.then_some(k32), tol);
                 }
-                push_unique(&mut out, v, tol);
             }
         }
         // Edges from a vertex strictly below to one strictly above.
-        for (i, (u, su)) in self.vertices.iter().zip(&s).enumerate() {
+        let mut common: Vec<u32> = Vec::new();
+        let mut scratch: Vec<f64> = Vec::new();
+        let mut point = vec![0.0; n];
+        for (i, su) in s.iter().enumerate() {
             if *su >= -tol {
                 continue;
             }
-            for (j, (v, sv)) in self.vertices.iter().zip(&s).enumerate() {
-                if j == i || *sv <= tol {
+            for (j, sv) in s.iter().enumerate() {
+                if *sv <= tol {
                     continue;
                 }
-                let common = intersect(&u.active, &v.active);
-                if common.len() + 1 < n || rank(planes, &common) + 1 < n {
+                let (au, av) = (self.active(i), self.active(j));
+                if count_common(au, av) + 1 < n {
+                    continue;
+                }
+                common.clear();
+                intersect_into(au, av, &mut common);
+                if rank(planes, &common, &mut scratch) + 1 < n {
                     continue;
                 }
                 let t = su / (su - sv);
-                let x: Vec<f64> = u.x.iter().zip(&v.x).map(|(p, q)| p + t * (q - p)).collect();
-                let mut active = common;
-                insert_sorted(&mut active, k);
-                push_unique(&mut out, Vertex { x, active }, tol);
+                for ((x, p), q) in point.iter_mut().zip(self.vertex(i)).zip(self.vertex(j)) {
+                    *x = p + t * (q - p);
+                }
+                for (half, part) in out.iter_mut().enumerate() {
+                    if want[half] {
+                        part.push(&point, &common, Some(k32), tol);
+                    }
+                }
             }
         }
-        if out.len() < n + 1 {
-            return None;
+        let [below, above] = out;
+        let keep = |p: Polytope, w: bool| (w && p.len() > n).then_some(p);
+        [keep(below, want[0]), keep(above, want[1])]
+    }
+
+    /// Adds the vertex `x` with active set `active` (plus `extra`), merging
+    /// it with an existing vertex within `tol` (a degenerate vertex reached
+    /// from several edges).
+    fn push(&mut self, x: &[f64], active: &[u32], extra: Option<u32>, tol: f64) {
+        let n = self.n;
+        let found = self
+            .x
+            .chunks_exact(n)
+            .position(|w| w.iter().zip(x).all(|(p, q)| (p - q).abs() <= tol));
+        let start = self.active.len();
+        match found {
+            Some(i) => {
+                let (a, b) = self.span[i];
+                let old = a as usize..b as usize;
+                union_into(&mut self.active, old, active, extra);
+                self.span[i] = (start as u32, self.active.len() as u32);
+            }
+            None => {
+                self.x.extend_from_slice(x);
+                union_into(&mut self.active, start..start, active, extra);
+                self.span.push((start as u32, self.active.len() as u32));
+            }
         }
-        Some(Polytope { vertices: out })
     }
 }
 
-fn insert_sorted(v: &mut Vec<usize>, k: usize) {
-    if let Err(pos) = v.binary_search(&k) {
-        v.insert(pos, k);
+/// Appends to `buf` the sorted union of `buf[old]`, `other` and `extra`.
+fn union_into(buf: &mut Vec<u32>, old: std::ops::Range<usize>, other: &[u32], extra: Option<u32>) {
+    let start = buf.len();
+    let (mut i, mut j) = (old.start, 0);
+    while i < old.end && j < other.len() {
+        let (a, b) = (buf[i], other[j]);
+        buf.push(a.min(b));
+        i += usize::from(a <= b);
+        j += usize::from(b <= a);
+    }
+    while i < old.end {
+        buf.push(buf[i]);
+        i += 1;
+    }
+    buf.extend_from_slice(&other[j..]);
+    if let Some(e) = extra {
+        if let Err(pos) = buf[start..].binary_search(&e) {
+            buf.insert(start + pos, e);
+        }
     }
 }
 
-fn intersect(p: &[usize], q: &[usize]) -> Vec<usize> {
+/// Size of the intersection of two sorted sets.
+fn count_common(p: &[u32], q: &[u32]) -> usize {
+    let (mut i, mut j, mut c) = (0, 0, 0);
+    while i < p.len() && j < q.len() {
+        match p[i].cmp(&q[j]) {
+            std::cmp::Ordering::Less => i += 1,
+            std::cmp::Ordering::Greater => j += 1,
+            std::cmp::Ordering::Equal => {
+                c += 1;
+                i += 1;
+                j += 1;
+            }
+        }
+    }
+    c
+}
+
+/// Appends the intersection of two sorted sets to `out`.
+fn intersect_into(p: &[u32], q: &[u32], out: &mut Vec<u32>) {
     let (mut i, mut j) = (0, 0);
-    let mut out = Vec::new();
     while i < p.len() && j < q.len() {
         match p[i].cmp(&q[j]) {
             std::cmp::Ordering::Less => i += 1,
@@ -157,49 +279,43 @@ fn intersect(p: &[usize], q: &[usize]) -> Vec<usize> {
             }
         }
     }
-    out
 }
 
-/// Adds `v`, merging it with an existing vertex within `tol` (a degenerate
-/// vertex reached from several edges).
-fn push_unique(out: &mut Vec<Vertex>, v: Vertex, tol: f64) {
-    for w in out.iter_mut() {
-        if w.x.iter().zip(&v.x).all(|(p, q)| (p - q).abs() <= tol) {
-            for k in v.active {
-                insert_sorted(&mut w.active, k);
-            }
-            return;
-        }
-    }
-    out.push(v);
-}
-
-/// Rank of the normals of `ids` (Gaussian elimination with partial pivoting).
-fn rank(planes: &PlaneTable, ids: &[usize]) -> usize {
+/// Rank of the normals of `ids` (Gaussian elimination with partial
+/// pivoting, in `scratch`).
+fn rank(planes: &PlaneTable, ids: &[u32], scratch: &mut Vec<f64>) -> usize {
     let n = planes.n;
-    let mut m: Vec<Vec<f64>> = ids.iter().map(|&k| planes.normal(k).to_vec()).collect();
+    let rows = ids.len();
+    scratch.clear();
+    for &k in ids {
+        scratch.extend_from_slice(planes.normal(k as usize));
+    }
+    let m = scratch;
     let mut r = 0;
     for col in 0..n {
-        let Some(p) = (r..m.len()).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))
-        else {
+        if r == rows {
             break;
-        };
-        if m[p][col].abs() <= RANK_TOL {
+        }
+        let p = (r..rows)
+            .max_by(|&i, &j| m[i * n + col].abs().total_cmp(&m[j * n + col].abs()))
+            .unwrap_or(r);
+        if m[p * n + col].abs() <= RANK_TOL {
             continue;
         }
-        m.swap(r, p);
-        let (top, rest) = m.split_at_mut(r + 1);
-        let pivot = &top[r];
-        for row in rest {
+        if p != r {
+            for c in 0..n {
+                m.swap(r * n + c, p * n + c);
+            }
+        }
+        let (top, rest) = m.split_at_mut((r + 1) * n);
+        let pivot = &top[r * n..];
+        for row in rest.chunks_exact_mut(n) {
             let f = row[col] / pivot[col];
             for (v, p) in row.iter_mut().zip(pivot).skip(col) {
                 *v -= f * p;
             }
         }
         r += 1;
-        if r == m.len() {
-            break;
-        }
     }
     r
 }
