@@ -55,9 +55,12 @@ pub struct CriticalRegion {
     pub halfspaces: Vec<Halfspace>,
     /// The law of the first `n_out` optimisers in this region.
     pub law: AffineLaw,
-    /// Centre of the largest ball inside the region (and the box).
+    /// Centre of a ball inside the region (and the box): the Chebyshev
+    /// ball when the LP decided full dimension, else the chord-centred
+    /// point of `geometry::centred_point` (no LP).
     pub chebyshev_center: Vec<f64>,
-    /// Radius of that ball (> the full-dimensionality tolerance).
+    /// Radius of that ball (> the full-dimensionality tolerance; at most
+    /// the Chebyshev radius).
     pub chebyshev_radius: f64,
 }
 

@@ -6,9 +6,13 @@
 //! (weakly active constraints) combine their moves, and a move that breaks
 //! LICQ is repaired by dropping one constraint of the enlarged set (the
 //! combinatorial adjacency of Ahmadi-Moshkenani, Johansen and Chesi 2018).
-//! Each candidate costs one KKT solve; only candidates that survive the
-//! algebraic pre-checks cost an LP (the Chebyshev ball), and facets cost an
-//! LP only when a ray from the centre cannot certify them.
+//! Each candidate costs one KKT solve. A candidate that survives the
+//! algebraic pre-checks is proved full-dimensional without an LP by a ball
+//! about a point centred on the chord across the facet it came from; only
+//! when that fails (thin or lower-dimensional candidates, seeds) does the
+//! Chebyshev LP decide. Facets are certified by rays from that point and
+//! redundant rows by the vertices of the facets found so far (double
+//! description), so an LP is needed only beyond the vertex budget.
 //!
 //! Exploration runs in waves, so that it parallelises (rayon) and stays
 //! deterministic: every region of the current wave proposes its candidates,
@@ -25,7 +29,7 @@
 
 pub mod kkt;
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeMap, HashMap};
 use std::time::Instant;
 
 use nalgebra::DMatrix;
@@ -249,6 +253,7 @@ fn build_region(
     cx: &Context<'_>,
     backend: &mut dyn QpBackend,
     set: &[usize],
+    probe: Option<&Probe>,
     counts: &mut Counts,
 ) -> Result<Option<Built>, SolveError> {
     let Some(data) = cx.ld.region(set) else {
@@ -262,12 +267,22 @@ fn build_region(
         }
         Precheck::Rows(r) => r,
     };
-    let Some((center, radius)) = geometry::chebyshev(backend, &rows, &cx.bx, &mut counts.lps)?
-    else {
+    let full_dim = geometry::FULL_DIM_REL * cx.bx.diameter();
+    // A ball found without an LP, about a point centred on the chord that
+    // crosses the facet the candidate came from, proves full dimension;
+    // otherwise (thin, or not across that facet) the Chebyshev LP decides.
+    let ball = probe
+        .and_then(|p| geometry::centred_point(&rows, &cx.bx, &p.witness, &p.normal))
+        .filter(|(_, r)| *r > full_dim);
+    let ball = match ball {
+        Some(b) => Some(b),
+        None => geometry::chebyshev(backend, &rows, &cx.bx, &mut counts.lps)?,
+    };
+    let Some((center, radius)) = ball else {
         counts.lower_dimensional += 1;
         return Ok(None);
     };
-    if radius <= geometry::FULL_DIM_REL * cx.bx.diameter() {
+    if radius <= full_dim {
         counts.lower_dimensional += 1;
         return Ok(None);
     }
@@ -293,6 +308,13 @@ fn build_region(
         region,
         facets: kept,
     }))
+}
+
+/// Where a candidate came from: a facet's witness point and the facet's
+/// outward normal (the candidate should lie along it).
+struct Probe {
+    witness: Vec<f64>,
+    normal: Vec<f64>,
 }
 
 /// Candidate neighbours across one facet with these labels (pure).
@@ -550,7 +572,7 @@ impl Explorer<'_> {
             return Ok(*r);
         }
         let mut counts = Counts::default();
-        let built = build_region(&self.cx, &mut *self.backend, &set, &mut counts)?;
+        let built = build_region(&self.cx, &mut *self.backend, &set, None, &mut counts)?;
         counts.add_to(&mut self.stats);
         self.insert(set, built)
     }
@@ -576,23 +598,31 @@ impl Explorer<'_> {
             }
             counts.add_to(&mut self.stats);
             // 2. New candidates, sorted, built in parallel, inserted in order.
-            let fresh: BTreeSet<Vec<usize>> = per_facet
-                .iter()
-                .flat_map(|(_, _, c)| c.iter())
-                .filter(|c| !self.seen.contains_key(*c))
-                .cloned()
-                .collect();
-            let fresh: Vec<Vec<usize>> = fresh.into_iter().collect();
+            // Each new set keeps the first facet (in wave order) proposing it.
+            let mut fresh: BTreeMap<Vec<usize>, Probe> = BTreeMap::new();
+            for (r, k, cands) in &per_facet {
+                for c in cands {
+                    if !self.seen.contains_key(c) && !fresh.contains_key(c) {
+                        let (row, witness) = &self.facet_rows[*r][*k];
+                        let probe = Probe {
+                            witness: witness.clone(),
+                            normal: row.a.clone(),
+                        };
+                        fresh.insert(c.clone(), probe);
+                    }
+                }
+            }
+            let fresh: Vec<(Vec<usize>, Probe)> = fresh.into_iter().collect();
             let cx = &self.cx;
             let make = self.make_backend;
             let built: Vec<Result<(Option<Built>, Counts), SolveError>> = fresh
                 .par_iter()
-                .map_init(make, |backend, set| {
+                .map_init(make, |backend, (set, probe)| {
                     let mut c = Counts::default();
-                    build_region(cx, &mut **backend, set, &mut c).map(|b| (b, c))
+                    build_region(cx, &mut **backend, set, Some(probe), &mut c).map(|b| (b, c))
                 })
                 .collect();
-            for (set, res) in fresh.into_iter().zip(built) {
+            for ((set, _), res) in fresh.into_iter().zip(built) {
                 let (b, c) = res?;
                 c.add_to(&mut self.stats);
                 self.insert(set, b)?;

@@ -1,10 +1,15 @@
-//! Halfspace polytopes inside the region box: Chebyshev balls and redundant
-//! facets, with cheap algebraic pre-checks before any LP.
+//! Halfspace polytopes inside the region box: interior points (chord
+//! centring, or the Chebyshev LP) and redundant facets (rays, vertices,
+//! LPs last), with cheap algebraic pre-checks before any LP.
 //!
 //! Rows are `a · θ ≤ b` with `|a| = 1`; the box `lo ≤ θ ≤ hi` is always
 //! implied and never stored as rows.
 
 use nalgebra::DMatrix;
+
+mod vertices;
+
+pub use vertices::{Vertices, VERTEX_MAX, VERTEX_TOL};
 
 use crate::error::SolveError;
 use crate::qp::{QpBackend, QpStatus};
@@ -225,6 +230,60 @@ pub fn chebyshev(
     }
 }
 
+/// The part `[t_lo, t_hi]` of the line `p + t d` inside rows ∩ box, or None
+/// when the line misses it.
+fn chord(rows: &[Row], bx: &Bounds, p: &[f64], d: &[f64]) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    let mut clip = |slack: f64, rate: f64| {
+        if rate > 0.0 {
+            hi = hi.min(slack / rate);
+        } else if rate < 0.0 {
+            lo = lo.max(slack / rate);
+        } else if slack < 0.0 {
+            hi = f64::NEG_INFINITY;
+        }
+    };
+    for r in rows {
+        clip(r.slack(p), dot(&r.a, d));
+    }
+    for j in 0..p.len() {
+        clip(bx.hi[j] - p[j], d[j]);
+        clip(p[j] - bx.lo[j], -d[j]);
+    }
+    (lo < hi && lo.is_finite() && hi.is_finite()).then_some((lo, hi))
+}
+
+/// An interior point of rows ∩ box without an LP: the midpoint of the chord
+/// through `p` along `d`, then of the chords through it along each
+/// coordinate axis in turn (a cheap centring), and the radius of the ball
+/// about it that the rows and box leave (its smallest slack: rows have unit
+/// normals). None when a chord misses the polytope. The ball is a lower
+/// bound of the Chebyshev ball, so a radius above the full-dimensionality
+/// tolerance proves the polytope full-dimensional.
+pub fn centred_point(rows: &[Row], bx: &Bounds, p: &[f64], d: &[f64]) -> Option<(Vec<f64>, f64)> {
+    let n = p.len();
+    let (lo, hi) = chord(rows, bx, p, d)?;
+    let mut x: Vec<f64> = p
+        .iter()
+        .zip(d)
+        .map(|(p, d)| p + 0.5 * (lo + hi) * d)
+        .collect();
+    let mut e = vec![0.0; n];
+    for j in 0..n {
+        e[j] = 1.0;
+        let (lo, hi) = chord(rows, bx, &x, &e)?;
+        x[j] += 0.5 * (lo + hi);
+        e[j] = 0.0;
+    }
+    let box_slack = (0..n).map(|j| (bx.hi[j] - x[j]).min(x[j] - bx.lo[j]));
+    let radius = rows
+        .iter()
+        .map(|r| r.slack(&x))
+        .chain(box_slack)
+        .fold(f64::INFINITY, f64::min);
+    Some((x, radius))
+}
+
 /// A facet: its row index and a point on it (relative interior when the ray
 /// test certified it).
 #[derive(Debug, Clone, PartialEq)]
@@ -285,11 +344,12 @@ fn ray_certificate(
     bx: &Bounds,
     c: &[f64],
     i: usize,
+    attempts: usize,
 ) -> Option<Vec<f64>> {
     let n = c.len();
     let mut d = rows[i].a.clone();
     let mut blockers: Vec<Vec<f64>> = Vec::new();
-    for _ in 0..n {
+    for _ in 0..attempts {
         if dot(&rows[i].a, &d) <= RAY_MARGIN {
             return None; // bent away from row i: it can no longer be hit
         }
@@ -329,76 +389,6 @@ fn ray_certificate(
     None
 }
 
-/// Vertex enumeration (every `n` of the known rows and box faces) is used
-/// for redundancy only up to this many combinations: in 2-4 dimensions with
-/// a dozen facets that is far cheaper than one LP; beyond, LPs are cheaper.
-pub const VERTEX_MAX_COMBINATIONS: usize = 4000;
-
-/// A vertex satisfies a row when its slack is at least `-VERTEX_TOL`; vertex
-/// coordinates carry the round-off of an n×n solve (~1e-13 relative), so
-/// 1e-9 separates "on or inside" from "cuts the polytope" reliably.
-pub const VERTEX_TOL: f64 = 1e-9;
-
-/// A square system is singular (no vertex) when its determinant is below this
-/// (unit-norm rows: the determinant is a volume of unit vectors).
-const VERTEX_SINGULAR: f64 = 1e-10;
-
-/// The vertices of rows ∩ box by brute force over n-subsets of the rows and
-/// box faces, or None when there are too many subsets (or n > 4).
-fn enumerate_vertices(rows: &[&Row], bx: &Bounds) -> Option<Vec<Vec<f64>>> {
-    let n = bx.lo.len();
-    if !(1..=4).contains(&n) {
-        return None;
-    }
-    // All hyperplanes: the rows, then the 2n box faces.
-    let mut planes: Vec<(Vec<f64>, f64)> = rows.iter().map(|r| (r.a.clone(), r.b)).collect();
-    for j in 0..n {
-        let mut e = vec![0.0; n];
-        e[j] = 1.0;
-        planes.push((e.clone(), bx.hi[j]));
-        e[j] = -1.0;
-        planes.push((e, -bx.lo[j]));
-    }
-    let m = planes.len();
-    let mut combos = 1usize;
-    for k in 0..n {
-        combos = combos.saturating_mul(m - k) / (k + 1);
-    }
-    if combos > VERTEX_MAX_COMBINATIONS {
-        return None;
-    }
-    let mut out: Vec<Vec<f64>> = Vec::new();
-    let mut idx: Vec<usize> = (0..n).collect();
-    loop {
-        let a = nalgebra::DMatrix::from_fn(n, n, |r, c| planes[idx[r]].0[c]);
-        if a.determinant().abs() > VERTEX_SINGULAR {
-            if let Some(inv) = a.try_inverse() {
-                let b = nalgebra::DVector::from_fn(n, |r, _| planes[idx[r]].1);
-                let v: Vec<f64> = (inv * b).iter().cloned().collect();
-                let inside = planes
-                    .iter()
-                    .all(|(pa, pb)| pb - dot(pa, &v) >= -VERTEX_TOL);
-                if inside {
-                    out.push(v);
-                }
-            }
-        }
-        // Next n-subset in lexicographic order.
-        let mut k = n;
-        while k > 0 && idx[k - 1] == m - n + k - 1 {
-            k -= 1;
-        }
-        if k == 0 {
-            break;
-        }
-        idx[k - 1] += 1;
-        for j in k..n {
-            idx[j] = idx[j - 1] + 1;
-        }
-    }
-    (!out.is_empty()).then_some(out)
-}
-
 /// What a ray meets first.
 enum Blocker {
     /// A row (its index).
@@ -411,12 +401,14 @@ enum Blocker {
 
 /// The non-redundant rows (facets) of rows ∩ box, given an interior point
 /// `c`. Rays from `c` along each normal certify most facets without an LP.
-/// The rest follow Clarkson's method: for an undecided row i, one LP
-/// maximises `a_i·θ` over the facets known so far (small), and if that
-/// maximiser violates row i, the ray from `c` towards it first leaves the
-/// polytope through a facet not yet known, which is added; row i is
-/// redundant when the LP stays below `b_i`. LPs therefore have only
-/// `|facets| + 2n` rows, not one per constraint of the region.
+/// The rest follow Clarkson's method: for an undecided row i, maximise
+/// `a_i·θ` over the facets known so far ∩ box; if the maximiser violates
+/// row i, the ray from `c` towards it first leaves the polytope through a
+/// facet not yet known, which is added; row i is redundant when the maximum
+/// stays below `b_i`. The maximum is read off the vertices of the known
+/// facets ∩ box ([`Vertices`], updated by one cut per new facet); an LP
+/// over the known facets (`|facets| + 2n` rows) is solved only when the
+/// vertex set exceeds its budget, or over every row after an ambiguous ray.
 pub fn facets(
     backend: &mut dyn QpBackend,
     rows: &[Row],
@@ -428,12 +420,21 @@ pub fn facets(
     let alive = vec![true; rows.len()];
     let mut witness: Vec<Option<Vec<f64>>> = vec![None; rows.len()];
     let mut redundant = vec![false; rows.len()];
+    // Vertices of (known facets) ∩ box, cut by each facet as it is found;
+    // None once too large (then LPs decide).
+    let mut vertices = Vertices::of_box(bx);
+    // With vertices, a straight ray per row is enough: the rows it misses
+    // are decided by the vertices (redundant) or found by the ray towards
+    // the maximising vertex. Without, bent rays save LPs.
+    let attempts = if vertices.is_some() { 1 } else { n };
     for (i, w) in witness.iter_mut().enumerate() {
-        *w = ray_certificate(rows, &alive, bx, c, i);
+        *w = ray_certificate(rows, &alive, bx, c, i, attempts);
     }
-    // Vertices of (known facets) ∩ box, recomputed when a facet is added.
-    let mut vertices: Option<Vec<Vec<f64>>> = None;
-    let mut known_count = usize::MAX;
+    for (r, w) in rows.iter().zip(&witness) {
+        if w.is_some() {
+            vertices = vertices.and_then(|mut v| v.cut(&r.a, r.b).then_some(v));
+        }
+    }
     for i in 0..rows.len() {
         // Each pass either decides row i or adds one new facet, so at most
         // rows.len() passes; the bound only guards against round-off cycles.
@@ -441,79 +442,77 @@ pub fn facets(
         while witness[i].is_none() && !redundant[i] {
             passes += 1;
             let r = &rows[i];
-            // Without an LP: if every vertex of (known facets) ∩ box (a
-            // bounded polytope containing the region) satisfies row i, the
-            // row is redundant.
-            let count = witness.iter().filter(|w| w.is_some()).count();
-            if count != known_count {
-                known_count = count;
-                let known: Vec<&Row> = rows
-                    .iter()
-                    .zip(&witness)
-                    .filter(|(_, w)| w.is_some())
-                    .map(|(r, _)| r)
-                    .collect();
-                vertices = enumerate_vertices(&known, bx);
-            }
-            if let Some(vs) = &vertices {
-                if vs.iter().all(|v| r.slack(v) >= -VERTEX_TOL) {
-                    redundant[i] = true;
-                    break;
-                }
-            }
-            let known: Vec<Row> = rows
-                .iter()
-                .enumerate()
-                .filter(|(k, _)| witness[*k].is_some())
-                .map(|(_, r)| r.clone())
-                .chain(std::iter::once(Row {
-                    a: r.a.clone(),
-                    b: r.b + 1.0,
-                    labels: vec![],
-                }))
-                .collect();
             let exhaustive = passes > rows.len();
-            let lp_set: Vec<Row> = if exhaustive {
-                // Fallback: the LP against every row not yet found redundant.
-                rows.iter()
-                    .enumerate()
-                    .filter(|(k, _)| *k != i && !redundant[*k])
-                    .map(|(_, r)| r.clone())
-                    .chain(known.last().cloned())
-                    .collect()
-            } else {
-                known
+            // The largest a_i·θ over (known facets) ∩ box: from its vertices
+            // when they are known (an LP optimum is attained at a vertex),
+            // else by an LP over the known facets only (Clarkson), or, after
+            // an ambiguous ray, over every row not yet found redundant.
+            let x: Vec<f64> = match vertices.as_ref().and_then(|v| v.argmax(&r.a)) {
+                Some((v, top)) if !exhaustive => {
+                    if top <= r.b + VERTEX_TOL {
+                        redundant[i] = true;
+                        break;
+                    }
+                    vertices
+                        .as_ref()
+                        .map(|vs| vs.vertex(v).to_vec())
+                        .unwrap_or_default()
+                }
+                _ => {
+                    let cap = Row {
+                        a: r.a.clone(),
+                        b: r.b + 1.0,
+                        labels: vec![],
+                    };
+                    let lp_set: Vec<Row> = rows
+                        .iter()
+                        .enumerate()
+                        .filter(|(k, _)| {
+                            if exhaustive {
+                                *k != i && !redundant[*k]
+                            } else {
+                                witness[*k].is_some()
+                            }
+                        })
+                        .map(|(_, r)| r.clone())
+                        .chain(std::iter::once(cap))
+                        .collect();
+                    let (a, b) = lp_rows(&lp_set, None, bx, false);
+                    let q: Vec<f64> = r.a.iter().map(|x| -x).collect();
+                    *lps += 1;
+                    let sol = backend.solve(None, &q, &a, &b)?;
+                    if sol.status != QpStatus::Optimal {
+                        // The rows ∩ box contain c: the LP is feasible and bounded.
+                        return Err(SolveError::Numerical(format!(
+                            "redundancy LP returned {:?}",
+                            sol.status
+                        )));
+                    }
+                    if dot(&r.a, &sol.x[..n]) <= r.b + REDUNDANT_LP_TOL {
+                        redundant[i] = true;
+                        break;
+                    }
+                    sol.x[..n].to_vec()
+                }
             };
-            let (a, b) = lp_rows(&lp_set, None, bx, false);
-            let q: Vec<f64> = r.a.iter().map(|x| -x).collect();
-            *lps += 1;
-            let sol = backend.solve(None, &q, &a, &b)?;
-            if sol.status != QpStatus::Optimal {
-                // The rows ∩ box contain c, so the LP is feasible and bounded.
-                return Err(SolveError::Numerical(format!(
-                    "redundancy LP returned {:?}",
-                    sol.status
-                )));
-            }
-            let x = &sol.x[..n];
-            let top = dot(&r.a, x);
-            if top <= r.b + REDUNDANT_LP_TOL {
-                redundant[i] = true;
-                break;
-            }
+            // x violates row i. The ray from c to x stays inside the known
+            // facets, so it leaves the region through a facet not yet known.
+            let top = dot(&r.a, &x);
             let d: Vec<f64> = x.iter().zip(c).map(|(p, q)| p - q).collect();
             let live: Vec<bool> = (0..rows.len()).map(|k| !redundant[k]).collect();
             let (t, who, unique) = first_hit(rows, &live, bx, c, &d);
             match who {
                 Blocker::Row(j) if unique && t.is_finite() && witness[j].is_none() => {
                     witness[j] = Some(c.iter().zip(&d).map(|(p, q)| p + t * q).collect());
+                    vertices = vertices.and_then(|mut v| v.cut(&rows[j].a, rows[j].b).then_some(v));
                 }
                 _ if exhaustive => {
                     // The full LP exceeds b_i: row i is a facet; the segment
                     // from c to the maximiser crosses it on the facet.
                     let sc = r.slack(c);
                     let t = sc / (sc + (top - r.b));
-                    witness[i] = Some(c.iter().zip(x).map(|(p, q)| p + t * (q - p)).collect());
+                    witness[i] = Some(c.iter().zip(&x).map(|(p, q)| p + t * (q - p)).collect());
+                    vertices = vertices.and_then(|mut v| v.cut(&r.a, r.b).then_some(v));
                 }
                 _ => {
                     // Ambiguous ray (ties): decide row i exhaustively next pass.
@@ -527,4 +526,69 @@ pub fn facets(
         .enumerate()
         .filter_map(|(row, w)| w.map(|witness| Facet { row, witness }))
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::qp::clarabel::ClarabelBackend;
+
+    fn row(a: &[f64], b: f64) -> Row {
+        let norm = dot(a, a).sqrt();
+        Row {
+            a: a.iter().map(|x| x / norm).collect(),
+            b: b / norm,
+            labels: vec![],
+        }
+    }
+
+    /// Hand case: [-1, 1]² ∩ {x ≤ 0} from (-0.5, 0.9) along x: the chord
+    /// midpoint is x = -0.5, the y chord centres y = 0; the ball of radius
+    /// 0.5 is the Chebyshev ball.
+    #[test]
+    fn centred_point_of_a_half_square() {
+        let bx = Bounds {
+            lo: vec![-1.0, -1.0],
+            hi: vec![1.0, 1.0],
+        };
+        let rows = [row(&[1.0, 0.0], 0.0)];
+        let (x, r) = centred_point(&rows, &bx, &[-0.5, 0.9], &[1.0, 0.0]).unwrap();
+        assert!((x[0] + 0.5).abs() < 1e-15 && x[1].abs() < 1e-15, "{x:?}");
+        assert!((r - 0.5).abs() < 1e-15);
+        // A start whose chord misses the polytope gives nothing.
+        let rows = [row(&[1.0, 0.0], 0.0), row(&[0.0, 1.0], 0.0)];
+        assert!(centred_point(&rows, &bx, &[0.5, 0.5], &[0.0, 1.0]).is_none());
+    }
+
+    /// Random polytopes around the origin in 3-D: the chord-centred ball
+    /// lies inside and is never larger than the Chebyshev ball (Clarabel).
+    #[test]
+    fn centred_ball_is_inside_and_below_the_chebyshev_ball() {
+        let mut s = 0x2545f4914f6cdd1du64;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        };
+        let bx = Bounds {
+            lo: vec![-1.0; 3],
+            hi: vec![1.0; 3],
+        };
+        let mut backend = ClarabelBackend::default();
+        for _ in 0..50 {
+            let rows: Vec<Row> = (0..8)
+                .map(|_| row(&[next(), next(), next()], 0.2 + 0.5 * next().abs()))
+                .collect();
+            let d = [next(), next(), next()];
+            let (x, r) = centred_point(&rows, &bx, &[0.0; 3], &d).unwrap();
+            assert!(r > 0.0);
+            assert!(rows.iter().all(|row| row.slack(&x) >= r - 1e-12));
+            let mut lps = 0;
+            let (_, cheb) = chebyshev(&mut backend, &rows, &bx, &mut lps)
+                .unwrap()
+                .unwrap();
+            assert!(r <= cheb + 1e-8, "{r} > {cheb}");
+        }
+    }
 }
