@@ -27,6 +27,7 @@
 //! sampling pass repeats that check over the box, so the partition has no
 //! holes at any point the exploration could have missed.
 
+mod index;
 pub mod kkt;
 
 use std::collections::{BTreeMap, HashMap};
@@ -122,6 +123,8 @@ struct Context<'a> {
 struct Built {
     region: CriticalRegion,
     facets: Vec<(Row, Vec<f64>)>,
+    /// The region's bounding box (the region box when not computed).
+    hull: Bounds,
 }
 
 /// Counters of one worker task, summed into [`SolveStats`].
@@ -151,6 +154,8 @@ struct Explorer<'a> {
     frontier: Vec<usize>,
     /// Facet rows (with labels) and witness points of each region.
     facet_rows: Vec<Vec<(Row, Vec<f64>)>>,
+    /// Regions by grid cell of their bounding box, for `locate`.
+    index: index::HullIndex,
     stats: SolveStats,
     opts: &'a ExploreOptions,
     start: Instant,
@@ -201,6 +206,10 @@ fn explore_in_pool(
         seen: HashMap::new(),
         frontier: Vec::new(),
         facet_rows: Vec::new(),
+        index: index::HullIndex::new(&Bounds {
+            lo: mp.theta_min.clone(),
+            hi: mp.theta_max.clone(),
+        }),
         stats: SolveStats::default(),
         opts,
         start,
@@ -286,8 +295,10 @@ fn build_region(
         counts.lower_dimensional += 1;
         return Ok(None);
     }
-    let facets = geometry::facets(backend, &rows, &cx.bx, &center, &mut counts.lps)?;
-    let kept: Vec<(Row, Vec<f64>)> = facets
+    let found = geometry::facets(backend, &rows, &cx.bx, &center, &mut counts.lps)?;
+    let hull = found.hull.unwrap_or_else(|| cx.bx.clone());
+    let kept: Vec<(Row, Vec<f64>)> = found
+        .facets
         .into_iter()
         .map(|f| (rows[f.row].clone(), f.witness))
         .collect();
@@ -307,6 +318,7 @@ fn build_region(
     Ok(Some(Built {
         region,
         facets: kept,
+        hull,
     }))
 }
 
@@ -428,9 +440,11 @@ impl Explorer<'_> {
     }
 
     fn locate(&self, theta: &[f64]) -> Option<usize> {
-        self.regions
-            .iter()
-            .position(|r| r.contains(theta, crate::tol::POINT_IN_REGION))
+        let tol = crate::tol::POINT_IN_REGION;
+        self.index
+            .candidates(theta)
+            .filter(|&r| self.regions[r].contains(theta, tol))
+            .min()
     }
 
     /// A parameter deep inside the feasible set: maximise the common slack
@@ -556,6 +570,12 @@ impl Explorer<'_> {
         let result = built.map(|b| {
             self.regions.push(b.region);
             self.facet_rows.push(b.facets);
+            let tol = crate::tol::POINT_IN_REGION;
+            let wide = Bounds {
+                lo: b.hull.lo.iter().map(|x| x - tol).collect(),
+                hi: b.hull.hi.iter().map(|x| x + tol).collect(),
+            };
+            self.index.insert(&wide);
             self.regions.len() - 1
         });
         self.seen.insert(set, result);

@@ -284,6 +284,17 @@ pub fn centred_point(rows: &[Row], bx: &Bounds, p: &[f64], d: &[f64]) -> Option<
     Some((x, radius))
 }
 
+/// The facets of a polytope and, when its vertices were enumerated, their
+/// bounding box.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Facets {
+    /// The non-redundant rows.
+    pub facets: Vec<Facet>,
+    /// Smallest box around the polytope (None when the vertices exceeded
+    /// their budget).
+    pub hull: Option<Bounds>,
+}
+
 /// A facet: its row index and a point on it (relative interior when the ray
 /// test certified it).
 #[derive(Debug, Clone, PartialEq)]
@@ -415,7 +426,7 @@ pub fn facets(
     bx: &Bounds,
     c: &[f64],
     lps: &mut usize,
-) -> Result<Vec<Facet>, SolveError> {
+) -> Result<Facets, SolveError> {
     let n = bx.lo.len();
     let alive = vec![true; rows.len()];
     let mut witness: Vec<Option<Vec<f64>>> = vec![None; rows.len()];
@@ -521,11 +532,16 @@ pub fn facets(
             }
         }
     }
-    Ok(witness
-        .into_iter()
-        .enumerate()
-        .filter_map(|(row, w)| w.map(|witness| Facet { row, witness }))
-        .collect())
+    // All facets are known: the vertices are the polytope's own.
+    let hull = vertices.filter(|v| !v.is_empty()).map(|v| v.bounding_box());
+    Ok(Facets {
+        facets: witness
+            .into_iter()
+            .enumerate()
+            .filter_map(|(row, w)| w.map(|witness| Facet { row, witness }))
+            .collect(),
+        hull,
+    })
 }
 
 #[cfg(test)]

@@ -87,6 +87,19 @@ impl Vertices {
         &self.xs[v * self.n..(v + 1) * self.n]
     }
 
+    /// The smallest box containing every vertex.
+    pub fn bounding_box(&self) -> Bounds {
+        let mut lo = vec![f64::INFINITY; self.n];
+        let mut hi = vec![f64::NEG_INFINITY; self.n];
+        for v in 0..self.len() {
+            for (j, x) in self.vertex(v).iter().enumerate() {
+                lo[j] = lo[j].min(*x);
+                hi[j] = hi[j].max(*x);
+            }
+        }
+        Bounds { lo, hi }
+    }
+
     /// The vertex maximising `a·θ` and that maximum (None when empty).
     pub fn argmax(&self, a: &[f64]) -> Option<(usize, f64)> {
         (0..self.len())
@@ -131,11 +144,16 @@ impl Vertices {
                     continue;
                 }
                 // Adjacent iff no third vertex has every common plane active.
-                let shared = self
-                    .active
-                    .iter()
-                    .enumerate()
-                    .any(|(z, &m)| z != u && z != w && m & common == common);
+                // Two simple vertices (n planes each) sharing n - 1 are the
+                // two ends of that line's segment: adjacent, no scan needed.
+                let simple = self.active[u].count_ones() as usize == n
+                    && self.active[w].count_ones() as usize == n;
+                let shared = !simple
+                    && self
+                        .active
+                        .iter()
+                        .enumerate()
+                        .any(|(z, &m)| z != u && z != w && m & common == common);
                 if shared {
                     continue;
                 }
