@@ -443,8 +443,7 @@ impl Explorer<'_> {
         let tol = crate::tol::POINT_IN_REGION;
         self.index
             .candidates(theta)
-            .filter(|&r| self.regions[r].contains(theta, tol))
-            .min()
+            .find(|&r| self.regions[r].contains(theta, tol))
     }
 
     /// A parameter deep inside the feasible set: maximise the common slack
