@@ -107,6 +107,10 @@ pub enum Command {
         /// Print the report as JSON.
         #[arg(long)]
         json: bool,
+        /// Check the partition only (no tree, no emitted code): for
+        /// problems whose tree is too costly to build, e.g. six states.
+        #[arg(long, conflicts_with = "law")]
+        partition_only: bool,
         /// Solver limits.
         #[command(flatten)]
         solve: SolveArgs,
@@ -179,6 +183,19 @@ fn solve_with_progress(
     let law = pipeline::law_of(problem, &opts, Some(&report));
     progress.finish();
     law
+}
+
+/// The partition alone, with the progress display.
+fn solve_partition_with_progress(
+    problem: &pipeline::Problem,
+    args: &SolveArgs,
+) -> Result<crate::partition::Partition, Error> {
+    let opts = args.options()?;
+    let progress = Progress::new(args.quiet);
+    let report = |regions: usize, queue: usize| progress.update(regions, queue);
+    let part = pipeline::solve(problem, &opts, Some(&report));
+    progress.finish();
+    part
 }
 
 /// One summary line of a built law.
@@ -276,19 +293,28 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             seed,
             law,
             json,
+            partition_only,
             solve,
         } => {
             let problem = pipeline::load_problem(spec)?;
-            let law = match law {
-                Some(l) => read_law(l)?,
-                None => solve_with_progress(&problem, solve)?,
+            let solve_error = |e| Error::Solve {
+                file: spec.display().to_string(),
+                source: e,
             };
-            let rep = crate::verify::verify(&problem, &law, *samples, *seed).map_err(|e| {
-                Error::Solve {
-                    file: spec.display().to_string(),
-                    source: e,
-                }
-            })?;
+            let (name, rep) = if *partition_only {
+                let partition = solve_partition_with_progress(&problem, solve)?;
+                let rep = crate::verify::verify_partition(&problem, &partition, *samples, *seed)
+                    .map_err(solve_error)?;
+                (problem.spec.name.clone(), rep)
+            } else {
+                let law = match law {
+                    Some(l) => read_law(l)?,
+                    None => solve_with_progress(&problem, solve)?,
+                };
+                let rep =
+                    crate::verify::verify(&problem, &law, *samples, *seed).map_err(solve_error)?;
+                (law.provenance.name.clone(), rep)
+            };
             if *json {
                 println!(
                     "{}",
@@ -296,16 +322,20 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 );
             } else {
                 println!(
-                    "{}: {} samples ({} feasible online)",
-                    law.provenance.name, rep.samples, rep.feasible
+                    "{name}: {} samples ({} feasible online)",
+                    rep.samples, rep.feasible
                 );
-                for (name, l, tol) in [
+                for (layer, l, tol) in [
                     ("partition", &rep.partition, rep.tolerance),
                     ("tree", &rep.tree, rep.tolerance),
                     ("emitted", &rep.emitted, rep.emitted_tolerance),
                 ] {
+                    if rep.partition_only && layer != "partition" {
+                        println!("  {layer:<9} not checked (--partition-only)");
+                        continue;
+                    }
                     println!(
-                        "  {name:<9} largest error {:.3e} (tol {:.0e}), feasibility disagreements {}, points in no region {}",
+                        "  {layer:<9} largest error {:.3e} (tol {:.0e}), feasibility disagreements {}, points in no region {}",
                         l.max_error, tol, l.feasibility_disagreements, l.points_in_no_region
                     );
                 }
@@ -314,8 +344,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 Ok(0)
             } else {
                 Err(Error::Verification(format!(
-                    "{}: the explicit law disagrees with the online solve",
-                    law.provenance.name
+                    "{name}: the explicit law disagrees with the online solve"
                 )))
             }
         }
@@ -332,12 +361,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
         }
         Command::Solve { spec, solve } => {
             let problem = pipeline::load_problem(spec)?;
-            let opts = solve.options()?;
-            let progress = Progress::new(solve.quiet);
-            let report = |regions: usize, queue: usize| progress.update(regions, queue);
-            let part = pipeline::solve(&problem, &opts, Some(&report));
-            progress.finish();
-            let part = part?;
+            let part = solve_partition_with_progress(&problem, solve)?;
             let out = serde_json::json!({
                 "name": problem.spec.name,
                 "regions": part.regions.len(),

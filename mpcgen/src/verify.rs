@@ -8,6 +8,7 @@ use serde::Serialize;
 use crate::error::SolveError;
 use crate::ir::{Evaluation, ExplicitLaw};
 use crate::mpqp::Mpqp;
+use crate::partition::Partition;
 use crate::pipeline::Problem;
 use crate::qp::{QpBackend, QpStatus};
 
@@ -133,6 +134,9 @@ pub struct VerifyReport {
     pub tolerance: f64,
     /// Tolerance used for the emitted layer (larger for f32).
     pub emitted_tolerance: f64,
+    /// Only the partition was checked (`verify --partition-only`): the
+    /// tree and emitted layers are left at zero and not judged.
+    pub partition_only: bool,
 }
 
 impl VerifyReport {
@@ -142,8 +146,8 @@ impl VerifyReport {
             l.max_error <= tol && l.feasibility_disagreements == 0 && l.points_in_no_region == 0
         };
         ok(&self.partition, self.tolerance)
-            && ok(&self.tree, self.tolerance)
-            && ok(&self.emitted, self.emitted_tolerance)
+            && (self.partition_only
+                || (ok(&self.tree, self.tolerance) && ok(&self.emitted, self.emitted_tolerance)))
     }
 }
 
@@ -194,6 +198,58 @@ pub fn verify(
     samples: usize,
     seed: u64,
 ) -> Result<VerifyReport, SolveError> {
+    let scale = input_scale(problem);
+    // The emitted layer may differ from the exact law by the a priori
+    // round-off bound of its float type (`ir::bound`), on top of the law's
+    // own tolerance.
+    let emitted_tolerance = LAW_TOL_REL
+        + law
+            .roundoff_bound()
+            .output
+            .iter()
+            .zip(&scale)
+            .map(|(b, s)| b / s)
+            .fold(0.0, f64::max);
+    sample(problem, samples, seed, emitted_tolerance, false, |x| {
+        [
+            law.evaluate_scan(x),
+            law.evaluate(x),
+            law.evaluate_emitted(x),
+        ]
+    })
+}
+
+/// Compares the partition alone (its regions scanned in order, first
+/// region that holds wins, as `evaluate_scan`) with the online solve: for
+/// problems whose tree is not wanted or too costly to build (high
+/// dimension). The tree and emitted layers are reported as not checked.
+pub fn verify_partition(
+    problem: &Problem,
+    partition: &Partition,
+    samples: usize,
+    seed: u64,
+) -> Result<VerifyReport, SolveError> {
+    sample(problem, samples, seed, LAW_TOL_REL, true, |x| {
+        let region = partition.locate(x, crate::tol::POINT_IN_REGION);
+        let e = Evaluation {
+            feasible: region.is_some(),
+            u: region.map(|r| partition.regions[r].law.apply(x)),
+            region,
+        };
+        [e.clone(), e.clone(), e]
+    })
+}
+
+/// The seeded comparison behind [`verify`] and [`verify_partition`]:
+/// `layers(x)` evaluates the partition, tree and emitted layers at x.
+fn sample(
+    problem: &Problem,
+    samples: usize,
+    seed: u64,
+    emitted_tolerance: f64,
+    partition_only: bool,
+    mut layers: impl FnMut(&[f64]) -> [Evaluation; 3],
+) -> Result<VerifyReport, SolveError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut online = OnlineSolver::new(&problem.mpqp);
     let scale = input_scale(problem);
@@ -202,17 +258,8 @@ pub fn verify(
     let mut rep = VerifyReport {
         samples,
         tolerance: LAW_TOL_REL,
-        // The emitted layer may differ from the exact law by the a priori
-        // round-off bound of its float type (`ir::bound`), on top of the
-        // law's own tolerance.
-        emitted_tolerance: LAW_TOL_REL
-            + law
-                .roundoff_bound()
-                .output
-                .iter()
-                .zip(&scale)
-                .map(|(b, s)| b / s)
-                .fold(0.0, f64::max),
+        emitted_tolerance,
+        partition_only,
         ..Default::default()
     };
     for _ in 0..samples {
@@ -234,11 +281,7 @@ pub fn verify(
         if u.is_some() {
             rep.feasible += 1;
         }
-        let evals = [
-            law.evaluate_scan(&x),
-            law.evaluate(&x),
-            law.evaluate_emitted(&x),
-        ];
+        let evals = layers(&x);
         // Near the boundary: feasible, but not with a tightened margin (or
         // infeasible, but feasible with a relaxed one). Solved only where a
         // layer disagrees on feasibility.
@@ -252,8 +295,10 @@ pub fn verify(
         };
         let [scan, tree, emitted] = evals;
         update(&mut rep.partition, &scan, &u, near, &scale);
-        update(&mut rep.tree, &tree, &u, near, &scale);
-        update(&mut rep.emitted, &emitted, &u, near, &scale);
+        if !partition_only {
+            update(&mut rep.tree, &tree, &u, near, &scale);
+            update(&mut rep.emitted, &emitted, &u, near, &scale);
+        }
     }
     Ok(rep)
 }
