@@ -35,4 +35,8 @@ pub enum FormationError {
         #[source]
         source: plotting::PlotError,
     },
+    /// A networked run failed: a socket error or an agent that stopped
+    /// answering (the message says which).
+    #[error("networked run: {0}")]
+    Network(String),
 }

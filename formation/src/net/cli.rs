@@ -2,8 +2,6 @@
 //! socket per robot, a plant thread), with the outputs of `formation
 //! simulate` plus the message counters.
 
-use std::path::PathBuf;
-
 use clap::Args;
 
 use crate::cli::{OutputArgs, PlatoonArgs};
@@ -304,10 +302,7 @@ fn into_formation_error(e: RunError) -> FormationError {
         RunError::Formation(e) => e,
         RunError::Faults(e) => FormationError::Config(e.to_string()),
         RunError::Config(m) => FormationError::Config(m),
-        other => FormationError::Io {
-            path: PathBuf::from("udp:127.0.0.1"),
-            source: std::io::Error::other(other.to_string()),
-        },
+        other => FormationError::Network(other.to_string()),
     }
 }
 
@@ -379,4 +374,23 @@ fn parse_flood(s: &str) -> Result<(u16, u32), String> {
         .parse::<u32>()
         .map_err(|_| format!("--flood: '{rate}' is not a count of datagrams"))?;
     Ok((robot, rate))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Network failures surface as `FormationError::Network` naming the
+    /// cause; configuration errors stay configuration errors.
+    #[test]
+    fn run_errors_map_to_their_kind() {
+        match into_formation_error(RunError::AgentStalled(3)) {
+            FormationError::Network(m) => assert!(m.contains("agent 3 did not report"), "{m}"),
+            e => panic!("wrong kind: {e:?}"),
+        }
+        match into_formation_error(RunError::Config("steps".into())) {
+            FormationError::Config(m) => assert_eq!(m, "steps"),
+            e => panic!("wrong kind: {e:?}"),
+        }
+    }
 }
