@@ -74,6 +74,14 @@ pub struct TreeFigures {
     pub leaves: usize,
     /// Hyperplanes tested by some node.
     pub planes_in_tree: usize,
+    /// Cells of the emitted grid in front of the tree (0: none).
+    pub grid_cells: usize,
+    /// Nodes the emitted module stores: the tree's and the pruned
+    /// subtrees that grid cells start in.
+    pub emitted_nodes: usize,
+    /// Longest walk from a grid cell's start (tests; the depth without a
+    /// grid).
+    pub walk_height: usize,
 }
 
 /// Table sizes in bytes.
@@ -103,6 +111,9 @@ pub struct OpCount {
 /// (`emit/module.rs`):
 ///
 /// * the box test, `lo <= v && v <= hi`: 2 comparisons per coordinate;
+/// * with a grid, the cell index `(v - lo) * s` per coordinate, counted as
+///   1 subtraction and 1 multiply-add (its walk is the root path pruned to
+///   the cell, so the tree's paths bound its tests);
 /// * one test per tree node on the path, `a·x <= b`: `n_x` multiply-adds
 ///   and 1 comparison;
 /// * at the leaf, each feasibility guard, `b − a·x < 0`: `n_x`
@@ -123,6 +134,11 @@ pub fn control_worst_case(law: &ExplicitLaw) -> OpCount {
     };
     // (child, tests on the path to it); iterative to bound stack use.
     let mut stack = vec![(tree.root, 0usize)];
+    let grid = if law.table_stats().grid_cells > 0 {
+        n
+    } else {
+        0
+    };
     while let Some((child, tests)) = stack.pop() {
         match child {
             Child::Node(k) => {
@@ -142,8 +158,8 @@ pub fn control_worst_case(law: &ExplicitLaw) -> OpCount {
                     (0, 0)
                 };
                 worst.comparisons = worst.comparisons.max(2 * n + tests + guards);
-                worst.multiply_adds = worst.multiply_adds.max((tests + guards) * n + macs);
-                worst.additions = worst.additions.max(guards + adds);
+                worst.multiply_adds = worst.multiply_adds.max((tests + guards) * n + macs + grid);
+                worst.additions = worst.additions.max(guards + adds + grid);
             }
         }
     }
@@ -231,6 +247,7 @@ pub fn check_law(law: &ExplicitLaw) -> Result<(), String> {
 
 /// The figures of `law`.
 pub fn report(law: &ExplicitLaw) -> LawReport {
+    let stats = law.table_stats();
     LawReport {
         name: law.provenance.name.clone(),
         spec_file: law.provenance.spec_file.clone(),
@@ -249,11 +266,14 @@ pub fn report(law: &ExplicitLaw) -> LawReport {
             nodes: law.tree.nodes.len(),
             leaves: law.tree.leaves.len(),
             planes_in_tree: law.tree.planes_in_tree(),
+            grid_cells: stats.grid_cells,
+            emitted_nodes: stats.emitted_nodes,
+            walk_height: stats.grid_height,
         },
         table_bytes: TableBytes {
             f32: table_bytes_as(law, FloatKind::F32),
             f64: table_bytes_as(law, FloatKind::F64),
-            emitted: law.table_stats().table_bytes,
+            emitted: stats.table_bytes,
         },
         control_worst_case: control_worst_case(law),
         // `mpcgen regen` writes 0 for byte-reproducible files, and a DLQR
@@ -291,6 +311,17 @@ pub fn render_table(r: &LawReport) -> String {
                 "depth {}, {} nodes, {} leaves, {} planes tested",
                 r.tree.depth, r.tree.nodes, r.tree.leaves, r.tree.planes_in_tree
             ),
+        ),
+        (
+            "grid",
+            if r.tree.grid_cells == 0 {
+                "none".to_string()
+            } else {
+                format!(
+                    "{} cells, {} nodes stored, walk at most {} tests",
+                    r.tree.grid_cells, r.tree.emitted_nodes, r.tree.walk_height
+                )
+            },
         ),
         (
             "table bytes",

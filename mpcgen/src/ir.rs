@@ -11,11 +11,13 @@ use crate::partition::{AffineLaw, Partition, SolveStats};
 use crate::tree::{build_tree, Child, RegionInput, SearchTree};
 
 mod bound;
+mod grid;
 mod stats;
 mod walk;
 
 pub use bound::RoundoffBound;
-pub use stats::{PlaneLayout, TableStats};
+pub use grid::Grid;
+pub use stats::{EmitPlan, PlaneLayout, TableStats};
 
 /// Version of the law JSON layout.
 pub const LAW_FORMAT: u32 = 1;

@@ -124,10 +124,21 @@ fn planar_report_counts_by_hand() {
     assert_eq!(r.solve.lps, 12);
     // Two laws need at least one test to tell apart.
     assert!(r.tree.depth >= 1 && r.tree.nodes >= 1, "{:?}", r.tree);
-    // Table bytes: f64 tables hold the same entries as f32 ones, so the
-    // difference is 4 bytes per real: (planes + laws · n_u) · (n_x + 1) reals.
-    let reals = (r.hyperplanes + r.unique_laws * r.n_u) * (r.n_x + 1);
-    assert_eq!(r.table_bytes.f64 - r.table_bytes.f32, 4 * reals);
+    // Table bytes: each scalar type's figure is the static tables of the
+    // module emitted in that type, counted from its source (the grid, sized
+    // from the bytes the region table leaves, may differ between types);
+    // f64 tables hold at least the f32 entries' count, at twice the size.
+    for (float, bytes) in [
+        (FloatKind::F32, r.table_bytes.f32),
+        (FloatKind::F64, r.table_bytes.f64),
+    ] {
+        let mut as_float = law.clone();
+        as_float.float = float;
+        let module = parse_emitted(&mpcgen::emit::emit_module(&as_float).unwrap());
+        assert_eq!(module.table_bytes, bytes, "{float:?}");
+    }
+    let reals = (r.unique_laws * r.n_u) * (r.n_x + 1);
+    assert!(r.table_bytes.f64 >= r.table_bytes.f32 + 4 * reals);
     assert_eq!(r.table_bytes.emitted, r.table_bytes.f32);
     let text = mpcgen::inspect::render_table(&r);
     assert!(text.contains("regions") && text.contains(&"ab".repeat(32)));
@@ -225,7 +236,13 @@ fn one_split_and_one_guard_cost_by_hand() {
     let r = report(&law);
     assert_eq!((r.tree.depth, r.tree.nodes, r.hyperplanes), (1, 1, 2));
     let w = r.control_worst_case;
-    assert_eq!((w.comparisons, w.multiply_adds, w.additions), (4, 3, 2));
+    // The region table (2 rows) leaves bytes for a grid in front of the
+    // tree: its cell index adds 1 multiplication and 1 subtraction.
+    assert!(r.tree.grid_cells > 0);
+    assert_eq!(
+        (w.comparisons, w.multiply_adds, w.additions),
+        (4, 3 + 1, 2 + 1)
+    );
     // The law itself: infeasible beyond x = 1.
     assert!(law.evaluate(&[0.9]).feasible && !law.evaluate(&[1.1]).feasible);
 }
@@ -356,8 +373,14 @@ fn assert_matches_module(r: &LawReport, module: &Emitted, float: FloatKind, what
         w.comparisons <= 2 * c["N_X"] + c["DEPTH"] + guards,
         "{what}"
     );
+    // A grid adds one multiplication per coordinate (the cell index).
+    let grid = if c.contains_key("N_CELLS") {
+        c["N_X"]
+    } else {
+        0
+    };
     assert!(
-        w.multiply_adds <= (c["DEPTH"] + guards) * c["N_X"] + c["N_U"] * c["N_X"],
+        w.multiply_adds <= (c["DEPTH"] + guards) * c["N_X"] + c["N_U"] * c["N_X"] + grid,
         "{what}"
     );
 }

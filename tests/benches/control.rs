@@ -127,6 +127,19 @@ where
     }
 }
 
+/// The state after `i` when cycling through `len` states. A compare, not
+/// `(i + 1) % len`: an integer division (~25-40 cycles on this machine) on
+/// the loop-carried index would put a floor of ~8 ns under every timed
+/// call, more than the cheapest `control()` itself.
+#[inline(always)]
+fn next(i: usize, len: usize) -> usize {
+    if i + 1 < len {
+        i + 1
+    } else {
+        0
+    }
+}
+
 /// Timings per state; the fastest is kept, so that an interrupt or another
 /// process on the (shared, 2-core) machine does not count as the state's cost.
 const TRIALS: usize = 5;
@@ -154,6 +167,26 @@ fn per_state<T>(xs: &[T], mut f: impl FnMut(&T)) -> (f64, f64) {
     (ns[ns.len() / 2], ns[ns.len() - 1])
 }
 
+/// Per-call nanoseconds of `f` cycling through all states (as the criterion
+/// bench does, mispredictions included), the fastest of [`TRIALS`] passes of
+/// [`CYCLES`] rounds: robust to other processes on the shared machine.
+fn cycling<T>(xs: &[T], mut f: impl FnMut(&T)) -> f64 {
+    (0..TRIALS)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..CYCLES {
+                for x in xs {
+                    f(black_box(x));
+                }
+            }
+            t.elapsed().as_nanos() as f64 / (CYCLES * xs.len()) as f64
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Rounds over all states per pass of [`cycling`] (~0.1-1 ms per pass).
+const CYCLES: usize = 20;
+
 macro_rules! bench_module {
     ($name:ident) => {
         fn $name(c: &mut Criterion) {
@@ -170,15 +203,22 @@ macro_rules! bench_module {
             group.bench_function("control", |b| {
                 let mut i = 0;
                 b.iter(|| {
-                    i = (i + 1) % xs.len();
+                    i = next(i, xs.len());
                     m::control(black_box(&xs[i]))
+                })
+            });
+            group.bench_function("harness", |b| {
+                let mut i = 0;
+                b.iter(|| {
+                    i = next(i, xs.len());
+                    black_box(&xs[i]);
                 })
             });
             group.bench_function("region_scan", |b| {
                 let mut i = 0;
                 let mut u = [0.0 as m::Real; m::N_U];
                 b.iter(|| {
-                    i = (i + 1) % xs.len();
+                    i = next(i, xs.len());
                     scan.control(black_box(&xs[i]), &mut u)
                 })
             });
@@ -194,7 +234,7 @@ macro_rules! bench_module {
             group.bench_function("online_clarabel", |b| {
                 let mut i = 0;
                 b.iter(|| {
-                    i = (i + 1) % online_xs.len();
+                    i = next(i, online_xs.len());
                     online
                         .solve(black_box(&online_xs[i]))
                         .expect("online solve")
@@ -203,6 +243,9 @@ macro_rules! bench_module {
             group.finish();
 
             let (c_med, c_max) = per_state(&xs, |x| {
+                black_box(m::control(x));
+            });
+            let c_cycle = cycling(&xs, |x| {
                 black_box(m::control(x));
             });
             let mut u = [0.0 as m::Real; m::N_U];
@@ -220,7 +263,8 @@ macro_rules! bench_module {
             let online_ns = t.elapsed().as_nanos() as f64 / f64::from(solved);
             let stats = law.table_stats();
             println!(
-                "summary {name}: control median {c_med:.1} ns, worst {c_max:.1} ns; \
+                "summary {name}: control cycling {c_cycle:.1} ns (fastest pass), \
+                 per state median {c_med:.1} ns, worst {c_max:.1} ns; \
                  region scan median {s_med:.1} ns, worst {s_max:.1} ns; \
                  online Clarabel mean {:.1} us ({:.0}x control median); \
                  regions {}, laws {}, depth {}, table bytes {} (region table {})",

@@ -16,13 +16,25 @@
 //!   x is feasible iff none has negative slack.
 //! * `REGION_FACETS[r]`: the end of region `r`'s slice of `FACETS`.
 //! * `LAW_F[l][i]`, `LAW_G[l][i]`: `u_i = g_i + f_i·x`.
+//! * `GRID[c]` (when a grid pays, see `ir::grid`): the code where the walk
+//!   of a state in cell `c` starts (the deepest node that every state of
+//!   the cell reaches), shifted left by one when the law has guards, the
+//!   low bit then saying whether the leaf's guards must be tested (clear:
+//!   they hold on the whole cell). Cell `c = Σ_j k_j · stride_j`,
+//!   `k_j = min(((x_j - X_MIN_j) * GRID_SCALE_j) as usize, cells_j - 1)`.
+//!
+//! Tables that a module does not need are left out: a tree that is a single
+//! leaf has no node or leaf table (its law and region are constants), and
+//! when no leaf meets more than one region `region()` needs no facets.
 //!
 //! Every dot product is the pairwise sum [`pairwise_dot`] of its products
 //! (`(a0 x0 + a1 x1) + (a2 x2 + a3 x3)` for n = 4), with constant indices.
 //!
 //! The routine reads tables only with `.get()` (a miss returns `None`), the
-//! walk loop runs at most `DEPTH` times, and floats see only `+ - *` and
-//! comparisons, so the module has no panic path and needs nothing of `std`.
+//! walk loop runs at most `DEPTH` times, and floats see only `+ - *`,
+//! comparisons and the saturating `as usize` cast of the cell index (after
+//! the box test, so never of a NaN), so the module has no panic path and
+//! needs nothing of `std`.
 
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
@@ -35,27 +47,31 @@ use crate::tree::Child;
 /// The module's items (without the header comment).
 pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
     let kind = law.float;
-    let stats = law.table_stats();
+    let plan = law.emit_plan();
+    let stats = plan.stats;
     let n = law.n_x;
     let real = match kind {
         FloatKind::F32 => format_ident!("f32"),
         FloatKind::F64 => format_ident!("f64"),
     };
-    let idx = match stats.index_bytes {
+    let unsigned = |bytes: usize| match bytes {
+        1 => format_ident!("u8"),
         2 => format_ident!("u16"),
         _ => format_ident!("u32"),
     };
+    let idx = unsigned(plan.index_bytes);
     let tree = &law.tree;
-    let n_nodes = tree.nodes.len();
+    let nodes = &plan.nodes;
+    let n_nodes = nodes.len();
     let code = |c: Child| match c {
-        Child::Node(i) => index(i),
-        Child::Leaf(l) => index(n_nodes + l),
+        Child::Node(i) => i,
+        Child::Leaf(l) => n_nodes + l,
     };
 
     // Hyperplane storage: each node holds its hyperplane inline (one load
     // less per level); a facet refers to a plane by slot: the first node
     // that tests it, else a row of PLANE_A/PLANE_B after the nodes.
-    let layout = law.plane_layout();
+    let layout = &plan.layout;
     let row_of = |k: usize| -> Result<(TokenStream, TokenStream), Error> {
         let b = float(tree.plane_b[k], kind, "hyperplane offset")?;
         let a = tree.plane_a[k * n..(k + 1) * n]
@@ -65,11 +81,11 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         Ok((quote! { [#(#a),*] }, b))
     };
     let (mut node_a, mut node_b, mut node_next) = (Vec::new(), Vec::new(), Vec::new());
-    for node in &tree.nodes {
+    for node in nodes {
         let (a, b) = row_of(node.plane)?;
         node_a.push(a);
         node_b.push(b);
-        let (below, above) = (code(node.below), code(node.above));
+        let (below, above) = (index(code(node.below)), index(code(node.above)));
         node_next.push(quote! { [#below, #above] });
     }
     let (mut plane_a, mut plane_b) = (Vec::new(), Vec::new());
@@ -78,7 +94,6 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         plane_a.push(a);
         plane_b.push(b);
     }
-    let root = code(tree.root);
     let facet_code =
         |f: &crate::tree::FacetRef| index(layout.slot[f.plane] << 1 | usize::from(f.flip));
     let mut leaves = Vec::new();
@@ -149,14 +164,28 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         stats.table_bytes
     );
 
-    // A one-leaf tree has DEPTH = 0: the walk loop is then empty, by design.
-    let lint = if tree.depth == 0 {
-        quote! { #[allow(clippy::reversed_empty_ranges)] }
-    } else {
-        quote! {}
+    let box_test = quote! {
+        // Every coordinate inside its bounds (false for NaN), one branch.
+        let mut inside = true;
+        for ((v, lo), hi) in x.iter().zip(X_MIN.iter()).zip(X_MAX.iter()) {
+            inside &= (*lo <= *v) & (*v <= *hi);
+        }
+        if !inside {
+            return None;
+        }
+    };
+    let guard_test = |list: TokenStream| {
+        quote! {
+            for g in #list.iter() {
+                if facet_slack(*g, x)? < 0.0 {
+                    return None;
+                }
+            }
+        }
     };
 
-    Ok(quote! {
+    // The shared items: constants, planes, guards, laws and `control()`.
+    let mut items = quote! {
         #![doc = #module_doc]
         #![allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal)]
 
@@ -182,23 +211,14 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
         type Idx = #idx;
         const N_PLANES: usize = #n_planes;
         const N_NODES: usize = #n_nodes_lit;
-        const N_LEAVES: usize = #n_leaves;
-        const N_LEAF_REGIONS: usize = #n_leaf_regions;
-        const N_FACETS: usize = #n_facets;
         const N_GUARDS: usize = #n_guards;
         const N_LAWS: usize = #n_laws;
-        const ROOT: Idx = #root;
 
         static NODE_A: [[Real; N_X]; N_NODES] = [#(#node_a),*];
         static NODE_B: [Real; N_NODES] = [#(#node_b),*];
-        static NODE_NEXT: [[Idx; 2]; N_NODES] = [#(#node_next),*];
         static PLANE_A: [[Real; N_X]; N_PLANES] = [#(#plane_a),*];
         static PLANE_B: [Real; N_PLANES] = [#(#plane_b),*];
-        static LEAVES: [[Idx; 3]; N_LEAVES] = [#(#leaves),*];
         static GUARDS: [Idx; N_GUARDS] = [#(#guards),*];
-        static LEAF_REGIONS: [Idx; N_LEAF_REGIONS] = [#(#leaf_regions),*];
-        static REGION_FACETS: [Idx; N_REGIONS] = [#(#region_facets),*];
-        static FACETS: [Idx; N_FACETS] = [#(#facets),*];
         static LAW_F: [[[Real; N_X]; N_U]; N_LAWS] = [#(#law_f),*];
         static LAW_G: [[Real; N_U]; N_LAWS] = [#(#law_g),*];
 
@@ -214,93 +234,10 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
             Some(u)
         }
 
-        /// Index of the critical region that contains x, under the same
-        /// rules: of the regions that meet x's leaf, the one whose smallest
-        /// slack at x is largest.
-        pub fn region(x: &[Real; N_X]) -> Option<usize> {
-            let (_, l) = leaf(x)?;
-            let first = match l.checked_sub(1) {
-                Some(p) => LEAVES.get(p)?[1] as usize,
-                None => 0,
-            };
-            let end = LEAVES.get(l)?[1] as usize;
-            let candidates = LEAF_REGIONS.get(first..end)?;
-            let mut best: Option<(usize, Real)> = None;
-            for r in candidates.iter() {
-                let r = *r as usize;
-                let slack = region_slack(r, x)?;
-                let better = match best {
-                    Some((_, s)) => s < slack,
-                    None => true,
-                };
-                if better {
-                    best = Some((r, slack));
-                }
-            }
-            best.map(|(r, _)| r)
-        }
-
         /// `a·x`, summed pairwise (halves first: a shorter dependency chain).
         #[inline(always)]
         fn dot(a: &[Real; N_X], x: &[Real; N_X]) -> Real {
             #dot_expr
-        }
-
-        /// The leaf of x: the box test (false for NaN), then at most DEPTH
-        /// hyperplane tests from the root.
-        #lint
-        fn locate(x: &[Real; N_X]) -> Option<usize> {
-            for ((v, lo), hi) in x.iter().zip(X_MIN.iter()).zip(X_MAX.iter()) {
-                let inside = *lo <= *v && *v <= *hi;
-                if !inside {
-                    return None;
-                }
-            }
-            // Two levels per step: both children's tests run while the
-            // node's own is computed, halving the dependent chain. Each step
-            // descends two levels (or stops at a leaf), so (DEPTH + 1) / 2
-            // steps reach every leaf.
-            let mut child = ROOT as usize;
-            for _ in 0..DEPTH.div_ceil(2) {
-                let Some(next) = NODE_NEXT.get(child) else {
-                    break;
-                };
-                let [below, above] = [next[0] as usize, next[1] as usize];
-                let via_below = step(below, x).unwrap_or(below);
-                let via_above = step(above, x).unwrap_or(above);
-                child = if test(child, x)? { via_below } else { via_above };
-            }
-            child.checked_sub(N_NODES)
-        }
-
-        /// Whether x is on the `below` side of node c's hyperplane.
-        #[inline(always)]
-        fn test(c: usize, x: &[Real; N_X]) -> Option<bool> {
-            Some(dot(NODE_A.get(c)?, x) <= *NODE_B.get(c)?)
-        }
-
-        /// The child that node c sends x to (None when c is a leaf).
-        #[inline(always)]
-        fn step(c: usize, x: &[Real; N_X]) -> Option<usize> {
-            let next = NODE_NEXT.get(c)?;
-            let [below, above] = [next[0] as usize, next[1] as usize];
-            Some(if test(c, x)? { below } else { above })
-        }
-
-        /// The law and leaf of a feasible x: its cell's guards all hold.
-        fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
-            let l = locate(x)?;
-            let [law, _, end] = *LEAVES.get(l)?;
-            let first = match l.checked_sub(1) {
-                Some(p) => LEAVES.get(p)?[2] as usize,
-                None => 0,
-            };
-            for g in GUARDS.get(first..end as usize)?.iter() {
-                if facet_slack(*g, x)? < 0.0 {
-                    return None;
-                }
-            }
-            Some((law as usize, l))
         }
 
         /// Slack of x in the facet with code f: `b - a·x`, or `a·x - b`
@@ -314,24 +251,248 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
             let d = dot(a, x);
             Some(if f & 1 == 0 { *b - d } else { d - *b })
         }
+    };
 
-        /// The smallest slack of x over region r's facets.
-        fn region_slack(r: usize, x: &[Real; N_X]) -> Option<Real> {
-            let first = match r.checked_sub(1) {
-                Some(p) => *REGION_FACETS.get(p)? as usize,
-                None => 0,
-            };
-            let end = *REGION_FACETS.get(r)? as usize;
-            let mut worst = Real::MAX;
-            for f in FACETS.get(first..end)?.iter() {
-                let s = facet_slack(*f, x)?;
-                if s < worst {
-                    worst = s;
-                }
+    if plan.single_leaf {
+        // One leaf: the box test, its guards, its law.
+        let leaf0 = tree.leaves.first();
+        let leaf_law = index(leaf0.and_then(|l| l.law).unwrap_or(law.laws.len()));
+        let single_guards = guard_test(quote! { GUARDS });
+        items.extend(quote! {
+            /// The law of the tree's only leaf (`N_LAWS`: none).
+            const LEAF_LAW: usize = #leaf_law;
+
+            /// The law and leaf of a feasible x: the box test, then the
+            /// single leaf's guards.
+            fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
+                #box_test
+                #single_guards
+                Some((LEAF_LAW, 0))
             }
-            Some(worst)
+        });
+    } else {
+        let root = index(code(tree.root));
+        let leaf_guards = guard_test(quote! { GUARDS.get(first..end as usize)? });
+        items.extend(quote! {
+            const N_LEAVES: usize = #n_leaves;
+            static NODE_NEXT: [[Idx; 2]; N_NODES] = [#(#node_next),*];
+            static LEAVES: [[Idx; 3]; N_LEAVES] = [#(#leaves),*];
+
+            /// Whether x is on the `below` side of node c's hyperplane.
+            #[inline(always)]
+            fn test(c: usize, x: &[Real; N_X]) -> Option<bool> {
+                Some(dot(NODE_A.get(c)?, x) <= *NODE_B.get(c)?)
+            }
+
+            /// The child that node c sends x to (None when c is a leaf).
+            #[inline(always)]
+            fn step(c: usize, x: &[Real; N_X]) -> Option<usize> {
+                let next = NODE_NEXT.get(c)?;
+                let [below, above] = [next[0] as usize, next[1] as usize];
+                Some(if test(c, x)? { below } else { above })
+            }
+
+            /// From code `child`, at most `2 * steps` tests down to a leaf.
+            /// Two levels per step: both children's tests run while the
+            /// node's own is computed, halving the dependent chain.
+            #[inline(always)]
+            fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
+                for _ in 0..steps {
+                    let Some(next) = NODE_NEXT.get(child) else {
+                        break;
+                    };
+                    let [below, above] = [next[0] as usize, next[1] as usize];
+                    let via_below = step(below, x).unwrap_or(below);
+                    let via_above = step(above, x).unwrap_or(above);
+                    child = if test(child, x)? { via_below } else { via_above };
+                }
+                child.checked_sub(N_NODES)
+            }
+
+            /// The law and leaf of a feasible x: its cell's guards all hold.
+            fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
+                let (l, guarded) = locate(x)?;
+                let [law, _, end] = *LEAVES.get(l)?;
+                if guarded {
+                    let first = match l.checked_sub(1) {
+                        Some(p) => LEAVES.get(p)?[2] as usize,
+                        None => 0,
+                    };
+                    #leaf_guards
+                }
+                Some((law as usize, l))
+            }
+        });
+        match &plan.grid {
+            None => items.extend(quote! {
+                const ROOT: usize = #root;
+
+                /// The leaf of x: the box test, then at most DEPTH
+                /// hyperplane tests from the root; the guards are tested.
+                fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
+                    #box_test
+                    // Each step descends two levels (or stops at a leaf),
+                    // so (DEPTH + 1) / 2 steps reach every leaf.
+                    Some((descend(ROOT, DEPTH.div_ceil(2), x)?, true))
+                }
+            }),
+            Some(grid) => {
+                let cell_ty = unsigned(plan.grid_entry_bytes);
+                let flag = usize::from(plan.guard_flag);
+                let cells = grid
+                    .start
+                    .iter()
+                    .zip(&grid.guarded)
+                    .map(|(c, g)| index(code(*c) << flag | usize::from(*g && plan.guard_flag)));
+                let n_cells = index(grid.len());
+                let height = index(grid.height);
+                let axis_cells = grid.cells.iter().map(|c| index(*c));
+                let scale = grid
+                    .scale
+                    .iter()
+                    .map(|v| float(*v, kind, "grid scale"))
+                    .collect::<Result<Vec<_>, _>>()?;
+                let (start, guarded) = if plan.guard_flag {
+                    (quote! { entry >> 1 }, quote! { entry & 1 != 0 })
+                } else {
+                    (quote! { entry }, quote! { false })
+                };
+                items.extend(quote! {
+                    /// Grid cells per axis.
+                    const GRID_CELLS: [usize; N_X] = [#(#axis_cells),*];
+                    /// Per axis, cells per unit length.
+                    const GRID_SCALE: [Real; N_X] = [#(#scale),*];
+                    const N_CELLS: usize = #n_cells;
+                    /// Longest walk from a cell's start (hyperplane tests).
+                    const GRID_HEIGHT: usize = #height;
+                    static GRID: [#cell_ty; N_CELLS] = [#(#cells),*];
+
+                    /// The leaf of x and whether its guards must be tested:
+                    /// the box test, the grid cell of x, then at most
+                    /// GRID_HEIGHT tests from the cell's start.
+                    fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
+                        #box_test
+                        // x is in the box, so each k is in 0..=cells (hi
+                        // may round to cells): the min keeps it in range.
+                        let mut cell = 0;
+                        let mut stride = 1;
+                        for (((v, lo), s), c) in x
+                            .iter()
+                            .zip(X_MIN.iter())
+                            .zip(GRID_SCALE.iter())
+                            .zip(GRID_CELLS.iter())
+                        {
+                            let k = ((*v - *lo) * *s) as usize;
+                            cell += k.min(*c - 1) * stride;
+                            stride *= *c;
+                        }
+                        let entry = *GRID.get(cell)? as usize;
+                        let leaf = descend(#start, GRID_HEIGHT.div_ceil(2), x)?;
+                        Some((leaf, #guarded))
+                    }
+                });
+            }
         }
-    })
+    }
+
+    // `region()`: the leaf's regions, the one with the largest smallest
+    // slack when a leaf meets several.
+    if plan.needs_slack {
+        let leaf_range = if plan.single_leaf {
+            quote! {
+                leaf(x)?;
+                let (first, end) = (0, N_LEAF_REGIONS);
+            }
+        } else {
+            quote! {
+                let (_, l) = leaf(x)?;
+                let first = match l.checked_sub(1) {
+                    Some(p) => LEAVES.get(p)?[1] as usize,
+                    None => 0,
+                };
+                let end = LEAVES.get(l)?[1] as usize;
+            }
+        };
+        items.extend(quote! {
+            const N_LEAF_REGIONS: usize = #n_leaf_regions;
+            const N_FACETS: usize = #n_facets;
+            static LEAF_REGIONS: [Idx; N_LEAF_REGIONS] = [#(#leaf_regions),*];
+            static REGION_FACETS: [Idx; N_REGIONS] = [#(#region_facets),*];
+            static FACETS: [Idx; N_FACETS] = [#(#facets),*];
+
+            /// Index of the critical region that contains x, under the same
+            /// rules: of the regions that meet x's leaf, the one whose
+            /// smallest slack at x is largest.
+            pub fn region(x: &[Real; N_X]) -> Option<usize> {
+                #leaf_range
+                let candidates = LEAF_REGIONS.get(first..end)?;
+                let mut best: Option<(usize, Real)> = None;
+                for r in candidates.iter() {
+                    let r = *r as usize;
+                    let slack = region_slack(r, x)?;
+                    let better = match best {
+                        Some((_, s)) => s < slack,
+                        None => true,
+                    };
+                    if better {
+                        best = Some((r, slack));
+                    }
+                }
+                best.map(|(r, _)| r)
+            }
+
+            /// The smallest slack of x over region r's facets.
+            fn region_slack(r: usize, x: &[Real; N_X]) -> Option<Real> {
+                let first = match r.checked_sub(1) {
+                    Some(p) => *REGION_FACETS.get(p)? as usize,
+                    None => 0,
+                };
+                let end = *REGION_FACETS.get(r)? as usize;
+                let mut worst = Real::MAX;
+                for f in FACETS.get(first..end)?.iter() {
+                    let s = facet_slack(*f, x)?;
+                    if s < worst {
+                        worst = s;
+                    }
+                }
+                Some(worst)
+            }
+        });
+    } else if plan.single_leaf {
+        let region = match tree.leaves.first().and_then(|l| l.regions.first()) {
+            Some(r) => {
+                let r = index(*r);
+                quote! { Some(#r) }
+            }
+            None => quote! { None },
+        };
+        items.extend(quote! {
+            /// Index of the critical region that contains x: the tree's
+            /// only leaf meets at most one region.
+            pub fn region(x: &[Real; N_X]) -> Option<usize> {
+                leaf(x)?;
+                #region
+            }
+        });
+    } else {
+        items.extend(quote! {
+            const N_LEAF_REGIONS: usize = #n_leaf_regions;
+            static LEAF_REGIONS: [Idx; N_LEAF_REGIONS] = [#(#leaf_regions),*];
+
+            /// Index of the critical region that contains x: every leaf
+            /// meets at most one region.
+            pub fn region(x: &[Real; N_X]) -> Option<usize> {
+                let (_, l) = leaf(x)?;
+                let first = match l.checked_sub(1) {
+                    Some(p) => LEAVES.get(p)?[1] as usize,
+                    None => 0,
+                };
+                let end = LEAVES.get(l)?[1] as usize;
+                LEAF_REGIONS.get(first..end)?.first().map(|r| *r as usize)
+            }
+        });
+    }
+    Ok(items)
 }
 
 /// The pairwise sum of `a[j] * x[j]` for `j` in `lo..hi` (`hi > lo`): the

@@ -1,8 +1,11 @@
-//! Sizes of the emitted tables and of the tree (`mpcgen inspect`, `build`).
+//! Sizes of the emitted tables and of the tree (`mpcgen inspect`, `build`),
+//! and the layout decisions that both the sizes and the emitter follow.
 
 use serde::{Deserialize, Serialize};
 
+use super::grid::{Grid, GridBudget};
 use super::{ExplicitLaw, FloatKind};
+use crate::tree::{Child, Node};
 
 /// Sizes of a law's emitted tables and tree.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -17,6 +20,9 @@ pub struct TableStats {
     pub planes_in_tree: usize,
     /// Internal tree nodes.
     pub nodes: usize,
+    /// Nodes of the emitted module: the tree's, and with a grid the
+    /// pruned subtrees that some cells start in.
+    pub emitted_nodes: usize,
     /// Leaves (deduplicated).
     pub leaves: usize,
     /// Entries of the leaves' region lists.
@@ -29,15 +35,23 @@ pub struct TableStats {
     pub feasible_set_facets: usize,
     /// Longest root-to-leaf path.
     pub depth: usize,
+    /// Cells of the grid in front of the tree (0: no grid).
+    pub grid_cells: usize,
+    /// Longest walk from a grid cell's start to a leaf (hyperplane tests);
+    /// `depth` without a grid.
+    pub grid_height: usize,
     /// Bytes of one `Real`.
     pub real_bytes: usize,
-    /// Bytes of one table index (`u16` or `u32`).
+    /// Bytes of one table index (`u8`, `u16` or `u32`).
     pub index_bytes: usize,
-    /// Bytes of all emitted `static` tables.
+    /// Bytes of one grid entry (0: no grid).
+    pub grid_entry_bytes: usize,
+    /// Bytes of all emitted `static` tables (the grid included).
     pub table_bytes: usize,
     /// Bytes of the reference region table (the goal's upper bound): every
     /// region's halfspaces `[a, b]` stored once in `Real`, the unique law
-    /// table, and a law index per region.
+    /// table, and a law index per region in the smallest unsigned type that
+    /// holds it.
     pub region_table_bytes: usize,
 }
 
@@ -51,12 +65,54 @@ pub struct PlaneLayout {
     pub extra: Vec<usize>,
 }
 
+/// What the emitted module holds, decided once for the sizes and the
+/// emitter alike.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmitPlan {
+    /// The nodes the module stores (the tree's, or the grid's forest).
+    pub nodes: Vec<Node>,
+    /// Hyperplane storage.
+    pub layout: PlaneLayout,
+    /// Bytes of a table index (1, 2 or 4).
+    pub index_bytes: usize,
+    /// The tree is a single leaf: no walk, no leaf table (its law, and its
+    /// region when it has one, are constants).
+    pub single_leaf: bool,
+    /// Some leaf meets several regions, so `region()` compares slacks and
+    /// needs the region facet tables.
+    pub needs_slack: bool,
+    /// The grid in front of the tree, if one pays.
+    pub grid: Option<Grid>,
+    /// Grid entries carry a low "test the guards" bit (the law has guards).
+    pub guard_flag: bool,
+    /// Bytes of a grid entry (1, 2 or 4; 0 without a grid).
+    pub grid_entry_bytes: usize,
+    /// The sizes.
+    pub stats: TableStats,
+}
+
+/// The smallest of 1, 2 and 4 bytes that holds `v`.
+fn bytes_for(v: usize) -> usize {
+    if v <= usize::from(u8::MAX) {
+        1
+    } else if v <= usize::from(u16::MAX) {
+        2
+    } else {
+        4
+    }
+}
+
 impl ExplicitLaw {
     /// The hyperplane layout of the emitted tables.
     pub fn plane_layout(&self) -> PlaneLayout {
+        self.emit_plan().layout
+    }
+
+    /// The hyperplane layout of tables whose nodes are `nodes`.
+    fn plane_layout_of(&self, nodes: &[Node]) -> PlaneLayout {
         let tree = &self.tree;
         let mut slot = vec![usize::MAX; tree.plane_count()];
-        for (i, node) in tree.nodes.iter().enumerate() {
+        for (i, node) in nodes.iter().enumerate() {
             if let Some(s) = slot.get_mut(node.plane) {
                 if *s == usize::MAX {
                     *s = i;
@@ -66,7 +122,7 @@ impl ExplicitLaw {
         let mut extra = Vec::new();
         for (k, s) in slot.iter_mut().enumerate() {
             if *s == usize::MAX {
-                *s = tree.nodes.len() + extra.len();
+                *s = nodes.len() + extra.len();
                 extra.push(k);
             }
         }
@@ -75,22 +131,104 @@ impl ExplicitLaw {
 
     /// Sizes of the tables that [`crate::emit::emit_module`] writes.
     pub fn table_stats(&self) -> TableStats {
+        self.emit_plan().stats
+    }
+
+    /// The grid that the emitted module puts in front of its tree, if any.
+    pub fn grid(&self) -> Option<Grid> {
+        self.emit_plan().grid
+    }
+
+    /// The layout of the emitted module and its sizes.
+    pub fn emit_plan(&self) -> EmitPlan {
         let tree = &self.tree;
         let n = self.n_x;
         let real_bytes = match self.float {
             FloatKind::F32 => 4,
             FloatKind::F64 => 8,
         };
-        let planes = tree.plane_count();
-        let nodes = tree.nodes.len();
+        let single_leaf = matches!(tree.root, Child::Leaf(_));
+        let leaves = tree.leaves.len();
+        let guards: usize = tree.leaves.iter().map(|l| l.guards.len()).sum();
+        let law_bytes = real_bytes * self.laws.len() * self.n_u * (n + 1);
+        // The reference: every region's halfspaces once, the same unique law
+        // table, and one law index per region (what a scan needs to answer).
+        let region_table_bytes =
+            real_bytes * (n + 1) * self.regions.iter().map(|r| r.b.len()).sum::<usize>()
+                + law_bytes
+                + bytes_for(self.laws.len().saturating_sub(1)) * self.regions.len();
+        let guard_flag = guards > 0;
+        let flag = usize::from(guard_flag);
+        // The tree alone, then a grid in front of it with what the region
+        // table leaves (the size goal), keeping the index types.
+        let plain = self.sizes(&tree.nodes, None, 0);
+        let index_max = match plain.index_bytes {
+            1 => usize::from(u8::MAX),
+            2 => usize::from(u16::MAX),
+            _ => u32::MAX as usize,
+        };
+        let entry_bytes = bytes_for(((tree.nodes.len() + leaves).saturating_sub(1) << flag) | flag);
+        let entry_max = match entry_bytes {
+            1 => usize::from(u8::MAX),
+            2 => usize::from(u16::MAX),
+            _ => u32::MAX as usize,
+        };
+        let budget = GridBudget {
+            bytes: region_table_bytes.saturating_sub(plain.table_bytes),
+            entry_bytes,
+            node_bytes: real_bytes * (n + 1) + 2 * plain.index_bytes,
+            max_nodes: (index_max.saturating_sub(1) / 2)
+                .min(index_max.saturating_sub(leaves))
+                .min((entry_max >> flag).saturating_sub(leaves)),
+            node_bytes_left: 0,
+        };
+        let grid = if single_leaf {
+            None
+        } else {
+            match self.float {
+                FloatKind::F32 => self.grid_within::<f32>(budget),
+                FloatKind::F64 => self.grid_within::<f64>(budget),
+            }
+        };
+        let (nodes, mut stats) = match &grid {
+            Some(g) => (g.nodes.clone(), self.sizes(&g.nodes, Some(g), entry_bytes)),
+            None => (tree.nodes.clone(), plain),
+        };
+        stats.region_table_bytes = region_table_bytes;
+        EmitPlan {
+            layout: self.plane_layout_of(&nodes),
+            nodes,
+            index_bytes: stats.index_bytes,
+            single_leaf,
+            needs_slack: tree.leaves.iter().any(|l| l.regions.len() > 1),
+            grid_entry_bytes: stats.grid_entry_bytes,
+            grid,
+            guard_flag,
+            stats,
+        }
+    }
+
+    /// The sizes of the module with `nodes` and `grid` (region table bytes
+    /// left 0).
+    fn sizes(&self, nodes: &[Node], grid: Option<&Grid>, entry_bytes: usize) -> TableStats {
+        let tree = &self.tree;
+        let n = self.n_x;
+        let real_bytes = match self.float {
+            FloatKind::F32 => 4,
+            FloatKind::F64 => 8,
+        };
+        let layout = self.plane_layout_of(nodes);
+        let n_nodes = nodes.len();
         let leaves = tree.leaves.len();
         let leaf_regions: usize = tree.leaves.iter().map(|l| l.regions.len()).sum();
         let facets: usize = tree.region_facets.iter().map(Vec::len).sum();
         let guards: usize = tree.leaves.iter().map(|l| l.guards.len()).sum();
-        let extra_planes = self.plane_layout().extra.len();
+        let extra_planes = layout.extra.len();
+        let single_leaf = matches!(tree.root, Child::Leaf(_));
+        let needs_slack = tree.leaves.iter().any(|l| l.regions.len() > 1);
         let largest_index = [
-            nodes + leaves,
-            2 * (nodes + extra_planes) + 1,
+            n_nodes + leaves,
+            2 * (n_nodes + extra_planes) + 1,
             leaf_regions,
             facets,
             guards,
@@ -100,41 +238,45 @@ impl ExplicitLaw {
         .into_iter()
         .max()
         .unwrap_or(0);
-        let index_bytes = if largest_index <= usize::from(u16::MAX) {
-            2
-        } else {
-            4
-        };
+        let index_bytes = bytes_for(largest_index);
         let law_bytes = real_bytes * self.laws.len() * self.n_u * (n + 1);
         // Node hyperplanes inline, the other planes once, the laws; indices:
-        // two children per node, three per leaf, one end per region, and the
-        // region, guard and facet lists.
-        let table_bytes = real_bytes * (nodes + extra_planes) * (n + 1)
+        // two children per node, three per leaf (none for a single leaf),
+        // the guard list, and for `region()` the leaves' region lists (a
+        // constant for a single leaf with one region) and, when a leaf has
+        // several regions, one end per region and the facet lists.
+        let region_indices = match (single_leaf, needs_slack) {
+            (_, true) => leaf_regions + self.regions.len() + facets,
+            (false, false) => leaf_regions,
+            (true, false) => 0,
+        };
+        let leaf_indices = if single_leaf { 0 } else { 3 * leaves };
+        let grid_cells = grid.map_or(0, Grid::len);
+        let grid_entry_bytes = if grid.is_some() { entry_bytes } else { 0 };
+        let table_bytes = real_bytes * (n_nodes + extra_planes) * (n + 1)
             + law_bytes
-            + index_bytes
-                * (2 * nodes + 3 * leaves + leaf_regions + guards + self.regions.len() + facets);
-        // The reference: every region's halfspaces once, the same unique law
-        // table, and one law index per region (what a scan needs to answer).
-        let region_table_bytes =
-            real_bytes * (n + 1) * self.regions.iter().map(|r| r.b.len()).sum::<usize>()
-                + law_bytes
-                + index_bytes * self.regions.len();
+            + index_bytes * (2 * n_nodes + leaf_indices + guards + region_indices)
+            + grid_cells * grid_entry_bytes;
         TableStats {
             regions: self.regions.len(),
             laws: self.laws.len(),
-            planes,
+            planes: tree.plane_count(),
             planes_in_tree: tree.planes_in_tree(),
-            nodes,
+            nodes: tree.nodes.len(),
+            emitted_nodes: n_nodes,
             leaves,
             leaf_regions,
             facets,
             guards,
             feasible_set_facets: tree.stats.feasible_set_facets,
             depth: tree.depth,
+            grid_cells,
+            grid_height: grid.map_or(tree.depth, |g| g.height),
             real_bytes,
             index_bytes,
+            grid_entry_bytes,
             table_bytes,
-            region_table_bytes,
+            region_table_bytes: 0,
         }
     }
 }

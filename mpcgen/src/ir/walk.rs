@@ -20,35 +20,71 @@ pub(crate) trait Real:
 {
     const ZERO: Self;
     const MAX: Self;
+    /// Unit round-off `ε`.
+    const UNIT: f64;
     fn from_f64(v: f64) -> Self;
     fn to_f64(self) -> f64;
+    /// A key that orders the floats as their values (`-0.0` just below
+    /// `0.0`), consecutive floats having consecutive keys.
+    fn to_key(self) -> i64;
+    /// The float of a key.
+    fn from_key(k: i64) -> Self;
+    /// `self as usize` (truncating, saturating, NaN to 0).
+    fn to_index(self) -> usize;
 }
 
 impl Real for f32 {
     const ZERO: Self = 0.0;
     const MAX: Self = f32::MAX;
+    const UNIT: f64 = f32::EPSILON as f64 / 2.0;
     fn from_f64(v: f64) -> Self {
         v as f32
     }
     fn to_f64(self) -> f64 {
         f64::from(self)
     }
+    fn to_key(self) -> i64 {
+        let b = self.to_bits() as i32;
+        i64::from(if b < 0 { b ^ i32::MAX } else { b })
+    }
+    fn from_key(k: i64) -> Self {
+        let k = k.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32;
+        f32::from_bits((if k < 0 { k ^ i32::MAX } else { k }) as u32)
+    }
+    fn to_index(self) -> usize {
+        self as usize
+    }
 }
 
 impl Real for f64 {
     const ZERO: Self = 0.0;
     const MAX: Self = f64::MAX;
+    const UNIT: f64 = f64::EPSILON / 2.0;
     fn from_f64(v: f64) -> Self {
         v
     }
     fn to_f64(self) -> f64 {
         self
     }
+    fn to_key(self) -> i64 {
+        let b = self.to_bits() as i64;
+        if b < 0 {
+            b ^ i64::MAX
+        } else {
+            b
+        }
+    }
+    fn from_key(k: i64) -> Self {
+        f64::from_bits((if k < 0 { k ^ i64::MAX } else { k }) as u64)
+    }
+    fn to_index(self) -> usize {
+        self as usize
+    }
 }
 
 /// `a·x` as the emitted `dot`: the pairwise sum of the products, first
 /// half (rounded down) plus second half.
-fn dot<R: Real>(a: &[f64], x: &[R]) -> R {
+pub(crate) fn dot<R: Real>(a: &[f64], x: &[R]) -> R {
     let n = a.len().min(x.len());
     if n <= 1 {
         return match (a.first(), x.first()) {
@@ -122,7 +158,7 @@ pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
 }
 
 /// The leaf reached from the root, in at most `depth` tests.
-fn locate<R: Real>(law: &ExplicitLaw, x: &[R]) -> Option<usize> {
+pub(crate) fn locate<R: Real>(law: &ExplicitLaw, x: &[R]) -> Option<usize> {
     let tree = &law.tree;
     let n = law.n_x;
     let mut child = tree.root;

@@ -1,0 +1,842 @@
+//! A uniform grid over the region box in front of the search tree.
+//!
+//! Each cell stores the deepest tree node (or leaf) that every state of the
+//! cell reaches from the root, so the emitted walk starts there, and whether
+//! a state of the cell may be outside the feasible set (if not, the leaf's
+//! guards are skipped: they all hold).
+//!
+//! # Exactness
+//!
+//! The emitted module finds a state's cell on axis `j` as
+//! `k_j = min(((x_j - lo_j) * s_j) as usize, cells_j - 1)` in its float type
+//! (`lo_j` and `s_j` rounded to it; the cast truncates). Both operations are
+//! monotone, so the floats of cell `k` form an interval `[L_k, U_k]`, found
+//! here by bisection over the floats with the same arithmetic
+//! ([`axis_cells`]). A node's test `a·x <= b` is decided for a cell when the
+//! whole box `[L, U]` lies on one side with a margin larger than the test's
+//! round-off ([`side`]): then every state of the cell takes that branch in
+//! the emitted arithmetic, so walking from the cell's start reaches the very
+//! leaf that walking from the root reaches, and the module's answers are
+//! those of the root walk (`ir::walk`) bit for bit. The same margin decides
+//! that a guard holds on the whole cell.
+
+use std::collections::BTreeMap;
+
+use super::walk::Real;
+use super::ExplicitLaw;
+use crate::tree::{Child, FacetRef, Node};
+
+/// Safety factor on the round-off of a test over a cell: the emitted dot
+/// product errs by at most `γ_n Σ|a_j x_j|` (Higham eq. 3.5) and the `f64`
+/// bound of the cell's extreme values by as much again, both below
+/// `(n + 2) ε Σ|a_j| |x_j|`; twice that covers both with room to spare.
+const ROUNDOFF_MARGIN: f64 = 2.0;
+
+/// Largest number of cells per axis the search considers (a finer axis
+/// would cost more bytes than any law here can spare).
+const MAX_CELLS_PER_AXIS: usize = 1 << 12;
+
+/// The grid of an emitted module.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    /// Cells per axis.
+    pub cells: Vec<usize>,
+    /// Per axis, `s_j = cells_j / (hi_j - lo_j)` rounded to the emitted type.
+    pub scale: Vec<f64>,
+    /// The nodes the cells' walks use: for every cell, the tree pruned to
+    /// the cell (a node whose test is decided on the whole cell replaced by
+    /// the child the cell goes to, a node whose two sides reach the same
+    /// leaf by that leaf), identical pruned subtrees stored once.
+    pub nodes: Vec<Node>,
+    /// Per cell (axis 0 varies fastest): where the walk starts (a node of
+    /// `nodes` or a leaf of the tree).
+    pub start: Vec<Child>,
+    /// Per cell: whether the leaf's guards must be tested (some state of
+    /// the cell may violate one).
+    pub guarded: Vec<bool>,
+    /// Longest path from any cell's start to a leaf (tests).
+    pub height: usize,
+}
+
+/// The pruned subtrees of a grid under construction, hash-consed.
+#[derive(Default)]
+struct Forest {
+    nodes: Vec<Node>,
+    height: Vec<usize>,
+    known: BTreeMap<(usize, Child, Child), usize>,
+}
+
+impl Forest {
+    fn height_of(&self, c: Child) -> usize {
+        match c {
+            Child::Leaf(_) => 0,
+            Child::Node(i) => self.height.get(i).copied().unwrap_or(0),
+        }
+    }
+
+    /// The node testing `plane` with these children (stored once).
+    fn node(&mut self, plane: usize, below: Child, above: Child) -> Child {
+        if below == above {
+            return below;
+        }
+        let key = (plane, below, above);
+        if let Some(&i) = self.known.get(&key) {
+            return Child::Node(i);
+        }
+        let h = 1 + self.height_of(below).max(self.height_of(above));
+        self.nodes.push(Node {
+            plane,
+            below,
+            above,
+        });
+        self.height.push(h);
+        let i = self.nodes.len() - 1;
+        self.known.insert(key, i);
+        Child::Node(i)
+    }
+
+    /// Drops the nodes from `len` on (a rejected addition).
+    fn truncate(&mut self, len: usize) {
+        for n in self.nodes.drain(len..) {
+            self.known.remove(&(n.plane, n.below, n.above));
+        }
+        self.height.truncate(len);
+    }
+
+    /// The leaves below `c`.
+    fn leaves(&self, c: Child, out: &mut Vec<usize>) {
+        match c {
+            Child::Leaf(l) => out.push(l),
+            Child::Node(i) => {
+                if let Some(n) = self.nodes.get(i) {
+                    self.leaves(n.below, out);
+                    self.leaves(n.above, out);
+                }
+            }
+        }
+    }
+}
+
+impl Grid {
+    /// Total number of cells.
+    pub fn len(&self) -> usize {
+        self.start.len()
+    }
+
+    /// Whether the grid has no cell (never the case for a built grid).
+    pub fn is_empty(&self) -> bool {
+        self.start.is_empty()
+    }
+
+    /// The cell of `x` (already in the emitted type and inside the box) as
+    /// the emitted module computes it.
+    #[cfg(test)]
+    pub(crate) fn cell_of<R: Real>(&self, lo: &[f64], x: &[R]) -> Option<usize> {
+        let mut cell = 0;
+        let mut stride = 1;
+        for (j, v) in x.iter().enumerate() {
+            let s = R::from_f64(*self.scale.get(j)?);
+            let k = axis_index(*v, R::from_f64(*lo.get(j)?), s);
+            let c = *self.cells.get(j)?;
+            cell += k.min(c - 1) * stride;
+            stride *= c;
+        }
+        Some(cell)
+    }
+
+    /// Share of cells whose guards are tested.
+    pub fn guarded_share(&self) -> f64 {
+        let g = self.guarded.iter().filter(|g| **g).count();
+        g as f64 / self.len().max(1) as f64
+    }
+}
+
+/// `((v - lo) * s) as usize` in `R`, as the emitted code computes it.
+fn axis_index<R: Real>(v: R, lo: R, s: R) -> usize {
+    ((v - lo) * s).to_index()
+}
+
+/// Per axis: the float interval `[L_k, U_k]` of every cell (as `f64`), with
+/// the rounded scale. `None` when the axis cannot be cut that finely (a
+/// cell without a float).
+fn axis_cells<R: Real>(lo: f64, hi: f64, cells: usize) -> Option<(f64, Vec<(f64, f64)>)> {
+    let (lo_r, hi_r) = (R::from_f64(lo), R::from_f64(hi));
+    let s = R::from_f64(cells as f64 / (hi_r.to_f64() - lo_r.to_f64()));
+    let index = |v: R| axis_index(v, lo_r, s).min(cells - 1);
+    // First float of [lo, hi] whose index is at least k (bisection over
+    // the ordered float keys; the index is monotone in v).
+    let first = |k: usize| -> R {
+        let (mut a, mut b) = (lo_r.to_key(), hi_r.to_key());
+        if index(R::from_key(b)) < k {
+            return R::from_key(b + 1);
+        }
+        while a < b {
+            // Keys span more than half the i64 range for a box around 0.
+            let m = ((i128::from(a) + i128::from(b)) >> 1) as i64;
+            if index(R::from_key(m)) >= k {
+                b = m;
+            } else {
+                a = m + 1;
+            }
+        }
+        R::from_key(a)
+    };
+    let mut out = Vec::with_capacity(cells);
+    let mut start = lo_r;
+    for k in 0..cells {
+        let end = if k + 1 == cells {
+            hi_r
+        } else {
+            R::from_key(first(k + 1).to_key() - 1)
+        };
+        if end.to_key() < start.to_key() {
+            return None;
+        }
+        out.push((start.to_f64(), end.to_f64()));
+        start = R::from_key(end.to_key() + 1);
+    }
+    Some((s.to_f64(), out))
+}
+
+/// What the search needs of a law, precomputed: planes rounded to the
+/// emitted type, subtree heights, and the guards below every node.
+struct Ctx<'a> {
+    law: &'a ExplicitLaw,
+    /// Per plane: `a` then `b`, rounded to `R` (as `f64`).
+    rows: Vec<f64>,
+    /// Unit round-off of `R`.
+    unit: f64,
+    /// Per node: its subtree's height.
+    height: Vec<usize>,
+    /// Per node: the guards of the leaves below it (sorted, unique).
+    node_guards: Vec<Vec<FacetRef>>,
+}
+
+impl<'a> Ctx<'a> {
+    fn new<R: Real>(law: &'a ExplicitLaw) -> Self {
+        let tree = &law.tree;
+        let n = law.n_x;
+        let mut rows = Vec::with_capacity(tree.plane_count() * (n + 1));
+        for k in 0..tree.plane_count() {
+            let a = tree.plane_a.get(k * n..(k + 1) * n).unwrap_or(&[]);
+            rows.extend(a.iter().map(|v| R::from_f64(*v).to_f64()));
+            rows.push(R::from_f64(tree.plane_b.get(k).copied().unwrap_or(0.0)).to_f64());
+        }
+        // Post-order over the nodes (iterative): heights and guard unions
+        // once both children are known.
+        let nodes = &tree.nodes;
+        let mut height = vec![usize::MAX; nodes.len()];
+        let mut node_guards: Vec<Vec<FacetRef>> = vec![Vec::new(); nodes.len()];
+        let mut stack: Vec<usize> = (0..nodes.len()).collect();
+        while let Some(k) = stack.pop() {
+            if height[k] != usize::MAX {
+                continue;
+            }
+            let pending: Vec<usize> = [nodes[k].below, nodes[k].above]
+                .iter()
+                .filter_map(|c| match c {
+                    Child::Node(i) if height.get(*i) == Some(&usize::MAX) => Some(*i),
+                    _ => None,
+                })
+                .collect();
+            if !pending.is_empty() {
+                stack.push(k);
+                stack.extend(pending);
+                continue;
+            }
+            let mut h = 0;
+            let mut g = Vec::new();
+            for c in [nodes[k].below, nodes[k].above] {
+                match c {
+                    Child::Leaf(l) => {
+                        g.extend(tree.leaves.get(l).map_or(&[][..], |l| &l.guards[..]));
+                    }
+                    Child::Node(i) => {
+                        h = h.max(height.get(i).copied().unwrap_or(0));
+                        g.extend(node_guards.get(i).map_or(&[][..], |v| &v[..]));
+                    }
+                }
+            }
+            g.sort_unstable();
+            g.dedup();
+            height[k] = h + 1;
+            node_guards[k] = g;
+        }
+        Ctx {
+            law,
+            rows,
+            unit: R::UNIT,
+            height,
+            node_guards,
+        }
+    }
+
+    fn height_of(&self, c: Child) -> usize {
+        match c {
+            Child::Leaf(_) => 0,
+            Child::Node(i) => self.height.get(i).copied().unwrap_or(0),
+        }
+    }
+
+    fn guards_below(&self, c: Child) -> &[FacetRef] {
+        let tree = &self.law.tree;
+        match c {
+            Child::Leaf(l) => tree.leaves.get(l).map_or(&[], |l| &l.guards[..]),
+            Child::Node(i) => self.node_guards.get(i).map_or(&[], |v| &v[..]),
+        }
+    }
+
+    /// Which side of plane `k`'s `a·x <= b` (tables rounded to `R`) the
+    /// whole box `cell` is on in the emitted arithmetic: `Some(true)`
+    /// below, `Some(false)` above, `None` when it may straddle.
+    fn side(&self, k: usize, cell: &[(f64, f64)]) -> Option<bool> {
+        let n = self.law.n_x;
+        let row = self.rows.get(k * (n + 1)..(k + 1) * (n + 1))?;
+        let (lo, hi, mag) = row[..n].iter().zip(cell).fold(
+            (0.0, 0.0, 0.0),
+            |(lo, hi, mag): (f64, f64, f64), (a, (l, u))| {
+                let (p, q) = (a * l, a * u);
+                (
+                    lo + p.min(q),
+                    hi + p.max(q),
+                    mag + a.abs() * l.abs().max(u.abs()),
+                )
+            },
+        );
+        let b = row[n];
+        let margin = ROUNDOFF_MARGIN * (n + 2) as f64 * self.unit * mag;
+        if hi + margin <= b {
+            Some(true)
+        } else if lo - margin > b {
+            Some(false)
+        } else {
+            None
+        }
+    }
+
+    /// The deepest tree node every state of the box `cell` reaches; whether
+    /// some guard below it may fail on the cell; and whether the cell is
+    /// certainly outside the feasible set (a guard fails on all of it, or
+    /// the start is a leaf without law), so its states cost nothing that
+    /// matters.
+    fn locate(&self, cell: &[(f64, f64)]) -> Option<(Child, bool, bool)> {
+        let tree = &self.law.tree;
+        let mut c = tree.root;
+        while let Child::Node(i) = c {
+            let node = tree.nodes.get(i)?;
+            match self.side(node.plane, cell) {
+                Some(true) => c = node.below,
+                Some(false) => c = node.above,
+                None => break,
+            }
+        }
+        let (mut guarded, mut outside) = (false, false);
+        for g in self.guards_below(c) {
+            match self.side(g.plane, cell) {
+                Some(below) if below != g.flip => {}
+                Some(_) => {
+                    guarded = true;
+                    outside = true;
+                }
+                None => guarded = true,
+            }
+        }
+        if let Child::Leaf(l) = c {
+            outside |= tree.leaves.get(l).is_some_and(|l| l.law.is_none());
+        }
+        Some((c, guarded, outside))
+    }
+
+    /// The tree below `c` pruned to `cell`, into `forest`.
+    fn prune_tree(&self, c: Child, cell: &[(f64, f64)], forest: &mut Forest) -> Option<Child> {
+        let Child::Node(i) = c else { return Some(c) };
+        let node = self.law.tree.nodes.get(i)?;
+        match self.side(node.plane, cell) {
+            Some(true) => self.prune_tree(node.below, cell, forest),
+            Some(false) => self.prune_tree(node.above, cell, forest),
+            None => {
+                let below = self.prune_tree(node.below, cell, forest)?;
+                let above = self.prune_tree(node.above, cell, forest)?;
+                Some(forest.node(node.plane, below, above))
+            }
+        }
+    }
+
+    /// The subtree of forest node `c` pruned to `cell`, into `forest`
+    /// itself.
+    fn prune(&self, c: Child, cell: &[(f64, f64)], forest: &mut Forest) -> Option<Child> {
+        let Child::Node(i) = c else { return Some(c) };
+        let node = *forest.nodes.get(i)?;
+        match self.side(node.plane, cell) {
+            Some(true) => self.prune(node.below, cell, forest),
+            Some(false) => self.prune(node.above, cell, forest),
+            None => {
+                let below = self.prune(node.below, cell, forest)?;
+                let above = self.prune(node.above, cell, forest)?;
+                Some(forest.node(node.plane, below, above))
+            }
+        }
+    }
+
+    /// The subtree of `from`'s node `c` pruned to `cell`, into `into`.
+    fn prune_from(
+        &self,
+        c: Child,
+        cell: &[(f64, f64)],
+        from: &Forest,
+        into: &mut Forest,
+    ) -> Option<Child> {
+        let Child::Node(i) = c else { return Some(c) };
+        let node = *from.nodes.get(i)?;
+        match self.side(node.plane, cell) {
+            Some(true) => self.prune_from(node.below, cell, from, into),
+            Some(false) => self.prune_from(node.above, cell, from, into),
+            None => {
+                let below = self.prune_from(node.below, cell, from, into)?;
+                let above = self.prune_from(node.above, cell, from, into)?;
+                Some(into.node(node.plane, below, above))
+            }
+        }
+    }
+
+    /// Whether some guard of the `leaves` may fail on `cell`, and whether
+    /// the cell is certainly outside the feasible set (a guard fails on
+    /// all of it, or every leaf is without law).
+    fn guard_flags(&self, leaves: &[usize], cell: &[(f64, f64)]) -> (bool, bool) {
+        let tree = &self.law.tree;
+        let (mut guarded, mut outside) = (false, true);
+        let mut violated = false;
+        for l in leaves {
+            let Some(leaf) = tree.leaves.get(*l) else {
+                continue;
+            };
+            outside &= leaf.law.is_none();
+            for g in &leaf.guards {
+                match self.side(g.plane, cell) {
+                    Some(below) if below != g.flip => {}
+                    Some(_) => {
+                        guarded = true;
+                        violated = true;
+                    }
+                    None => guarded = true,
+                }
+            }
+        }
+        (guarded, outside || violated)
+    }
+
+    /// Expected cost of a state in `cell`: the start's subtree height plus
+    /// one for a guarded cell (its leaf's guards, typically one or two,
+    /// cost about a test); and the weight of the cell (0 outside the
+    /// feasible set, where the answer is None and speed matters little).
+    fn cell_cost(&self, cell: &[(f64, f64)]) -> Option<(f64, f64)> {
+        let (c, _, _) = self.locate(cell)?;
+        let mut forest = Forest::default();
+        let pruned = self.prune_tree(c, cell, &mut forest)?;
+        let mut leaves = Vec::new();
+        forest.leaves(pruned, &mut leaves);
+        leaves.sort_unstable();
+        leaves.dedup();
+        let (guarded, outside) = self.guard_flags(&leaves, cell);
+        let cost = forest.height_of(pruned) as f64 + f64::from(u8::from(guarded));
+        Some((cost, if outside { 0.0 } else { 1.0 }))
+    }
+}
+
+/// The float intervals of one axis's cells.
+type Axis = Vec<(f64, f64)>;
+
+/// The cell boxes of every axis of the grid with `cells` per axis, and the
+/// scales; `None` when an axis cannot be cut that finely.
+fn axes<R: Real>(law: &ExplicitLaw, cells: &[usize]) -> Option<(Vec<f64>, Vec<Axis>)> {
+    let mut scale = Vec::with_capacity(cells.len());
+    let mut out = Vec::with_capacity(cells.len());
+    for (j, c) in cells.iter().enumerate() {
+        let (s, a) = axis_cells::<R>(*law.x_min.get(j)?, *law.x_max.get(j)?, *c)?;
+        scale.push(s);
+        out.push(a);
+    }
+    Some((scale, out))
+}
+
+/// The box of cell number `i` (axis 0 fastest) into `cell`.
+fn cell_box(i: usize, axes: &[Vec<(f64, f64)>], cell: &mut Vec<(f64, f64)>) {
+    cell.clear();
+    let mut c = i;
+    for a in axes {
+        let len = a.len().max(1);
+        cell.push(a.get(c % len).copied().unwrap_or((0.0, 0.0)));
+        c /= len;
+    }
+}
+
+/// Builds the grid with `cells` per axis, in float type `R`, and its mean
+/// weighted cost.
+fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option<(Grid, f64)> {
+    let (scale, axes) = axes::<R>(ctx.law, cells)?;
+    let tree = &ctx.law.tree;
+    let total: usize = cells.iter().product();
+    // The forest starts as the tree itself (post-order, so children come
+    // first), so a pruned subtree equal to a tree subtree costs nothing.
+    let mut forest = Forest::default();
+    let mut map = vec![None; tree.nodes.len()];
+    let mut stack: Vec<usize> = (0..tree.nodes.len()).collect();
+    while let Some(k) = stack.pop() {
+        if map[k].is_some() {
+            continue;
+        }
+        let node = tree.nodes.get(k)?;
+        let mapped = |c: Child, map: &[Option<Child>]| match c {
+            Child::Leaf(_) => Some(c),
+            Child::Node(i) => map.get(i).copied().flatten(),
+        };
+        match (mapped(node.below, &map), mapped(node.above, &map)) {
+            (Some(b), Some(a)) => map[k] = Some(forest.node(node.plane, b, a)),
+            _ => {
+                stack.push(k);
+                for c in [node.below, node.above] {
+                    if let Child::Node(i) = c {
+                        if map.get(i) == Some(&None) {
+                            stack.push(i);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let seeded = forest.nodes.len();
+    // Every cell starts at the deepest tree node it reaches; then cells
+    // switch to their pruned subtree, most tests saved first, while the
+    // new nodes fit the budget.
+    let mut start = Vec::with_capacity(total);
+    let mut guarded = Vec::with_capacity(total);
+    let mut weight = Vec::with_capacity(total);
+    let mut gains: Vec<(f64, usize)> = Vec::new();
+    let mut cell = Vec::with_capacity(cells.len());
+    let mut leaves = Vec::new();
+    for i in 0..total {
+        cell_box(i, &axes, &mut cell);
+        let (c, g, outside) = ctx.locate(&cell)?;
+        let c = match c {
+            Child::Node(k) => map.get(k).copied().flatten()?,
+            leaf => leaf,
+        };
+        let mut scratch = Forest::default();
+        let pruned = ctx.prune_from(c, &cell, &forest, &mut scratch)?;
+        leaves.clear();
+        scratch.leaves(pruned, &mut leaves);
+        leaves.sort_unstable();
+        leaves.dedup();
+        let (gp, _) = ctx.guard_flags(&leaves, &cell);
+        let cost_a = forest.height_of(c) as f64 + f64::from(u8::from(g));
+        let cost_p = scratch.height_of(pruned) as f64 + f64::from(u8::from(gp));
+        let w = if outside { 0.0 } else { 1.0 };
+        if cost_p < cost_a && w > 0.0 {
+            gains.push((cost_a - cost_p, i));
+        }
+        start.push(c);
+        guarded.push(g);
+        weight.push(w);
+    }
+    gains.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    for (_, i) in gains {
+        cell_box(i, &axes, &mut cell);
+        let before = forest.nodes.len();
+        let pruned = ctx.prune(start[i], &cell, &mut forest)?;
+        let added = forest.nodes.len() - seeded;
+        if forest.nodes.len() > budget.max_nodes
+            || added * budget.node_bytes > budget.node_bytes_left
+        {
+            forest.truncate(before);
+            continue;
+        }
+        leaves.clear();
+        forest.leaves(pruned, &mut leaves);
+        leaves.sort_unstable();
+        leaves.dedup();
+        start[i] = pruned;
+        guarded[i] = ctx.guard_flags(&leaves, &cell).0;
+    }
+    let height = start
+        .iter()
+        .map(|c| forest.height_of(*c))
+        .max()
+        .unwrap_or(0);
+    let (mut sum, mut wsum) = (0.0, 0.0);
+    for ((c, g), w) in start.iter().zip(&guarded).zip(&weight) {
+        sum += w * (forest.height_of(*c) as f64 + f64::from(u8::from(*g)));
+        wsum += w;
+    }
+    let grid = Grid {
+        cells: cells.to_vec(),
+        scale,
+        nodes: forest.nodes,
+        start,
+        guarded,
+        height,
+    };
+    Some((grid, sum / f64::max(wsum, 1.0)))
+}
+
+/// What a grid may cost.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct GridBudget {
+    /// Bytes for the grid and the nodes it adds to the tree's.
+    pub bytes: usize,
+    /// Bytes of one grid entry.
+    pub entry_bytes: usize,
+    /// Bytes of one node (its plane inline and two child codes).
+    pub node_bytes: usize,
+    /// Most nodes the index and entry types can address.
+    pub max_nodes: usize,
+    /// Bytes left for added nodes (set per candidate grid).
+    pub node_bytes_left: usize,
+}
+
+/// Cells per axis that the search tries: roughly geometric, ×1.3.
+fn axis_sizes(max: usize) -> Vec<usize> {
+    let mut out = vec![1usize];
+    while let Some(&last) = out.last() {
+        let next = (last + 1).max(last * 13 / 10);
+        if next > max.min(MAX_CELLS_PER_AXIS) {
+            break;
+        }
+        out.push(next);
+    }
+    out
+}
+
+/// Tests per call that doubling the grid must save to be worth it (the
+/// search minimises cost + this × log2(cells)): a larger table costs cache
+/// space and bytes, and past a few thousand cells the saving is small.
+const SIZE_PENALTY: f64 = 0.05;
+
+/// Rounds of the coordinate descent over the axis sizes.
+const DESCENT_PASSES: usize = 3;
+
+/// Cells sampled to rank the candidate grids before the best few are built
+/// in full.
+const COST_SAMPLES: usize = 200;
+
+/// The sampled mean cost of the grid with `cells` per axis, from an evenly
+/// spread fixed sample of its cells (every cell when there are few).
+fn sampled_cost<R: Real>(ctx: &Ctx<'_>, cells: &[usize]) -> Option<f64> {
+    let (_, axes) = axes::<R>(ctx.law, cells)?;
+    let total: usize = cells.iter().product();
+    let samples = total.min(COST_SAMPLES);
+    let (mut sum, mut weight) = (0.0, 0.0);
+    let mut cell = Vec::with_capacity(cells.len());
+    for i in 0..samples {
+        // A fixed odd stride through the cells: deterministic, spread out.
+        cell_box(i * total / samples, &axes, &mut cell);
+        let (c, w) = ctx.cell_cost(&cell)?;
+        sum += c * w;
+        weight += w;
+    }
+    Some(sum / f64::max(weight, 1.0))
+}
+
+impl ExplicitLaw {
+    /// The grid of the emitted module in float type `R`, at most
+    /// `max_cells` cells; `None` when the tree is a single leaf or no grid
+    /// lowers the expected cost.
+    pub(crate) fn grid_within<R: Real>(&self, budget: GridBudget) -> Option<Grid> {
+        if matches!(self.tree.root, Child::Leaf(_)) || budget.entry_bytes == 0 {
+            return None;
+        }
+        let ctx = Ctx::new::<R>(self);
+        let tree_cost = ctx.height_of(self.tree.root) as f64 + 1.0;
+        // The grid's share of the budget (the rest pays for pruned
+        // subtrees): the best of a few splits.
+        let mut best: Option<(f64, Grid)> = None;
+        for share in GRID_SHARES {
+            let max_cells = (budget.bytes as f64 * share) as usize / budget.entry_bytes;
+            let Some(cells) = self.grid_cells::<R>(&ctx, max_cells) else {
+                continue;
+            };
+            let total: usize = cells.iter().product();
+            let left = budget.bytes.saturating_sub(total * budget.entry_bytes);
+            let b = GridBudget {
+                node_bytes_left: left,
+                ..budget
+            };
+            let Some((grid, cost)) = build::<R>(&ctx, &cells, &b) else {
+                continue;
+            };
+            let value = cost + SIZE_PENALTY * (grid.len() as f64).log2();
+            if value < tree_cost && best.as_ref().is_none_or(|(v, _)| value < *v) {
+                best = Some((value, grid));
+            }
+        }
+        best.map(|(_, g)| g)
+    }
+
+    /// Cells per axis of the grid of at most `max_cells` cells with the
+    /// lowest sampled cost (plus the size penalty).
+    fn grid_cells<R: Real>(&self, ctx: &Ctx<'_>, max_cells: usize) -> Option<Vec<usize>> {
+        if max_cells < 2 {
+            return None;
+        }
+        let n = self.n_x;
+        let sizes = axis_sizes(max_cells);
+        let objective = |cells: &[usize]| -> Option<f64> {
+            let total: usize = cells.iter().product();
+            let c = sampled_cost::<R>(ctx, cells)?;
+            Some(c + SIZE_PENALTY * (total as f64).log2())
+        };
+        // Coordinate descent from an even split of the budget: each axis in
+        // turn takes the size that minimises the objective with the others
+        // fixed (so an axis that does not help shrinks and frees cells for
+        // the next one).
+        let even = sizes
+            .iter()
+            .copied()
+            .filter(|s| s.checked_pow(n as u32).is_some_and(|t| t <= max_cells))
+            .max()
+            .unwrap_or(1);
+        let mut cells = vec![even; n];
+        let mut value = objective(&cells).unwrap_or(f64::INFINITY);
+        for _ in 0..DESCENT_PASSES {
+            for j in 0..n {
+                let others: usize = (0..n).filter(|&k| k != j).map(|k| cells[k]).product();
+                for &s in &sizes {
+                    if s == cells[j] || s.saturating_mul(others) > max_cells || s * others < 2 {
+                        continue;
+                    }
+                    let mut next = cells.clone();
+                    next[j] = s;
+                    if let Some(v) = objective(&next) {
+                        if v < value {
+                            value = v;
+                            cells = next;
+                        }
+                    }
+                }
+            }
+        }
+        (cells.iter().product::<usize>() >= 2).then_some(cells)
+    }
+}
+
+/// Shares of the byte budget tried for the grid itself (the rest pays for
+/// the pruned subtrees' new nodes).
+const GRID_SHARES: [f64; 4] = [1.0, 0.5, 0.25, 0.1];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axis_cells_tile_the_floats_of_the_axis() {
+        for cells in [1, 2, 3, 7, 10, 33] {
+            let (s, a) =
+                axis_cells::<f32>(-1.0, f64::from(std::f32::consts::FRAC_PI_2), cells).unwrap();
+            assert_eq!(a.len(), cells);
+            let lo = -1.0_f32;
+            for (k, (l, u)) in a.iter().enumerate() {
+                let (l, u) = (*l as f32, *u as f32);
+                assert!(l <= u);
+                for v in [l, u] {
+                    let idx = (((v - lo) * s as f32) as usize).min(cells - 1);
+                    assert_eq!(idx, k, "cells {cells}, v {v}");
+                }
+                if k > 0 {
+                    let below = f32::from_key(l.to_key() - 1);
+                    let idx = (((below - lo) * s as f32) as usize).min(cells - 1);
+                    assert_eq!(idx, k - 1, "cells {cells}, below {below}");
+                }
+            }
+        }
+    }
+
+    /// The leaf that the emitted walk reaches from x's cell, in `R`.
+    fn grid_leaf<R: Real>(law: &ExplicitLaw, g: &Grid, x: &[R]) -> Option<usize> {
+        let mut c = *g.start.get(g.cell_of(&law.x_min, x)?)?;
+        let n = law.n_x;
+        for _ in 0..=g.height {
+            let Child::Node(i) = c else { break };
+            let node = g.nodes.get(i)?;
+            let a = &law.tree.plane_a[node.plane * n..(node.plane + 1) * n];
+            let b = R::from_f64(law.tree.plane_b[node.plane]);
+            c = if crate::ir::walk::dot(a, x) <= b {
+                node.below
+            } else {
+                node.above
+            };
+        }
+        match c {
+            Child::Leaf(l) => Some(l),
+            Child::Node(_) => None,
+        }
+    }
+
+    /// Every cell start, walked as the module walks it, reaches the leaf of
+    /// the root walk: at seeded points and at the first and last float of
+    /// every cell on every axis (where the cell index rounds), and an
+    /// unguarded cell's leaf has no failing guard.
+    fn check_against_root_walk<R: Real>(law: &ExplicitLaw) {
+        use rand::{Rng, SeedableRng};
+        let g = law.grid().expect("a grid");
+        let n = law.n_x;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (_, axes) = axes::<R>(law, &g.cells).unwrap();
+        let mut points: Vec<Vec<R>> = (0..20_000)
+            .map(|_| {
+                (0..n)
+                    .map(|j| R::from_f64(rng.random_range(law.x_min[j]..=law.x_max[j])))
+                    .collect()
+            })
+            .collect();
+        for (j, axis) in axes.iter().enumerate() {
+            for (l, u) in axis {
+                for v in [*l, *u] {
+                    let mut x: Vec<R> = (0..n)
+                        .map(|k| R::from_f64(rng.random_range(law.x_min[k]..=law.x_max[k])))
+                        .collect();
+                    x[j] = R::from_f64(v);
+                    points.push(x);
+                }
+            }
+        }
+        for x in &points {
+            let root = crate::ir::walk::locate(law, x);
+            assert_eq!(
+                grid_leaf(law, &g, x),
+                root,
+                "at {:?}",
+                x.iter().map(|v| v.to_f64()).collect::<Vec<_>>()
+            );
+            let cell = g.cell_of(&law.x_min, x).unwrap();
+            if !g.guarded[cell] {
+                let leaf = &law.tree.leaves[root.unwrap()];
+                for f in &leaf.guards {
+                    let a = &law.tree.plane_a[f.plane * n..(f.plane + 1) * n];
+                    let b = R::from_f64(law.tree.plane_b[f.plane]);
+                    let d = crate::ir::walk::dot(a, x);
+                    let slack = if f.flip { d - b } else { b - d };
+                    assert!(slack >= R::ZERO, "unguarded cell {cell} fails a guard");
+                }
+            }
+        }
+    }
+
+    fn shipped(name: &str) -> ExplicitLaw {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../generated/src");
+        let text = std::fs::read_to_string(format!("{dir}/{name}.law.json")).unwrap();
+        serde_json::from_str(&text).unwrap()
+    }
+
+    #[test]
+    fn grid_walk_is_the_root_walk_on_the_shipped_laws() {
+        for name in ["unicycle_paper", "coupled_masses", "double_integrator"] {
+            let mut law = shipped(name);
+            for float in [crate::ir::FloatKind::F32, crate::ir::FloatKind::F64] {
+                law.float = float;
+                match float {
+                    crate::ir::FloatKind::F32 => check_against_root_walk::<f32>(&law),
+                    crate::ir::FloatKind::F64 => check_against_root_walk::<f64>(&law),
+                }
+            }
+        }
+    }
+}
