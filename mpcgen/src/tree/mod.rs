@@ -24,15 +24,19 @@
 //!   smallest slack, with no tolerance. A cell that no piece meets is
 //!   outside `K`: a leaf without law.
 //! * **Splits**: candidates are the facet hyperplanes of the node's pieces
-//!   that leave some piece strictly on each side. Several rankings are
-//!   tried and the shallowest tree (then the smallest) is kept: TJB's
-//!   balance of pieces, the balance of labels (max labels per side, then
-//!   labels on both sides, then pieces), fewest straddled labels, the
-//!   ⌈log2⌉ depth bound, and a lookahead that, on nodes of at most 150
-//!   pieces, picks among the 6 best candidates by labels the one whose
-//!   greedy subtrees are shallowest; nodes of at most 40 pieces also get a
-//!   bounded exhaustive search (500 trial splits) for a shallower subtree.
-//!   Pieces that straddle are clipped exactly into both children.
+//!   that leave some piece strictly on each side, ranked by the balance of
+//!   labels (max labels per side, then labels on both sides, then pieces).
+//!   The greedy tree splits on the best one; then a bounded AND-OR search
+//!   (module `search`) looks for ever shallower trees, trying at each node
+//!   the few best candidates ordered by the depth of their children's
+//!   greedy subtrees, and the shallowest tree found is built. (Greedy trees
+//!   by TJB's piece balance and by other label rankings were tried as
+//!   well: none was shallower on any shipped spec.) Pieces that straddle
+//!   are clipped exactly into both children.
+//! * **Caching** (module `store`): every polytope is stored once (equal
+//!   polytopes reached by different cut orders share one id), with its side
+//!   of each plane and its clips computed at most once; rankings, greedy
+//!   depths and search bounds are remembered per piece set.
 //! * **Termination**: a hyperplane once used leaves every piece below it on
 //!   one side, so it is never chosen again on that path; a path has at most
 //!   as many nodes as hyperplanes. Overlapping pieces (a solver defect, e.g.
@@ -45,6 +49,7 @@
 mod build;
 pub mod planes;
 mod polytope;
+mod search;
 mod store;
 
 use serde::{Deserialize, Serialize};

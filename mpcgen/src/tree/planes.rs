@@ -42,6 +42,11 @@ impl PlaneTable {
         }
     }
 
+    /// Scale of the box (max |bound|, at least 1).
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
     pub fn len(&self) -> usize {
         self.b.len()
     }

@@ -23,6 +23,12 @@ use super::planes::PlaneTable;
 /// that the solver's full-dimensionality test (Chebyshev radius) accepts.
 pub const SIDE_TOL: f64 = 1e-9;
 
+/// The bounding-ball side test ([`Polytope::side`]) decides only when the
+/// ball clears the tolerance band by this much (relative to the box scale):
+/// the centre and radius carry round-off of ~1e-15, so anything it decides
+/// is what the vertex test would decide.
+const BALL_MARGIN: f64 = 1e-12;
+
 /// Normals are linearly dependent when elimination leaves a pivot below
 /// this (they are unit vectors, so this is an angle of ~1e-9 rad).
 const RANK_TOL: f64 = 1e-9;
@@ -46,6 +52,12 @@ pub(crate) struct Polytope {
     /// behind unused).
     active: Vec<u32>,
     span: Vec<(u32, u32)>,
+    /// Mean of the vertices and the largest distance from it to a vertex:
+    /// a ball that holds the polytope.
+    center: Vec<f64>,
+    radius: f64,
+    /// The sorted ids of the planes active at some vertex.
+    plane_ids: Vec<u32>,
 }
 
 impl Polytope {
@@ -55,7 +67,43 @@ impl Polytope {
             x: Vec::new(),
             active: Vec::new(),
             span: Vec::new(),
+            center: Vec::new(),
+            radius: 0.0,
+            plane_ids: Vec::new(),
         }
+    }
+
+    /// Computes the bounding ball and the plane list once the vertices are
+    /// final.
+    fn finish(mut self) -> Self {
+        let n = self.n;
+        let mut ids: Vec<u32> = (0..self.len())
+            .flat_map(|i| self.active(i).iter().copied())
+            .collect();
+        ids.sort_unstable();
+        ids.dedup();
+        self.plane_ids = ids;
+        let count = self.len().max(1) as f64;
+        let mut c = vec![0.0; n];
+        for v in self.x.chunks_exact(n) {
+            for (c, x) in c.iter_mut().zip(v) {
+                *c += x;
+            }
+        }
+        c.iter_mut().for_each(|c| *c /= count);
+        self.radius = self
+            .x
+            .chunks_exact(n)
+            .map(|v| {
+                v.iter()
+                    .zip(&c)
+                    .map(|(x, c)| (x - c) * (x - c))
+                    .sum::<f64>()
+            })
+            .fold(0.0, f64::max)
+            .sqrt();
+        self.center = c;
+        self
     }
 
     /// The box `lo <= x <= hi`; `planes` must hold its facets, `x_j <= hi_j`
@@ -80,12 +128,28 @@ impl Polytope {
             p.active.extend_from_slice(&active);
             p.span.push((start, p.active.len() as u32));
         }
-        p
+        p.finish()
     }
 
     /// Number of vertices.
     pub fn len(&self) -> usize {
         self.span.len()
+    }
+
+    /// Whether `other` has the same vertices as `self`, each within `tol`
+    /// (max-norm): then they are the same polytope.
+    pub fn same_vertices(&self, other: &Polytope, tol: f64) -> bool {
+        let close = |p: &[f64], q: &[f64]| p.iter().zip(q).all(|(a, b)| (a - b).abs() <= tol);
+        self.len() == other.len()
+            && self
+                .x
+                .chunks_exact(self.n)
+                .all(|v| other.x.chunks_exact(self.n).any(|w| close(v, w)))
+    }
+
+    /// The sorted ids of the planes active at some vertex.
+    pub fn plane_ids(&self) -> &[u32] {
+        &self.plane_ids
     }
 
     /// Coordinates of vertex `i`.
@@ -100,8 +164,21 @@ impl Polytope {
     }
 
     /// Side of hyperplane `k`: below when no vertex is above it by more than
-    /// `tol`, above likewise, else straddling.
+    /// `tol`, above likewise, else straddling. The bounding ball settles
+    /// most planes without visiting the vertices (`a` has unit norm, so the
+    /// plane value varies by at most the radius over the ball).
     pub fn side(&self, planes: &PlaneTable, k: usize, tol: f64) -> Side {
+        // The centre is the mean of the vertices, so some vertex lies at
+        // least as high as it, and some at least as low.
+        let c = planes.value(k, &self.center);
+        let margin = BALL_MARGIN * planes.scale();
+        let reach = self.radius + margin;
+        if c + reach <= tol {
+            return Side::Below;
+        }
+        if c - margin > tol && c - reach >= -tol {
+            return Side::Above;
+        }
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for v in self.x.chunks_exact(self.n) {
             let s = planes.value(k, v);
@@ -154,16 +231,33 @@ impl Polytope {
         }
         let k32 = k as u32;
         let mut out = [Polytope::empty(n), Polytope::empty(n)];
+        for part in &mut out {
+            // Room for every vertex and a crossing point per vertex, which
+            // holds for all but degenerate cuts.
+            let room = 2 * self.len();
+            part.x.reserve(room * n);
+            part.active.reserve(room * (n + 1));
+            part.span.reserve(room);
+        }
+        // The vertices of each half that lie on the plane: the only ones a
+        // crossing point can coincide with (the kept vertices are distinct).
+        let mut on_plane: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
         for (i, si) in s.iter().enumerate() {
             let on = si.abs() <= tol;
             for (half, part) in out.iter_mut().enumerate() {
                 let kept = if half == 0 { *si <= tol } else { *si >= -tol };
                 if want[half] && kept {
-                    part.push(self.vertex(i), self.active(i), on.then_some(k32), tol);
+                    if on {
+                        on_plane[half].push(part.len());
+                    }
+                    part.push_new(self.vertex(i), self.active(i), on.then_some(k32));
                 }
             }
         }
-        // Edges from a vertex strictly below to one strictly above.
+        // Edges from a vertex strictly below to one strictly above. With at
+        // most 128 planes on the polytope, active sets are bit masks over
+        // them and the common count is a popcount.
+        let masks = self.masks();
         let mut common: Vec<u32> = Vec::new();
         let mut scratch: Vec<f64> = Vec::new();
         let mut point = vec![0.0; n];
@@ -171,17 +265,27 @@ impl Polytope {
             if *su >= -tol {
                 continue;
             }
+            let au = self.active(i);
             for (j, sv) in s.iter().enumerate() {
                 if *sv <= tol {
                     continue;
                 }
-                let (au, av) = (self.active(i), self.active(j));
-                if count_common(au, av) + 1 < n {
+                let av = self.active(j);
+                let adjacent = match &masks {
+                    Some(m) => at_least_bits(m[i] & m[j], n - 1),
+                    None => count_common(au, av) + 1 >= n,
+                };
+                if !adjacent {
                     continue;
                 }
                 common.clear();
                 intersect_into(au, av, &mut common);
-                if rank(planes, &common, &mut scratch) + 1 < n {
+                // Every vertex's active set has rank n (box corners do, and a
+                // crossing point adds the cut, which the edge crosses, to a
+                // rank n-1 set), so any n-1 of a simple vertex's n planes are
+                // independent: only degenerate pairs need the rank.
+                let simple = au.len() == n || av.len() == n;
+                if !simple && rank(planes, &common, &mut scratch) + 1 < n {
                     continue;
                 }
                 let t = su / (su - sv);
@@ -190,37 +294,70 @@ impl Polytope {
                 }
                 for (half, part) in out.iter_mut().enumerate() {
                     if want[half] {
-                        part.push(&point, &common, Some(k32), tol);
+                        part.push_on_plane(&point, &common, k32, &mut on_plane[half], tol);
                     }
                 }
             }
         }
         let [below, above] = out;
-        let keep = |p: Polytope, w: bool| (w && p.len() > n).then_some(p);
+        let keep = |p: Polytope, w: bool| (w && p.len() > n).then(|| p.finish());
         [keep(below, want[0]), keep(above, want[1])]
     }
 
-    /// Adds the vertex `x` with active set `active` (plus `extra`), merging
-    /// it with an existing vertex within `tol` (a degenerate vertex reached
-    /// from several edges).
-    fn push(&mut self, x: &[f64], active: &[u32], extra: Option<u32>, tol: f64) {
-        let n = self.n;
-        let found = self
-            .x
-            .chunks_exact(n)
-            .position(|w| w.iter().zip(x).all(|(p, q)| (p - q).abs() <= tol));
+    /// Each vertex's active set as a mask over the polytope's planes, when
+    /// there are at most 128 of them.
+    fn masks(&self) -> Option<Vec<u128>> {
+        let planes = &self.plane_ids;
+        if planes.len() > 128 {
+            return None;
+        }
+        let masks = (0..self.len())
+            .map(|i| {
+                self.active(i).iter().fold(0u128, |m, k| {
+                    let bit = planes.binary_search(k).unwrap_or_default();
+                    m | (1u128 << bit)
+                })
+            })
+            .collect();
+        Some(masks)
+    }
+
+    /// Adds a vertex known to be distinct from the others.
+    fn push_new(&mut self, x: &[f64], active: &[u32], extra: Option<u32>) {
         let start = self.active.len();
+        self.x.extend_from_slice(x);
+        union_into(&mut self.active, start..start, active, extra);
+        self.span.push((start as u32, self.active.len() as u32));
+    }
+
+    /// Adds the crossing point `x` (active set `active` plus the cut `k`),
+    /// merging it with a vertex of `on_plane` within `tol` (a degenerate
+    /// vertex reached from several edges).
+    fn push_on_plane(
+        &mut self,
+        x: &[f64],
+        active: &[u32],
+        k: u32,
+        on_plane: &mut Vec<usize>,
+        tol: f64,
+    ) {
+        let n = self.n;
+        let found = on_plane.iter().copied().find(|&i| {
+            self.x[i * n..(i + 1) * n]
+                .iter()
+                .zip(x)
+                .all(|(p, q)| (p - q).abs() <= tol)
+        });
         match found {
             Some(i) => {
+                let start = self.active.len();
                 let (a, b) = self.span[i];
-                let old = a as usize..b as usize;
-                union_into(&mut self.active, old, active, extra);
+                union_into(&mut self.active, a as usize..b as usize, active, Some(k));
                 self.span[i] = (start as u32, self.active.len() as u32);
             }
             None => {
-                self.x.extend_from_slice(x);
-                union_into(&mut self.active, start..start, active, extra);
-                self.span.push((start as u32, self.active.len() as u32));
+                on_plane.push(self.len());
+                self.push_new(x, active, Some(k));
             }
         }
     }
@@ -246,6 +383,18 @@ fn union_into(buf: &mut Vec<u32>, old: std::ops::Range<usize>, other: &[u32], ex
             buf.insert(start + pos, e);
         }
     }
+}
+
+/// Whether `x` has at least `k` bits set (`k` is small: clearing the
+/// lowest bit `k` times beats a software popcount of 128 bits).
+fn at_least_bits(mut x: u128, k: usize) -> bool {
+    for _ in 0..k {
+        if x == 0 {
+            return false;
+        }
+        x &= x - 1;
+    }
+    true
 }
 
 /// Size of the intersection of two sorted sets.

@@ -3,11 +3,14 @@
 //! The split search asks the same questions many times: which side of plane
 //! `k` a piece lies on, and what the two halves of a straddling piece are.
 //! Every polytope made by the construction is stored once and named by a
-//! [`PolyId`]; its side with respect to each region-facet plane is computed
-//! at most once (and inherited from the polytope it was clipped from where
-//! the answer cannot change), and each clip is computed at most once.
+//! [`PolyId`], with its side with respect to each region-facet plane (a
+//! row of [`SideCode`]s, filled when asked) and each of its clips computed
+//! at most once. A half inherits its parent's row except where the parent
+//! straddles: a subset of a polytope lies on every side that the polytope
+//! lies on.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 use super::planes::PlaneTable;
 use super::polytope::{Polytope, Side};
@@ -15,27 +18,66 @@ use super::polytope::{Polytope, Side};
 /// Index of a polytope in a [`PolyStore`].
 pub(crate) type PolyId = u32;
 
-/// Side codes in [`PolyStore::sides`]; `UNKNOWN` is not yet computed.
-const UNKNOWN: u8 = 0;
-const BELOW: u8 = 1;
-const ABOVE: u8 = 2;
-const STRADDLE: u8 = 3;
+/// A side as two bits: bit 0 set when the polytope meets the closed half
+/// below the plane beyond the tolerance band's far edge, bit 1 likewise
+/// above; so below is 1, above 2, straddling 3, and a set of pieces meets a
+/// half iff the OR of their codes has that half's bit. 0 is not yet known.
+pub(crate) type SideCode = u8;
 
-fn encode(side: Side) -> u8 {
+/// The [`SideCode`] of a side not yet computed.
+const UNKNOWN: SideCode = 0;
+
+/// Code of a side (see [`SideCode`]).
+pub(crate) fn encode(side: Side) -> SideCode {
     match side {
-        Side::Below => BELOW,
-        Side::Above => ABOVE,
-        Side::Straddle => STRADDLE,
+        Side::Below => 1,
+        Side::Above => 2,
+        Side::Straddle => 3,
     }
 }
 
-fn decode(code: u8) -> Side {
+fn decode(code: SideCode) -> Side {
     match code {
-        BELOW => Side::Below,
-        ABOVE => Side::Above,
+        1 => Side::Below,
+        2 => Side::Above,
         _ => Side::Straddle,
     }
 }
+
+/// A small multiplicative hasher (the FxHash step) for the construction's
+/// maps: keys are our own integers, so no flooding defence is needed, and
+/// hashing the piece-set keys with SipHash showed in profiles.
+#[derive(Default)]
+pub(crate) struct IdHasher(u64);
+
+impl Hasher for IdHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut word = [0u8; 8];
+            word[..chunk.len()].copy_from_slice(chunk);
+            self.write_u64(u64::from_le_bytes(word));
+        }
+    }
+
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+
+    fn write_u32(&mut self, v: u32) {
+        self.write_u64(u64::from(v));
+    }
+
+    fn write_usize(&mut self, v: usize) {
+        self.write_u64(v as u64);
+    }
+
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+/// A hash map with [`IdHasher`] (deterministic; never iterated here).
+pub(crate) type IdMap<K, V> = HashMap<K, V, BuildHasherDefault<IdHasher>>;
 
 /// The polytopes of the construction and what is known about them.
 pub(crate) struct PolyStore {
@@ -47,11 +89,16 @@ pub(crate) struct PolyStore {
     tol: f64,
     polys: Vec<Polytope>,
     /// `polys × n_facet` side codes.
-    sides: Vec<u8>,
-    /// Per polytope, the sorted region-facet planes active at a vertex.
-    active: Vec<Vec<u32>>,
+    sides: Vec<SideCode>,
+    /// Per polytope, how many of its plane ids are region facets (they sort
+    /// first).
+    active: Vec<usize>,
     /// `(polytope, plane)` to its parts below and above the plane.
-    clips: HashMap<(PolyId, u32), [Option<PolyId>; 2]>,
+    clips: IdMap<(PolyId, u32), [Option<PolyId>; 2]>,
+    /// Polytopes by the sorted planes active at their vertices: a half that
+    /// equals a stored polytope (the same cuts made in another order) takes
+    /// its id, so that the piece sets of different paths coincide.
+    by_planes: IdMap<Vec<u32>, Vec<PolyId>>,
 }
 
 impl PolyStore {
@@ -65,7 +112,8 @@ impl PolyStore {
             polys: Vec::new(),
             sides: Vec::new(),
             active: Vec::new(),
-            clips: HashMap::new(),
+            clips: IdMap::default(),
+            by_planes: IdMap::default(),
         }
     }
 
@@ -74,38 +122,45 @@ impl PolyStore {
         self.tol
     }
 
-    /// Stores `poly` with nothing known about its sides.
+    /// Number of region-facet planes (the length of a side row).
+    pub fn n_facet(&self) -> usize {
+        self.n_facet
+    }
+
+    /// Stores `poly` with no side known yet.
     pub fn insert(&mut self, poly: Polytope) -> PolyId {
-        let id = self.push(poly);
         self.sides.resize(self.sides.len() + self.n_facet, UNKNOWN);
-        id
+        self.push(poly)
     }
 
     fn push(&mut self, poly: Polytope) -> PolyId {
-        let n_facet = self.n_facet as u32;
-        let mut active: Vec<u32> = (0..poly.len())
-            .flat_map(|i| poly.active(i).iter().copied())
-            .filter(|k| *k < n_facet)
-            .collect();
-        active.sort_unstable();
-        active.dedup();
-        self.active.push(active);
+        let ids = poly.plane_ids();
+        let facets = ids.partition_point(|k| (*k as usize) < self.n_facet);
+        self.active.push(facets);
         self.polys.push(poly);
         (self.polys.len() - 1) as PolyId
     }
 
     /// The region-facet planes active at some vertex of `p`, sorted.
     pub fn active(&self, p: PolyId) -> &[u32] {
-        &self.active[p as usize]
+        &self.polys[p as usize].plane_ids()[..self.active[p as usize]]
+    }
+
+    /// The side code of `p` for region-facet plane `k` (computed when
+    /// first asked).
+    #[inline]
+    pub fn code(&mut self, p: PolyId, k: usize) -> SideCode {
+        let at = p as usize * self.n_facet + k;
+        if self.sides[at] == UNKNOWN {
+            let side = self.polys[p as usize].side(&self.planes, k, self.tol);
+            self.sides[at] = encode(side);
+        }
+        self.sides[at]
     }
 
     /// Side of `p` with respect to region-facet plane `k`.
     pub fn side(&mut self, p: PolyId, k: usize) -> Side {
-        let at = p as usize * self.n_facet + k;
-        if self.sides[at] == UNKNOWN {
-            self.sides[at] = encode(self.polys[p as usize].side(&self.planes, k, self.tol));
-        }
-        decode(self.sides[at])
+        decode(self.code(p, k))
     }
 
     /// The parts of `p` below and above region-facet plane `k` (`None` when
@@ -116,19 +171,31 @@ impl PolyStore {
         }
         let halves = self.polys[p as usize].split(&self.planes, k, self.tol);
         let mut parts = [None, None];
-        for ((slot, half), code) in parts.iter_mut().zip(halves).zip([BELOW, ABOVE]) {
+        for ((slot, half), code) in parts.iter_mut().zip(halves).zip([1, 2]) {
             let Some(poly) = half else { continue };
-            let id = self.push(poly);
-            // A part is a subset of `p`: where `p` lies on one side, so does
-            // the part (its vertices are convex combinations of p's).
-            let row = p as usize * self.n_facet;
-            for j in 0..self.n_facet {
-                let code = self.sides[row + j];
-                self.sides
-                    .push(if code == STRADDLE { UNKNOWN } else { code });
+            let bucket = self.by_planes.entry(poly.plane_ids().to_vec()).or_default();
+            let same = bucket
+                .iter()
+                .copied()
+                .find(|&q| self.polys[q as usize].same_vertices(&poly, self.tol));
+            if let Some(q) = same {
+                *slot = Some(q);
+                continue;
             }
-            self.sides[id as usize * self.n_facet + k] = code;
-            *slot = Some(id);
+            bucket.push(self.polys.len() as PolyId);
+            let parent = p as usize * self.n_facet;
+            for j in 0..self.n_facet {
+                let inherited = self.sides[parent + j];
+                let side = if j == k {
+                    code
+                } else if inherited == 3 {
+                    UNKNOWN
+                } else {
+                    inherited
+                };
+                self.sides.push(side);
+            }
+            *slot = Some(self.push(poly));
         }
         self.clips.insert((p, k as u32), parts);
         parts

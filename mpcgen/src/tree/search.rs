@@ -1,0 +1,327 @@
+//! The choice of split planes: a greedy ranking, the depth of the greedy
+//! subtree it builds, and a bounded search for a shallower tree.
+//!
+//! Everything here is a function of a set of pieces (regions clipped to a
+//! cell), so answers are remembered per set, named by its sorted polytope
+//! ids (a polytope belongs to one region, and the store gives equal
+//! polytopes one id, so the sets that different split orders reach
+//! coincide).
+//!
+//! * **Ranking** (`Labels`): a candidate is a region-facet plane active at
+//!   some vertex of the pieces that puts some piece strictly on each side;
+//!   candidates are ranked by (max labels per side, labels on both sides,
+//!   max pieces per side, plane id), lower first.
+//! * **Greedy**: split on the best-ranked candidate; its subtree's depth is
+//!   the set's *estimate*.
+//! * **Deep search** ([`Search::solve`]): an AND-OR search for a tree of
+//!   depth at most `d`. At a node it splits on the [`DEEP_SCAN`] best
+//!   candidates (those whose sides can still hold their labels in a
+//!   subtree of depth `d - 1`); a candidate whose two greedy subtrees fit
+//!   ends the search there, else the `width` most promising (by the
+//!   children's estimates) are searched recursively, the harder child
+//!   first. Proven bounds (`⌈log2 labels⌉` below, the best tree found
+//!   above) and width-limited failures are remembered, and a budget of
+//!   trial splits bounds the whole search.
+
+use std::rc::Rc;
+
+use super::polytope::Side;
+use super::store::{IdMap, PolyId, PolyStore};
+use super::MAX_DEPTH;
+
+/// Candidates split and estimated per deep-search node. With width 2, 4
+/// finds coupled_masses' depth-10 tree in 22 trial splits; 8 found it
+/// only with width 3 and 30x the trials (each trial costs two greedy
+/// subtrees).
+pub(super) const DEEP_SCAN: usize = 4;
+
+/// A region clipped to a cell.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Piece {
+    /// The region's law.
+    pub label: usize,
+    /// The region (lower index wins an overlap).
+    pub region: usize,
+    /// The clipped polytope.
+    pub poly: PolyId,
+}
+
+/// A ranked candidate: the plane and the most labels on one side.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    plane: u32,
+    labels: u32,
+}
+
+/// What is known about one piece set.
+#[derive(Debug, Clone, Default)]
+struct SetInfo {
+    /// The [`DEEP_SCAN`] best candidates.
+    ranked: Option<Rc<[Candidate]>>,
+    /// Depth of the greedy subtree.
+    estimate: Option<usize>,
+    /// No tree shallower than this exists (the label count's bound).
+    lo: usize,
+    /// The shallowest tree found by the deep search and its first plane
+    /// (`None` until the search improves on the greedy tree).
+    found: Option<(usize, usize)>,
+    /// (depth, width) of a width-limited search that found no tree.
+    failed: (usize, usize),
+}
+
+/// Outcome of a bounded deep search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Found {
+    /// A tree within the depth exists (and its planes are remembered).
+    Yes,
+    /// None exists among the candidates the width allows.
+    No,
+    /// The budget ran out first.
+    Unknown,
+}
+
+/// The polytopes and what is known about piece sets.
+pub(super) struct Search {
+    /// The polytopes of all pieces.
+    pub store: PolyStore,
+    /// Number of labels (laws): labels are `0..n_labels`.
+    n_labels: usize,
+    sets: IdMap<Vec<PolyId>, SetInfo>,
+}
+
+impl Search {
+    /// An empty search over the polytopes of `store`.
+    pub fn new(store: PolyStore, n_labels: usize) -> Self {
+        Search {
+            store,
+            n_labels: n_labels.max(1),
+            sets: IdMap::default(),
+        }
+    }
+
+    /// Number of distinct labels among `pieces`.
+    pub fn distinct_labels(&self, pieces: &[Piece]) -> usize {
+        let mut seen = vec![false; self.n_labels];
+        let mut count = 0;
+        for p in pieces {
+            if !seen[p.label] {
+                seen[p.label] = true;
+                count += 1;
+            }
+        }
+        count
+    }
+
+    /// The name of a piece set: its polytope ids in piece order. Sets are
+    /// sorted by (label, region) and hold one piece per region (a cell meets
+    /// a convex region in one convex piece), so equal sets have equal keys.
+    fn key(pieces: &[Piece]) -> Vec<PolyId> {
+        pieces.iter().map(|p| p.poly).collect()
+    }
+
+    fn info(&mut self, key: &[PolyId]) -> &mut SetInfo {
+        if !self.sets.contains_key(key) {
+            self.sets.insert(key.to_vec(), SetInfo::default());
+        }
+        self.sets.get_mut(key).expect("inserted above")
+    }
+
+    /// The pieces below and above `plane`, straddlers clipped into both
+    /// (order kept, so sets stay sorted by label).
+    pub fn split(&mut self, pieces: &[Piece], plane: usize) -> (Vec<Piece>, Vec<Piece>) {
+        let mut below = Vec::new();
+        let mut above = Vec::new();
+        for p in pieces {
+            match self.store.side(p.poly, plane) {
+                Side::Below => below.push(*p),
+                Side::Above => above.push(*p),
+                Side::Straddle => {
+                    let [b, a] = self.store.clip(p.poly, plane);
+                    if let Some(poly) = b {
+                        below.push(Piece { poly, ..*p });
+                    }
+                    if let Some(poly) = a {
+                        above.push(Piece { poly, ..*p });
+                    }
+                }
+            }
+        }
+        (below, above)
+    }
+
+    /// The [`DEEP_SCAN`] best candidates of `pieces` (sorted by label, as
+    /// all sets are), best first.
+    fn rank(&mut self, pieces: &[Piece]) -> Vec<Candidate> {
+        let nf = self.store.n_facet();
+        let mut candidate = vec![false; nf];
+        for p in pieces {
+            for &k in self.store.active(p.poly) {
+                candidate[k as usize] = true;
+            }
+        }
+        let planes: Vec<u32> = (0..nf as u32).filter(|&k| candidate[k as usize]).collect();
+        // Per candidate: [pieces below, pieces above, labels below, labels
+        // above], counting a piece on each half it meets. Pieces come label
+        // by label; a label meets a half when one of its pieces does (the
+        // OR of their side codes).
+        let mut counts = vec![[0u32; 4]; planes.len()];
+        let mut meets = vec![0u8; planes.len()];
+        for (i, piece) in pieces.iter().enumerate() {
+            for ((m, c), &k) in meets.iter_mut().zip(&mut counts).zip(&planes) {
+                let code = self.store.code(piece.poly, k as usize);
+                *m |= code;
+                c[0] += u32::from(code & 1);
+                c[1] += u32::from(code >> 1);
+            }
+            if pieces.get(i + 1).is_none_or(|q| q.label != piece.label) {
+                for (m, c) in meets.iter_mut().zip(&mut counts) {
+                    c[2] += u32::from(*m & 1);
+                    c[3] += u32::from(*m >> 1);
+                    *m = 0;
+                }
+            }
+        }
+        let mut scores: Vec<[u32; 4]> = counts
+            .iter()
+            .zip(&planes)
+            .filter(|(c, _)| c[0] > 0 && c[1] > 0)
+            .map(|(c, &k)| [c[2].max(c[3]), c[2] + c[3], c[0].max(c[1]), k])
+            .collect();
+        if scores.len() > DEEP_SCAN {
+            scores.select_nth_unstable(DEEP_SCAN);
+            scores.truncate(DEEP_SCAN);
+        }
+        scores.sort_unstable();
+        scores
+            .iter()
+            .map(|s| Candidate {
+                plane: s[3],
+                labels: s[0],
+            })
+            .collect()
+    }
+
+    /// The ranked candidates of `pieces` (remembered per set).
+    fn ranked(&mut self, key: &[PolyId], pieces: &[Piece]) -> Rc<[Candidate]> {
+        if let Some(r) = &self.info(key).ranked {
+            return Rc::clone(r);
+        }
+        let r: Rc<[Candidate]> = self.rank(pieces).into();
+        self.info(key).ranked = Some(Rc::clone(&r));
+        r
+    }
+
+    /// Depth of the greedy subtree of `pieces`, without storing it
+    /// (remembered per set). It terminates as the tree does: a plane once
+    /// split on is no candidate below it; [`MAX_DEPTH`] only stops a
+    /// runaway on a defective partition, as in the tree.
+    pub fn estimate(&mut self, pieces: &[Piece]) -> usize {
+        self.estimate_at(pieces, 0)
+    }
+
+    fn estimate_at(&mut self, pieces: &[Piece], depth: usize) -> usize {
+        if self.distinct_labels(pieces) <= 1 || depth >= MAX_DEPTH {
+            return 0;
+        }
+        let key = Self::key(pieces);
+        if let Some(d) = self.info(&key).estimate {
+            return d;
+        }
+        let d = match self.ranked(&key, pieces).first() {
+            None => 0,
+            Some(c) => {
+                let (below, above) = self.split(pieces, c.plane as usize);
+                let b = self.estimate_at(&below, depth + 1);
+                1 + b.max(self.estimate_at(&above, depth + 1))
+            }
+        };
+        self.info(&key).estimate = Some(d);
+        d
+    }
+
+    /// The plane to split `pieces` on: the deep search's, where it found a
+    /// tree shallower than the greedy one, else the greedy choice. `None`
+    /// when no candidate separates the pieces.
+    pub fn plane(&mut self, pieces: &[Piece]) -> Option<usize> {
+        let key = Self::key(pieces);
+        if let Some((_, plane)) = self.info(&key).found {
+            return Some(plane);
+        }
+        self.ranked(&key, pieces).first().map(|c| c.plane as usize)
+    }
+
+    /// Whether a tree of depth at most `d` exists for `pieces`, searching
+    /// `width` candidates per node (see the module doc); `budget` counts
+    /// the trial splits left.
+    pub fn solve(&mut self, pieces: &[Piece], d: usize, width: usize, budget: &mut usize) -> Found {
+        let labels = self.distinct_labels(pieces);
+        if labels <= 1 {
+            return Found::Yes;
+        }
+        let key = Self::key(pieces);
+        let hi = match self.info(&key).found {
+            Some((depth, _)) => depth,
+            None => self.estimate(pieces),
+        };
+        let info = self.info(&key);
+        info.lo = info.lo.max(ceil_log2(labels));
+        if d >= hi {
+            return Found::Yes;
+        }
+        if d < info.lo || (d <= info.failed.0 && width <= info.failed.1) {
+            return Found::No;
+        }
+        let need = 1u32 << (d - 1).min(31);
+        let mut trials = Vec::new();
+        for (rank, c) in self.ranked(&key, pieces).iter().enumerate() {
+            // Ranked by most labels per side first: the rest hold more.
+            if c.labels > need {
+                break;
+            }
+            if *budget == 0 {
+                return Found::Unknown;
+            }
+            *budget -= 1;
+            let (below, above) = self.split(pieces, c.plane as usize);
+            let (eb, ea) = (self.estimate(&below), self.estimate(&above));
+            if eb.max(ea) < d {
+                // Both greedy subtrees already fit.
+                self.info(&key).found = Some((d, c.plane as usize));
+                return Found::Yes;
+            }
+            // The harder child first: it is the likelier to fail.
+            let (first, second) = if ea > eb {
+                (above, below)
+            } else {
+                (below, above)
+            };
+            trials.push(([eb.max(ea), eb + ea, rank], c.plane as usize, first, second));
+        }
+        trials.sort_by_key(|t| t.0);
+        let mut complete = true;
+        for (_, plane, first, second) in trials.into_iter().take(width) {
+            let r1 = self.solve(&first, d - 1, width, budget);
+            if r1 == Found::No {
+                continue;
+            }
+            let r2 = self.solve(&second, d - 1, width, budget);
+            if r1 == Found::Yes && r2 == Found::Yes {
+                self.info(&key).found = Some((d, plane));
+                return Found::Yes;
+            }
+            if r1 == Found::Unknown || r2 == Found::Unknown {
+                complete = false;
+            }
+        }
+        if !complete {
+            return Found::Unknown;
+        }
+        self.info(&key).failed = (d, width);
+        Found::No
+    }
+}
+
+/// `⌈log2 v⌉`: the depth that `v` leaves need.
+pub(super) fn ceil_log2(v: usize) -> usize {
+    v.next_power_of_two().trailing_zeros() as usize
+}
