@@ -75,13 +75,18 @@ impl Polytope {
 
     /// Computes the bounding ball and the plane list once the vertices are
     /// final.
-    fn finish(mut self) -> Self {
-        let n = self.n;
+    fn finish(self) -> Self {
         let mut ids: Vec<u32> = (0..self.len())
             .flat_map(|i| self.active(i).iter().copied())
             .collect();
         ids.sort_unstable();
         ids.dedup();
+        self.finish_with(ids)
+    }
+
+    /// [`Self::finish`] with the plane list already known.
+    fn finish_with(mut self, ids: Vec<u32>) -> Self {
+        let n = self.n;
         self.plane_ids = ids;
         let count = self.len().max(1) as f64;
         let mut c = vec![0.0; n];
@@ -180,10 +185,14 @@ impl Polytope {
             return Side::Above;
         }
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        let (a, b) = (planes.normal(k), planes.b[k]);
         for v in self.x.chunks_exact(self.n) {
-            let s = planes.value(k, v);
+            let s = a.iter().zip(v).map(|(a, v)| a * v).sum::<f64>() - b;
             lo = lo.min(s);
             hi = hi.max(s);
+            if lo < -tol && hi > tol {
+                return Side::Straddle;
+            }
         }
         if hi <= tol {
             Side::Below
@@ -242,6 +251,10 @@ impl Polytope {
         // The vertices of each half that lie on the plane: the only ones a
         // crossing point can coincide with (the kept vertices are distinct).
         let mut on_plane: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
+        // With bit masks, the planes each half uses (the cut aside), so
+        // that its plane list needs no sort.
+        let masks = self.masks();
+        let mut used = [0u128; 2];
         for (i, si) in s.iter().enumerate() {
             let on = si.abs() <= tol;
             for (half, part) in out.iter_mut().enumerate() {
@@ -250,6 +263,9 @@ impl Polytope {
                     if on {
                         on_plane[half].push(part.len());
                     }
+                    if let Some(m) = &masks {
+                        used[half] |= m[i];
+                    }
                     part.push_new(self.vertex(i), self.active(i), on.then_some(k32));
                 }
             }
@@ -257,7 +273,6 @@ impl Polytope {
         // Edges from a vertex strictly below to one strictly above. With at
         // most 128 planes on the polytope, active sets are bit masks over
         // them and the common count is a popcount.
-        let masks = self.masks();
         let mut common: Vec<u32> = Vec::new();
         let mut scratch: Vec<f64> = Vec::new();
         let mut point = vec![0.0; n];
@@ -295,13 +310,35 @@ impl Polytope {
                 for (half, part) in out.iter_mut().enumerate() {
                     if want[half] {
                         part.push_on_plane(&point, &common, k32, &mut on_plane[half], tol);
+                        if let Some(m) = &masks {
+                            used[half] |= m[i] & m[j];
+                        }
                     }
                 }
             }
         }
         let [below, above] = out;
-        let keep = |p: Polytope, w: bool| (w && p.len() > n).then(|| p.finish());
-        [keep(below, want[0]), keep(above, want[1])]
+        let keep = |p: Polytope, half: usize| {
+            if !(want[half] && p.len() > n) {
+                return None;
+            }
+            // Every vertex of a half lies on the cut or keeps its parent
+            // planes, and the cut is on the half (it crosses the parent).
+            Some(match &masks {
+                Some(_) => {
+                    let mut ids: Vec<u32> = (0..self.plane_ids.len())
+                        .filter(|&b| used[half] >> b & 1 == 1)
+                        .map(|b| self.plane_ids[b])
+                        .collect();
+                    if let Err(pos) = ids.binary_search(&k32) {
+                        ids.insert(pos, k32);
+                    }
+                    p.finish_with(ids)
+                }
+                None => p.finish(),
+            })
+        };
+        [keep(below, 0), keep(above, 1)]
     }
 
     /// Each vertex's active set as a mask over the polytope's planes, when
