@@ -20,8 +20,9 @@
 //!   of a state in cell `c` starts (the deepest node that every state of
 //!   the cell reaches), shifted left by one when the law has guards, the
 //!   low bit then saying whether the leaf's guards must be tested (clear:
-//!   they hold on the whole cell). Cell `c = Σ_j k_j · stride_j`,
-//!   `k_j = min(((x_j - X_MIN_j) * GRID_SCALE_j) as usize, cells_j - 1)`.
+//!   they hold on the whole cell). Cell `c = Σ_j k_j · stride_j`, with
+//!   `k_j` the nearest integer to `(x_j - X_MIN_j) * GRID_SCALE_j` (read
+//!   off the bits of that plus `GRID_ROUND`).
 //!
 //! Tables that a module does not need are left out: a tree that is a single
 //! leaf has no node or leaf table (its law and region are constants), and
@@ -32,9 +33,8 @@
 //!
 //! The routine reads tables only with `.get()` (a miss returns `None`), the
 //! walk loop runs at most `DEPTH` times, and floats see only `+ - *`,
-//! comparisons and the saturating `as usize` cast of the cell index (after
-//! the box test, so never of a NaN), so the module has no panic path and
-//! needs nothing of `std`.
+//! comparisons and `to_bits` (the cell index, after the box test, so never
+//! of a NaN), so the module has no panic path and needs nothing of `std`.
 
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
@@ -310,6 +310,7 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
             }
 
             /// The law and leaf of a feasible x: its cell's guards all hold.
+            #[inline(always)]
             fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
                 let (l, guarded) = locate(x)?;
                 let [law, _, end] = *LEAVES.get(l)?;
@@ -329,6 +330,7 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
 
                 /// The leaf of x: the box test, then at most DEPTH
                 /// hyperplane tests from the root; the guards are tested.
+                #[inline(always)]
                 fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
                     #box_test
                     // Each step descends two levels (or stops at a leaf),
@@ -352,6 +354,10 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
                     .iter()
                     .map(|v| float(*v, kind, "grid scale"))
                     .collect::<Result<Vec<_>, _>>()?;
+                let round = match kind {
+                    FloatKind::F32 => float(12582912.0, kind, "grid rounding")?,
+                    FloatKind::F64 => float(6755399441055744.0, kind, "grid rounding")?,
+                };
                 let (start, guarded) = if plan.guard_flag {
                     (quote! { entry >> 1 }, quote! { entry & 1 != 0 })
                 } else {
@@ -360,8 +366,11 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
                 items.extend(quote! {
                     /// Grid cells per axis.
                     const GRID_CELLS: [usize; N_X] = [#(#axis_cells),*];
-                    /// Per axis, cells per unit length.
+                    /// Per axis, `(cells - 1) / (X_MAX - X_MIN)`.
                     const GRID_SCALE: [Real; N_X] = [#(#scale),*];
+                    /// 1.5 · 2^(mantissa bits): `t + GRID_ROUND` holds t
+                    /// rounded to an integer in its low bits.
+                    const GRID_ROUND: Real = #round;
                     const N_CELLS: usize = #n_cells;
                     /// Longest walk from a cell's start (hyperplane tests).
                     const GRID_HEIGHT: usize = #height;
@@ -370,10 +379,12 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
                     /// The leaf of x and whether its guards must be tested:
                     /// the box test, the grid cell of x, then at most
                     /// GRID_HEIGHT tests from the cell's start.
+                    #[inline(always)]
                     fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
                         #box_test
-                        // x is in the box, so each k is in 0..=cells (hi
-                        // may round to cells): the min keeps it in range.
+                        // Per axis t = (x - lo) * s lies in [0, cells - 1]
+                        // (x is in the box); adding GRID_ROUND rounds it to
+                        // an integer in the low bits of the sum.
                         let mut cell = 0;
                         let mut stride = 1;
                         for (((v, lo), s), c) in x
@@ -382,8 +393,9 @@ pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
                             .zip(GRID_SCALE.iter())
                             .zip(GRID_CELLS.iter())
                         {
-                            let k = ((*v - *lo) * *s) as usize;
-                            cell += k.min(*c - 1) * stride;
+                            let t = (*v - *lo) * *s + GRID_ROUND;
+                            let k = t.to_bits().wrapping_sub(GRID_ROUND.to_bits()) as usize;
+                            cell += k * stride;
                             stride *= *c;
                         }
                         let entry = *GRID.get(cell)? as usize;

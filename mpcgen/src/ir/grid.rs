@@ -138,7 +138,7 @@ impl Grid {
             let s = R::from_f64(*self.scale.get(j)?);
             let k = axis_index(*v, R::from_f64(*lo.get(j)?), s);
             let c = *self.cells.get(j)?;
-            cell += k.min(c - 1) * stride;
+            cell += k * stride;
             stride *= c;
         }
         Some(cell)
@@ -152,8 +152,13 @@ impl Grid {
 }
 
 /// `((v - lo) * s) as usize` in `R`, as the emitted code computes it.
+/// The cell of `v` on an axis as the emitted code computes it:
+/// `t = (v - lo) * s` rounded to an integer by adding `R::ROUND` (1.5 ·
+/// 2^23 for f32, 1.5 · 2^52 for f64: the sum's unit in the last place is
+/// 1, so its low bits are the rounded t), read off the bits. Monotone in v.
 fn axis_index<R: Real>(v: R, lo: R, s: R) -> usize {
-    ((v - lo) * s).to_index()
+    let k = ((v - lo) * s + R::from_f64(R::ROUND)).to_key() - R::from_f64(R::ROUND).to_key();
+    usize::try_from(k).unwrap_or(usize::MAX)
 }
 
 /// Per axis: the float interval `[L_k, U_k]` of every cell (as `f64`), with
@@ -161,8 +166,14 @@ fn axis_index<R: Real>(v: R, lo: R, s: R) -> usize {
 /// cell without a float).
 fn axis_cells<R: Real>(lo: f64, hi: f64, cells: usize) -> Option<(f64, Vec<(f64, f64)>)> {
     let (lo_r, hi_r) = (R::from_f64(lo), R::from_f64(hi));
-    let s = R::from_f64(cells as f64 / (hi_r.to_f64() - lo_r.to_f64()));
-    let index = |v: R| axis_index(v, lo_r, s).min(cells - 1);
+    // t runs over [0, cells - 1]: rounding makes the end cells half wide.
+    let s = R::from_f64((cells - 1) as f64 / (hi_r.to_f64() - lo_r.to_f64()));
+    let index = |v: R| axis_index(v, lo_r, s);
+    // The emitted code does not clamp: the box's ends must land in the end
+    // cells (they do unless the axis is a few floats wide).
+    if index(lo_r) != 0 || index(hi_r) != cells - 1 {
+        return None;
+    }
     // First float of [lo, hi] whose index is at least k (bisection over
     // the ordered float keys; the index is monotone in v).
     let first = |k: usize| -> R {
@@ -736,14 +747,17 @@ mod tests {
             for (k, (l, u)) in a.iter().enumerate() {
                 let (l, u) = (*l as f32, *u as f32);
                 assert!(l <= u);
+                // The emitted arithmetic, written out.
+                let index = |v: f32| {
+                    let t = (v - lo) * s as f32 + 12582912.0;
+                    t.to_bits().wrapping_sub(12582912.0_f32.to_bits()) as usize
+                };
                 for v in [l, u] {
-                    let idx = (((v - lo) * s as f32) as usize).min(cells - 1);
-                    assert_eq!(idx, k, "cells {cells}, v {v}");
+                    assert_eq!(index(v), k, "cells {cells}, v {v}");
                 }
                 if k > 0 {
                     let below = f32::from_key(l.to_key() - 1);
-                    let idx = (((below - lo) * s as f32) as usize).min(cells - 1);
-                    assert_eq!(idx, k - 1, "cells {cells}, below {below}");
+                    assert_eq!(index(below), k - 1, "cells {cells}, below {below}");
                 }
             }
         }

@@ -22,6 +22,9 @@ pub(crate) trait Real:
     const MAX: Self;
     /// Unit round-off `ε`.
     const UNIT: f64;
+    /// `1.5 · 2^(mantissa bits)`: adding it rounds a small non-negative
+    /// value to an integer held in the low bits.
+    const ROUND: f64;
     fn from_f64(v: f64) -> Self;
     fn to_f64(self) -> f64;
     /// A key that orders the floats as their values (`-0.0` just below
@@ -29,14 +32,13 @@ pub(crate) trait Real:
     fn to_key(self) -> i64;
     /// The float of a key.
     fn from_key(k: i64) -> Self;
-    /// `self as usize` (truncating, saturating, NaN to 0).
-    fn to_index(self) -> usize;
 }
 
 impl Real for f32 {
     const ZERO: Self = 0.0;
     const MAX: Self = f32::MAX;
     const UNIT: f64 = f32::EPSILON as f64 / 2.0;
+    const ROUND: f64 = 12582912.0;
     fn from_f64(v: f64) -> Self {
         v as f32
     }
@@ -51,15 +53,13 @@ impl Real for f32 {
         let k = k.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32;
         f32::from_bits((if k < 0 { k ^ i32::MAX } else { k }) as u32)
     }
-    fn to_index(self) -> usize {
-        self as usize
-    }
 }
 
 impl Real for f64 {
     const ZERO: Self = 0.0;
     const MAX: Self = f64::MAX;
     const UNIT: f64 = f64::EPSILON / 2.0;
+    const ROUND: f64 = 6755399441055744.0;
     fn from_f64(v: f64) -> Self {
         v
     }
@@ -76,9 +76,6 @@ impl Real for f64 {
     }
     fn from_key(k: i64) -> Self {
         f64::from_bits((if k < 0 { k ^ i64::MAX } else { k }) as u64)
-    }
-    fn to_index(self) -> usize {
-        self as usize
     }
 }
 

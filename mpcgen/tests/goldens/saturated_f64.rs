@@ -106,6 +106,7 @@ fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
     child.checked_sub(N_NODES)
 }
 /// The law and leaf of a feasible x: its cell's guards all hold.
+#[inline(always)]
 fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
     let (l, guarded) = locate(x)?;
     let [law, _, end] = *LEAVES.get(l)?;
@@ -124,19 +125,23 @@ fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
 }
 /// Grid cells per axis.
 const GRID_CELLS: [usize; N_X] = [9, 7];
-/// Per axis, cells per unit length.
-const GRID_SCALE: [Real; N_X] = [4.5, 3.5];
+/// Per axis, `(cells - 1) / (X_MAX - X_MIN)`.
+const GRID_SCALE: [Real; N_X] = [4.0, 3.0];
+/// 1.5 · 2^(mantissa bits): `t + GRID_ROUND` holds t
+/// rounded to an integer in its low bits.
+const GRID_ROUND: Real = 6755399441055744.0;
 const N_CELLS: usize = 63;
 /// Longest walk from a cell's start (hyperplane tests).
 const GRID_HEIGHT: usize = 1;
 static GRID: [u8; N_CELLS] = [
-    8, 8, 8, 8, 8, 0, 0, 6, 7, 8, 8, 8, 8, 0, 0, 6, 6, 5, 8, 8, 0, 0, 0, 6, 6, 4, 5, 8,
-    0, 0, 6, 6, 6, 4, 4, 11, 0, 0, 6, 6, 4, 4, 4, 10, 11, 0, 6, 6, 4, 4, 10, 10, 10, 11,
+    8, 8, 8, 8, 8, 0, 0, 6, 7, 8, 8, 8, 8, 0, 0, 6, 6, 5, 8, 8, 8, 0, 0, 6, 6, 4, 5, 8,
+    0, 0, 0, 6, 4, 4, 4, 11, 0, 0, 6, 6, 4, 4, 10, 10, 11, 0, 6, 6, 4, 4, 10, 10, 10, 11,
     6, 6, 4, 4, 10, 10, 10, 10, 11,
 ];
 /// The leaf of x and whether its guards must be tested:
 /// the box test, the grid cell of x, then at most
 /// GRID_HEIGHT tests from the cell's start.
+#[inline(always)]
 fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
     let mut inside = true;
     for ((v, lo), hi) in x.iter().zip(X_MIN.iter()).zip(X_MAX.iter()) {
@@ -153,8 +158,9 @@ fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
         .zip(GRID_SCALE.iter())
         .zip(GRID_CELLS.iter())
     {
-        let k = ((*v - *lo) * *s) as usize;
-        cell += k.min(*c - 1) * stride;
+        let t = (*v - *lo) * *s + GRID_ROUND;
+        let k = t.to_bits().wrapping_sub(GRID_ROUND.to_bits()) as usize;
+        cell += k * stride;
         stride *= *c;
     }
     let entry = *GRID.get(cell)? as usize;
