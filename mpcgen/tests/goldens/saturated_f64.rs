@@ -82,12 +82,19 @@ static LEAVES: [[Idx; 3]; N_LEAVES] = [[0, 1, 1], [2, 2, 1], [1, 4, 2]];
 fn test(c: usize, x: &[Real; N_X]) -> Option<bool> {
     Some(dot(NODE_A.get(c)?, x) <= *NODE_B.get(c)?)
 }
-/// The child that node c sends x to (None when c is a leaf).
+/// The child that code c sends x to: its own child when c is a
+/// node, c itself when c is a leaf. Branch-free: the loads use
+/// a clamped index and the answer is selected.
 #[inline(always)]
-fn step(c: usize, x: &[Real; N_X]) -> Option<usize> {
-    let next = NODE_NEXT.get(c)?;
-    let [below, above] = [next[0] as usize, next[1] as usize];
-    Some(if test(c, x)? { below } else { above })
+fn step(c: usize, x: &[Real; N_X]) -> usize {
+    let k = if c < N_NODES { c } else { N_NODES - 1 };
+    let (Some(next), Some(a), Some(b)) = (NODE_NEXT.get(k), NODE_A.get(k), NODE_B.get(k))
+    else {
+        return c;
+    };
+    let below = dot(a, x) <= *b;
+    let n = next[usize::from(!below)] as usize;
+    if c < N_NODES { n } else { c }
 }
 /// From code `child`, at most `2 * steps` tests down to a leaf.
 /// Two levels per step: both children's tests run while the
@@ -99,8 +106,8 @@ fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
             break;
         };
         let [below, above] = [next[0] as usize, next[1] as usize];
-        let via_below = step(below, x).unwrap_or(below);
-        let via_above = step(above, x).unwrap_or(above);
+        let via_below = step(below, x);
+        let via_above = step(above, x);
         child = if test(child, x)? { via_below } else { via_above };
     }
     child.checked_sub(N_NODES)
