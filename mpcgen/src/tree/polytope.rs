@@ -505,3 +505,84 @@ fn rank(planes: &PlaneTable, ids: &[u32], scratch: &mut Vec<f64>) -> usize {
     }
     r
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The unit cube `[0, 1]^3` and its plane table (box facets 0..6).
+    fn cube() -> (PlaneTable, Polytope) {
+        let mut planes = PlaneTable::new(3, 1.0);
+        let (mut lower, mut upper) = (Vec::new(), Vec::new());
+        for j in 0..3 {
+            let mut e = vec![0.0; 3];
+            e[j] = 1.0;
+            upper.push(planes.intern(&e, 1.0).plane);
+            e[j] = -1.0;
+            lower.push(planes.intern(&e, 0.0).plane);
+        }
+        let p = Polytope::from_box(&[0.0; 3], &[1.0; 3], &lower, &upper);
+        (planes, p)
+    }
+
+    /// The side by visiting every vertex (the definition).
+    fn side_by_vertices(p: &Polytope, planes: &PlaneTable, k: usize, tol: f64) -> Side {
+        let s: Vec<f64> = (0..p.len()).map(|i| planes.value(k, p.vertex(i))).collect();
+        if s.iter().all(|v| *v <= tol) {
+            Side::Below
+        } else if s.iter().all(|v| *v >= -tol) {
+            Side::Above
+        } else {
+            Side::Straddle
+        }
+    }
+
+    #[test]
+    fn a_diagonal_cut_of_the_cube_has_the_expected_halves() {
+        // x + y + z <= 1.5 cuts the cube through six edges: each half has
+        // its four corners on that side and the six crossing points (a
+        // hexagon), with the cut active at exactly those six.
+        let (mut planes, cube) = cube();
+        let s = 3f64.sqrt();
+        let k = planes.intern(&[1.0 / s, 1.0 / s, 1.0 / s], 1.5 / s).plane;
+        let [below, above] = cube.split(&planes, k, SIDE_TOL);
+        let (below, above) = (below.expect("below"), above.expect("above"));
+        for half in [&below, &above] {
+            assert_eq!(half.len(), 10);
+            let on_cut = (0..half.len())
+                .filter(|&i| half.active(i).contains(&(k as u32)))
+                .count();
+            assert_eq!(on_cut, 6);
+            assert!(half.plane_ids().contains(&(k as u32)));
+        }
+        assert_eq!(below.side(&planes, k, SIDE_TOL), Side::Below);
+        assert_eq!(above.side(&planes, k, SIDE_TOL), Side::Above);
+        // Cutting the below half again by the same plane keeps it whole.
+        assert!(below.clip(&planes, k, true, SIDE_TOL).is_none());
+    }
+
+    #[test]
+    fn the_bounding_ball_never_changes_a_side() {
+        // Planes at every angle and offset, near and far from a clipped
+        // cube: the shortcut must agree with the vertex definition.
+        let (mut planes, cube) = cube();
+        let s = 3f64.sqrt();
+        let k = planes.intern(&[1.0 / s, 1.0 / s, 1.0 / s], 1.2 / s).plane;
+        let piece = cube
+            .clip(&planes, k, false, SIDE_TOL)
+            .expect("corner piece");
+        let mut checked = 0;
+        for i in 0..24 {
+            let (t, u) = (i as f64 * 0.37, i as f64 * 0.91);
+            let a = [t.cos() * u.sin(), t.sin() * u.sin(), u.cos()];
+            for j in 0..40 {
+                let b = -1.5 + j as f64 * 0.075;
+                let k = planes.intern(&a, b).plane;
+                let want = side_by_vertices(&piece, &planes, k, SIDE_TOL);
+                assert_eq!(piece.side(&planes, k, SIDE_TOL), want, "plane {a:?}, {b}");
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 960);
+    }
+}

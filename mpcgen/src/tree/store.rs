@@ -201,3 +201,41 @@ impl PolyStore {
         parts
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn equal_pieces_from_different_cut_orders_share_an_id() {
+        // The square [0, 2]^2 cut by x <= 1 then y <= 1, and in the other
+        // order: the same unit square, one polytope.
+        let mut planes = PlaneTable::new(2, 2.0);
+        let kx = planes.intern(&[1.0, 0.0], 1.0).plane;
+        let ky = planes.intern(&[0.0, 1.0], 1.0).plane;
+        let (mut lower, mut upper) = (Vec::new(), Vec::new());
+        for j in 0..2 {
+            let mut e = vec![0.0; 2];
+            e[j] = 1.0;
+            upper.push(planes.intern(&e, 2.0).plane);
+            e[j] = -1.0;
+            lower.push(planes.intern(&e, 0.0).plane);
+        }
+        let square = Polytope::from_box(&[0.0; 2], &[2.0; 2], &lower, &upper);
+        let mut store = PolyStore::new(planes, 2, 1e-9);
+        let p = store.insert(square);
+        let parts = store.clip(p, kx);
+        let [px, _] = parts;
+        let [pxy, _] = store.clip(px.expect("x half"), ky);
+        let [py, _] = store.clip(p, ky);
+        let [pyx, _] = store.clip(py.expect("y half"), kx);
+        assert_eq!(pxy.expect("quarter"), pyx.expect("quarter"));
+        assert_ne!(px, py);
+        // The quarter lies below both cuts, as inherited and as computed.
+        let q = pxy.expect("quarter");
+        assert_eq!(store.side(q, kx), Side::Below);
+        assert_eq!(store.side(q, ky), Side::Below);
+        // A cached clip returns the same parts.
+        assert_eq!(store.clip(p, kx), parts);
+    }
+}
