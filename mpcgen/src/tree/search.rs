@@ -2,10 +2,10 @@
 //! subtree it builds, and a bounded search for a shallower tree.
 //!
 //! Everything here is a function of a set of pieces (regions clipped to a
-//! cell), so answers are remembered per set, named by its sorted polytope
-//! ids (a polytope belongs to one region, and the store gives equal
-//! polytopes one id, so the sets that different split orders reach
-//! coincide).
+//! cell), so answers are remembered per set, named by its polytope ids in
+//! (label, region) order (a set holds one piece per region, and the store
+//! gives equal polytopes one id, so the sets that different split orders
+//! reach coincide).
 //!
 //! * **Ranking** (`Labels`): a candidate is a region-facet plane active at
 //!   some vertex of the pieces that puts some piece strictly on each side;
