@@ -28,6 +28,12 @@
 //! misjudged test per walk (two hyperplanes both within `δ` of x meet near a
 //! lower-dimensional face, a set of measure `O(δ²)`), and `x` already in the
 //! emitted type (rounding a caller's `f64` state adds `L_i ε |x|`).
+//!
+//! The grid in front of the tree (`ir::grid`) changes none of this: its
+//! cell index only chooses where the walk starts, every test it skips is
+//! decided on the whole cell with a margin beyond the test's round-off, and
+//! the tests that remain are the root walk's, in the same arithmetic, so the
+//! module reaches the very leaf of the root walk (`evaluate_emitted`).
 
 use serde::{Deserialize, Serialize};
 

@@ -1,24 +1,41 @@
 //! A uniform grid over the region box in front of the search tree.
 //!
-//! Each cell stores the deepest tree node (or leaf) that every state of the
-//! cell reaches from the root, so the emitted walk starts there, and whether
-//! a state of the cell may be outside the feasible set (if not, the leaf's
-//! guards are skipped: they all hold).
+//! Each cell stores where the emitted walk of its states starts: the tree
+//! pruned to the cell (every node whose test is decided on the whole cell
+//! replaced by the child the cell goes to, a node whose two sides reach the
+//! same leaf by that leaf), or, when the bytes for new nodes run out, the
+//! deepest tree node that the whole cell reaches. Pruned subtrees are
+//! hash-consed together with the tree's own nodes, so equal ones are stored
+//! once. A cell also records whether a state in it may fail a guard of its
+//! leaf (if not, the guards are skipped: they hold on the whole cell).
+//!
+//! # Size and choice
+//!
+//! The grid and its new nodes take at most the bytes that the region table
+//! (the size bound) leaves over the tree's tables. The cells per
+//! axis are chosen by coordinate descent on the expected cost of a state
+//! (walk height plus one for a guarded cell, from a fixed sample of cells,
+//! cells outside the feasible set weighted 0) plus a small penalty per
+//! doubling of the grid; a few splits of the budget between cells and new
+//! nodes are built in full and the cheapest kept.
 //!
 //! # Exactness
 //!
-//! The emitted module finds a state's cell on axis `j` as
-//! `k_j = min(((x_j - lo_j) * s_j) as usize, cells_j - 1)` in its float type
-//! (`lo_j` and `s_j` rounded to it; the cast truncates). Both operations are
-//! monotone, so the floats of cell `k` form an interval `[L_k, U_k]`, found
-//! here by bisection over the floats with the same arithmetic
-//! ([`axis_cells`]). A node's test `a·x <= b` is decided for a cell when the
-//! whole box `[L, U]` lies on one side with a margin larger than the test's
-//! round-off ([`side`]): then every state of the cell takes that branch in
-//! the emitted arithmetic, so walking from the cell's start reaches the very
-//! leaf that walking from the root reaches, and the module's answers are
-//! those of the root walk (`ir::walk`) bit for bit. The same margin decides
-//! that a guard holds on the whole cell.
+//! The emitted module finds a state's cell on axis `j` by rounding
+//! `t_j = (x_j - lo_j) * s_j` (in its float type, `lo_j`, `s_j` rounded to
+//! it, `s_j = (cells_j - 1) / (hi_j - lo_j)`) to an integer: it adds
+//! `1.5 · 2^p` (`p` the mantissa bits) and reads the low bits of the sum.
+//! Every step is monotone, so the floats of cell `k` form an interval
+//! `[L_k, U_k]`, found here by bisection over the floats with the same
+//! arithmetic ([`axis_cells`], which also checks that the box's ends land
+//! in the end cells, so no clamp is needed). A node's test `a·x <= b` is
+//! decided for a cell when the whole box `[L, U]` lies on one side with a
+//! margin larger than the test's round-off (`Ctx::side`): then every state
+//! of the cell takes that branch in the emitted arithmetic, so the walk
+//! from the cell's start reaches the very leaf that the walk from the root
+//! reaches, and the module's answers are those of the root walk
+//! (`ir::walk`) bit for bit. The same margin decides that a guard holds on
+//! the whole cell.
 
 use std::collections::BTreeMap;
 
@@ -41,12 +58,12 @@ const MAX_CELLS_PER_AXIS: usize = 1 << 12;
 pub struct Grid {
     /// Cells per axis.
     pub cells: Vec<usize>,
-    /// Per axis, `s_j = cells_j / (hi_j - lo_j)` rounded to the emitted type.
+    /// Per axis, `s_j = (cells_j - 1) / (hi_j - lo_j)` rounded to the
+    /// emitted type.
     pub scale: Vec<f64>,
-    /// The nodes the cells' walks use: for every cell, the tree pruned to
-    /// the cell (a node whose test is decided on the whole cell replaced by
-    /// the child the cell goes to, a node whose two sides reach the same
-    /// leaf by that leaf), identical pruned subtrees stored once.
+    /// The nodes the cells' walks use: the tree's own, then the subtrees
+    /// pruned to cells that are not among them (module docs), each stored
+    /// once.
     pub nodes: Vec<Node>,
     /// Per cell (axis 0 varies fastest): where the walk starts (a node of
     /// `nodes` or a leaf of the tree).
@@ -151,7 +168,6 @@ impl Grid {
     }
 }
 
-/// `((v - lo) * s) as usize` in `R`, as the emitted code computes it.
 /// The cell of `v` on an axis as the emitted code computes it:
 /// `t = (v - lo) * s` rounded to an integer by adding `R::ROUND` (1.5 ·
 /// 2^23 for f32, 1.5 · 2^52 for f64: the sum's unit in the last place is
@@ -625,8 +641,8 @@ const SIZE_PENALTY: f64 = 0.05;
 /// Rounds of the coordinate descent over the axis sizes.
 const DESCENT_PASSES: usize = 3;
 
-/// Cells sampled to rank the candidate grids before the best few are built
-/// in full.
+/// Cells sampled to estimate a candidate grid's cost during the descent
+/// (the chosen grids are then built in full).
 const COST_SAMPLES: usize = 200;
 
 /// The sampled mean cost of the grid with `cells` per axis, from an evenly

@@ -8,6 +8,11 @@
 //! first region on ties; a leaf's guards (facets of the feasible set) pass
 //! when their slack is not negative. Running this with `R = f32` on tables rounded to
 //! `f32` reproduces the emitted `f32` module bit for bit.
+//!
+//! This walk starts at the root. An emitted module with a grid starts at
+//! its cell's pruned subtree instead and reaches the same leaf (`ir::grid`
+//! proves the skipped tests decided; the compiled-module tests compare the
+//! two), so this is the independent reference for the grid too.
 
 use std::ops::{Add, Mul, Sub};
 
