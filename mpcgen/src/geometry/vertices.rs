@@ -169,10 +169,10 @@ impl Vertices {
         }
         let mut xs = Vec::with_capacity(self.xs.len());
         let mut active = Vec::with_capacity(self.len());
-        for v in 0..self.len() {
-            if slack[v] >= -VERTEX_TOL {
+        for (v, &s) in slack.iter().enumerate() {
+            if s >= -VERTEX_TOL {
                 xs.extend_from_slice(self.vertex(v));
-                active.push(if slack[v] <= VERTEX_TOL {
+                active.push(if s <= VERTEX_TOL {
                     self.active[v] | bit
                 } else {
                     self.active[v]
