@@ -20,10 +20,12 @@ pub struct RegionInput<'a> {
     pub law: usize,
 }
 
-/// Trial splits of the deep search, over all depths tried: bounds the
-/// construction time (a trial costs up to two greedy subtrees). The
-/// shipped specs use at most ~200.
-const DEEP_BUDGET: usize = 1000;
+/// The deep search's budget, over all depths tried, as a multiple of the
+/// greedy tree's work (pieces ranked and split): the search then costs a
+/// small multiple of the greedy tree on any partition. The shipped specs
+/// use at most 7.4 (coupled_masses: 1.1 to find depth 10, 6.3 to find no
+/// depth 9); 16 leaves room for partitions that need more.
+const DEEP_EFFORT: usize = 16;
 
 /// Candidates searched per deep-search node (see [`super::search`]):
 /// width 2 finds the shallowest trees known for the shipped specs; 3 and 4
@@ -117,8 +119,9 @@ pub fn build_tree(
     // The greedy tree's depth, then ever shallower trees while the deep
     // search finds one within its budget.
     let mut search = Search::new(store, n_laws);
-    let mut depth = search.estimate(&pieces);
-    let mut budget = DEEP_BUDGET;
+    let greedy = search.greedy(&pieces);
+    let mut depth = greedy.depth;
+    let mut budget = DEEP_EFFORT * greedy.work;
     while depth > 0 {
         if search.solve(&pieces, depth - 1, DEEP_WIDTH, &mut budget) != Found::Yes {
             break;

@@ -20,8 +20,9 @@
 //!   ends the search there, else the `width` most promising (by the
 //!   children's estimates) are searched recursively, the harder child
 //!   first. Proven bounds (`⌈log2 labels⌉` below, the best tree found
-//!   above) and width-limited failures are remembered, and a budget of
-//!   trial splits bounds the whole search.
+//!   above) and width-limited failures are remembered, and a budget (a
+//!   multiple of the greedy tree's work, in pieces split) bounds the whole
+//!   search.
 
 use std::rc::Rc;
 
@@ -53,13 +54,23 @@ struct Candidate {
     labels: u32,
 }
 
+/// The greedy subtree of a piece set.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Greedy {
+    /// Its depth.
+    pub depth: usize,
+    /// Its work: the pieces ranked and split, summed over its nodes (the
+    /// unit of the deep search's budget).
+    pub work: usize,
+}
+
 /// What is known about one piece set.
 #[derive(Debug, Clone, Default)]
 struct SetInfo {
     /// The [`DEEP_SCAN`] best candidates.
     ranked: Option<Rc<[Candidate]>>,
-    /// Depth of the greedy subtree.
-    estimate: Option<usize>,
+    /// Depth of the greedy subtree and its work (see [`Greedy`]).
+    estimate: Option<Greedy>,
     /// No tree shallower than this exists (the label count's bound).
     lo: usize,
     /// The shallowest tree found by the deep search and its first plane
@@ -216,27 +227,36 @@ impl Search {
     /// split on is no candidate below it; [`MAX_DEPTH`] only stops a
     /// runaway on a defective partition, as in the tree.
     pub fn estimate(&mut self, pieces: &[Piece]) -> usize {
-        self.estimate_at(pieces, 0)
+        self.greedy(pieces).depth
     }
 
-    fn estimate_at(&mut self, pieces: &[Piece], depth: usize) -> usize {
+    /// The greedy subtree of `pieces` (see [`Self::estimate`]).
+    pub fn greedy(&mut self, pieces: &[Piece]) -> Greedy {
+        self.greedy_at(pieces, 0)
+    }
+
+    fn greedy_at(&mut self, pieces: &[Piece], depth: usize) -> Greedy {
         if self.distinct_labels(pieces) <= 1 || depth >= MAX_DEPTH {
-            return 0;
+            return Greedy::default();
         }
         let key = Self::key(pieces);
-        if let Some(d) = self.info(&key).estimate {
-            return d;
+        if let Some(g) = self.info(&key).estimate {
+            return g;
         }
-        let d = match self.ranked(&key, pieces).first() {
-            None => 0,
+        let g = match self.ranked(&key, pieces).first() {
+            None => Greedy::default(),
             Some(c) => {
                 let (below, above) = self.split(pieces, c.plane as usize);
-                let b = self.estimate_at(&below, depth + 1);
-                1 + b.max(self.estimate_at(&above, depth + 1))
+                let b = self.greedy_at(&below, depth + 1);
+                let a = self.greedy_at(&above, depth + 1);
+                Greedy {
+                    depth: 1 + b.depth.max(a.depth),
+                    work: pieces.len() + b.work + a.work,
+                }
             }
         };
-        self.info(&key).estimate = Some(d);
-        d
+        self.info(&key).estimate = Some(g);
+        g
     }
 
     /// The plane to split `pieces` on: the deep search's, where it found a
@@ -251,8 +271,9 @@ impl Search {
     }
 
     /// Whether a tree of depth at most `d` exists for `pieces`, searching
-    /// `width` candidates per node (see the module doc); `budget` counts
-    /// the trial splits left.
+    /// `width` candidates per node (see the module doc); `budget` is what
+    /// is left of the work allowed, charged the node's piece count per
+    /// trial split.
     pub fn solve(&mut self, pieces: &[Piece], d: usize, width: usize, budget: &mut usize) -> Found {
         let labels = self.distinct_labels(pieces);
         if labels <= 1 {
@@ -278,10 +299,10 @@ impl Search {
             if c.labels > need {
                 break;
             }
-            if *budget == 0 {
+            if *budget < pieces.len() {
                 return Found::Unknown;
             }
-            *budget -= 1;
+            *budget -= pieces.len();
             let (below, above) = self.split(pieces, c.plane as usize);
             let (eb, ea) = (self.estimate(&below), self.estimate(&above));
             if eb.max(ea) < d {
