@@ -88,8 +88,10 @@ pub(crate) struct PolyStore {
     /// Side tolerance (absolute, [`super::SIDE_TOL`] times the box scale).
     tol: f64,
     polys: Vec<Polytope>,
-    /// `polys × n_facet` side codes.
-    sides: Vec<SideCode>,
+    /// Side codes packed four to a byte (plane `k` in bits `2 (k % 4)` of
+    /// byte `k / 4`), `stride` bytes per polytope.
+    sides: Vec<u8>,
+    stride: usize,
     /// Per polytope, how many of its plane ids are region facets (they sort
     /// first).
     active: Vec<usize>,
@@ -108,6 +110,7 @@ impl PolyStore {
         PolyStore {
             planes,
             n_facet,
+            stride: n_facet.div_ceil(4),
             tol,
             polys: Vec::new(),
             sides: Vec::new(),
@@ -129,7 +132,7 @@ impl PolyStore {
 
     /// Stores `poly` with no side known yet.
     pub fn insert(&mut self, poly: Polytope) -> PolyId {
-        self.sides.resize(self.sides.len() + self.n_facet, UNKNOWN);
+        self.sides.resize(self.sides.len() + self.stride, UNKNOWN);
         self.push(poly)
     }
 
@@ -150,12 +153,14 @@ impl PolyStore {
     /// first asked).
     #[inline]
     pub fn code(&mut self, p: PolyId, k: usize) -> SideCode {
-        let at = p as usize * self.n_facet + k;
-        if self.sides[at] == UNKNOWN {
-            let side = self.polys[p as usize].side(&self.planes, k, self.tol);
-            self.sides[at] = encode(side);
+        let (at, shift) = (p as usize * self.stride + k / 4, 2 * (k % 4));
+        let code = self.sides[at] >> shift & 3;
+        if code != UNKNOWN {
+            return code;
         }
-        self.sides[at]
+        let code = encode(self.polys[p as usize].side(&self.planes, k, self.tol));
+        self.sides[at] |= code << shift;
+        code
     }
 
     /// Side of `p` with respect to region-facet plane `k`.
@@ -183,18 +188,16 @@ impl PolyStore {
                 continue;
             }
             bucket.push(self.polys.len() as PolyId);
-            let parent = p as usize * self.n_facet;
-            for j in 0..self.n_facet {
-                let inherited = self.sides[parent + j];
-                let side = if j == k {
-                    code
-                } else if inherited == 3 {
-                    UNKNOWN
-                } else {
-                    inherited
-                };
-                self.sides.push(side);
+            // The parent's row with its straddles (both bits set) unknown,
+            // and the cut's side.
+            let parent = p as usize * self.stride;
+            for j in parent..parent + self.stride {
+                let byte = self.sides[j];
+                let both = byte & (byte >> 1) & 0x55;
+                self.sides.push(byte & !(both | both << 1));
             }
+            let at = self.sides.len() - self.stride + k / 4;
+            self.sides[at] = self.sides[at] & !(3 << (2 * (k % 4))) | code << (2 * (k % 4));
             *slot = Some(self.push(poly));
         }
         self.clips.insert((p, k as u32), parts);
