@@ -198,9 +198,9 @@ fn solve_partition_with_progress(
     part
 }
 
-/// One summary line of a built law.
-pub fn summary(law: &ExplicitLaw) -> String {
-    let t = law.table_stats();
+/// One summary line of a built law with table sizes `t` (its
+/// [`ExplicitLaw::table_stats`]).
+pub fn summary(law: &ExplicitLaw, t: &crate::ir::TableStats) -> String {
     let regions = law.regions.len().max(1);
     format!(
         "{}: {} regions, {} unique laws, tree depth {}, {} table bytes, {:.3} s ({} LPs, {:.1} LPs/region, {} QPs)",
@@ -241,15 +241,17 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             for spec in specs {
                 let problem = pipeline::load_problem(spec)?;
                 let law = solve_with_progress(&problem, solve)?;
-                let module = crate::emit::emit_module(&law)?;
+                let plan = law.emit_plan();
+                let module = crate::emit::emit_module_with(&law, &plan)?;
                 let json = law_json(&law)?;
-                outputs.push((law, module, json));
+                let line = summary(&law, &plan.stats);
+                outputs.push((law, module, json, line));
             }
-            for (law, module, json) in outputs {
+            for (law, module, json, line) in outputs {
                 let name = &law.provenance.name;
                 write_atomic(&out_dir.join(format!("{name}.rs")), module.as_bytes())?;
                 write_atomic(&out_dir.join(format!("{name}.law.json")), json.as_bytes())?;
-                println!("{}", summary(&law));
+                println!("{line}");
             }
             Ok(0)
         }

@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use crate::emit::{emit_lib, emit_module};
+use crate::emit::{emit_lib, emit_module_with};
 use crate::error::Error;
 use crate::ir::{ExplicitLaw, TableStats};
 use crate::pipeline::{self, SolveOptions};
@@ -185,12 +185,13 @@ pub fn regen(
                 ),
             ));
         }
-        expected.insert(format!("{name}.rs"), emit_module(&law)?);
+        let plan = law.emit_plan();
+        expected.insert(format!("{name}.rs"), emit_module_with(&law, &plan)?);
         expected.insert(format!("{name}.law.json"), committed_law_json(&law)?);
         modules.push(RegenModule {
             name,
             spec,
-            stats: law.table_stats(),
+            stats: plan.stats,
         });
     }
     let names: Vec<String> = modules.iter().map(|m| m.name.clone()).collect();

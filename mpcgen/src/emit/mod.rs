@@ -14,16 +14,23 @@ use std::path::Path;
 use quote::{format_ident, quote};
 
 use crate::error::Error;
-use crate::ir::ExplicitLaw;
+use crate::ir::{EmitPlan, ExplicitLaw};
 
 /// The `mpcgen` version written into every header.
 pub const TOOL_VERSION: &str = env!("CARGO_PKG_VERSION");
 
 /// The formatted text of `NAME.rs` for `law`.
 pub fn emit_module(law: &ExplicitLaw) -> Result<String, Error> {
+    emit_module_with(law, &law.emit_plan())
+}
+
+/// As [`emit_module`], with the law's plan already computed (it chooses the
+/// grid, the costliest step of emission): callers that also report the
+/// table sizes compute it once.
+pub fn emit_module_with(law: &ExplicitLaw, plan: &EmitPlan) -> Result<String, Error> {
     law.validate()
         .map_err(|e| Error::Emit(format!("{}: {e}", law.provenance.name)))?;
-    let tokens = module::module_tokens(law)?;
+    let tokens = module::module_tokens(law, plan)?;
     let file: syn::File = syn::parse2(tokens).map_err(|e| {
         Error::Emit(format!(
             "{}: emitted tokens do not parse: {e}",

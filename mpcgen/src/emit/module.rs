@@ -41,13 +41,13 @@ use quote::{format_ident, quote};
 
 use super::literal::{float, index};
 use crate::error::Error;
-use crate::ir::{ExplicitLaw, FloatKind};
+use crate::ir::{EmitPlan, ExplicitLaw, FloatKind};
 use crate::tree::Child;
 
-/// The module's items (without the header comment).
-pub fn module_tokens(law: &ExplicitLaw) -> Result<TokenStream, Error> {
+/// The module's items (without the header comment), laid out by `plan`
+/// (the law's [`ExplicitLaw::emit_plan`]).
+pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, Error> {
     let kind = law.float;
-    let plan = law.emit_plan();
     let stats = plan.stats;
     let n = law.n_x;
     let real = match kind {

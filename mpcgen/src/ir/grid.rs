@@ -38,6 +38,7 @@
 //! the whole cell.
 
 use std::collections::BTreeMap;
+use std::collections::HashMap;
 
 use super::walk::Real;
 use super::ExplicitLaw;
@@ -676,9 +677,11 @@ impl ExplicitLaw {
         // The grid's share of the budget (the rest pays for pruned
         // subtrees): the best of a few splits.
         let mut best: Option<(f64, Grid)> = None;
+        // Sampled costs by cells per axis, shared by the shares' descents.
+        let mut memo: HashMap<Vec<usize>, Option<f64>> = HashMap::new();
         for share in GRID_SHARES {
             let max_cells = (budget.bytes as f64 * share) as usize / budget.entry_bytes;
-            let Some(cells) = self.grid_cells::<R>(&ctx, max_cells) else {
+            let Some(cells) = self.grid_cells::<R>(&ctx, max_cells, &mut memo) else {
                 continue;
             };
             let total: usize = cells.iter().product();
@@ -700,16 +703,23 @@ impl ExplicitLaw {
 
     /// Cells per axis of the grid of at most `max_cells` cells with the
     /// lowest sampled cost (plus the size penalty).
-    fn grid_cells<R: Real>(&self, ctx: &Ctx<'_>, max_cells: usize) -> Option<Vec<usize>> {
+    fn grid_cells<R: Real>(
+        &self,
+        ctx: &Ctx<'_>,
+        max_cells: usize,
+        memo: &mut HashMap<Vec<usize>, Option<f64>>,
+    ) -> Option<Vec<usize>> {
         if max_cells < 2 {
             return None;
         }
         let n = self.n_x;
         let sizes = axis_sizes(max_cells);
-        let objective = |cells: &[usize]| -> Option<f64> {
+        let mut objective = |cells: &[usize]| -> Option<f64> {
             let total: usize = cells.iter().product();
-            let c = sampled_cost::<R>(ctx, cells)?;
-            Some(c + SIZE_PENALTY * (total as f64).log2())
+            let c = *memo
+                .entry(cells.to_vec())
+                .or_insert_with(|| sampled_cost::<R>(ctx, cells));
+            Some(c? + SIZE_PENALTY * (total as f64).log2())
         };
         // Coordinate descent from an even split of the budget: each axis in
         // turn takes the size that minimises the objective with the others
@@ -724,6 +734,8 @@ impl ExplicitLaw {
         let mut cells = vec![even; n];
         let mut value = objective(&cells).unwrap_or(f64::INFINITY);
         for _ in 0..DESCENT_PASSES {
+            // A pass that changes nothing would repeat itself: stop.
+            let before = cells.clone();
             for j in 0..n {
                 let others: usize = (0..n).filter(|&k| k != j).map(|k| cells[k]).product();
                 for &s in &sizes {
@@ -739,6 +751,9 @@ impl ExplicitLaw {
                         }
                     }
                 }
+            }
+            if cells == before {
+                break;
             }
         }
         (cells.iter().product::<usize>() >= 2).then_some(cells)
