@@ -58,10 +58,10 @@ pub struct CriticalRegion {
     /// Centre of a ball inside the region (and the box): the Chebyshev
     /// ball when the LP decided full dimension, else the chord-centred
     /// point of `geometry::centred_point` (no LP).
-    pub chebyshev_center: Vec<f64>,
+    pub interior_point: Vec<f64>,
     /// Radius of that ball (> the full-dimensionality tolerance; at most
     /// the Chebyshev radius).
-    pub chebyshev_radius: f64,
+    pub inscribed_radius: f64,
 }
 
 impl CriticalRegion {

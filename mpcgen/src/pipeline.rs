@@ -165,8 +165,8 @@ pub fn dlqr_partition(problem: &Problem, lqr: &model::Lqr) -> Partition {
                     .collect(),
                 g: vec![0.0; m],
             },
-            chebyshev_center: center,
-            chebyshev_radius: radius,
+            interior_point: center,
+            inscribed_radius: radius,
         }],
         stats: SolveStats::default(),
     }

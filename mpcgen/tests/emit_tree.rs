@@ -52,8 +52,8 @@ fn voronoi(
                 active_set: vec![],
                 halfspaces,
                 law: law_table[i % laws].clone(),
-                chebyshev_center: vec![],
-                chebyshev_radius: 0.1,
+                interior_point: vec![],
+                inscribed_radius: 0.1,
             }
         })
         .collect();
@@ -185,8 +185,8 @@ fn shared_facets_are_one_hyperplane_despite_round_off() {
             f: vec![0.0, 0.0],
             g: vec![g],
         },
-        chebyshev_center: vec![],
-        chebyshev_radius: 0.5,
+        interior_point: vec![],
+        inscribed_radius: 0.5,
     };
     let p = Partition {
         n_theta: 2,
@@ -219,8 +219,8 @@ fn overlapping_regions_resolve_to_the_first_and_are_counted() {
             f: vec![0.0],
             g: vec![g],
         },
-        chebyshev_center: vec![],
-        chebyshev_radius: 0.1,
+        interior_point: vec![],
+        inscribed_radius: 0.1,
     };
     let p = Partition {
         n_theta: 1,

@@ -32,8 +32,8 @@ fn region(halfspaces: Vec<Halfspace>, g: f64) -> CriticalRegion {
             f: vec![0.0, 0.0],
             g: vec![g],
         },
-        chebyshev_center: vec![0.0; 2],
-        chebyshev_radius: 0.1,
+        interior_point: vec![0.0; 2],
+        inscribed_radius: 0.1,
     }
 }
 
@@ -160,8 +160,8 @@ fn a_law_without_facets_costs_the_box_test_and_one_law() {
                 f: vec![1.0; 6],
                 g: vec![0.0; 2],
             },
-            chebyshev_center: vec![0.0; 3],
-            chebyshev_radius: 1.0,
+            interior_point: vec![0.0; 3],
+            inscribed_radius: 1.0,
         }],
         stats: SolveStats::default(),
     };
@@ -206,8 +206,8 @@ fn one_split_and_one_guard_cost_by_hand() {
                     f: vec![2.0],
                     g: vec![0.0],
                 },
-                chebyshev_center: vec![-1.0],
-                chebyshev_radius: 1.0,
+                interior_point: vec![-1.0],
+                inscribed_radius: 1.0,
             },
             CriticalRegion {
                 active_set: vec![0],
@@ -216,8 +216,8 @@ fn one_split_and_one_guard_cost_by_hand() {
                     f: vec![0.0],
                     g: vec![1.0],
                 },
-                chebyshev_center: vec![0.5],
-                chebyshev_radius: 0.5,
+                interior_point: vec![0.5],
+                inscribed_radius: 0.5,
             },
         ],
         stats: SolveStats::default(),

@@ -41,8 +41,8 @@ fn region(halfspaces: Vec<Halfspace>, f: &[f64], g: &[f64], n: usize) -> Critica
             f: f.to_vec(),
             g: g.to_vec(),
         },
-        chebyshev_center: vec![0.0; n],
-        chebyshev_radius: 0.1,
+        interior_point: vec![0.0; n],
+        inscribed_radius: 0.1,
     }
 }
 

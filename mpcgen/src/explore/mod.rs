@@ -312,8 +312,8 @@ fn build_region(
             })
             .collect(),
         law: data.law,
-        chebyshev_center: center,
-        chebyshev_radius: radius,
+        interior_point: center,
+        inscribed_radius: radius,
     };
     Ok(Some(Built {
         region,

@@ -20,8 +20,8 @@ fn region(halfspaces: Vec<Halfspace>, f: Vec<f64>, g: Vec<f64>) -> CriticalRegio
         active_set: vec![],
         halfspaces,
         law: AffineLaw { f, g },
-        chebyshev_center: vec![],
-        chebyshev_radius: 0.1,
+        interior_point: vec![],
+        inscribed_radius: 0.1,
     }
 }
 
