@@ -37,7 +37,6 @@
 //! (`ir::walk`) bit for bit. The same margin decides that a guard holds on
 //! the whole cell.
 
-use std::collections::BTreeMap;
 use std::collections::HashMap;
 
 use super::walk::Real;
@@ -76,12 +75,20 @@ pub struct Grid {
     pub height: usize,
 }
 
+/// A child as one number (nodes even, leaves odd), for hashing.
+fn child_key(c: Child) -> usize {
+    match c {
+        Child::Node(i) => 2 * i,
+        Child::Leaf(l) => 2 * l + 1,
+    }
+}
+
 /// The pruned subtrees of a grid under construction, hash-consed.
 #[derive(Default)]
 struct Forest {
     nodes: Vec<Node>,
     height: Vec<usize>,
-    known: BTreeMap<(usize, Child, Child), usize>,
+    known: HashMap<(usize, usize, usize), usize>,
 }
 
 impl Forest {
@@ -97,7 +104,7 @@ impl Forest {
         if below == above {
             return below;
         }
-        let key = (plane, below, above);
+        let key = (plane, child_key(below), child_key(above));
         if let Some(&i) = self.known.get(&key) {
             return Child::Node(i);
         }
@@ -116,7 +123,8 @@ impl Forest {
     /// Drops the nodes from `len` on (a rejected addition).
     fn truncate(&mut self, len: usize) {
         for n in self.nodes.drain(len..) {
-            self.known.remove(&(n.plane, n.below, n.above));
+            self.known
+                .remove(&(n.plane, child_key(n.below), child_key(n.above)));
         }
         self.height.truncate(len);
     }
@@ -457,10 +465,11 @@ impl<'a> Ctx<'a> {
     /// one for a guarded cell (its leaf's guards, typically one or two,
     /// cost about a test); and the weight of the cell (0 outside the
     /// feasible set, where the answer is None and speed matters little).
-    fn cell_cost(&self, cell: &[(f64, f64)]) -> Option<(f64, f64)> {
+    /// `forest` is scratch space, reusable across cells (hash-consing
+    /// across cells changes no height or leaf set).
+    fn cell_cost(&self, cell: &[(f64, f64)], forest: &mut Forest) -> Option<(f64, f64)> {
         let (c, _, _) = self.locate(cell)?;
-        let mut forest = Forest::default();
-        let pruned = self.prune_tree(c, cell, &mut forest)?;
+        let pruned = self.prune_tree(c, cell, forest)?;
         let mut leaves = Vec::new();
         forest.leaves(pruned, &mut leaves);
         leaves.sort_unstable();
@@ -654,10 +663,11 @@ fn sampled_cost<R: Real>(ctx: &Ctx<'_>, cells: &[usize]) -> Option<f64> {
     let samples = total.min(COST_SAMPLES);
     let (mut sum, mut weight) = (0.0, 0.0);
     let mut cell = Vec::with_capacity(cells.len());
+    let mut forest = Forest::default();
     for i in 0..samples {
         // A fixed odd stride through the cells: deterministic, spread out.
         cell_box(i * total / samples, &axes, &mut cell);
-        let (c, w) = ctx.cell_cost(&cell)?;
+        let (c, w) = ctx.cell_cost(&cell, &mut forest)?;
         sum += c * w;
         weight += w;
     }
