@@ -64,7 +64,7 @@ pub use polytope::SIDE_TOL;
 pub const MAX_DEPTH: usize = 64;
 
 /// A child of a node: another node or a leaf.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Child {
     /// Index into [`SearchTree::nodes`].
