@@ -23,13 +23,14 @@ pub struct RegionInput<'a> {
 /// The deep search's budget, over all depths tried, as a multiple of the
 /// greedy tree's work (pieces ranked and split): the search then costs a
 /// small multiple of the greedy tree on any partition. The shipped specs
-/// use at most 7.4 (coupled_masses: 1.1 to find depth 10, 6.3 to find no
-/// depth 9); 16 leaves room for partitions that need more.
+/// use at most 3.4 (coupled_masses, to find no tree of depth 8); 16 leaves
+/// room for partitions that need more.
 const DEEP_EFFORT: usize = 16;
 
 /// Candidates searched per deep-search node (see [`super::search`]):
 /// width 2 finds the shallowest trees known for the shipped specs; 3 and 4
-/// find no shallower ones and cost 2-5x more.
+/// found no shallower ones and cost 2-5x more (measured with the pieces'
+/// facets as the only candidates).
 const DEEP_WIDTH: usize = 2;
 
 /// Writes the tree of the chosen splits.

@@ -23,9 +23,11 @@
 //!   pieces reach it) lets `region()` pick the region by the largest
 //!   smallest slack, with no tolerance. A cell that no piece meets is
 //!   outside `K`: a leaf without law.
-//! * **Splits**: candidates are the facet hyperplanes of the node's pieces
-//!   that leave some piece strictly on each side, ranked by the balance of
-//!   labels (max labels per side, then labels on both sides, then pieces).
+//! * **Splits**: candidates are the region-facet hyperplanes that leave
+//!   some piece strictly on each side and are a facet of one of the node's
+//!   pieces or leave fewer labels on each side than the node has, ranked by
+//!   the balance of labels (max labels per side, then labels on both sides,
+//!   then pieces).
 //!   The greedy tree splits on the best one; then a bounded AND-OR search
 //!   (module `search`) looks for ever shallower trees, trying at each node
 //!   the few best candidates ordered by the depth of their children's

@@ -7,8 +7,12 @@
 //! gives equal polytopes one id, so the sets that different split orders
 //! reach coincide).
 //!
-//! * **Ranking** (`Labels`): a candidate is a region-facet plane active at
-//!   some vertex of the pieces that puts some piece strictly on each side;
+//! * **Ranking** (`Labels`): a candidate is a region-facet plane that puts
+//!   some piece strictly on each side and is either a facet of one of the
+//!   pieces or leaves fewer labels on each side than the node has (any
+//!   plane, as in TJB, gains coupled_masses a level over facets only; the
+//!   label condition keeps planes that only nick a piece from making
+//!   paths long);
 //!   candidates are ranked by (max labels per side, labels on both sides,
 //!   max pieces per side, plane id), lower first.
 //! * **Greedy**: split on the best-ranked candidate; its subtree's depth is
@@ -30,10 +34,10 @@ use super::polytope::Side;
 use super::store::{IdMap, PolyId, PolyStore};
 use super::MAX_DEPTH;
 
-/// Candidates split and estimated per deep-search node. With width 2, 4
-/// finds coupled_masses' depth-10 tree in 22 trial splits; 8 found it
-/// only with width 3 and 30x the trials (each trial costs two greedy
-/// subtrees).
+/// Candidates split and estimated per deep-search node. With the pieces'
+/// facets as the only candidates, 4 (width 2) found coupled_masses'
+/// depth-10 tree in 22 trial splits, 8 only with width 3 and 30x the
+/// trials (each trial costs two greedy subtrees).
 pub(super) const DEEP_SCAN: usize = 4;
 
 /// A region clipped to a cell.
@@ -164,39 +168,53 @@ impl Search {
     /// all sets are), best first.
     fn rank(&mut self, pieces: &[Piece]) -> Vec<Candidate> {
         let nf = self.store.n_facet();
-        let mut candidate = vec![false; nf];
-        for p in pieces {
-            for &k in self.store.active(p.poly) {
-                candidate[k as usize] = true;
+        let stride = nf.div_ceil(4);
+        // Per plane: pieces below and above, labels below and above,
+        // counting a piece on each half it meets. Pieces come label by
+        // label; a label meets a half when one of its pieces does (the OR
+        // of their side codes, taken four planes to a byte).
+        let (mut pb, mut pa) = (vec![0u32; 4 * stride], vec![0u32; 4 * stride]);
+        let (mut lb, mut la) = (vec![0u32; 4 * stride], vec![0u32; 4 * stride]);
+        let mut meets = vec![0u8; stride];
+        let unpack = |bytes: &[u8], below: &mut [u32], above: &mut [u32]| {
+            for ((byte, b), a) in bytes
+                .iter()
+                .zip(below.chunks_exact_mut(4))
+                .zip(above.chunks_exact_mut(4))
+            {
+                for j in 0..4 {
+                    let code = byte >> (2 * j) & 3;
+                    b[j] += u32::from(code & 1);
+                    a[j] += u32::from(code >> 1);
+                }
+            }
+        };
+        for (i, piece) in pieces.iter().enumerate() {
+            let row = self.store.full_row(piece.poly);
+            for (m, byte) in meets.iter_mut().zip(row) {
+                *m |= byte;
+            }
+            unpack(row, &mut pb, &mut pa);
+            if pieces.get(i + 1).is_none_or(|q| q.label != piece.label) {
+                unpack(&meets, &mut lb, &mut la);
+                meets.fill(0);
             }
         }
-        let planes: Vec<u32> = (0..nf as u32).filter(|&k| candidate[k as usize]).collect();
-        // Per candidate: [pieces below, pieces above, labels below, labels
-        // above], counting a piece on each half it meets. Pieces come label
-        // by label; a label meets a half when one of its pieces does (the
-        // OR of their side codes).
-        let mut counts = vec![[0u32; 4]; planes.len()];
-        let mut meets = vec![0u8; planes.len()];
-        for (i, piece) in pieces.iter().enumerate() {
-            for ((m, c), &k) in meets.iter_mut().zip(&mut counts).zip(&planes) {
-                let code = self.store.code(piece.poly, k as usize);
-                *m |= code;
-                c[0] += u32::from(code & 1);
-                c[1] += u32::from(code >> 1);
-            }
-            if pieces.get(i + 1).is_none_or(|q| q.label != piece.label) {
-                for (m, c) in meets.iter_mut().zip(&mut counts) {
-                    c[2] += u32::from(*m & 1);
-                    c[3] += u32::from(*m >> 1);
-                    *m = 0;
+        // A facet of a piece is always a candidate; any other plane only
+        // when it leaves fewer labels on each side than the node has.
+        let mut facet = vec![false; nf];
+        for p in pieces {
+            for &k in self.store.plane_ids(p.poly) {
+                if let Some(f) = facet.get_mut(k as usize) {
+                    *f = true;
                 }
             }
         }
-        let mut scores: Vec<[u32; 4]> = counts
-            .iter()
-            .zip(&planes)
-            .filter(|(c, _)| c[0] > 0 && c[1] > 0)
-            .map(|(c, &k)| [c[2].max(c[3]), c[2] + c[3], c[0].max(c[1]), k])
+        let labels = self.distinct_labels(pieces) as u32;
+        let mut scores: Vec<[u32; 4]> = (0..nf)
+            .filter(|&k| pb[k] > 0 && pa[k] > 0)
+            .filter(|&k| facet[k] || lb[k].max(la[k]) < labels)
+            .map(|k| [lb[k].max(la[k]), lb[k] + la[k], pb[k].max(pa[k]), k as u32])
             .collect();
         if scores.len() > DEEP_SCAN {
             scores.select_nth_unstable(DEEP_SCAN);

@@ -92,9 +92,6 @@ pub(crate) struct PolyStore {
     /// byte `k / 4`), `stride` bytes per polytope.
     sides: Vec<u8>,
     stride: usize,
-    /// Per polytope, how many of its plane ids are region facets (they sort
-    /// first).
-    active: Vec<usize>,
     /// `(polytope, plane)` to its parts below and above the plane.
     clips: IdMap<(PolyId, u32), [Option<PolyId>; 2]>,
     /// Polytopes by the sorted planes active at their vertices: a half that
@@ -114,7 +111,6 @@ impl PolyStore {
             tol,
             polys: Vec::new(),
             sides: Vec::new(),
-            active: Vec::new(),
             clips: IdMap::default(),
             by_planes: IdMap::default(),
         }
@@ -132,21 +128,43 @@ impl PolyStore {
 
     /// Stores `poly` with no side known yet.
     pub fn insert(&mut self, poly: Polytope) -> PolyId {
-        self.sides.resize(self.sides.len() + self.stride, UNKNOWN);
+        let start = self.sides.len();
+        self.sides.resize(start + self.stride, UNKNOWN);
+        // The pad after the last plane reads as below (never unknown, and
+        // no candidate: nothing lies above it).
+        for k in self.n_facet..4 * self.stride {
+            self.sides[start + k / 4] |= 1 << (2 * (k % 4));
+        }
         self.push(poly)
     }
 
+    /// The packed side codes of `p` for every region-facet plane (see
+    /// [`PolyStore::sides`]), after computing those not known yet.
+    pub fn full_row(&mut self, p: PolyId) -> &[u8] {
+        let at = p as usize * self.stride;
+        let poly = &self.polys[p as usize];
+        for (q, byte) in self.sides[at..at + self.stride].iter_mut().enumerate() {
+            // A pair with neither bit set is unknown.
+            let mut unknown = !(*byte | *byte >> 1) & 0x55;
+            while unknown != 0 {
+                let j = unknown.trailing_zeros() as usize;
+                let side = poly.side(&self.planes, 4 * q + j / 2, self.tol);
+                *byte |= encode(side) << j;
+                unknown &= unknown - 1;
+            }
+        }
+        &self.sides[at..at + self.stride]
+    }
+
     fn push(&mut self, poly: Polytope) -> PolyId {
-        let ids = poly.plane_ids();
-        let facets = ids.partition_point(|k| (*k as usize) < self.n_facet);
-        self.active.push(facets);
         self.polys.push(poly);
         (self.polys.len() - 1) as PolyId
     }
 
-    /// The region-facet planes active at some vertex of `p`, sorted.
-    pub fn active(&self, p: PolyId) -> &[u32] {
-        &self.polys[p as usize].plane_ids()[..self.active[p as usize]]
+    /// The sorted ids of the planes (region facets and box facets) active
+    /// at some vertex of `p`.
+    pub fn plane_ids(&self, p: PolyId) -> &[u32] {
+        self.polys[p as usize].plane_ids()
     }
 
     /// The side code of `p` for region-facet plane `k` (computed when
