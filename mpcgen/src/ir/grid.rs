@@ -39,6 +39,8 @@
 
 use std::collections::HashMap;
 
+use rayon::prelude::*;
+
 use super::walk::Real;
 use super::ExplicitLaw;
 use crate::tree::{Child, FacetRef, Node};
@@ -686,9 +688,9 @@ impl ExplicitLaw {
         let tree_cost = ctx.height_of(self.tree.root) as f64 + 1.0;
         // The grid's share of the budget (the rest pays for pruned
         // subtrees): the best of a few splits.
-        let mut best: Option<(f64, Grid)> = None;
         // Sampled costs by cells per axis, shared by the shares' descents.
         let mut memo: HashMap<Vec<usize>, Option<f64>> = HashMap::new();
+        let mut plans = Vec::new();
         for share in GRID_SHARES {
             let max_cells = (budget.bytes as f64 * share) as usize / budget.entry_bytes;
             let Some(cells) = self.grid_cells::<R>(&ctx, max_cells, &mut memo) else {
@@ -700,9 +702,16 @@ impl ExplicitLaw {
                 node_bytes_left: left,
                 ..budget
             };
-            let Some((grid, cost)) = build::<R>(&ctx, &cells, &b) else {
-                continue;
-            };
+            plans.push((cells, b));
+        }
+        // The candidate grids are independent: built in parallel, chosen in
+        // share order (deterministic).
+        let built: Vec<Option<(Grid, f64)>> = plans
+            .par_iter()
+            .map(|(cells, b)| build::<R>(&ctx, cells, b))
+            .collect();
+        let mut best: Option<(f64, Grid)> = None;
+        for (grid, cost) in built.into_iter().flatten() {
             let value = cost + SIZE_PENALTY * (grid.len() as f64).log2();
             if value < tree_cost && best.as_ref().is_none_or(|(v, _)| value < *v) {
                 best = Some((value, grid));
@@ -724,12 +733,22 @@ impl ExplicitLaw {
         }
         let n = self.n_x;
         let sizes = axis_sizes(max_cells);
-        let mut objective = |cells: &[usize]| -> Option<f64> {
+        let objective = |cells: &[usize], memo: &HashMap<Vec<usize>, Option<f64>>| {
             let total: usize = cells.iter().product();
-            let c = *memo
-                .entry(cells.to_vec())
-                .or_insert_with(|| sampled_cost::<R>(ctx, cells));
-            Some(c? + SIZE_PENALTY * (total as f64).log2())
+            memo.get(cells)
+                .copied()
+                .flatten()
+                .map(|c| c + SIZE_PENALTY * (total as f64).log2())
+        };
+        // Sampled costs of the grids not yet in the memo, in parallel.
+        let fill = |grids: &[Vec<usize>], memo: &mut HashMap<Vec<usize>, Option<f64>>| {
+            let missing: Vec<&Vec<usize>> =
+                grids.iter().filter(|c| !memo.contains_key(*c)).collect();
+            let costs: Vec<Option<f64>> = missing
+                .par_iter()
+                .map(|c| sampled_cost::<R>(ctx, c))
+                .collect();
+            memo.extend(missing.into_iter().cloned().zip(costs));
         };
         // Coordinate descent from an even split of the budget: each axis in
         // turn takes the size that minimises the objective with the others
@@ -742,19 +761,29 @@ impl ExplicitLaw {
             .max()
             .unwrap_or(1);
         let mut cells = vec![even; n];
-        let mut value = objective(&cells).unwrap_or(f64::INFINITY);
+        fill(std::slice::from_ref(&cells), memo);
+        let mut value = objective(&cells, memo).unwrap_or(f64::INFINITY);
         for _ in 0..DESCENT_PASSES {
             // A pass that changes nothing would repeat itself: stop.
             let before = cells.clone();
             for j in 0..n {
                 let others: usize = (0..n).filter(|&k| k != j).map(|k| cells[k]).product();
-                for &s in &sizes {
-                    if s == cells[j] || s.saturating_mul(others) > max_cells || s * others < 2 {
-                        continue;
-                    }
-                    let mut next = cells.clone();
-                    next[j] = s;
-                    if let Some(v) = objective(&next) {
+                // Every size of axis j from the same base (the others fixed),
+                // costed in parallel, then taken in order: the first strict
+                // improvement of the running best wins, as in a sequential scan.
+                let tries: Vec<Vec<usize>> = sizes
+                    .iter()
+                    .filter(|&&s| s != cells[j] && s.saturating_mul(others) <= max_cells)
+                    .filter(|&&s| s * others >= 2)
+                    .map(|&s| {
+                        let mut next = cells.clone();
+                        next[j] = s;
+                        next
+                    })
+                    .collect();
+                fill(&tries, memo);
+                for next in tries {
+                    if let Some(v) = objective(&next, memo) {
                         if v < value {
                             value = v;
                             cells = next;
