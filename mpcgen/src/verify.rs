@@ -77,11 +77,29 @@ pub const POLISH_TOL: f64 = 1e-9;
 /// `[H Gᵀ_A; G_A 0] [z; λ] = [−q; b_A]` and keep it when feasible with
 /// `λ ≥ 0`. None when the system is singular (LICQ fails) or the check fails.
 fn polish(mp: &Mpqp, q: &[f64], b: &[f64], x: &[f64], duals: &[f64]) -> Option<Vec<f64>> {
-    let nz = mp.n_z();
     let gx = &mp.g * DVector::from_column_slice(x);
-    let active: Vec<usize> = (0..b.len())
+    let by_dual: Vec<usize> = (0..b.len())
         .filter(|&i| duals[i] > (b[i] - gx[i]).max(0.0))
         .collect();
+    // Where the interior point is too inexact for the multipliers to name
+    // the set (ill-conditioned problems), the constraints it holds tight
+    // are the second guess. Either set is accepted only if its exact KKT
+    // point passes the checks, which certify the optimum (H > 0).
+    let by_slack: Vec<usize> = (0..b.len())
+        .filter(|&i| b[i] - gx[i] <= POLISH_SLACK * b[i].abs().max(1.0))
+        .collect();
+    kkt_point(mp, q, b, &by_dual).or_else(|| kkt_point(mp, q, b, &by_slack))
+}
+
+/// A constraint is the polish's second guess of "active" when the interior
+/// point's slack is below this (relative to max(1, |b|)): above Clarabel's
+/// 1e-11 reference tolerance on active rows, far below inactive slacks.
+const POLISH_SLACK: f64 = 1e-7;
+
+/// The exact KKT point of active set `active`, if it is feasible with
+/// `λ ≥ 0` (to [`POLISH_TOL`]).
+fn kkt_point(mp: &Mpqp, q: &[f64], b: &[f64], active: &[usize]) -> Option<Vec<f64>> {
+    let nz = mp.n_z();
     let na = active.len();
     let mut k = nalgebra::DMatrix::zeros(nz + na, nz + na);
     k.view_mut((0, 0), (nz, nz)).copy_from(&mp.h);
