@@ -203,7 +203,7 @@ fn solve_partition_with_progress(
 pub fn summary(law: &ExplicitLaw, t: &crate::ir::TableStats) -> String {
     let regions = law.regions.len().max(1);
     format!(
-        "{}: {} regions, {} unique laws, tree depth {}, {} table bytes, {:.3} s ({} LPs, {:.1} LPs/region, {} QPs)",
+        "{}: {} regions, {} unique laws, tree depth {}, {} table bytes, {:.3} s ({} LPs, {:.3} LPs/region, {} QPs)",
         law.provenance.name,
         law.regions.len(),
         law.laws.len(),
