@@ -177,12 +177,9 @@ fn solve_with_progress(
     problem: &pipeline::Problem,
     args: &SolveArgs,
 ) -> Result<ExplicitLaw, Error> {
-    let opts = args.options()?;
-    let progress = Progress::new(args.quiet);
-    let report = |regions: usize, queue: usize| progress.update(regions, queue);
-    let law = pipeline::law_of(problem, &opts, Some(&report));
-    progress.finish();
-    law
+    with_progress(args, |opts, report| {
+        pipeline::law_of(problem, opts, Some(report))
+    })
 }
 
 /// The partition alone, with the progress display.
@@ -190,12 +187,22 @@ fn solve_partition_with_progress(
     problem: &pipeline::Problem,
     args: &SolveArgs,
 ) -> Result<crate::partition::Partition, Error> {
+    with_progress(args, |opts, report| {
+        pipeline::solve(problem, opts, Some(report))
+    })
+}
+
+/// Runs a solve with the options of `args` and the progress display.
+fn with_progress<T>(
+    args: &SolveArgs,
+    run: impl FnOnce(&SolveOptions, crate::explore::ProgressFn<'_>) -> Result<T, Error>,
+) -> Result<T, Error> {
     let opts = args.options()?;
     let progress = Progress::new(args.quiet);
     let report = |regions: usize, queue: usize| progress.update(regions, queue);
-    let part = pipeline::solve(problem, &opts, Some(&report));
+    let out = run(&opts, &report);
     progress.finish();
-    part
+    out
 }
 
 /// One summary line of a built law with table sizes `t` (its

@@ -228,13 +228,21 @@ pub fn verify(
             .zip(&scale)
             .map(|(b, s)| b / s)
             .fold(0.0, f64::max);
-    sample(problem, samples, seed, emitted_tolerance, false, |x| {
-        [
-            law.evaluate_scan(x),
-            law.evaluate(x),
-            law.evaluate_emitted(x),
-        ]
-    })
+    sample(
+        problem,
+        samples,
+        seed,
+        &scale,
+        emitted_tolerance,
+        false,
+        |x| {
+            [
+                law.evaluate_scan(x),
+                law.evaluate(x),
+                law.evaluate_emitted(x),
+            ]
+        },
+    )
 }
 
 /// Compares the partition alone (its regions scanned in order, first
@@ -247,7 +255,8 @@ pub fn verify_partition(
     samples: usize,
     seed: u64,
 ) -> Result<VerifyReport, SolveError> {
-    sample(problem, samples, seed, LAW_TOL_REL, true, |x| {
+    let scale = input_scale(problem);
+    sample(problem, samples, seed, &scale, LAW_TOL_REL, true, |x| {
         let region = partition.locate(x, crate::tol::POINT_IN_REGION);
         let e = Evaluation {
             feasible: region.is_some(),
@@ -259,18 +268,19 @@ pub fn verify_partition(
 }
 
 /// The seeded comparison behind [`verify`] and [`verify_partition`]:
-/// `layers(x)` evaluates the partition, tree and emitted layers at x.
+/// `layers(x)` evaluates the partition, tree and emitted layers at x;
+/// errors are scaled by `scale` ([`input_scale`]).
 fn sample(
     problem: &Problem,
     samples: usize,
     seed: u64,
+    scale: &[f64],
     emitted_tolerance: f64,
     partition_only: bool,
     mut layers: impl FnMut(&[f64]) -> [Evaluation; 3],
 ) -> Result<VerifyReport, SolveError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut online = OnlineSolver::new(&problem.mpqp);
-    let scale = input_scale(problem);
     let lo = &problem.spec.region_min;
     let hi = &problem.spec.region_max;
     let mut rep = VerifyReport {
@@ -312,10 +322,10 @@ fn sample(
             online.solve_tightened(&x, -BOUNDARY_MARGIN)?.is_some()
         };
         let [scan, tree, emitted] = evals;
-        update(&mut rep.partition, &scan, &u, near, &scale);
+        update(&mut rep.partition, &scan, &u, near, scale);
         if !partition_only {
-            update(&mut rep.tree, &tree, &u, near, &scale);
-            update(&mut rep.emitted, &emitted, &u, near, &scale);
+            update(&mut rep.tree, &tree, &u, near, scale);
+            update(&mut rep.emitted, &emitted, &u, near, scale);
         }
     }
     Ok(rep)

@@ -77,6 +77,17 @@ pub struct Grid {
     pub height: usize,
 }
 
+/// Where [`Ctx::prune`] reads the nodes it prunes.
+#[derive(Clone, Copy)]
+enum Source<'a> {
+    /// The law's search tree.
+    Tree,
+    /// Another forest.
+    Forest(&'a Forest),
+    /// The forest being written into.
+    Into,
+}
+
 /// A child as one number (nodes even, leaves odd), for hashing.
 fn child_key(c: Child) -> usize {
     match c {
@@ -385,53 +396,28 @@ impl<'a> Ctx<'a> {
         Some((c, guarded, outside))
     }
 
-    /// The tree below `c` pruned to `cell`, into `forest`.
-    fn prune_tree(&self, c: Child, cell: &[(f64, f64)], forest: &mut Forest) -> Option<Child> {
-        let Child::Node(i) = c else { return Some(c) };
-        let node = self.law.tree.nodes.get(i)?;
-        match self.side(node.plane, cell) {
-            Some(true) => self.prune_tree(node.below, cell, forest),
-            Some(false) => self.prune_tree(node.above, cell, forest),
-            None => {
-                let below = self.prune_tree(node.below, cell, forest)?;
-                let above = self.prune_tree(node.above, cell, forest)?;
-                Some(forest.node(node.plane, below, above))
-            }
-        }
-    }
-
-    /// The subtree of forest node `c` pruned to `cell`, into `forest`
-    /// itself.
-    fn prune(&self, c: Child, cell: &[(f64, f64)], forest: &mut Forest) -> Option<Child> {
-        let Child::Node(i) = c else { return Some(c) };
-        let node = *forest.nodes.get(i)?;
-        match self.side(node.plane, cell) {
-            Some(true) => self.prune(node.below, cell, forest),
-            Some(false) => self.prune(node.above, cell, forest),
-            None => {
-                let below = self.prune(node.below, cell, forest)?;
-                let above = self.prune(node.above, cell, forest)?;
-                Some(forest.node(node.plane, below, above))
-            }
-        }
-    }
-
-    /// The subtree of `from`'s node `c` pruned to `cell`, into `into`.
-    fn prune_from(
+    /// The subtree at `c` of `from` pruned to `cell`, into `into`: every
+    /// node whose test is decided on the whole cell replaced by the child
+    /// the cell goes to.
+    fn prune(
         &self,
         c: Child,
         cell: &[(f64, f64)],
-        from: &Forest,
+        from: Source<'_>,
         into: &mut Forest,
     ) -> Option<Child> {
         let Child::Node(i) = c else { return Some(c) };
-        let node = *from.nodes.get(i)?;
+        let node = match from {
+            Source::Tree => *self.law.tree.nodes.get(i)?,
+            Source::Forest(f) => *f.nodes.get(i)?,
+            Source::Into => *into.nodes.get(i)?,
+        };
         match self.side(node.plane, cell) {
-            Some(true) => self.prune_from(node.below, cell, from, into),
-            Some(false) => self.prune_from(node.above, cell, from, into),
+            Some(true) => self.prune(node.below, cell, from, into),
+            Some(false) => self.prune(node.above, cell, from, into),
             None => {
-                let below = self.prune_from(node.below, cell, from, into)?;
-                let above = self.prune_from(node.above, cell, from, into)?;
+                let below = self.prune(node.below, cell, from, into)?;
+                let above = self.prune(node.above, cell, from, into)?;
                 Some(into.node(node.plane, below, above))
             }
         }
@@ -471,7 +457,7 @@ impl<'a> Ctx<'a> {
     /// across cells changes no height or leaf set).
     fn cell_cost(&self, cell: &[(f64, f64)], forest: &mut Forest) -> Option<(f64, f64)> {
         let (c, _, _) = self.locate(cell)?;
-        let pruned = self.prune_tree(c, cell, forest)?;
+        let pruned = self.prune(c, cell, Source::Tree, forest)?;
         let mut leaves = Vec::new();
         forest.leaves(pruned, &mut leaves);
         leaves.sort_unstable();
@@ -561,7 +547,7 @@ fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option
             leaf => leaf,
         };
         let mut scratch = Forest::default();
-        let pruned = ctx.prune_from(c, &cell, &forest, &mut scratch)?;
+        let pruned = ctx.prune(c, &cell, Source::Forest(&forest), &mut scratch)?;
         leaves.clear();
         scratch.leaves(pruned, &mut leaves);
         leaves.sort_unstable();
@@ -581,7 +567,7 @@ fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option
     for (_, i) in gains {
         cell_box(i, &axes, &mut cell);
         let before = forest.nodes.len();
-        let pruned = ctx.prune(start[i], &cell, &mut forest)?;
+        let pruned = ctx.prune(start[i], &cell, Source::Into, &mut forest)?;
         let added = forest.nodes.len() - seeded;
         if forest.nodes.len() > budget.max_nodes
             || added * budget.node_bytes > budget.node_bytes_left
