@@ -154,7 +154,7 @@ struct Explorer<'a> {
     frontier: Vec<usize>,
     /// Facet rows (with labels) and witness points of each region.
     facet_rows: Vec<Vec<(Row, Vec<f64>)>>,
-    /// Regions by grid cell of their bounding box, for `locate`.
+    /// Regions by the slabs their bounding boxes meet, for `locate`.
     index: index::HullIndex,
     stats: SolveStats,
     opts: &'a ExploreOptions,
@@ -191,14 +191,16 @@ fn explore_in_pool(
     progress: Option<ProgressFn<'_>>,
 ) -> Result<Partition, SolveError> {
     let start = Instant::now();
+    let bx = Bounds {
+        lo: mp.theta_min.clone(),
+        hi: mp.theta_max.clone(),
+    };
     let mut ex = Explorer {
+        index: index::HullIndex::new(&bx),
         cx: Context {
             mp,
             ld: LeastDistance::new(mp)?,
-            bx: Bounds {
-                lo: mp.theta_min.clone(),
-                hi: mp.theta_max.clone(),
-            },
+            bx,
         },
         make_backend,
         backend: make_backend(),
@@ -206,10 +208,6 @@ fn explore_in_pool(
         seen: HashMap::new(),
         frontier: Vec::new(),
         facet_rows: Vec::new(),
-        index: index::HullIndex::new(&Bounds {
-            lo: mp.theta_min.clone(),
-            hi: mp.theta_max.clone(),
-        }),
         stats: SolveStats::default(),
         opts,
         start,

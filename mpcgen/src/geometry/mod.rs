@@ -464,10 +464,7 @@ pub fn facets(
                         redundant[i] = true;
                         break;
                     }
-                    vertices
-                        .as_ref()
-                        .map(|vs| vs.vertex(v).to_vec())
-                        .unwrap_or_default()
+                    v.to_vec()
                 }
                 _ => {
                     let cap = Row {

@@ -101,9 +101,9 @@ impl Vertices {
     }
 
     /// The vertex maximising `a·θ` and that maximum (None when empty).
-    pub fn argmax(&self, a: &[f64]) -> Option<(usize, f64)> {
+    pub fn argmax(&self, a: &[f64]) -> Option<(&[f64], f64)> {
         (0..self.len())
-            .map(|v| (v, dot(a, self.vertex(v))))
+            .map(|v| (self.vertex(v), dot(a, self.vertex(v))))
             .fold(None, |best, (v, t)| match best {
                 Some((_, bt)) if bt >= t => best,
                 _ => Some((v, t)),
