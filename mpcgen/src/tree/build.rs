@@ -69,16 +69,7 @@ pub fn build_tree(
         })
         .collect();
     let n_facet_planes = planes.len();
-    let mut lower = Vec::with_capacity(n);
-    let mut upper = Vec::with_capacity(n);
-    for j in 0..n {
-        let mut e = vec![0.0; n];
-        e[j] = 1.0;
-        upper.push(planes.intern(&e, x_max[j]).plane);
-        e[j] = -1.0;
-        lower.push(planes.intern(&e, -x_min[j]).plane);
-    }
-    let boxed = Polytope::from_box(x_min, x_max, &lower, &upper);
+    let boxed = Polytope::from_box(&mut planes, x_min, x_max);
     let mut stats = TreeStats::default();
 
     let mut store = PolyStore::new(planes, n_facet_planes, tol);

@@ -111,10 +111,18 @@ impl Polytope {
         self
     }
 
-    /// The box `lo <= x <= hi`; `planes` must hold its facets, `x_j <= hi_j`
-    /// at id `upper[j]` and `x_j >= lo_j` at id `lower[j]`.
-    pub fn from_box(lo: &[f64], hi: &[f64], lower: &[usize], upper: &[usize]) -> Self {
+    /// The box `lo <= x <= hi`, its facets `x_j <= hi_j` and `x_j >= lo_j`
+    /// interned into `planes` (in that order per axis).
+    pub fn from_box(planes: &mut PlaneTable, lo: &[f64], hi: &[f64]) -> Self {
         let n = lo.len();
+        let (mut lower, mut upper) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for j in 0..n {
+            let mut e = vec![0.0; n];
+            e[j] = 1.0;
+            upper.push(planes.intern(&e, hi[j]).plane);
+            e[j] = -1.0;
+            lower.push(planes.intern(&e, -lo[j]).plane);
+        }
         let mut p = Polytope::empty(n);
         let mut active = Vec::with_capacity(n);
         for mask in 0..(1usize << n) {
@@ -513,15 +521,7 @@ mod tests {
     /// The unit cube `[0, 1]^3` and its plane table (box facets 0..6).
     fn cube() -> (PlaneTable, Polytope) {
         let mut planes = PlaneTable::new(3, 1.0);
-        let (mut lower, mut upper) = (Vec::new(), Vec::new());
-        for j in 0..3 {
-            let mut e = vec![0.0; 3];
-            e[j] = 1.0;
-            upper.push(planes.intern(&e, 1.0).plane);
-            e[j] = -1.0;
-            lower.push(planes.intern(&e, 0.0).plane);
-        }
-        let p = Polytope::from_box(&[0.0; 3], &[1.0; 3], &lower, &upper);
+        let p = Polytope::from_box(&mut planes, &[0.0; 3], &[1.0; 3]);
         (planes, p)
     }
 

@@ -234,15 +234,7 @@ mod tests {
         let mut planes = PlaneTable::new(2, 2.0);
         let kx = planes.intern(&[1.0, 0.0], 1.0).plane;
         let ky = planes.intern(&[0.0, 1.0], 1.0).plane;
-        let (mut lower, mut upper) = (Vec::new(), Vec::new());
-        for j in 0..2 {
-            let mut e = vec![0.0; 2];
-            e[j] = 1.0;
-            upper.push(planes.intern(&e, 2.0).plane);
-            e[j] = -1.0;
-            lower.push(planes.intern(&e, 0.0).plane);
-        }
-        let square = Polytope::from_box(&[0.0; 2], &[2.0; 2], &lower, &upper);
+        let square = Polytope::from_box(&mut planes, &[0.0; 2], &[2.0; 2]);
         let mut store = PolyStore::new(planes, 2, 1e-9);
         let p = store.insert(square);
         let parts = store.clip(p, kx);
