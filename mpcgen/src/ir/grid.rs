@@ -379,17 +379,7 @@ impl<'a> Ctx<'a> {
                 None => break,
             }
         }
-        let (mut guarded, mut outside) = (false, false);
-        for g in self.guards_below(c) {
-            match self.side(g.plane, cell) {
-                Some(below) if below != g.flip => {}
-                Some(_) => {
-                    guarded = true;
-                    outside = true;
-                }
-                None => guarded = true,
-            }
-        }
+        let (guarded, mut outside) = self.guard_status(self.guards_below(c), cell);
         if let Child::Leaf(l) = c {
             outside |= tree.leaves.get(l).is_some_and(|l| l.law.is_none());
         }
@@ -435,18 +425,28 @@ impl<'a> Ctx<'a> {
                 continue;
             };
             outside &= leaf.law.is_none();
-            for g in &leaf.guards {
-                match self.side(g.plane, cell) {
-                    Some(below) if below != g.flip => {}
-                    Some(_) => {
-                        guarded = true;
-                        violated = true;
-                    }
-                    None => guarded = true,
-                }
-            }
+            let (g, v) = self.guard_status(&leaf.guards, cell);
+            guarded |= g;
+            violated |= v;
         }
         (guarded, outside || violated)
+    }
+
+    /// Whether some of `guards` may fail on `cell`, and whether one fails
+    /// on all of it.
+    fn guard_status(&self, guards: &[FacetRef], cell: &[(f64, f64)]) -> (bool, bool) {
+        let (mut may_fail, mut fails) = (false, false);
+        for g in guards {
+            match self.side(g.plane, cell) {
+                Some(below) if below != g.flip => {}
+                Some(_) => {
+                    may_fail = true;
+                    fails = true;
+                }
+                None => may_fail = true,
+            }
+        }
+        (may_fail, fails)
     }
 
     /// Expected cost of a state in `cell`: the start's subtree height plus
