@@ -161,10 +161,29 @@ struct Explorer<'a> {
     start: Instant,
     /// Whether the last [`Explorer::seed_at`] found the QP infeasible.
     last_seed_infeasible: bool,
-    /// Supporting hyperplanes `a·θ ≤ b` of the feasible set K, proved by an
+    /// Supporting hyperplanes `a·θ ≤ b` of the feasible set K, proved by a
+    /// Farkas certificate of a facet ([`Across::Infeasible`]) or by an
     /// infeasible QP just beyond a relative-interior point of a region facet
     /// (see [`Explorer::drain`]); points beyond one are infeasible.
-    outer: Vec<(Vec<f64>, f64)>,
+    outer: Vec<Outer>,
+}
+
+/// A proved supporting hyperplane `a·θ ≤ b` of the feasible set K.
+struct Outer {
+    a: Vec<f64>,
+    b: f64,
+    /// How it was proved (read by the tests, which check each kind).
+    #[cfg_attr(not(test), allow(dead_code))]
+    proof: OuterProof,
+}
+
+/// How a supporting hyperplane of K was proved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum OuterProof {
+    /// A Farkas certificate from the facet's dependency ([`Across::Infeasible`]).
+    Farkas,
+    /// An infeasible QP just beyond a relative-interior facet point.
+    Qp,
 }
 
 /// Solves the mpQP into a partition of its feasible part of the box.
@@ -190,69 +209,93 @@ fn explore_in_pool(
     opts: &ExploreOptions,
     progress: Option<ProgressFn<'_>>,
 ) -> Result<Partition, SolveError> {
-    let start = Instant::now();
-    let bx = Bounds {
-        lo: mp.theta_min.clone(),
-        hi: mp.theta_max.clone(),
-    };
-    let mut ex = Explorer {
-        index: index::HullIndex::new(&bx),
-        cx: Context {
-            mp,
-            ld: LeastDistance::new(mp)?,
-            bx,
-        },
-        make_backend,
-        backend: make_backend(),
-        regions: Vec::new(),
-        seen: HashMap::new(),
-        frontier: Vec::new(),
-        facet_rows: Vec::new(),
-        stats: SolveStats::default(),
-        opts,
-        start,
-        last_seed_infeasible: false,
-        outer: Vec::new(),
-    };
-    let theta0 = ex.deep_point()?;
-    ex.seed_at(&theta0)?;
-    if ex.regions.is_empty() {
-        // θ0 sat on a boundary of every candidate: try seeded points.
-        let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
-        for _ in 0..64 {
-            let p = ex.random_point(&mut rng);
-            ex.seed_at(&p)?;
-            if !ex.regions.is_empty() {
-                break;
+    let mut ex = Explorer::new(mp, make_backend, opts)?;
+    ex.run(progress)?;
+    Ok(ex.into_partition())
+}
+
+impl<'a> Explorer<'a> {
+    /// An explorer with no region yet.
+    fn new(
+        mp: &'a Mpqp,
+        make_backend: BackendFactory<'a>,
+        opts: &'a ExploreOptions,
+    ) -> Result<Self, SolveError> {
+        let bx = Bounds {
+            lo: mp.theta_min.clone(),
+            hi: mp.theta_max.clone(),
+        };
+        Ok(Explorer {
+            index: index::HullIndex::new(&bx),
+            cx: Context {
+                mp,
+                ld: LeastDistance::new(mp)?,
+                bx,
+            },
+            make_backend,
+            backend: make_backend(),
+            regions: Vec::new(),
+            seen: HashMap::new(),
+            frontier: Vec::new(),
+            facet_rows: Vec::new(),
+            stats: SolveStats::default(),
+            opts,
+            start: Instant::now(),
+            last_seed_infeasible: false,
+            outer: Vec::new(),
+        })
+    }
+
+    /// The whole solve: the first region, exploration, the coverage pass.
+    fn run(&mut self, progress: Option<ProgressFn<'_>>) -> Result<(), SolveError> {
+        let mp = self.cx.mp;
+        let opts = self.opts;
+        let theta0 = self.deep_point()?;
+        self.seed_at(&theta0)?;
+        if self.regions.is_empty() {
+            // θ0 sat on a boundary of every candidate: try seeded points.
+            let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+            for _ in 0..64 {
+                let p = self.random_point(&mut rng);
+                self.seed_at(&p)?;
+                if !self.regions.is_empty() {
+                    break;
+                }
             }
         }
-    }
-    if ex.regions.is_empty() {
-        return Err(SolveError::Numerical(
-            "no full-dimensional critical region found from 65 seed points".into(),
-        ));
-    }
-    ex.drain(progress)?;
-    if opts.repair {
-        let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5eed);
-        let samples = REPAIR_SAMPLES_PER_DIM * mp.n_theta();
-        for _ in 0..samples {
-            let p = ex.random_point(&mut rng);
-            if !ex.beyond_outer(&p) && ex.locate(&p).is_none() {
-                ex.seed_at(&p)?;
-                ex.drain(progress)?;
+        if self.regions.is_empty() {
+            return Err(SolveError::Numerical(
+                "no full-dimensional critical region found from 65 seed points".into(),
+            ));
+        }
+        self.drain(progress)?;
+        if opts.repair {
+            let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5eed);
+            let samples = REPAIR_SAMPLES_PER_DIM * mp.n_theta();
+            for _ in 0..samples {
+                let p = self.random_point(&mut rng);
+                if !self.beyond_outer(&p) && self.locate(&p).is_none() {
+                    self.seed_at(&p)?;
+                    self.drain(progress)?;
+                }
             }
         }
+        self.stats.seconds = self.start.elapsed().as_secs_f64();
+        Ok(())
     }
-    ex.stats.seconds = start.elapsed().as_secs_f64();
-    Ok(Partition {
-        n_theta: mp.n_theta(),
-        n_out: mp.n_out,
-        theta_min: mp.theta_min.clone(),
-        theta_max: mp.theta_max.clone(),
-        regions: ex.regions,
-        stats: ex.stats,
-    })
+
+    /// The partition found.
+    fn into_partition(self) -> Partition {
+        let mp = self.cx.mp;
+        Partition {
+            n_theta: mp.n_theta(),
+            n_out: mp.n_out,
+            theta_min: mp.theta_min.clone(),
+            theta_max: mp.theta_max.clone(),
+            regions: self.regions,
+            stats: self.stats,
+        }
+    }
 }
 
 /// The region of one active set (pure: safe to run on any worker).
@@ -327,14 +370,26 @@ struct Probe {
     normal: Vec<f64>,
 }
 
-/// Candidate neighbours across one facet with these labels (pure).
+/// What lies across one facet: the candidate neighbours, or a proof that
+/// the far side is infeasible.
+enum Across {
+    /// Active sets to try (possibly none).
+    Candidates(Vec<Vec<usize>>),
+    /// The facet's row is a dependent combination of the active rows with
+    /// no positive coefficient: a Farkas certificate that every parameter
+    /// beyond the facet's hyperplane is infeasible (see
+    /// [`LeastDistance::leaving`]), so the hyperplane supports K.
+    Infeasible,
+}
+
+/// What lies across one facet with these labels (pure).
 fn candidates(
     cx: &Context<'_>,
     set: &[usize],
     labels: &[Label],
     witness: &[f64],
     counts: &mut Counts,
-) -> Vec<Vec<usize>> {
+) -> Across {
     // The generic degenerate move: one constraint j becomes active and
     // set ∪ {j} violates LICQ. The ratio test at the facet's witness names
     // the constraint that leaves, instead of trying every exchange.
@@ -344,16 +399,26 @@ fn candidates(
         b.sort_unstable();
         if !cx.ld.licq(&b) {
             counts.licq_rejected += 1;
-            if let Some(leaving) = cx.ld.leaving(set, *j, witness) {
-                return leaving
-                    .into_iter()
-                    .map(|k| {
-                        let mut c = b.clone();
-                        c.retain(|x| *x != k);
-                        c
-                    })
-                    .filter(|c| cx.ld.licq(c))
-                    .collect();
+            match cx.ld.leaving(set, *j, witness) {
+                // M_j = Σ α_i M_i with every α_i <= 0: y = (1 at j, -α on
+                // the set) is >= 0 with yᵀM = 0, and the facet is exactly
+                // yᵀ(d + Dθ) = 0, so beyond it yᵀ(d + Dθ) < 0 and no u
+                // satisfies M u <= d + Dθ (Farkas' lemma).
+                Some(leaving) if leaving.is_empty() => return Across::Infeasible,
+                Some(leaving) => {
+                    return Across::Candidates(
+                        leaving
+                            .into_iter()
+                            .map(|k| {
+                                let mut c = b.clone();
+                                c.retain(|x| *x != k);
+                                c
+                            })
+                            .filter(|c| cx.ld.licq(c))
+                            .collect(),
+                    );
+                }
+                None => {}
             }
         }
     }
@@ -407,7 +472,7 @@ fn candidates(
     }
     let mut seen = std::collections::HashSet::new();
     out.retain(|c| seen.insert(c.clone()));
-    out
+    Across::Candidates(out)
 }
 
 impl Explorer<'_> {
@@ -538,7 +603,7 @@ impl Explorer<'_> {
     fn beyond_outer(&self, theta: &[f64]) -> bool {
         self.outer
             .iter()
-            .any(|(a, b)| geometry::dot(a, theta) > b + OUTER_MARGIN)
+            .any(|o| geometry::dot(&o.a, theta) > o.b + OUTER_MARGIN)
     }
 
     /// Whether facet k's witness of region r is strictly inside every other
@@ -603,17 +668,26 @@ impl Explorer<'_> {
             // 1. Candidates of every facet of the wave (cheap, algebraic).
             let mut counts = Counts::default();
             let mut per_facet: Vec<(usize, usize, Vec<Vec<usize>>)> = Vec::new();
+            let mut certified = Vec::new();
             for &r in &wave {
                 let set = self.regions[r].active_set.clone();
                 for (k, (row, witness)) in self.facet_rows[r].iter().enumerate() {
                     if row.labels.iter().all(|l| matches!(l, Label::Param(_))) {
                         continue; // beyond is infeasible
                     }
-                    let cands = candidates(&self.cx, &set, &row.labels, witness, &mut counts);
-                    per_facet.push((r, k, cands));
+                    match candidates(&self.cx, &set, &row.labels, witness, &mut counts) {
+                        Across::Candidates(cands) => per_facet.push((r, k, cands)),
+                        // Proved: no QP needed to learn the far side is empty.
+                        Across::Infeasible => certified.push(Outer {
+                            a: row.a.clone(),
+                            b: row.b,
+                            proof: OuterProof::Farkas,
+                        }),
+                    }
                 }
             }
             counts.add_to(&mut self.stats);
+            self.outer.extend(certified);
             // 2. New candidates, sorted, built in parallel, inserted in order.
             // Each new set keeps the first facet (in wave order) proposing it.
             let mut fresh: BTreeMap<Vec<usize>, Probe> = BTreeMap::new();
@@ -679,7 +753,11 @@ impl Explorer<'_> {
                     // below it, up to a slab thinner than the facet step,
                     // which the coverage check cannot resolve either.
                     let (row, _) = &self.facet_rows[r][k];
-                    self.outer.push((row.a.clone(), row.b));
+                    self.outer.push(Outer {
+                        a: row.a.clone(),
+                        b: row.b,
+                        proof: OuterProof::Qp,
+                    });
                 }
             }
             if let Some(p) = progress {
@@ -687,5 +765,49 @@ impl Explorer<'_> {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every supporting hyperplane of K that a solve records, by Farkas
+    /// certificate or by QP, has the online QP infeasible at every sampled
+    /// point beyond it (the solve skips QPs there on that ground), and the
+    /// certificates do occur on specs with a feasibility boundary.
+    #[test]
+    fn proved_supporting_hyperplanes_have_only_infeasible_points_beyond() {
+        for name in ["double_integrator", "coupled_masses"] {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../specs")
+                .join(format!("{name}.json"));
+            let problem = crate::pipeline::load_problem(&path).expect("shipped spec");
+            let make = || -> Box<dyn QpBackend + Send> { Box::new(crate::qp::default_backend()) };
+            let opts = ExploreOptions::default();
+            let mut ex = Explorer::new(&problem.mpqp, &make, &opts).expect("explorer");
+            ex.run(None).expect("solve");
+            let farkas = ex
+                .outer
+                .iter()
+                .filter(|o| o.proof == OuterProof::Farkas)
+                .count();
+            assert!(farkas > 0, "{name}: no Farkas certificate recorded");
+            let mp = &problem.mpqp;
+            let mut backend = crate::qp::default_backend();
+            let mut rng = ChaCha8Rng::seed_from_u64(11);
+            let mut beyond = 0;
+            for _ in 0..3000 {
+                let p = ex.random_point(&mut rng);
+                if !ex.beyond_outer(&p) {
+                    continue;
+                }
+                beyond += 1;
+                let (lin, rhs) = mp.qp_at(&p);
+                let sol = backend.solve(Some(&mp.h), &lin, &mp.g, &rhs).expect("qp");
+                assert_ne!(sol.status, QpStatus::Optimal, "{name}: feasible at {p:?}");
+            }
+            assert!(beyond > 20, "{name}: only {beyond} points beyond");
+        }
     }
 }
