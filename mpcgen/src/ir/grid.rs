@@ -101,7 +101,9 @@ fn child_key(c: Child) -> usize {
 struct Forest {
     nodes: Vec<Node>,
     height: Vec<usize>,
-    known: HashMap<(usize, usize, usize), usize>,
+    /// Node by (plane, child keys); the Fx hasher: SipHash on these small
+    /// integer keys showed in profiles of the grid search.
+    known: rustc_hash::FxHashMap<(usize, usize, usize), usize>,
 }
 
 impl Forest {

@@ -9,9 +9,6 @@
 //! straddles: a subset of a polytope lies on every side that the polytope
 //! lies on.
 
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
-
 use super::planes::PlaneTable;
 use super::polytope::{Polytope, Side};
 
@@ -44,40 +41,11 @@ fn decode(code: SideCode) -> Side {
     }
 }
 
-/// A small multiplicative hasher (the FxHash step) for the construction's
+/// A hash map with the Fx hasher (`rustc-hash`) for the construction's
 /// maps: keys are our own integers, so no flooding defence is needed, and
-/// hashing the piece-set keys with SipHash showed in profiles.
-#[derive(Default)]
-pub(crate) struct IdHasher(u64);
-
-impl Hasher for IdHasher {
-    fn write(&mut self, bytes: &[u8]) {
-        for chunk in bytes.chunks(8) {
-            let mut word = [0u8; 8];
-            word[..chunk.len()].copy_from_slice(chunk);
-            self.write_u64(u64::from_le_bytes(word));
-        }
-    }
-
-    fn write_u64(&mut self, v: u64) {
-        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
-
-    fn write_u32(&mut self, v: u32) {
-        self.write_u64(u64::from(v));
-    }
-
-    fn write_usize(&mut self, v: usize) {
-        self.write_u64(v as u64);
-    }
-
-    fn finish(&self) -> u64 {
-        self.0
-    }
-}
-
-/// A hash map with [`IdHasher`] (deterministic; never iterated here).
-pub(crate) type IdMap<K, V> = HashMap<K, V, BuildHasherDefault<IdHasher>>;
+/// hashing the piece-set keys with SipHash showed in profiles. Deterministic;
+/// never iterated here.
+pub(crate) type IdMap<K, V> = rustc_hash::FxHashMap<K, V>;
 
 /// The polytopes of the construction and what is known about them.
 pub(crate) struct PolyStore {
