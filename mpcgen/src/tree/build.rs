@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use super::planes::{FacetRef, PlaneTable};
 use super::polytope::{Polytope, Side, SIDE_TOL};
-use super::search::{Found, Piece, Search};
+use super::search::{ceil_log2, Found, Piece, Search};
 use super::store::PolyStore;
 use super::{Child, Leaf, Node, SearchTree, TreeStats, MAX_DEPTH};
 
@@ -22,10 +22,24 @@ pub struct RegionInput<'a> {
 
 /// The deep search's budget, over all depths tried, as a multiple of the
 /// greedy tree's work (pieces ranked and split): the search then costs a
-/// small multiple of the greedy tree on any partition. The shipped specs
-/// use at most 3.4 (coupled_masses, to find no tree of depth 8); 16 leaves
+/// small multiple of the greedy tree on any partition. It applies while
+/// the tree is deeper than the depth goal: the tests' 40-region Voronoi
+/// partition goes from greedy depth 16 to 11 with 6.1 of it; 16 leaves
 /// room for partitions that need more.
 const DEEP_EFFORT: usize = 16;
+
+/// The tree depth the deep search aims at: `⌈log2 R⌉ +` this for `R`
+/// regions (the emitted code's depth goal). Above it the search has the
+/// full [`DEEP_EFFORT`]; once the tree meets it, only [`POLISH_EFFORT`].
+const DEPTH_GOAL_SLACK: usize = 3;
+
+/// The deep search's budget once the tree meets the depth goal, as a
+/// multiple of the greedy tree's work. One level less costs the search
+/// 0.34 on double_integrator (found), while the failing searches that end
+/// it cost 0.8 (double_integrator), 2.6 (unicycle_paper) and 3.4
+/// (coupled_masses), more than the whole greedy tree, for no shallower
+/// tree: half the greedy work keeps the cheap finds and caps the proofs.
+const POLISH_EFFORT: f64 = 0.5;
 
 /// Candidates searched per deep-search node (see [`super::search`]):
 /// width 2 finds the shallowest trees known for the shipped specs; 3 and 4
@@ -113,8 +127,13 @@ pub fn build_tree(
     let mut search = Search::new(store, n_laws);
     let greedy = search.greedy(&pieces);
     let mut depth = greedy.depth;
+    let goal = ceil_log2(regions.len()) + DEPTH_GOAL_SLACK;
+    let polish = (POLISH_EFFORT * greedy.work as f64) as usize;
     let mut budget = DEEP_EFFORT * greedy.work;
     while depth > 0 {
+        if depth <= goal {
+            budget = budget.min(polish);
+        }
         if search.solve(&pieces, depth - 1, DEEP_WIDTH, &mut budget) != Found::Yes {
             break;
         }
