@@ -1,9 +1,11 @@
 //! Emission of the firmware code: one dependency-free `no_std` module per
 //! law (`NAME.rs`) and the crate root that lists them (`lib.rs`).
 //!
-//! Items are built as tokens with `quote` (never strings), parsed by `syn`
-//! and formatted by `prettyplease`, so the output is valid, formatted Rust
-//! by construction; only the `// @generated` header is text. The same law
+//! Code is built as tokens with `quote` (never strings) and parsed by
+//! `syn`; the large constant tables are built as `syn` syntax trees
+//! directly (parsing them cost most of the emission time). `prettyplease`
+//! formats the whole, so the output is valid, formatted Rust by
+//! construction; only the `// @generated` header is text. The same law
 //! always gives the same bytes: no timestamp, deterministic table order.
 
 mod literal;
@@ -30,13 +32,7 @@ pub fn emit_module(law: &ExplicitLaw) -> Result<String, Error> {
 pub fn emit_module_with(law: &ExplicitLaw, plan: &EmitPlan) -> Result<String, Error> {
     law.validate()
         .map_err(|e| Error::Emit(format!("{}: {e}", law.provenance.name)))?;
-    let tokens = module::module_tokens(law, plan)?;
-    let file: syn::File = syn::parse2(tokens).map_err(|e| {
-        Error::Emit(format!(
-            "{}: emitted tokens do not parse: {e}",
-            law.provenance.name
-        ))
-    })?;
+    let file = module::module_file(law, plan)?;
     let p = &law.provenance;
     let spec_file = Path::new(&p.spec_file)
         .file_name()

@@ -36,17 +36,20 @@
 //! comparisons and `to_bits` (the cell index, after the box test, so never
 //! of a NaN), so the module has no panic path and needs nothing of `std`.
 
-use proc_macro2::TokenStream;
+use proc_macro2::{Span, TokenStream};
 use quote::{format_ident, quote};
+use syn::{Expr, Item};
 
-use super::literal::{float, index};
+use super::literal::{array, float, index, index_expr};
 use crate::error::Error;
 use crate::ir::{EmitPlan, ExplicitLaw, FloatKind};
 use crate::tree::Child;
 
-/// The module's items (without the header comment), laid out by `plan`
-/// (the law's [`ExplicitLaw::emit_plan`]).
-pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, Error> {
+/// The module's syntax tree (without the header comment), laid out by
+/// `plan` (the law's [`ExplicitLaw::emit_plan`]). The code is written as
+/// tokens and parsed; the tables, the bulk of the module, are built as
+/// syntax directly (see [`super::literal`]).
+pub fn module_file(law: &ExplicitLaw, plan: &EmitPlan) -> Result<syn::File, Error> {
     let kind = law.float;
     let stats = plan.stats;
     let n = law.n_x;
@@ -72,21 +75,21 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
     // less per level); a facet refers to a plane by slot: the first node
     // that tests it, else a row of PLANE_A/PLANE_B after the nodes.
     let layout = &plan.layout;
-    let row_of = |k: usize| -> Result<(TokenStream, TokenStream), Error> {
+    let row_of = |k: usize| -> Result<(Expr, Expr), Error> {
         let b = float(tree.plane_b[k], kind, "hyperplane offset")?;
         let a = tree.plane_a[k * n..(k + 1) * n]
             .iter()
             .map(|v| float(*v, kind, "hyperplane normal"))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok((quote! { [#(#a),*] }, b))
+        Ok((array(a), b))
     };
     let (mut node_a, mut node_b, mut node_next) = (Vec::new(), Vec::new(), Vec::new());
     for node in nodes {
         let (a, b) = row_of(node.plane)?;
         node_a.push(a);
         node_b.push(b);
-        let (below, above) = (index(code(node.below)), index(code(node.above)));
-        node_next.push(quote! { [#below, #above] });
+        let (below, above) = (code(node.below), code(node.above));
+        node_next.push(array([index_expr(below), index_expr(above)]));
     }
     let (mut plane_a, mut plane_b) = (Vec::new(), Vec::new());
     for &k in &layout.extra {
@@ -95,23 +98,23 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
         plane_b.push(b);
     }
     let facet_code =
-        |f: &crate::tree::FacetRef| index(layout.slot[f.plane] << 1 | usize::from(f.flip));
+        |f: &crate::tree::FacetRef| index_expr(layout.slot[f.plane] << 1 | usize::from(f.flip));
     let mut leaves = Vec::new();
     let mut leaf_regions = Vec::new();
     let mut guards = Vec::new();
     for leaf in &tree.leaves {
-        let l = index(leaf.law.unwrap_or(law.laws.len()));
-        leaf_regions.extend(leaf.regions.iter().map(|r| index(*r)));
-        let end = index(leaf_regions.len());
+        let l = index_expr(leaf.law.unwrap_or(law.laws.len()));
+        leaf_regions.extend(leaf.regions.iter().map(|r| index_expr(*r)));
+        let end = index_expr(leaf_regions.len());
         guards.extend(leaf.guards.iter().map(facet_code));
-        let guard_end = index(guards.len());
-        leaves.push(quote! { [#l, #end, #guard_end] });
+        let guard_end = index_expr(guards.len());
+        leaves.push(array([l, end, guard_end]));
     }
     let mut region_facets = Vec::new();
     let mut facets = Vec::new();
     for rf in &tree.region_facets {
         facets.extend(rf.iter().map(facet_code));
-        region_facets.push(index(facets.len()));
+        region_facets.push(index_expr(facets.len()));
     }
     let mut law_f = Vec::new();
     let mut law_g = Vec::new();
@@ -122,15 +125,15 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
                 .iter()
                 .map(|v| float(*v, kind, "law gain"))
                 .collect::<Result<Vec<_>, _>>()?;
-            rows.push(quote! { [#(#row),*] });
+            rows.push(array(row));
         }
-        law_f.push(quote! { [#(#rows),*] });
+        law_f.push(array(rows));
         let g = affine
             .g
             .iter()
             .map(|v| float(*v, kind, "law offset"))
             .collect::<Result<Vec<_>, _>>()?;
-        law_g.push(quote! { [#(#g),*] });
+        law_g.push(array(g));
     }
     let dot_expr = pairwise_dot(0, n);
     let x_min = law
@@ -185,7 +188,8 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
     };
 
     // The shared items: constants, planes, guards, laws and `control()`.
-    let mut items = quote! {
+    let mut items = Items::new(&law.provenance.name);
+    items.code(quote! {
         #![doc = #module_doc]
         #![allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal)]
 
@@ -213,15 +217,15 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
         const N_NODES: usize = #n_nodes_lit;
         const N_GUARDS: usize = #n_guards;
         const N_LAWS: usize = #n_laws;
-
-        static NODE_A: [[Real; N_X]; N_NODES] = [#(#node_a),*];
-        static NODE_B: [Real; N_NODES] = [#(#node_b),*];
-        static PLANE_A: [[Real; N_X]; N_PLANES] = [#(#plane_a),*];
-        static PLANE_B: [Real; N_PLANES] = [#(#plane_b),*];
-        static GUARDS: [Idx; N_GUARDS] = [#(#guards),*];
-        static LAW_F: [[[Real; N_X]; N_U]; N_LAWS] = [#(#law_f),*];
-        static LAW_G: [[Real; N_U]; N_LAWS] = [#(#law_g),*];
-
+    })?;
+    items.table("NODE_A", quote! { [[Real; N_X]; N_NODES] }, node_a)?;
+    items.table("NODE_B", quote! { [Real; N_NODES] }, node_b)?;
+    items.table("PLANE_A", quote! { [[Real; N_X]; N_PLANES] }, plane_a)?;
+    items.table("PLANE_B", quote! { [Real; N_PLANES] }, plane_b)?;
+    items.table("GUARDS", quote! { [Idx; N_GUARDS] }, guards)?;
+    items.table("LAW_F", quote! { [[[Real; N_X]; N_U]; N_LAWS] }, law_f)?;
+    items.table("LAW_G", quote! { [[Real; N_U]; N_LAWS] }, law_g)?;
+    items.code(quote! {
         /// First optimal input u_0*(x); None outside the feasible set,
         /// outside the region box, or when x has a non-finite entry.
         pub fn control(x: &[Real; N_X]) -> Option<[Real; N_U]> {
@@ -251,14 +255,14 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
             let d = dot(a, x);
             Some(if f & 1 == 0 { *b - d } else { d - *b })
         }
-    };
+    })?;
 
     if plan.single_leaf {
         // One leaf: the box test, its guards, its law.
         let leaf0 = tree.leaves.first();
         let leaf_law = index(leaf0.and_then(|l| l.law).unwrap_or(law.laws.len()));
         let single_guards = guard_test(quote! { GUARDS });
-        items.extend(quote! {
+        items.code(quote! {
             /// The law of the tree's only leaf (`N_LAWS`: none).
             const LEAF_LAW: usize = #leaf_law;
 
@@ -269,14 +273,16 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
                 #single_guards
                 Some((LEAF_LAW, 0))
             }
-        });
+        })?;
     } else {
         let root = index(code(tree.root));
         let leaf_guards = guard_test(quote! { GUARDS.get(first..end as usize)? });
-        items.extend(quote! {
+        items.code(quote! {
             const N_LEAVES: usize = #n_leaves;
-            static NODE_NEXT: [[Idx; 2]; N_NODES] = [#(#node_next),*];
-            static LEAVES: [[Idx; 3]; N_LEAVES] = [#(#leaves),*];
+        })?;
+        items.table("NODE_NEXT", quote! { [[Idx; 2]; N_NODES] }, node_next)?;
+        items.table("LEAVES", quote! { [[Idx; 3]; N_LEAVES] }, leaves)?;
+        items.code(quote! {
 
             /// Whether x is on the `below` side of node c's hyperplane.
             #[inline(always)]
@@ -330,9 +336,9 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
                 }
                 Some((law as usize, l))
             }
-        });
+        })?;
         match &plan.grid {
-            None => items.extend(quote! {
+            None => items.code(quote! {
                 const ROOT: usize = #root;
 
                 /// The leaf of x: the box test, then at most DEPTH
@@ -344,7 +350,7 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
                     // so (DEPTH + 1) / 2 steps reach every leaf.
                     Some((descend(ROOT, DEPTH.div_ceil(2), x)?, true))
                 }
-            }),
+            })?,
             Some(grid) => {
                 let cell_ty = unsigned(plan.grid_entry_bytes);
                 let flag = usize::from(plan.guard_flag);
@@ -352,7 +358,8 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
                     .start
                     .iter()
                     .zip(&grid.guarded)
-                    .map(|(c, g)| index(code(*c) << flag | usize::from(*g && plan.guard_flag)));
+                    .map(|(c, g)| index_expr(code(*c) << flag | usize::from(*g && plan.guard_flag)))
+                    .collect();
                 let n_cells = index(grid.len());
                 let height = index(grid.height);
                 let axis_cells = grid.cells.iter().map(|c| index(*c));
@@ -370,7 +377,7 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
                 } else {
                     (quote! { entry }, quote! { false })
                 };
-                items.extend(quote! {
+                items.code(quote! {
                     /// Grid cells per axis.
                     const GRID_CELLS: [usize; N_X] = [#(#axis_cells),*];
                     /// Per axis, `(cells - 1) / (X_MAX - X_MIN)`.
@@ -381,7 +388,9 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
                     const N_CELLS: usize = #n_cells;
                     /// Longest walk from a cell's start (hyperplane tests).
                     const GRID_HEIGHT: usize = #height;
-                    static GRID: [#cell_ty; N_CELLS] = [#(#cells),*];
+                })?;
+                items.table("GRID", quote! { [#cell_ty; N_CELLS] }, cells)?;
+                items.code(quote! {
 
                     /// The leaf of x and whether its guards must be tested:
                     /// the box test, the grid cell of x, then at most
@@ -409,7 +418,7 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
                         let leaf = descend(#start, GRID_HEIGHT.div_ceil(2), x)?;
                         Some((leaf, #guarded))
                     }
-                });
+                })?;
             }
         }
     }
@@ -432,12 +441,18 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
                 let end = LEAVES.get(l)?[1] as usize;
             }
         };
-        items.extend(quote! {
+        items.code(quote! {
             const N_LEAF_REGIONS: usize = #n_leaf_regions;
             const N_FACETS: usize = #n_facets;
-            static LEAF_REGIONS: [Idx; N_LEAF_REGIONS] = [#(#leaf_regions),*];
-            static REGION_FACETS: [Idx; N_REGIONS] = [#(#region_facets),*];
-            static FACETS: [Idx; N_FACETS] = [#(#facets),*];
+        })?;
+        items.table(
+            "LEAF_REGIONS",
+            quote! { [Idx; N_LEAF_REGIONS] },
+            leaf_regions,
+        )?;
+        items.table("REGION_FACETS", quote! { [Idx; N_REGIONS] }, region_facets)?;
+        items.table("FACETS", quote! { [Idx; N_FACETS] }, facets)?;
+        items.code(quote! {
 
             /// Index of the critical region that contains x, under the same
             /// rules: of the regions that meet x's leaf, the one whose
@@ -476,7 +491,7 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
                 }
                 Some(worst)
             }
-        });
+        })?;
     } else if plan.single_leaf {
         let region = match tree.leaves.first().and_then(|l| l.regions.first()) {
             Some(r) => {
@@ -485,18 +500,24 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
             }
             None => quote! { None },
         };
-        items.extend(quote! {
+        items.code(quote! {
             /// Index of the critical region that contains x: the tree's
             /// only leaf meets at most one region.
             pub fn region(x: &[Real; N_X]) -> Option<usize> {
                 leaf(x)?;
                 #region
             }
-        });
+        })?;
     } else {
-        items.extend(quote! {
+        items.code(quote! {
             const N_LEAF_REGIONS: usize = #n_leaf_regions;
-            static LEAF_REGIONS: [Idx; N_LEAF_REGIONS] = [#(#leaf_regions),*];
+        })?;
+        items.table(
+            "LEAF_REGIONS",
+            quote! { [Idx; N_LEAF_REGIONS] },
+            leaf_regions,
+        )?;
+        items.code(quote! {
 
             /// Index of the critical region that contains x: every leaf
             /// meets at most one region.
@@ -509,9 +530,61 @@ pub fn module_tokens(law: &ExplicitLaw, plan: &EmitPlan) -> Result<TokenStream, 
                 let end = LEAVES.get(l)?[1] as usize;
                 LEAF_REGIONS.get(first..end)?.first().map(|r| *r as usize)
             }
-        });
+        })?;
     }
-    Ok(items)
+    Ok(items.file)
+}
+
+/// The module's items in order: code parsed from tokens, tables built as
+/// syntax.
+struct Items<'a> {
+    /// The law's name, for errors.
+    name: &'a str,
+    /// The items so far.
+    file: syn::File,
+}
+
+impl<'a> Items<'a> {
+    /// No items yet.
+    fn new(name: &'a str) -> Self {
+        let file = syn::File {
+            shebang: None,
+            attrs: Vec::new(),
+            items: Vec::new(),
+        };
+        Items { name, file }
+    }
+
+    /// Appends the items (and inner attributes) that `tokens` spell.
+    fn code(&mut self, tokens: TokenStream) -> Result<(), Error> {
+        let file: syn::File = syn::parse2(tokens).map_err(|e| self.unparsable(e))?;
+        self.file.attrs.extend(file.attrs);
+        self.file.items.extend(file.items);
+        Ok(())
+    }
+
+    /// Appends `static NAME: TY = [elems];`.
+    fn table(&mut self, name: &str, ty: TokenStream, elems: Vec<Expr>) -> Result<(), Error> {
+        let ty: syn::Type = syn::parse2(ty).map_err(|e| self.unparsable(e))?;
+        self.file.items.push(Item::Static(syn::ItemStatic {
+            attrs: Vec::new(),
+            vis: syn::Visibility::Inherited,
+            static_token: Default::default(),
+            mutability: syn::StaticMutability::None,
+            ident: syn::Ident::new(name, Span::call_site()),
+            colon_token: Default::default(),
+            ty: Box::new(ty),
+            eq_token: Default::default(),
+            expr: Box::new(array(elems)),
+            semi_token: Default::default(),
+        }));
+        Ok(())
+    }
+
+    /// The error for tokens that do not parse (a bug of this module).
+    fn unparsable(&self, e: syn::Error) -> Error {
+        Error::Emit(format!("{}: emitted tokens do not parse: {e}", self.name))
+    }
 }
 
 /// The pairwise sum of `a[j] * x[j]` for `j` in `lo..hi` (`hi > lo`): the
