@@ -15,8 +15,9 @@
 use std::str::FromStr;
 
 use proc_macro2::Literal;
-use syn::punctuated::Punctuated;
-use syn::{Expr, ExprArray, ExprLit, ExprUnary, Lit, UnOp};
+use rustc_hash::FxHashMap;
+use syn::punctuated::{Pair, Punctuated};
+use syn::{Expr, ExprArray, ExprLit, ExprUnary, Lit, LitInt, UnOp};
 
 use crate::error::Error;
 use crate::ir::FloatKind;
@@ -39,9 +40,16 @@ pub fn float(v: f64, kind: FloatKind, what: &str) -> Result<Expr, Error> {
             format!("{:?}", r.abs())
         }
     };
-    let lit = Literal::from_str(&text)
+    let token = Literal::from_str(&text)
         .map_err(|e| Error::Emit(format!("{what}: cannot write {text} as a literal: {e}")))?;
-    let lit = literal(lit);
+    // The token was lexed as one literal from the shortest round-trip text
+    // of a finite float; `prettyplease` prints any literal as its token's
+    // text, so `Lit::Verbatim` prints what `Lit::Float` would, without
+    // re-parsing the digits (that took half the time of a float entry).
+    let lit = Expr::Lit(ExprLit {
+        attrs: Vec::new(),
+        lit: Lit::Verbatim(token),
+    });
     // `v < 0.0` is false for -0.0, which is thereby written as 0.0.
     Ok(if v < 0.0 && text != "0.0" {
         Expr::Unary(ExprUnary {
@@ -60,25 +68,46 @@ pub fn index(v: usize) -> Literal {
     Literal::usize_unsuffixed(v)
 }
 
-/// [`index`] as an expression, for the tables.
+/// [`index`] as an expression, for the tables: a `Lit::Int`, as the
+/// parser gives (`prettyplease` fills lines with arrays of integers).
 pub fn index_expr(v: usize) -> Expr {
-    literal(index(v))
-}
-
-/// The array literal `[e0, e1, …]`.
-pub fn array(elems: impl IntoIterator<Item = Expr>) -> Expr {
-    Expr::Array(ExprArray {
+    Expr::Lit(ExprLit {
         attrs: Vec::new(),
-        bracket_token: Default::default(),
-        elems: Punctuated::from_iter(elems),
+        lit: Lit::Int(LitInt::from(index(v))),
     })
 }
 
-/// A literal token as an expression (`Lit::new` classifies it as the parser
-/// does: an integer, a float, ...).
-fn literal(token: Literal) -> Expr {
-    Expr::Lit(ExprLit {
+/// The index literals of a table whose values repeat (codes, regions):
+/// each distinct value's literal is made once (`syn` reads its digits) and
+/// cloned after, which takes a third less time.
+#[derive(Default)]
+pub struct Indices {
+    /// The literal of each value seen.
+    made: FxHashMap<usize, Expr>,
+}
+
+impl Indices {
+    /// [`index_expr`] of `v`.
+    pub fn expr(&mut self, v: usize) -> Expr {
+        self.made.entry(v).or_insert_with(|| index_expr(v)).clone()
+    }
+}
+
+/// The array literal `[e0, e1, …]`, without a trailing comma (as parsed).
+pub fn array(elems: impl IntoIterator<Item = Expr>) -> Expr {
+    // Pushed as pairs: `Punctuated::push` boxes every value on the way.
+    let mut elems = elems.into_iter().peekable();
+    let mut pairs = Vec::with_capacity(elems.size_hint().0);
+    while let Some(e) = elems.next() {
+        pairs.push(if elems.peek().is_some() {
+            Pair::Punctuated(e, Default::default())
+        } else {
+            Pair::End(e)
+        });
+    }
+    Expr::Array(ExprArray {
         attrs: Vec::new(),
-        lit: Lit::new(token),
+        bracket_token: Default::default(),
+        elems: Punctuated::from_iter(pairs),
     })
 }

@@ -36,138 +36,218 @@
 //! comparisons and `to_bits` (the cell index, after the box test, so never
 //! of a NaN), so the module has no panic path and needs nothing of `std`.
 
-use proc_macro2::{Span, TokenStream};
+//!
+//! The module is a list of [`Piece`]s (runs of code, and tables), each
+//! built and formatted on its own, in parallel; their texts are joined in
+//! order (`prettyplease` formats each item on its own, so the join is the
+//! text of the whole file).
+
+use proc_macro2::{Ident, Span, TokenStream};
 use quote::{format_ident, quote};
+use rayon::prelude::*;
 use syn::{Expr, Item};
 
-use super::literal::{array, float, index, index_expr};
+use super::literal::{array, float, index, index_expr, Indices};
 use crate::error::Error;
 use crate::ir::{EmitPlan, ExplicitLaw, FloatKind};
-use crate::tree::Child;
+use crate::tree::{Child, FacetRef};
 
-/// The module's syntax tree (without the header comment), laid out by
-/// `plan` (the law's [`ExplicitLaw::emit_plan`]). The code is written as
-/// tokens and parsed; the tables, the bulk of the module, are built as
-/// syntax directly (see [`super::literal`]).
-pub fn module_file(law: &ExplicitLaw, plan: &EmitPlan) -> Result<syn::File, Error> {
-    let kind = law.float;
-    let stats = plan.stats;
-    let n = law.n_x;
-    let real = match kind {
-        FloatKind::F32 => format_ident!("f32"),
-        FloatKind::F64 => format_ident!("f64"),
-    };
-    let unsigned = |bytes: usize| match bytes {
+/// The formatted text of the module's items (without the header comment),
+/// laid out by `plan` (the law's [`ExplicitLaw::emit_plan`]).
+pub fn module_text(law: &ExplicitLaw, plan: &EmitPlan) -> Result<String, Error> {
+    let ctx = Ctx::new(law, plan);
+    let texts = pieces(plan)
+        .into_par_iter()
+        // One piece per task: a few pieces (the code, the largest tables)
+        // take most of the time, and their order says nothing of that.
+        .with_max_len(1)
+        .map(|piece| {
+            let file = piece(&ctx)?;
+            Ok(prettyplease::unparse(&file))
+        })
+        .collect::<Result<Vec<String>, Error>>()?;
+    Ok(texts.concat())
+}
+
+/// One run of the module's items: code written as tokens and parsed, or a
+/// table built as syntax directly (see [`super::literal`]).
+type Piece = fn(&Ctx) -> Result<syn::File, Error>;
+
+/// The module's pieces in order.
+fn pieces(plan: &EmitPlan) -> Vec<Piece> {
+    let mut p: Vec<Piece> = vec![
+        header, node_a, node_b, plane_a, plane_b, guards, law_f, law_g, shared_fns,
+    ];
+    if plan.single_leaf {
+        p.push(single_leaf_fns);
+    } else {
+        p.extend([leaves_const, node_next, leaves, walk_fns] as [Piece; 4]);
+        if plan.grid.is_some() {
+            p.extend([grid_consts, grid, grid_locate] as [Piece; 3]);
+        } else {
+            p.push(root_locate);
+        }
+    }
+    // `region()`: the leaf's regions, the one with the largest smallest
+    // slack when a leaf meets several.
+    if plan.needs_slack {
+        p.extend([
+            slack_consts,
+            leaf_regions,
+            region_facets,
+            facets,
+            slack_region_fns,
+        ] as [Piece; 5]);
+    } else if plan.single_leaf {
+        p.push(single_region_fn);
+    } else {
+        p.extend([leaf_regions_const, leaf_regions, unique_region_fn] as [Piece; 3]);
+    }
+    p
+}
+
+/// What the pieces read: the law, its plan, and the index tables.
+struct Ctx<'a> {
+    /// The law.
+    law: &'a ExplicitLaw,
+    /// Its layout.
+    plan: &'a EmitPlan,
+    /// `LEAVES`: per leaf, its law and the ends of its slices of
+    /// `LEAF_REGIONS` and `GUARDS`.
+    leaves: Vec<[usize; 3]>,
+    /// `LEAF_REGIONS`.
+    leaf_regions: Vec<usize>,
+    /// `GUARDS` (facet codes).
+    guards: Vec<usize>,
+    /// `REGION_FACETS`: per region, the end of its slice of `FACETS`.
+    region_facets: Vec<usize>,
+    /// `FACETS` (facet codes).
+    facets: Vec<usize>,
+}
+
+impl<'a> Ctx<'a> {
+    /// The index tables of `law` laid out by `plan`.
+    fn new(law: &'a ExplicitLaw, plan: &'a EmitPlan) -> Self {
+        let tree = &law.tree;
+        let facet_code = |f: &FacetRef| plan.layout.slot[f.plane] << 1 | usize::from(f.flip);
+        let (mut leaves, mut leaf_regions, mut guards) = (Vec::new(), Vec::new(), Vec::new());
+        for leaf in &tree.leaves {
+            leaf_regions.extend(leaf.regions.iter().copied());
+            guards.extend(leaf.guards.iter().map(facet_code));
+            let l = leaf.law.unwrap_or(law.laws.len());
+            leaves.push([l, leaf_regions.len(), guards.len()]);
+        }
+        let (mut region_facets, mut facets) = (Vec::new(), Vec::new());
+        for rf in &tree.region_facets {
+            facets.extend(rf.iter().map(facet_code));
+            region_facets.push(facets.len());
+        }
+        Ctx {
+            law,
+            plan,
+            leaves,
+            leaf_regions,
+            guards,
+            region_facets,
+            facets,
+        }
+    }
+
+    /// The code of child `c`: a node's index, or `N_NODES` plus a leaf's.
+    fn code(&self, c: Child) -> usize {
+        match c {
+            Child::Node(i) => i,
+            Child::Leaf(l) => self.plan.nodes.len() + l,
+        }
+    }
+
+    /// The literals of `values` in the emitted float type.
+    fn floats(&self, values: &[f64], what: &str) -> Result<Vec<Expr>, Error> {
+        values
+            .iter()
+            .map(|v| float(*v, self.law.float, what))
+            .collect()
+    }
+
+    /// Hyperplane `k`'s normal, as an array literal.
+    fn normal(&self, k: usize) -> Result<Expr, Error> {
+        let n = self.law.n_x;
+        let a = &self.law.tree.plane_a[k * n..(k + 1) * n];
+        Ok(array(self.floats(a, "hyperplane normal")?))
+    }
+
+    /// Hyperplane `k`'s offset.
+    fn offset(&self, k: usize) -> Result<Expr, Error> {
+        float(
+            self.law.tree.plane_b[k],
+            self.law.float,
+            "hyperplane offset",
+        )
+    }
+
+    /// The items (and inner attributes) that `tokens` spell.
+    fn code_file(&self, tokens: TokenStream) -> Result<syn::File, Error> {
+        syn::parse2(tokens).map_err(|e| {
+            Error::Emit(format!(
+                "{}: emitted tokens do not parse: {e}",
+                self.law.provenance.name
+            ))
+        })
+    }
+
+    /// `static NAME: TY = [elems];`.
+    fn table(
+        &self,
+        name: &str,
+        ty: TokenStream,
+        elems: impl IntoIterator<Item = Expr>,
+    ) -> Result<syn::File, Error> {
+        let ty: syn::Type = syn::parse2(ty).map_err(|e| {
+            Error::Emit(format!(
+                "{}: emitted type of {name} does not parse: {e}",
+                self.law.provenance.name
+            ))
+        })?;
+        let item = Item::Static(syn::ItemStatic {
+            attrs: Vec::new(),
+            vis: syn::Visibility::Inherited,
+            static_token: Default::default(),
+            mutability: syn::StaticMutability::None,
+            ident: Ident::new(name, Span::call_site()),
+            colon_token: Default::default(),
+            ty: Box::new(ty),
+            eq_token: Default::default(),
+            expr: Box::new(array(elems)),
+            semi_token: Default::default(),
+        });
+        Ok(syn::File {
+            shebang: None,
+            attrs: Vec::new(),
+            items: vec![item],
+        })
+    }
+
+    /// The grid; an error when the plan has none (a bug of [`pieces`]).
+    fn grid(&self) -> Result<&'a crate::ir::Grid, Error> {
+        self.plan
+            .grid
+            .as_ref()
+            .ok_or_else(|| Error::Emit(format!("{}: no grid", self.law.provenance.name)))
+    }
+}
+
+/// The unsigned type of `bytes` bytes.
+fn unsigned(bytes: usize) -> Ident {
+    match bytes {
         1 => format_ident!("u8"),
         2 => format_ident!("u16"),
         _ => format_ident!("u32"),
-    };
-    let idx = unsigned(plan.index_bytes);
-    let tree = &law.tree;
-    let nodes = &plan.nodes;
-    let n_nodes = nodes.len();
-    let code = |c: Child| match c {
-        Child::Node(i) => i,
-        Child::Leaf(l) => n_nodes + l,
-    };
+    }
+}
 
-    // Hyperplane storage: each node holds its hyperplane inline (one load
-    // less per level); a facet refers to a plane by slot: the first node
-    // that tests it, else a row of PLANE_A/PLANE_B after the nodes.
-    let layout = &plan.layout;
-    let row_of = |k: usize| -> Result<(Expr, Expr), Error> {
-        let b = float(tree.plane_b[k], kind, "hyperplane offset")?;
-        let a = tree.plane_a[k * n..(k + 1) * n]
-            .iter()
-            .map(|v| float(*v, kind, "hyperplane normal"))
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok((array(a), b))
-    };
-    let (mut node_a, mut node_b, mut node_next) = (Vec::new(), Vec::new(), Vec::new());
-    for node in nodes {
-        let (a, b) = row_of(node.plane)?;
-        node_a.push(a);
-        node_b.push(b);
-        let (below, above) = (code(node.below), code(node.above));
-        node_next.push(array([index_expr(below), index_expr(above)]));
-    }
-    let (mut plane_a, mut plane_b) = (Vec::new(), Vec::new());
-    for &k in &layout.extra {
-        let (a, b) = row_of(k)?;
-        plane_a.push(a);
-        plane_b.push(b);
-    }
-    let facet_code =
-        |f: &crate::tree::FacetRef| index_expr(layout.slot[f.plane] << 1 | usize::from(f.flip));
-    let mut leaves = Vec::new();
-    let mut leaf_regions = Vec::new();
-    let mut guards = Vec::new();
-    for leaf in &tree.leaves {
-        let l = index_expr(leaf.law.unwrap_or(law.laws.len()));
-        leaf_regions.extend(leaf.regions.iter().map(|r| index_expr(*r)));
-        let end = index_expr(leaf_regions.len());
-        guards.extend(leaf.guards.iter().map(facet_code));
-        let guard_end = index_expr(guards.len());
-        leaves.push(array([l, end, guard_end]));
-    }
-    let mut region_facets = Vec::new();
-    let mut facets = Vec::new();
-    for rf in &tree.region_facets {
-        facets.extend(rf.iter().map(facet_code));
-        region_facets.push(index_expr(facets.len()));
-    }
-    let mut law_f = Vec::new();
-    let mut law_g = Vec::new();
-    for affine in &law.laws {
-        let mut rows = Vec::new();
-        for i in 0..law.n_u {
-            let row = affine.f[i * n..(i + 1) * n]
-                .iter()
-                .map(|v| float(*v, kind, "law gain"))
-                .collect::<Result<Vec<_>, _>>()?;
-            rows.push(array(row));
-        }
-        law_f.push(array(rows));
-        let g = affine
-            .g
-            .iter()
-            .map(|v| float(*v, kind, "law offset"))
-            .collect::<Result<Vec<_>, _>>()?;
-        law_g.push(array(g));
-    }
-    let dot_expr = pairwise_dot(0, n);
-    let x_min = law
-        .x_min
-        .iter()
-        .map(|v| float(*v, kind, "region.x_min"))
-        .collect::<Result<Vec<_>, _>>()?;
-    let x_max = law
-        .x_max
-        .iter()
-        .map(|v| float(*v, kind, "region.x_max"))
-        .collect::<Result<Vec<_>, _>>()?;
-
-    let n_x = index(n);
-    let n_u = index(law.n_u);
-    let n_regions = index(law.regions.len());
-    let depth = index(tree.depth);
-    let n_planes = index(layout.extra.len());
-    let n_nodes_lit = index(n_nodes);
-    let n_leaves = index(stats.leaves);
-    let n_leaf_regions = index(stats.leaf_regions);
-    let n_facets = index(stats.facets);
-    let n_guards = index(stats.guards);
-    let n_laws = index(stats.laws);
-    let module_doc = format!(
-        " Explicit controller `{}`: {} regions, {} unique laws, tree depth {}, {} table bytes.",
-        law.provenance.name,
-        law.regions.len(),
-        law.laws.len(),
-        tree.depth,
-        stats.table_bytes
-    );
-
-    let box_test = quote! {
+/// Every coordinate inside its bounds (false for NaN), one branch.
+fn box_test() -> TokenStream {
+    quote! {
         // Every coordinate inside its bounds (false for NaN), one branch.
         let mut inside = true;
         for ((v, lo), hi) in x.iter().zip(X_MIN.iter()).zip(X_MAX.iter()) {
@@ -176,20 +256,48 @@ pub fn module_file(law: &ExplicitLaw, plan: &EmitPlan) -> Result<syn::File, Erro
         if !inside {
             return None;
         }
-    };
-    let guard_test = |list: TokenStream| {
-        quote! {
-            for g in #list.iter() {
-                if facet_slack(*g, x)? < 0.0 {
-                    return None;
-                }
+    }
+}
+
+/// `None` unless every facet in `list` has non-negative slack at x.
+fn guard_test(list: TokenStream) -> TokenStream {
+    quote! {
+        for g in #list.iter() {
+            if facet_slack(*g, x)? < 0.0 {
+                return None;
             }
         }
-    };
+    }
+}
 
-    // The shared items: constants, planes, guards, laws and `control()`.
-    let mut items = Items::new(&law.provenance.name);
-    items.code(quote! {
+/// The inner attributes and the constants, types and sizes.
+fn header(c: &Ctx) -> Result<syn::File, Error> {
+    let (law, plan) = (c.law, c.plan);
+    let stats = plan.stats;
+    let real = match law.float {
+        FloatKind::F32 => format_ident!("f32"),
+        FloatKind::F64 => format_ident!("f64"),
+    };
+    let idx = unsigned(plan.index_bytes);
+    let x_min = c.floats(&law.x_min, "region.x_min")?;
+    let x_max = c.floats(&law.x_max, "region.x_max")?;
+    let n_x = index(law.n_x);
+    let n_u = index(law.n_u);
+    let n_regions = index(law.regions.len());
+    let depth = index(law.tree.depth);
+    let n_planes = index(plan.layout.extra.len());
+    let n_nodes = index(plan.nodes.len());
+    let n_guards = index(stats.guards);
+    let n_laws = index(stats.laws);
+    let module_doc = format!(
+        " Explicit controller `{}`: {} regions, {} unique laws, tree depth {}, {} table bytes.",
+        law.provenance.name,
+        law.regions.len(),
+        law.laws.len(),
+        law.tree.depth,
+        stats.table_bytes
+    );
+    c.code_file(quote! {
         #![doc = #module_doc]
         #![allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal)]
 
@@ -214,18 +322,80 @@ pub fn module_file(law: &ExplicitLaw, plan: &EmitPlan) -> Result<syn::File, Erro
 
         type Idx = #idx;
         const N_PLANES: usize = #n_planes;
-        const N_NODES: usize = #n_nodes_lit;
+        const N_NODES: usize = #n_nodes;
         const N_GUARDS: usize = #n_guards;
         const N_LAWS: usize = #n_laws;
-    })?;
-    items.table("NODE_A", quote! { [[Real; N_X]; N_NODES] }, node_a)?;
-    items.table("NODE_B", quote! { [Real; N_NODES] }, node_b)?;
-    items.table("PLANE_A", quote! { [[Real; N_X]; N_PLANES] }, plane_a)?;
-    items.table("PLANE_B", quote! { [Real; N_PLANES] }, plane_b)?;
-    items.table("GUARDS", quote! { [Idx; N_GUARDS] }, guards)?;
-    items.table("LAW_F", quote! { [[[Real; N_X]; N_U]; N_LAWS] }, law_f)?;
-    items.table("LAW_G", quote! { [[Real; N_U]; N_LAWS] }, law_g)?;
-    items.code(quote! {
+    })
+}
+
+// Hyperplane storage: each node holds its hyperplane inline (one load less
+// per level); a facet refers to a plane by slot: the first node that tests
+// it, else a row of PLANE_A/PLANE_B after the nodes.
+
+/// `NODE_A`: the nodes' hyperplane normals.
+fn node_a(c: &Ctx) -> Result<syn::File, Error> {
+    let rows = c.plan.nodes.iter().map(|node| c.normal(node.plane));
+    let rows = rows.collect::<Result<Vec<_>, _>>()?;
+    c.table("NODE_A", quote! { [[Real; N_X]; N_NODES] }, rows)
+}
+
+/// `NODE_B`: the nodes' hyperplane offsets.
+fn node_b(c: &Ctx) -> Result<syn::File, Error> {
+    let rows = c.plan.nodes.iter().map(|node| c.offset(node.plane));
+    let rows = rows.collect::<Result<Vec<_>, _>>()?;
+    c.table("NODE_B", quote! { [Real; N_NODES] }, rows)
+}
+
+/// `PLANE_A`: the normals of the facets that no node tests.
+fn plane_a(c: &Ctx) -> Result<syn::File, Error> {
+    let rows = c.plan.layout.extra.iter().map(|k| c.normal(*k));
+    let rows = rows.collect::<Result<Vec<_>, _>>()?;
+    c.table("PLANE_A", quote! { [[Real; N_X]; N_PLANES] }, rows)
+}
+
+/// `PLANE_B`: the offsets of the facets that no node tests.
+fn plane_b(c: &Ctx) -> Result<syn::File, Error> {
+    let rows = c.plan.layout.extra.iter().map(|k| c.offset(*k));
+    let rows = rows.collect::<Result<Vec<_>, _>>()?;
+    c.table("PLANE_B", quote! { [Real; N_PLANES] }, rows)
+}
+
+/// `GUARDS`: the leaves' guard facet codes.
+fn guards(c: &Ctx) -> Result<syn::File, Error> {
+    let mut ints = Indices::default();
+    let rows = c.guards.iter().map(|v| ints.expr(*v));
+    c.table("GUARDS", quote! { [Idx; N_GUARDS] }, rows)
+}
+
+/// `LAW_F`: the laws' gains, one row per input.
+fn law_f(c: &Ctx) -> Result<syn::File, Error> {
+    let n = c.law.n_x;
+    let mut laws = Vec::with_capacity(c.law.laws.len());
+    for affine in &c.law.laws {
+        let rows = (0..c.law.n_u).map(|i| {
+            let row = c.floats(&affine.f[i * n..(i + 1) * n], "law gain")?;
+            Ok(array(row))
+        });
+        laws.push(array(rows.collect::<Result<Vec<_>, Error>>()?));
+    }
+    c.table("LAW_F", quote! { [[[Real; N_X]; N_U]; N_LAWS] }, laws)
+}
+
+/// `LAW_G`: the laws' offsets.
+fn law_g(c: &Ctx) -> Result<syn::File, Error> {
+    let rows = c
+        .law
+        .laws
+        .iter()
+        .map(|affine| Ok(array(c.floats(&affine.g, "law offset")?)));
+    let rows = rows.collect::<Result<Vec<_>, Error>>()?;
+    c.table("LAW_G", quote! { [[Real; N_U]; N_LAWS] }, rows)
+}
+
+/// `control()`, `dot()` and `facet_slack()`.
+fn shared_fns(c: &Ctx) -> Result<syn::File, Error> {
+    let dot_expr = pairwise_dot(0, c.law.n_x);
+    c.code_file(quote! {
         /// First optimal input u_0*(x); None outside the feasible set,
         /// outside the region box, or when x has a non-finite entry.
         pub fn control(x: &[Real; N_X]) -> Option<[Real; N_U]> {
@@ -255,336 +425,348 @@ pub fn module_file(law: &ExplicitLaw, plan: &EmitPlan) -> Result<syn::File, Erro
             let d = dot(a, x);
             Some(if f & 1 == 0 { *b - d } else { d - *b })
         }
-    })?;
+    })
+}
 
-    if plan.single_leaf {
-        // One leaf: the box test, its guards, its law.
-        let leaf0 = tree.leaves.first();
-        let leaf_law = index(leaf0.and_then(|l| l.law).unwrap_or(law.laws.len()));
-        let single_guards = guard_test(quote! { GUARDS });
-        items.code(quote! {
-            /// The law of the tree's only leaf (`N_LAWS`: none).
-            const LEAF_LAW: usize = #leaf_law;
+/// One leaf: the box test, its guards, its law.
+fn single_leaf_fns(c: &Ctx) -> Result<syn::File, Error> {
+    let leaf0 = c.law.tree.leaves.first();
+    let leaf_law = index(leaf0.and_then(|l| l.law).unwrap_or(c.law.laws.len()));
+    let box_test = box_test();
+    let single_guards = guard_test(quote! { GUARDS });
+    c.code_file(quote! {
+        /// The law of the tree's only leaf (`N_LAWS`: none).
+        const LEAF_LAW: usize = #leaf_law;
 
-            /// The law and leaf of a feasible x: the box test, then the
-            /// single leaf's guards.
-            fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
-                #box_test
-                #single_guards
-                Some((LEAF_LAW, 0))
-            }
-        })?;
-    } else {
-        let root = index(code(tree.root));
-        let leaf_guards = guard_test(quote! { GUARDS.get(first..end as usize)? });
-        items.code(quote! {
-            const N_LEAVES: usize = #n_leaves;
-        })?;
-        items.table("NODE_NEXT", quote! { [[Idx; 2]; N_NODES] }, node_next)?;
-        items.table("LEAVES", quote! { [[Idx; 3]; N_LEAVES] }, leaves)?;
-        items.code(quote! {
-
-            /// Whether x is on the `below` side of node c's hyperplane.
-            #[inline(always)]
-            fn test(c: usize, x: &[Real; N_X]) -> Option<bool> {
-                Some(dot(NODE_A.get(c)?, x) <= *NODE_B.get(c)?)
-            }
-
-            /// The child that code c sends x to: its own child when c is a
-            /// node, c itself when c is a leaf. Branch-free: the loads use
-            /// a clamped index and the answer is selected.
-            #[inline(always)]
-            fn step(c: usize, x: &[Real; N_X]) -> usize {
-                let k = if c < N_NODES { c } else { N_NODES - 1 };
-                let (Some(next), Some(a), Some(b)) = (NODE_NEXT.get(k), NODE_A.get(k), NODE_B.get(k))
-                else {
-                    return c;
-                };
-                let below = dot(a, x) <= *b;
-                let n = next[usize::from(!below)] as usize;
-                if c < N_NODES { n } else { c }
-            }
-
-            /// From code `child`, at most `2 * steps` tests down to a leaf.
-            /// Two levels per step: both children's tests run while the
-            /// node's own is computed, halving the dependent chain.
-            #[inline(always)]
-            fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
-                for _ in 0..steps {
-                    let Some(next) = NODE_NEXT.get(child) else {
-                        break;
-                    };
-                    let [below, above] = [next[0] as usize, next[1] as usize];
-                    let via_below = step(below, x);
-                    let via_above = step(above, x);
-                    child = if test(child, x)? { via_below } else { via_above };
-                }
-                child.checked_sub(N_NODES)
-            }
-
-            /// The law and leaf of a feasible x: its cell's guards all hold.
-            #[inline(always)]
-            fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
-                let (l, guarded) = locate(x)?;
-                let [law, _, end] = *LEAVES.get(l)?;
-                if guarded {
-                    let first = match l.checked_sub(1) {
-                        Some(p) => LEAVES.get(p)?[2] as usize,
-                        None => 0,
-                    };
-                    #leaf_guards
-                }
-                Some((law as usize, l))
-            }
-        })?;
-        match &plan.grid {
-            None => items.code(quote! {
-                const ROOT: usize = #root;
-
-                /// The leaf of x: the box test, then at most DEPTH
-                /// hyperplane tests from the root; the guards are tested.
-                #[inline(always)]
-                fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
-                    #box_test
-                    // Each step descends two levels (or stops at a leaf),
-                    // so (DEPTH + 1) / 2 steps reach every leaf.
-                    Some((descend(ROOT, DEPTH.div_ceil(2), x)?, true))
-                }
-            })?,
-            Some(grid) => {
-                let cell_ty = unsigned(plan.grid_entry_bytes);
-                let flag = usize::from(plan.guard_flag);
-                let cells = grid
-                    .start
-                    .iter()
-                    .zip(&grid.guarded)
-                    .map(|(c, g)| index_expr(code(*c) << flag | usize::from(*g && plan.guard_flag)))
-                    .collect();
-                let n_cells = index(grid.len());
-                let height = index(grid.height);
-                let axis_cells = grid.cells.iter().map(|c| index(*c));
-                let scale = grid
-                    .scale
-                    .iter()
-                    .map(|v| float(*v, kind, "grid scale"))
-                    .collect::<Result<Vec<_>, _>>()?;
-                let round = match kind {
-                    FloatKind::F32 => float(12582912.0, kind, "grid rounding")?,
-                    FloatKind::F64 => float(6755399441055744.0, kind, "grid rounding")?,
-                };
-                let (start, guarded) = if plan.guard_flag {
-                    (quote! { entry >> 1 }, quote! { entry & 1 != 0 })
-                } else {
-                    (quote! { entry }, quote! { false })
-                };
-                items.code(quote! {
-                    /// Grid cells per axis.
-                    const GRID_CELLS: [usize; N_X] = [#(#axis_cells),*];
-                    /// Per axis, `(cells - 1) / (X_MAX - X_MIN)`.
-                    const GRID_SCALE: [Real; N_X] = [#(#scale),*];
-                    /// 1.5 · 2^(mantissa bits): `t + GRID_ROUND` holds t
-                    /// rounded to an integer in its low bits.
-                    const GRID_ROUND: Real = #round;
-                    const N_CELLS: usize = #n_cells;
-                    /// Longest walk from a cell's start (hyperplane tests).
-                    const GRID_HEIGHT: usize = #height;
-                })?;
-                items.table("GRID", quote! { [#cell_ty; N_CELLS] }, cells)?;
-                items.code(quote! {
-
-                    /// The leaf of x and whether its guards must be tested:
-                    /// the box test, the grid cell of x, then at most
-                    /// GRID_HEIGHT tests from the cell's start.
-                    #[inline(always)]
-                    fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
-                        #box_test
-                        // Per axis t = (x - lo) * s lies in [0, cells - 1]
-                        // (x is in the box); adding GRID_ROUND rounds it to
-                        // an integer in the low bits of the sum.
-                        let mut cell = 0;
-                        let mut stride = 1;
-                        for (((v, lo), s), c) in x
-                            .iter()
-                            .zip(X_MIN.iter())
-                            .zip(GRID_SCALE.iter())
-                            .zip(GRID_CELLS.iter())
-                        {
-                            let t = (*v - *lo) * *s + GRID_ROUND;
-                            let k = t.to_bits().wrapping_sub(GRID_ROUND.to_bits()) as usize;
-                            cell += k * stride;
-                            stride *= *c;
-                        }
-                        let entry = *GRID.get(cell)? as usize;
-                        let leaf = descend(#start, GRID_HEIGHT.div_ceil(2), x)?;
-                        Some((leaf, #guarded))
-                    }
-                })?;
-            }
+        /// The law and leaf of a feasible x: the box test, then the
+        /// single leaf's guards.
+        fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
+            #box_test
+            #single_guards
+            Some((LEAF_LAW, 0))
         }
-    }
+    })
+}
 
-    // `region()`: the leaf's regions, the one with the largest smallest
-    // slack when a leaf meets several.
-    if plan.needs_slack {
-        let leaf_range = if plan.single_leaf {
-            quote! {
-                leaf(x)?;
-                let (first, end) = (0, N_LEAF_REGIONS);
+/// `N_LEAVES`.
+fn leaves_const(c: &Ctx) -> Result<syn::File, Error> {
+    let n_leaves = index(c.plan.stats.leaves);
+    c.code_file(quote! {
+        const N_LEAVES: usize = #n_leaves;
+    })
+}
+
+/// `NODE_NEXT`: the nodes' child codes.
+fn node_next(c: &Ctx) -> Result<syn::File, Error> {
+    let mut ints = Indices::default();
+    let rows = c.plan.nodes.iter().map(|node| {
+        let (below, above) = (c.code(node.below), c.code(node.above));
+        array([ints.expr(below), ints.expr(above)])
+    });
+    c.table("NODE_NEXT", quote! { [[Idx; 2]; N_NODES] }, rows)
+}
+
+/// `LEAVES`.
+fn leaves(c: &Ctx) -> Result<syn::File, Error> {
+    // The law repeats; the slice ends grow.
+    let mut laws = Indices::default();
+    let rows = c.leaves.iter().map(|&[law, regions_end, guards_end]| {
+        array([
+            laws.expr(law),
+            index_expr(regions_end),
+            index_expr(guards_end),
+        ])
+    });
+    c.table("LEAVES", quote! { [[Idx; 3]; N_LEAVES] }, rows)
+}
+
+/// The tree walk: `test()`, `step()`, `descend()` and `leaf()`.
+fn walk_fns(c: &Ctx) -> Result<syn::File, Error> {
+    let leaf_guards = guard_test(quote! { GUARDS.get(first..end as usize)? });
+    c.code_file(quote! {
+        /// Whether x is on the `below` side of node c's hyperplane.
+        #[inline(always)]
+        fn test(c: usize, x: &[Real; N_X]) -> Option<bool> {
+            Some(dot(NODE_A.get(c)?, x) <= *NODE_B.get(c)?)
+        }
+
+        /// The child that code c sends x to: its own child when c is a
+        /// node, c itself when c is a leaf. Branch-free: the loads use
+        /// a clamped index and the answer is selected.
+        #[inline(always)]
+        fn step(c: usize, x: &[Real; N_X]) -> usize {
+            let k = if c < N_NODES { c } else { N_NODES - 1 };
+            let (Some(next), Some(a), Some(b)) = (NODE_NEXT.get(k), NODE_A.get(k), NODE_B.get(k))
+            else {
+                return c;
+            };
+            let below = dot(a, x) <= *b;
+            let n = next[usize::from(!below)] as usize;
+            if c < N_NODES { n } else { c }
+        }
+
+        /// From code `child`, at most `2 * steps` tests down to a leaf.
+        /// Two levels per step: both children's tests run while the
+        /// node's own is computed, halving the dependent chain.
+        #[inline(always)]
+        fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
+            for _ in 0..steps {
+                let Some(next) = NODE_NEXT.get(child) else {
+                    break;
+                };
+                let [below, above] = [next[0] as usize, next[1] as usize];
+                let via_below = step(below, x);
+                let via_above = step(above, x);
+                child = if test(child, x)? { via_below } else { via_above };
             }
-        } else {
-            quote! {
-                let (_, l) = leaf(x)?;
+            child.checked_sub(N_NODES)
+        }
+
+        /// The law and leaf of a feasible x: its cell's guards all hold.
+        #[inline(always)]
+        fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
+            let (l, guarded) = locate(x)?;
+            let [law, _, end] = *LEAVES.get(l)?;
+            if guarded {
                 let first = match l.checked_sub(1) {
-                    Some(p) => LEAVES.get(p)?[1] as usize,
+                    Some(p) => LEAVES.get(p)?[2] as usize,
                     None => 0,
                 };
-                let end = LEAVES.get(l)?[1] as usize;
+                #leaf_guards
             }
-        };
-        items.code(quote! {
-            const N_LEAF_REGIONS: usize = #n_leaf_regions;
-            const N_FACETS: usize = #n_facets;
-        })?;
-        items.table(
-            "LEAF_REGIONS",
-            quote! { [Idx; N_LEAF_REGIONS] },
-            leaf_regions,
-        )?;
-        items.table("REGION_FACETS", quote! { [Idx; N_REGIONS] }, region_facets)?;
-        items.table("FACETS", quote! { [Idx; N_FACETS] }, facets)?;
-        items.code(quote! {
+            Some((law as usize, l))
+        }
+    })
+}
 
-            /// Index of the critical region that contains x, under the same
-            /// rules: of the regions that meet x's leaf, the one whose
-            /// smallest slack at x is largest.
-            pub fn region(x: &[Real; N_X]) -> Option<usize> {
-                #leaf_range
-                let candidates = LEAF_REGIONS.get(first..end)?;
-                let mut best: Option<(usize, Real)> = None;
-                for r in candidates.iter() {
-                    let r = *r as usize;
-                    let slack = region_slack(r, x)?;
-                    let better = match best {
-                        Some((_, s)) => s < slack,
-                        None => true,
-                    };
-                    if better {
-                        best = Some((r, slack));
-                    }
-                }
-                best.map(|(r, _)| r)
-            }
+/// Without a grid: `ROOT` and `locate()` from it.
+fn root_locate(c: &Ctx) -> Result<syn::File, Error> {
+    let root = index(c.code(c.law.tree.root));
+    let box_test = box_test();
+    c.code_file(quote! {
+        const ROOT: usize = #root;
 
-            /// The smallest slack of x over region r's facets.
-            fn region_slack(r: usize, x: &[Real; N_X]) -> Option<Real> {
-                let first = match r.checked_sub(1) {
-                    Some(p) => *REGION_FACETS.get(p)? as usize,
-                    None => 0,
-                };
-                let end = *REGION_FACETS.get(r)? as usize;
-                let mut worst = Real::MAX;
-                for f in FACETS.get(first..end)?.iter() {
-                    let s = facet_slack(*f, x)?;
-                    if s < worst {
-                        worst = s;
-                    }
-                }
-                Some(worst)
-            }
-        })?;
-    } else if plan.single_leaf {
-        let region = match tree.leaves.first().and_then(|l| l.regions.first()) {
-            Some(r) => {
-                let r = index(*r);
-                quote! { Some(#r) }
-            }
-            None => quote! { None },
-        };
-        items.code(quote! {
-            /// Index of the critical region that contains x: the tree's
-            /// only leaf meets at most one region.
-            pub fn region(x: &[Real; N_X]) -> Option<usize> {
-                leaf(x)?;
-                #region
-            }
-        })?;
+        /// The leaf of x: the box test, then at most DEPTH
+        /// hyperplane tests from the root; the guards are tested.
+        #[inline(always)]
+        fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
+            #box_test
+            // Each step descends two levels (or stops at a leaf),
+            // so (DEPTH + 1) / 2 steps reach every leaf.
+            Some((descend(ROOT, DEPTH.div_ceil(2), x)?, true))
+        }
+    })
+}
+
+/// The grid's constants.
+fn grid_consts(c: &Ctx) -> Result<syn::File, Error> {
+    let grid = c.grid()?;
+    let kind = c.law.float;
+    let n_cells = index(grid.len());
+    let height = index(grid.height);
+    let axis_cells = grid.cells.iter().map(|c| index(*c));
+    let scale = c.floats(&grid.scale, "grid scale")?;
+    let round = match kind {
+        FloatKind::F32 => float(12582912.0, kind, "grid rounding")?,
+        FloatKind::F64 => float(6755399441055744.0, kind, "grid rounding")?,
+    };
+    c.code_file(quote! {
+        /// Grid cells per axis.
+        const GRID_CELLS: [usize; N_X] = [#(#axis_cells),*];
+        /// Per axis, `(cells - 1) / (X_MAX - X_MIN)`.
+        const GRID_SCALE: [Real; N_X] = [#(#scale),*];
+        /// 1.5 · 2^(mantissa bits): `t + GRID_ROUND` holds t
+        /// rounded to an integer in its low bits.
+        const GRID_ROUND: Real = #round;
+        const N_CELLS: usize = #n_cells;
+        /// Longest walk from a cell's start (hyperplane tests).
+        const GRID_HEIGHT: usize = #height;
+    })
+}
+
+/// `GRID`: per cell, the start code (and the guard bit).
+fn grid(c: &Ctx) -> Result<syn::File, Error> {
+    let grid = c.grid()?;
+    let plan = c.plan;
+    let cell_ty = unsigned(plan.grid_entry_bytes);
+    let flag = usize::from(plan.guard_flag);
+    let mut ints = Indices::default();
+    let cells = grid
+        .start
+        .iter()
+        .zip(&grid.guarded)
+        .map(|(s, g)| ints.expr(c.code(*s) << flag | usize::from(*g && plan.guard_flag)));
+    c.table("GRID", quote! { [#cell_ty; N_CELLS] }, cells)
+}
+
+/// With a grid: `locate()` from the cell's start.
+fn grid_locate(c: &Ctx) -> Result<syn::File, Error> {
+    let box_test = box_test();
+    let (start, guarded) = if c.plan.guard_flag {
+        (quote! { entry >> 1 }, quote! { entry & 1 != 0 })
     } else {
-        items.code(quote! {
-            const N_LEAF_REGIONS: usize = #n_leaf_regions;
-        })?;
-        items.table(
-            "LEAF_REGIONS",
-            quote! { [Idx; N_LEAF_REGIONS] },
-            leaf_regions,
-        )?;
-        items.code(quote! {
-
-            /// Index of the critical region that contains x: every leaf
-            /// meets at most one region.
-            pub fn region(x: &[Real; N_X]) -> Option<usize> {
-                let (_, l) = leaf(x)?;
-                let first = match l.checked_sub(1) {
-                    Some(p) => LEAVES.get(p)?[1] as usize,
-                    None => 0,
-                };
-                let end = LEAVES.get(l)?[1] as usize;
-                LEAF_REGIONS.get(first..end)?.first().map(|r| *r as usize)
+        (quote! { entry }, quote! { false })
+    };
+    c.code_file(quote! {
+        /// The leaf of x and whether its guards must be tested:
+        /// the box test, the grid cell of x, then at most
+        /// GRID_HEIGHT tests from the cell's start.
+        #[inline(always)]
+        fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
+            #box_test
+            // Per axis t = (x - lo) * s lies in [0, cells - 1]
+            // (x is in the box); adding GRID_ROUND rounds it to
+            // an integer in the low bits of the sum.
+            let mut cell = 0;
+            let mut stride = 1;
+            for (((v, lo), s), c) in x
+                .iter()
+                .zip(X_MIN.iter())
+                .zip(GRID_SCALE.iter())
+                .zip(GRID_CELLS.iter())
+            {
+                let t = (*v - *lo) * *s + GRID_ROUND;
+                let k = t.to_bits().wrapping_sub(GRID_ROUND.to_bits()) as usize;
+                cell += k * stride;
+                stride *= *c;
             }
-        })?;
-    }
-    Ok(items.file)
+            let entry = *GRID.get(cell)? as usize;
+            let leaf = descend(#start, GRID_HEIGHT.div_ceil(2), x)?;
+            Some((leaf, #guarded))
+        }
+    })
 }
 
-/// The module's items in order: code parsed from tokens, tables built as
-/// syntax.
-struct Items<'a> {
-    /// The law's name, for errors.
-    name: &'a str,
-    /// The items so far.
-    file: syn::File,
+/// `N_LEAF_REGIONS` and `N_FACETS`.
+fn slack_consts(c: &Ctx) -> Result<syn::File, Error> {
+    let n_leaf_regions = index(c.plan.stats.leaf_regions);
+    let n_facets = index(c.plan.stats.facets);
+    c.code_file(quote! {
+        const N_LEAF_REGIONS: usize = #n_leaf_regions;
+        const N_FACETS: usize = #n_facets;
+    })
 }
 
-impl<'a> Items<'a> {
-    /// No items yet.
-    fn new(name: &'a str) -> Self {
-        let file = syn::File {
-            shebang: None,
-            attrs: Vec::new(),
-            items: Vec::new(),
-        };
-        Items { name, file }
-    }
+/// `LEAF_REGIONS`: the regions that meet each leaf.
+fn leaf_regions(c: &Ctx) -> Result<syn::File, Error> {
+    let mut ints = Indices::default();
+    let rows = c.leaf_regions.iter().map(|v| ints.expr(*v));
+    c.table("LEAF_REGIONS", quote! { [Idx; N_LEAF_REGIONS] }, rows)
+}
 
-    /// Appends the items (and inner attributes) that `tokens` spell.
-    fn code(&mut self, tokens: TokenStream) -> Result<(), Error> {
-        let file: syn::File = syn::parse2(tokens).map_err(|e| self.unparsable(e))?;
-        self.file.attrs.extend(file.attrs);
-        self.file.items.extend(file.items);
-        Ok(())
-    }
+/// `REGION_FACETS`.
+fn region_facets(c: &Ctx) -> Result<syn::File, Error> {
+    let rows = c.region_facets.iter().map(|v| index_expr(*v));
+    c.table("REGION_FACETS", quote! { [Idx; N_REGIONS] }, rows)
+}
 
-    /// Appends `static NAME: TY = [elems];`.
-    fn table(&mut self, name: &str, ty: TokenStream, elems: Vec<Expr>) -> Result<(), Error> {
-        let ty: syn::Type = syn::parse2(ty).map_err(|e| self.unparsable(e))?;
-        self.file.items.push(Item::Static(syn::ItemStatic {
-            attrs: Vec::new(),
-            vis: syn::Visibility::Inherited,
-            static_token: Default::default(),
-            mutability: syn::StaticMutability::None,
-            ident: syn::Ident::new(name, Span::call_site()),
-            colon_token: Default::default(),
-            ty: Box::new(ty),
-            eq_token: Default::default(),
-            expr: Box::new(array(elems)),
-            semi_token: Default::default(),
-        }));
-        Ok(())
-    }
+/// `FACETS`: the regions' facet codes.
+fn facets(c: &Ctx) -> Result<syn::File, Error> {
+    let mut ints = Indices::default();
+    let rows = c.facets.iter().map(|v| ints.expr(*v));
+    c.table("FACETS", quote! { [Idx; N_FACETS] }, rows)
+}
 
-    /// The error for tokens that do not parse (a bug of this module).
-    fn unparsable(&self, e: syn::Error) -> Error {
-        Error::Emit(format!("{}: emitted tokens do not parse: {e}", self.name))
-    }
+/// `region()` and `region_slack()`, for leaves that meet several regions.
+fn slack_region_fns(c: &Ctx) -> Result<syn::File, Error> {
+    let leaf_range = if c.plan.single_leaf {
+        quote! {
+            leaf(x)?;
+            let (first, end) = (0, N_LEAF_REGIONS);
+        }
+    } else {
+        quote! {
+            let (_, l) = leaf(x)?;
+            let first = match l.checked_sub(1) {
+                Some(p) => LEAVES.get(p)?[1] as usize,
+                None => 0,
+            };
+            let end = LEAVES.get(l)?[1] as usize;
+        }
+    };
+    c.code_file(quote! {
+        /// Index of the critical region that contains x, under the same
+        /// rules: of the regions that meet x's leaf, the one whose
+        /// smallest slack at x is largest.
+        pub fn region(x: &[Real; N_X]) -> Option<usize> {
+            #leaf_range
+            let candidates = LEAF_REGIONS.get(first..end)?;
+            let mut best: Option<(usize, Real)> = None;
+            for r in candidates.iter() {
+                let r = *r as usize;
+                let slack = region_slack(r, x)?;
+                let better = match best {
+                    Some((_, s)) => s < slack,
+                    None => true,
+                };
+                if better {
+                    best = Some((r, slack));
+                }
+            }
+            best.map(|(r, _)| r)
+        }
+
+        /// The smallest slack of x over region r's facets.
+        fn region_slack(r: usize, x: &[Real; N_X]) -> Option<Real> {
+            let first = match r.checked_sub(1) {
+                Some(p) => *REGION_FACETS.get(p)? as usize,
+                None => 0,
+            };
+            let end = *REGION_FACETS.get(r)? as usize;
+            let mut worst = Real::MAX;
+            for f in FACETS.get(first..end)?.iter() {
+                let s = facet_slack(*f, x)?;
+                if s < worst {
+                    worst = s;
+                }
+            }
+            Some(worst)
+        }
+    })
+}
+
+/// `region()` of a single leaf that meets at most one region.
+fn single_region_fn(c: &Ctx) -> Result<syn::File, Error> {
+    let region = match c.law.tree.leaves.first().and_then(|l| l.regions.first()) {
+        Some(r) => {
+            let r = index(*r);
+            quote! { Some(#r) }
+        }
+        None => quote! { None },
+    };
+    c.code_file(quote! {
+        /// Index of the critical region that contains x: the tree's
+        /// only leaf meets at most one region.
+        pub fn region(x: &[Real; N_X]) -> Option<usize> {
+            leaf(x)?;
+            #region
+        }
+    })
+}
+
+/// `N_LEAF_REGIONS`, when no leaf meets several regions.
+fn leaf_regions_const(c: &Ctx) -> Result<syn::File, Error> {
+    let n_leaf_regions = index(c.plan.stats.leaf_regions);
+    c.code_file(quote! {
+        const N_LEAF_REGIONS: usize = #n_leaf_regions;
+    })
+}
+
+/// `region()` when every leaf meets at most one region.
+fn unique_region_fn(c: &Ctx) -> Result<syn::File, Error> {
+    c.code_file(quote! {
+        /// Index of the critical region that contains x: every leaf
+        /// meets at most one region.
+        pub fn region(x: &[Real; N_X]) -> Option<usize> {
+            let (_, l) = leaf(x)?;
+            let first = match l.checked_sub(1) {
+                Some(p) => LEAVES.get(p)?[1] as usize,
+                None => 0,
+            };
+            let end = LEAVES.get(l)?[1] as usize;
+            LEAF_REGIONS.get(first..end)?.first().map(|r| *r as usize)
+        }
+    })
 }
 
 /// The pairwise sum of `a[j] * x[j]` for `j` in `lo..hi` (`hi > lo`): the
