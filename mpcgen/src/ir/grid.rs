@@ -16,7 +16,10 @@
 //! axis are chosen by coordinate descent on the expected cost of a state
 //! (walk height plus one for a guarded cell, from a fixed sample of cells,
 //! cells outside the feasible set weighted 0) plus a small penalty per
-//! doubling of the grid; a few splits of the budget between cells and new
+//! doubling of the grid; a candidate's sampling stops once it provably
+//! cannot beat the best grid known (costs are non-negative, so the partial
+//! sum bounds the mean), and a sampled cell's pruned subtree is measured
+//! without being stored. A few splits of the budget between cells and new
 //! nodes are built in full and the cheapest kept.
 //!
 //! # Exactness
@@ -75,17 +78,6 @@ pub struct Grid {
     pub guarded: Vec<bool>,
     /// Longest path from any cell's start to a leaf (tests).
     pub height: usize,
-}
-
-/// Where [`Ctx::prune`] reads the nodes it prunes.
-#[derive(Clone, Copy)]
-enum Source<'a> {
-    /// The law's search tree.
-    Tree,
-    /// Another forest.
-    Forest(&'a Forest),
-    /// The forest being written into.
-    Into,
 }
 
 /// A child as one number (nodes even, leaves odd), for hashing.
@@ -340,7 +332,27 @@ impl<'a> Ctx<'a> {
     /// Which side of plane `k`'s `a·x <= b` (tables rounded to `R`) the
     /// whole box `cell` is on in the emitted arithmetic: `Some(true)`
     /// below, `Some(false)` above, `None` when it may straddle.
-    fn side(&self, k: usize, cell: &[(f64, f64)]) -> Option<bool> {
+    fn side(&self, k: usize, cell: &mut Cell) -> Option<bool> {
+        match cell.sides.get(k) {
+            Some(1) => return Some(true),
+            Some(2) => return Some(false),
+            Some(3) => return None,
+            _ => {}
+        }
+        let side = self.side_of_box(k, &cell.bounds);
+        if let Some(code) = cell.sides.get_mut(k) {
+            *code = match side {
+                Some(true) => 1,
+                Some(false) => 2,
+                None => 3,
+            };
+            cell.touched.push(k);
+        }
+        side
+    }
+
+    /// [`Ctx::side`] computed on the box `cell`.
+    fn side_of_box(&self, k: usize, cell: &[(f64, f64)]) -> Option<bool> {
         let n = self.law.n_x;
         let row = self.rows.get(k * (n + 1)..(k + 1) * (n + 1))?;
         let (lo, hi, mag) = row[..n].iter().zip(cell).fold(
@@ -370,7 +382,18 @@ impl<'a> Ctx<'a> {
     /// certainly outside the feasible set (a guard fails on all of it, or
     /// the start is a leaf without law), so its states cost nothing that
     /// matters.
-    fn locate(&self, cell: &[(f64, f64)]) -> Option<(Child, bool, bool)> {
+    fn locate(&self, cell: &mut Cell) -> Option<(Child, bool, bool)> {
+        let tree = &self.law.tree;
+        let c = self.deepest(cell)?;
+        let (guarded, mut outside) = self.guard_status(self.guards_below(c), cell);
+        if let Child::Leaf(l) = c {
+            outside |= tree.leaves.get(l).is_some_and(|l| l.law.is_none());
+        }
+        Some((c, guarded, outside))
+    }
+
+    /// The deepest tree node every state of the box `cell` reaches.
+    fn deepest(&self, cell: &mut Cell) -> Option<Child> {
         let tree = &self.law.tree;
         let mut c = tree.root;
         while let Child::Node(i) = c {
@@ -381,36 +404,22 @@ impl<'a> Ctx<'a> {
                 None => break,
             }
         }
-        let (guarded, mut outside) = self.guard_status(self.guards_below(c), cell);
-        if let Child::Leaf(l) = c {
-            outside |= tree.leaves.get(l).is_some_and(|l| l.law.is_none());
-        }
-        Some((c, guarded, outside))
+        Some(c)
     }
 
-    /// The subtree at `c` of `from` pruned to `cell`, into `into`: every
-    /// node whose test is decided on the whole cell replaced by the child
-    /// the cell goes to.
-    fn prune(
-        &self,
-        c: Child,
-        cell: &[(f64, f64)],
-        from: Source<'_>,
-        into: &mut Forest,
-    ) -> Option<Child> {
+    /// The subtree at `c` of `forest` pruned to `cell`, added to `forest`:
+    /// every node whose test is decided on the whole cell replaced by the
+    /// child the cell goes to.
+    fn prune(&self, c: Child, cell: &mut Cell, forest: &mut Forest) -> Option<Child> {
         let Child::Node(i) = c else { return Some(c) };
-        let node = match from {
-            Source::Tree => *self.law.tree.nodes.get(i)?,
-            Source::Forest(f) => *f.nodes.get(i)?,
-            Source::Into => *into.nodes.get(i)?,
-        };
+        let node = *forest.nodes.get(i)?;
         match self.side(node.plane, cell) {
-            Some(true) => self.prune(node.below, cell, from, into),
-            Some(false) => self.prune(node.above, cell, from, into),
+            Some(true) => self.prune(node.below, cell, forest),
+            Some(false) => self.prune(node.above, cell, forest),
             None => {
-                let below = self.prune(node.below, cell, from, into)?;
-                let above = self.prune(node.above, cell, from, into)?;
-                Some(into.node(node.plane, below, above))
+                let below = self.prune(node.below, cell, forest)?;
+                let above = self.prune(node.above, cell, forest)?;
+                Some(forest.node(node.plane, below, above))
             }
         }
     }
@@ -418,7 +427,7 @@ impl<'a> Ctx<'a> {
     /// Whether some guard of the `leaves` may fail on `cell`, and whether
     /// the cell is certainly outside the feasible set (a guard fails on
     /// all of it, or every leaf is without law).
-    fn guard_flags(&self, leaves: &[usize], cell: &[(f64, f64)]) -> (bool, bool) {
+    fn guard_flags(&self, leaves: &[usize], cell: &mut Cell) -> (bool, bool) {
         let tree = &self.law.tree;
         let (mut guarded, mut outside) = (false, true);
         let mut violated = false;
@@ -436,7 +445,7 @@ impl<'a> Ctx<'a> {
 
     /// Whether some of `guards` may fail on `cell`, and whether one fails
     /// on all of it.
-    fn guard_status(&self, guards: &[FacetRef], cell: &[(f64, f64)]) -> (bool, bool) {
+    fn guard_status(&self, guards: &[FacetRef], cell: &mut Cell) -> (bool, bool) {
         let (mut may_fail, mut fails) = (false, false);
         for g in guards {
             match self.side(g.plane, cell) {
@@ -455,23 +464,140 @@ impl<'a> Ctx<'a> {
     /// one for a guarded cell (its leaf's guards, typically one or two,
     /// cost about a test); and the weight of the cell (0 outside the
     /// feasible set, where the answer is None and speed matters little).
-    /// `forest` is scratch space, reusable across cells (hash-consing
-    /// across cells changes no height or leaf set).
-    fn cell_cost(&self, cell: &[(f64, f64)], forest: &mut Forest) -> Option<(f64, f64)> {
-        let (c, _, _) = self.locate(cell)?;
-        let pruned = self.prune(c, cell, Source::Tree, forest)?;
-        let mut leaves = Vec::new();
-        forest.leaves(pruned, &mut leaves);
-        leaves.sort_unstable();
-        leaves.dedup();
-        let (guarded, outside) = self.guard_flags(&leaves, cell);
-        let cost = forest.height_of(pruned) as f64 + f64::from(u8::from(guarded));
+    /// The height and leaves are those of the subtree pruned to the cell
+    /// ([`Ctx::prune`]), computed without storing it (see [`Ctx::pruned`]).
+    fn cell_cost(&self, cell: &mut Cell) -> Option<(f64, f64)> {
+        let c = self.deepest(cell)?;
+        let mut flags = LeafFlags {
+            guarded: false,
+            violated: false,
+            outside: true,
+        };
+        let (height, _) = self.pruned(c, cell, &mut flags)?;
+        let cost = height as f64 + f64::from(u8::from(flags.guarded));
+        let outside = flags.outside || flags.violated;
         Some((cost, if outside { 0.0 } else { 1.0 }))
     }
+
+    /// The height of the tree's subtree at `c` pruned to `cell` and a
+    /// signature of the pruned subtree's structure, with the guard flags of
+    /// its leaves (as [`Ctx::guard_flags`]) folded into `flags`. Pruning
+    /// merges a node whose two pruned children are equal; here equal
+    /// signatures stand for equal subtrees (a 64-bit mix: distinct subtrees
+    /// collide with probability ~2^-64, and a collision would only misjudge
+    /// one sampled cell's cost, never a built grid, which [`build`] prunes
+    /// into a hash-consed [`Forest`]).
+    fn pruned(&self, c: Child, cell: &mut Cell, flags: &mut LeafFlags) -> Option<(usize, u64)> {
+        let i = match c {
+            Child::Leaf(l) => {
+                if cell.first_visit(l) {
+                    let leaf = self.law.tree.leaves.get(l)?;
+                    flags.outside &= leaf.law.is_none();
+                    let (g, v) = self.guard_status(&leaf.guards, cell);
+                    flags.guarded |= g;
+                    flags.violated |= v;
+                }
+                return Some((0, mix(child_key(c) as u64)));
+            }
+            Child::Node(i) => i,
+        };
+        let node = *self.law.tree.nodes.get(i)?;
+        match self.side(node.plane, cell) {
+            Some(true) => self.pruned(node.below, cell, flags),
+            Some(false) => self.pruned(node.above, cell, flags),
+            None => {
+                let (hb, sb) = self.pruned(node.below, cell, flags)?;
+                let (ha, sa) = self.pruned(node.above, cell, flags)?;
+                if sb == sa {
+                    return Some((hb, sb));
+                }
+                let sig = mix(mix(node.plane as u64 ^ sb.rotate_left(21)) ^ sa);
+                Some((1 + hb.max(ha), sig))
+            }
+        }
+    }
+}
+
+/// Guard flags of the leaves a cell's pruned subtree reaches (see
+/// [`Ctx::guard_flags`]).
+struct LeafFlags {
+    /// Some guard of a leaf may fail on the cell.
+    guarded: bool,
+    /// Some guard fails on all of the cell.
+    violated: bool,
+    /// Every leaf is without law.
+    outside: bool,
+}
+
+/// A 64-bit mixer (SplitMix64's finaliser): spreads structure signatures.
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
 }
 
 /// The float intervals of one axis's cells.
 type Axis = Vec<(f64, f64)>;
+
+/// One cell's box, with the sides of the planes already decided on it (a
+/// cell's walk, pruning and guard checks test the same planes many times:
+/// the guards are the feasible set's few facets, shared by most leaves).
+struct Cell {
+    /// Per axis, the float interval of the cell.
+    bounds: Vec<(f64, f64)>,
+    /// Per plane: 0 not yet computed, 1 below, 2 above, 3 straddling.
+    sides: Vec<u8>,
+    /// Planes whose side is stored (reset when the cell changes).
+    touched: Vec<usize>,
+    /// Per leaf: the number of the cell that last reached it, plus one.
+    leaf_seen: Vec<usize>,
+    /// The number of loads so far (names the current cell).
+    loads: usize,
+}
+
+impl Cell {
+    fn new(planes: usize, leaves: usize) -> Self {
+        Cell {
+            bounds: Vec::new(),
+            sides: vec![0; planes],
+            touched: Vec::new(),
+            leaf_seen: vec![0; leaves],
+            loads: 0,
+        }
+    }
+
+    /// Whether leaf `l` is reached for the first time in this cell.
+    fn first_visit(&mut self, l: usize) -> bool {
+        match self.leaf_seen.get_mut(l) {
+            Some(seen) if *seen == self.loads => false,
+            Some(seen) => {
+                *seen = self.loads;
+                true
+            }
+            None => true,
+        }
+    }
+
+    /// Becomes cell number `i` (axis 0 fastest) of the grid with `axes`.
+    fn load<A: AsRef<[(f64, f64)]>>(&mut self, i: usize, axes: &[A]) {
+        self.loads += 1;
+        for k in self.touched.drain(..) {
+            if let Some(s) = self.sides.get_mut(k) {
+                *s = 0;
+            }
+        }
+        self.bounds.clear();
+        let mut c = i;
+        for a in axes {
+            let a = a.as_ref();
+            let len = a.len().max(1);
+            self.bounds
+                .push(a.get(c % len).copied().unwrap_or((0.0, 0.0)));
+            c /= len;
+        }
+    }
+}
 
 /// The cell boxes of every axis of the grid with `cells` per axis, and the
 /// scales; `None` when an axis cannot be cut that finely.
@@ -484,17 +610,6 @@ fn axes<R: Real>(law: &ExplicitLaw, cells: &[usize]) -> Option<(Vec<f64>, Vec<Ax
         out.push(a);
     }
     Some((scale, out))
-}
-
-/// The box of cell number `i` (axis 0 fastest) into `cell`.
-fn cell_box(i: usize, axes: &[Vec<(f64, f64)>], cell: &mut Vec<(f64, f64)>) {
-    cell.clear();
-    let mut c = i;
-    for a in axes {
-        let len = a.len().max(1);
-        cell.push(a.get(c % len).copied().unwrap_or((0.0, 0.0)));
-        c /= len;
-    }
 }
 
 /// Builds the grid with `cells` per axis, in float type `R`, and its mean
@@ -539,24 +654,19 @@ fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option
     let mut guarded = Vec::with_capacity(total);
     let mut weight = Vec::with_capacity(total);
     let mut gains: Vec<(f64, usize)> = Vec::new();
-    let mut cell = Vec::with_capacity(cells.len());
+    let mut cell = Cell::new(ctx.law.tree.plane_count(), ctx.law.tree.leaves.len());
     let mut leaves = Vec::new();
     for i in 0..total {
-        cell_box(i, &axes, &mut cell);
-        let (c, g, outside) = ctx.locate(&cell)?;
+        cell.load(i, &axes);
+        let (c, g, outside) = ctx.locate(&mut cell)?;
         let c = match c {
             Child::Node(k) => map.get(k).copied().flatten()?,
             leaf => leaf,
         };
-        let mut scratch = Forest::default();
-        let pruned = ctx.prune(c, &cell, Source::Forest(&forest), &mut scratch)?;
-        leaves.clear();
-        scratch.leaves(pruned, &mut leaves);
-        leaves.sort_unstable();
-        leaves.dedup();
-        let (gp, _) = ctx.guard_flags(&leaves, &cell);
+        // The cost from the start, and from the subtree pruned to the cell
+        // (the start's subtree in the forest is the tree's own).
         let cost_a = forest.height_of(c) as f64 + f64::from(u8::from(g));
-        let cost_p = scratch.height_of(pruned) as f64 + f64::from(u8::from(gp));
+        let (cost_p, _) = ctx.cell_cost(&mut cell)?;
         let w = if outside { 0.0 } else { 1.0 };
         if cost_p < cost_a && w > 0.0 {
             gains.push((cost_a - cost_p, i));
@@ -567,9 +677,9 @@ fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option
     }
     gains.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
     for (_, i) in gains {
-        cell_box(i, &axes, &mut cell);
+        cell.load(i, &axes);
         let before = forest.nodes.len();
-        let pruned = ctx.prune(start[i], &cell, Source::Into, &mut forest)?;
+        let pruned = ctx.prune(start[i], &mut cell, &mut forest)?;
         let added = forest.nodes.len() - seeded;
         if forest.nodes.len() > budget.max_nodes
             || added * budget.node_bytes > budget.node_bytes_left
@@ -582,7 +692,7 @@ fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option
         leaves.sort_unstable();
         leaves.dedup();
         start[i] = pruned;
-        guarded[i] = ctx.guard_flags(&leaves, &cell).0;
+        guarded[i] = ctx.guard_flags(&leaves, &mut cell).0;
     }
     let height = start
         .iter()
@@ -645,23 +755,53 @@ const DESCENT_PASSES: usize = 3;
 /// (the chosen grids are then built in full).
 const COST_SAMPLES: usize = 200;
 
+/// A candidate grid's sampled mean cost, as far as the search needed it.
+#[derive(Debug, Clone, Copy)]
+enum Sampled {
+    /// The mean over the whole sample.
+    Mean(f64),
+    /// At least this: the sampling stopped once the mean could no longer
+    /// beat the running best (see [`sampled_cost`]).
+    AtLeast(f64),
+    /// An axis cannot be cut that finely.
+    Invalid,
+}
+
 /// The sampled mean cost of the grid with `cells` per axis, from an evenly
-/// spread fixed sample of its cells (every cell when there are few).
-fn sampled_cost<R: Real>(ctx: &Ctx<'_>, cells: &[usize]) -> Option<f64> {
-    let (_, axes) = axes::<R>(ctx.law, cells)?;
+/// spread fixed sample of its cells (every cell when there are few); or a
+/// lower bound once that reaches `limit`. Costs are >= 0, so after `k` of
+/// `s` samples with weighted sum `S` and weight `W` the mean is at least
+/// `S / max(W + s - k, 1)` (the rest adding weight at cost 0). Once that
+/// exceeds `limit` the grid cannot be the best (it costs more than a grid
+/// already known), so the search picks the same grid as with full means,
+/// with less sampling of the many candidates that lose.
+fn sampled_cost(ctx: &Ctx<'_>, cells: &[usize], limit: f64, cache: &AxisCache) -> Sampled {
+    let axes: Option<Vec<&Axis>> = cells
+        .iter()
+        .enumerate()
+        .map(|(j, c)| cache.get(&(j, *c)).and_then(|a| a.as_ref()))
+        .collect();
+    let Some(axes) = axes else {
+        return Sampled::Invalid;
+    };
     let total: usize = cells.iter().product();
     let samples = total.min(COST_SAMPLES);
     let (mut sum, mut weight) = (0.0, 0.0);
-    let mut cell = Vec::with_capacity(cells.len());
-    let mut forest = Forest::default();
+    let mut cell = Cell::new(ctx.law.tree.plane_count(), ctx.law.tree.leaves.len());
     for i in 0..samples {
         // A fixed odd stride through the cells: deterministic, spread out.
-        cell_box(i * total / samples, &axes, &mut cell);
-        let (c, w) = ctx.cell_cost(&cell, &mut forest)?;
+        cell.load(i * total / samples, &axes);
+        let Some((c, w)) = ctx.cell_cost(&mut cell) else {
+            return Sampled::Invalid;
+        };
         sum += c * w;
         weight += w;
+        let bound = sum / f64::max(weight + (samples - i - 1) as f64, 1.0);
+        if bound > limit {
+            return Sampled::AtLeast(bound);
+        }
     }
-    Some(sum / f64::max(weight, 1.0))
+    Sampled::Mean(sum / f64::max(weight, 1.0))
 }
 
 impl ExplicitLaw {
@@ -677,11 +817,13 @@ impl ExplicitLaw {
         // The grid's share of the budget (the rest pays for pruned
         // subtrees): the best of a few splits.
         // Sampled costs by cells per axis, shared by the shares' descents.
-        let mut memo: HashMap<Vec<usize>, Option<f64>> = HashMap::new();
+        let mut memo = Memo::default();
+        let mut axis_cache = AxisCache::default();
         let mut plans = Vec::new();
         for share in GRID_SHARES {
             let max_cells = (budget.bytes as f64 * share) as usize / budget.entry_bytes;
-            let Some(cells) = self.grid_cells::<R>(&ctx, max_cells, &mut memo) else {
+            let Some(cells) = self.grid_cells::<R>(&ctx, max_cells, &mut memo, &mut axis_cache)
+            else {
                 continue;
             };
             let total: usize = cells.iter().product();
@@ -714,30 +856,57 @@ impl ExplicitLaw {
         &self,
         ctx: &Ctx<'_>,
         max_cells: usize,
-        memo: &mut HashMap<Vec<usize>, Option<f64>>,
+        memo: &mut Memo,
+        axis_cache: &mut AxisCache,
     ) -> Option<Vec<usize>> {
         if max_cells < 2 {
             return None;
         }
         let n = self.n_x;
         let sizes = axis_sizes(max_cells);
-        let objective = |cells: &[usize], memo: &HashMap<Vec<usize>, Option<f64>>| {
-            let total: usize = cells.iter().product();
-            memo.get(cells)
-                .copied()
-                .flatten()
-                .map(|c| c + SIZE_PENALTY * (total as f64).log2())
+        let penalty =
+            |cells: &[usize]| SIZE_PENALTY * (cells.iter().product::<usize>() as f64).log2();
+        // The objective where known exactly; None for an invalid grid or
+        // one known only to be no better than the best when it was costed.
+        let objective = |cells: &[usize], memo: &Memo| match memo.get(cells) {
+            Some(Sampled::Mean(c)) => Some(c + penalty(cells)),
+            _ => None,
         };
-        // Sampled costs of the grids not yet in the memo, in parallel.
-        let fill = |grids: &[Vec<usize>], memo: &mut HashMap<Vec<usize>, Option<f64>>| {
-            let missing: Vec<&Vec<usize>> =
-                grids.iter().filter(|c| !memo.contains_key(*c)).collect();
-            let costs: Vec<Option<f64>> = missing
-                .par_iter()
-                .map(|c| sampled_cost::<R>(ctx, c))
-                .collect();
-            memo.extend(missing.into_iter().cloned().zip(costs));
-        };
+        // Sampled costs of the grids not yet known well enough to compare
+        // with `best` (the running best, which only falls), in parallel.
+        let fill =
+            |grids: &[Vec<usize>], memo: &mut Memo, axis_cache: &mut AxisCache, best: f64| {
+                let missing: Vec<&Vec<usize>> = grids
+                    .iter()
+                    .filter(|c| match memo.get(*c) {
+                        None => true,
+                        Some(Sampled::AtLeast(lb)) => lb + penalty(c) <= best,
+                        Some(_) => false,
+                    })
+                    .collect();
+                // The cells of each axis size, computed once for all grids.
+                let mut need: Vec<(usize, usize)> = missing
+                    .iter()
+                    .flat_map(|c| c.iter().copied().enumerate())
+                    .filter(|key| !axis_cache.contains_key(key))
+                    .collect();
+                need.sort_unstable();
+                need.dedup();
+                let cut: Vec<Option<Axis>> = need
+                    .par_iter()
+                    .map(|&(j, c)| {
+                        let (lo, hi) = (*self.x_min.get(j)?, *self.x_max.get(j)?);
+                        axis_cells::<R>(lo, hi, c).map(|(_, a)| a)
+                    })
+                    .collect();
+                axis_cache.extend(need.into_iter().zip(cut));
+                let cache = &*axis_cache;
+                let costs: Vec<Sampled> = missing
+                    .par_iter()
+                    .map(|c| sampled_cost(ctx, c, best - penalty(c), cache))
+                    .collect();
+                memo.extend(missing.into_iter().cloned().zip(costs));
+            };
         // Coordinate descent from an even split of the budget: each axis in
         // turn takes the size that minimises the objective with the others
         // fixed (so an axis that does not help shrinks and frees cells for
@@ -749,7 +918,12 @@ impl ExplicitLaw {
             .max()
             .unwrap_or(1);
         let mut cells = vec![even; n];
-        fill(std::slice::from_ref(&cells), memo);
+        fill(
+            std::slice::from_ref(&cells),
+            memo,
+            axis_cache,
+            f64::INFINITY,
+        );
         let mut value = objective(&cells, memo).unwrap_or(f64::INFINITY);
         for _ in 0..DESCENT_PASSES {
             // A pass that changes nothing would repeat itself: stop.
@@ -769,7 +943,7 @@ impl ExplicitLaw {
                         next
                     })
                     .collect();
-                fill(&tries, memo);
+                fill(&tries, memo, axis_cache, value);
                 for next in tries {
                     if let Some(v) = objective(&next, memo) {
                         if v < value {
@@ -786,6 +960,13 @@ impl ExplicitLaw {
         (cells.iter().product::<usize>() >= 2).then_some(cells)
     }
 }
+
+/// Sampled costs by cells per axis (shared by the descents of all shares).
+type Memo = HashMap<Vec<usize>, Sampled>;
+
+/// The cells of an axis by (axis, cells on it); None when it cannot be cut
+/// that finely (shared by all candidate grids).
+type AxisCache = HashMap<(usize, usize), Option<Axis>>;
 
 /// Shares of the byte budget tried for the grid itself (the rest pays for
 /// the pruned subtrees' new nodes).
@@ -910,5 +1091,58 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The search's cost of a cell (pruned height and guard flags computed
+    /// without storing the subtree) equals the cost read off the subtree
+    /// pruned into a hash-consed forest, as a built grid stores it, on every
+    /// cell of several grids of the shipped laws.
+    #[test]
+    fn sampled_cell_cost_is_the_cost_of_the_stored_pruned_subtree() {
+        for name in ["unicycle_paper", "coupled_masses", "double_integrator"] {
+            let law = shipped(name);
+            let ctx = Ctx::new::<f64>(&law);
+            let mut cell = Cell::new(law.tree.plane_count(), law.tree.leaves.len());
+            for per_axis in [1, 2, 3, 5, 8] {
+                let cells = vec![per_axis; law.n_x];
+                let (_, axes) = axes::<f64>(&law, &cells).expect("axes");
+                let total: usize = cells.iter().product();
+                for i in 0..total {
+                    cell.load(i, &axes);
+                    let fast = ctx.cell_cost(&mut cell).expect("cost");
+                    let start = ctx.deepest(&mut cell).expect("start");
+                    let mut forest = Forest::default();
+                    let seeded = seed_tree(&law, &mut forest);
+                    let start = match start {
+                        Child::Node(k) => seeded[k],
+                        leaf => leaf,
+                    };
+                    let pruned = ctx.prune(start, &mut cell, &mut forest).expect("prune");
+                    let mut leaves = Vec::new();
+                    forest.leaves(pruned, &mut leaves);
+                    leaves.sort_unstable();
+                    leaves.dedup();
+                    let (guarded, outside) = ctx.guard_flags(&leaves, &mut cell);
+                    let cost = forest.height_of(pruned) as f64 + f64::from(u8::from(guarded));
+                    let weight = if outside { 0.0 } else { 1.0 };
+                    assert_eq!(fast, (cost, weight), "{name}, grid {cells:?}, cell {i}");
+                }
+            }
+        }
+    }
+
+    /// The tree's nodes copied into a forest: tree node → forest child.
+    fn seed_tree(law: &ExplicitLaw, forest: &mut Forest) -> Vec<Child> {
+        fn copy(law: &ExplicitLaw, c: Child, forest: &mut Forest, map: &mut [Child]) -> Child {
+            let Child::Node(k) = c else { return c };
+            let node = law.tree.nodes[k];
+            let b = copy(law, node.below, forest, map);
+            let a = copy(law, node.above, forest, map);
+            map[k] = forest.node(node.plane, b, a);
+            map[k]
+        }
+        let mut map = vec![Child::Leaf(0); law.tree.nodes.len()];
+        copy(law, law.tree.root, forest, &mut map);
+        map
     }
 }
