@@ -77,18 +77,34 @@ pub fn index_expr(v: usize) -> Expr {
     })
 }
 
-/// The index literals of a table whose values repeat (codes, regions):
-/// each distinct value's literal is made once (`syn` reads its digits) and
-/// cloned after, which takes a third less time.
+/// The expressions of a table whose entries repeat (index codes, the
+/// hyperplane of a node that the grid's forest copies): each distinct
+/// entry is made once and cloned after, which takes a third of the time of
+/// making its literals again (`syn` reads an integer's digits, a float is
+/// formatted).
 #[derive(Default)]
-pub struct Indices {
-    /// The literal of each value seen.
+pub struct Memo {
+    /// The expression of each key seen.
     made: FxHashMap<usize, Expr>,
 }
 
-impl Indices {
-    /// [`index_expr`] of `v`.
-    pub fn expr(&mut self, v: usize) -> Expr {
+impl Memo {
+    /// The expression of `key`, from `make` the first time.
+    pub fn get(
+        &mut self,
+        key: usize,
+        make: impl FnOnce() -> Result<Expr, Error>,
+    ) -> Result<Expr, Error> {
+        if let Some(e) = self.made.get(&key) {
+            return Ok(e.clone());
+        }
+        let e = make()?;
+        self.made.insert(key, e.clone());
+        Ok(e)
+    }
+
+    /// [`index_expr`] of `v` (keyed by `v`).
+    pub fn index(&mut self, v: usize) -> Expr {
         self.made.entry(v).or_insert_with(|| index_expr(v)).clone()
     }
 }

@@ -47,7 +47,7 @@ use quote::{format_ident, quote};
 use rayon::prelude::*;
 use syn::{Expr, Item};
 
-use super::literal::{array, float, index, index_expr, Indices};
+use super::literal::{array, float, index, index_expr, Memo};
 use crate::error::Error;
 use crate::ir::{EmitPlan, ExplicitLaw, FloatKind};
 use crate::tree::{Child, FacetRef};
@@ -334,14 +334,18 @@ fn header(c: &Ctx) -> Result<syn::File, Error> {
 
 /// `NODE_A`: the nodes' hyperplane normals.
 fn node_a(c: &Ctx) -> Result<syn::File, Error> {
-    let rows = c.plan.nodes.iter().map(|node| c.normal(node.plane));
+    let mut made = Memo::default();
+    let rows = c.plan.nodes.iter();
+    let rows = rows.map(|node| made.get(node.plane, || c.normal(node.plane)));
     let rows = rows.collect::<Result<Vec<_>, _>>()?;
     c.table("NODE_A", quote! { [[Real; N_X]; N_NODES] }, rows)
 }
 
 /// `NODE_B`: the nodes' hyperplane offsets.
 fn node_b(c: &Ctx) -> Result<syn::File, Error> {
-    let rows = c.plan.nodes.iter().map(|node| c.offset(node.plane));
+    let mut made = Memo::default();
+    let rows = c.plan.nodes.iter();
+    let rows = rows.map(|node| made.get(node.plane, || c.offset(node.plane)));
     let rows = rows.collect::<Result<Vec<_>, _>>()?;
     c.table("NODE_B", quote! { [Real; N_NODES] }, rows)
 }
@@ -362,8 +366,8 @@ fn plane_b(c: &Ctx) -> Result<syn::File, Error> {
 
 /// `GUARDS`: the leaves' guard facet codes.
 fn guards(c: &Ctx) -> Result<syn::File, Error> {
-    let mut ints = Indices::default();
-    let rows = c.guards.iter().map(|v| ints.expr(*v));
+    let mut ints = Memo::default();
+    let rows = c.guards.iter().map(|v| ints.index(*v));
     c.table("GUARDS", quote! { [Idx; N_GUARDS] }, rows)
 }
 
@@ -458,10 +462,10 @@ fn leaves_const(c: &Ctx) -> Result<syn::File, Error> {
 
 /// `NODE_NEXT`: the nodes' child codes.
 fn node_next(c: &Ctx) -> Result<syn::File, Error> {
-    let mut ints = Indices::default();
+    let mut ints = Memo::default();
     let rows = c.plan.nodes.iter().map(|node| {
         let (below, above) = (c.code(node.below), c.code(node.above));
-        array([ints.expr(below), ints.expr(above)])
+        array([ints.index(below), ints.index(above)])
     });
     c.table("NODE_NEXT", quote! { [[Idx; 2]; N_NODES] }, rows)
 }
@@ -469,10 +473,10 @@ fn node_next(c: &Ctx) -> Result<syn::File, Error> {
 /// `LEAVES`.
 fn leaves(c: &Ctx) -> Result<syn::File, Error> {
     // The law repeats; the slice ends grow.
-    let mut laws = Indices::default();
+    let mut laws = Memo::default();
     let rows = c.leaves.iter().map(|&[law, regions_end, guards_end]| {
         array([
-            laws.expr(law),
+            laws.index(law),
             index_expr(regions_end),
             index_expr(guards_end),
         ])
@@ -590,12 +594,12 @@ fn grid(c: &Ctx) -> Result<syn::File, Error> {
     let plan = c.plan;
     let cell_ty = unsigned(plan.grid_entry_bytes);
     let flag = usize::from(plan.guard_flag);
-    let mut ints = Indices::default();
+    let mut ints = Memo::default();
     let cells = grid
         .start
         .iter()
         .zip(&grid.guarded)
-        .map(|(s, g)| ints.expr(c.code(*s) << flag | usize::from(*g && plan.guard_flag)));
+        .map(|(s, g)| ints.index(c.code(*s) << flag | usize::from(*g && plan.guard_flag)));
     c.table("GRID", quote! { [#cell_ty; N_CELLS] }, cells)
 }
 
@@ -649,8 +653,8 @@ fn slack_consts(c: &Ctx) -> Result<syn::File, Error> {
 
 /// `LEAF_REGIONS`: the regions that meet each leaf.
 fn leaf_regions(c: &Ctx) -> Result<syn::File, Error> {
-    let mut ints = Indices::default();
-    let rows = c.leaf_regions.iter().map(|v| ints.expr(*v));
+    let mut ints = Memo::default();
+    let rows = c.leaf_regions.iter().map(|v| ints.index(*v));
     c.table("LEAF_REGIONS", quote! { [Idx; N_LEAF_REGIONS] }, rows)
 }
 
@@ -662,8 +666,8 @@ fn region_facets(c: &Ctx) -> Result<syn::File, Error> {
 
 /// `FACETS`: the regions' facet codes.
 fn facets(c: &Ctx) -> Result<syn::File, Error> {
-    let mut ints = Indices::default();
-    let rows = c.facets.iter().map(|v| ints.expr(*v));
+    let mut ints = Memo::default();
+    let rows = c.facets.iter().map(|v| ints.index(*v));
     c.table("FACETS", quote! { [Idx; N_FACETS] }, rows)
 }
 
