@@ -4,8 +4,10 @@
 //! Code is built as tokens with `quote` (never strings) and parsed by
 //! `syn`; the large constant tables are built as `syn` syntax trees
 //! directly (parsing them cost most of the emission time). `prettyplease`
-//! formats the whole, so the output is valid, formatted Rust by
-//! construction; only the `// @generated` header is text. The same law
+//! formats every item, so the output is valid, formatted Rust by
+//! construction; only the `// @generated` header is text. The items are
+//! built and formatted in independent pieces on the rayon pool (see
+//! `module`), and the texts joined in order. The same law
 //! always gives the same bytes: no timestamp, deterministic table order.
 
 mod literal;

@@ -1,4 +1,4 @@
-//! The tokens of one emitted module `NAME.rs`.
+//! The text of one emitted module `NAME.rs`.
 //!
 //! Tables (all `static`, row-major, indices of type `Idx`):
 //!
@@ -35,7 +35,6 @@
 //! walk loop runs at most `DEPTH` times, and floats see only `+ - *`,
 //! comparisons and `to_bits` (the cell index, after the box test, so never
 //! of a NaN), so the module has no panic path and needs nothing of `std`.
-
 //!
 //! The module is a list of [`Piece`]s (runs of code, and tables), each
 //! built and formatted on its own, in parallel; their texts are joined in
