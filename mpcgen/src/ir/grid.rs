@@ -19,7 +19,7 @@
 //! doubling of the grid; a candidate's sampling stops once it provably
 //! cannot beat the best grid known (costs are non-negative, so the partial
 //! sum bounds the mean), and a sampled cell's pruned subtree is measured
-//! without being stored. A few splits of the budget between cells and new
+//! without being stored. Two splits of the budget between cells and new
 //! nodes are built in full and the cheapest kept.
 //!
 //! # Exactness
@@ -815,7 +815,7 @@ impl ExplicitLaw {
         let ctx = Ctx::new::<R>(self);
         let tree_cost = ctx.height_of(self.tree.root) as f64 + 1.0;
         // The grid's share of the budget (the rest pays for pruned
-        // subtrees): the best of a few splits.
+        // subtrees): the better of two splits.
         // Sampled costs by cells per axis, shared by the shares' descents.
         let mut memo = Memo::default();
         let mut axis_cache = AxisCache::default();
@@ -969,8 +969,12 @@ type Memo = HashMap<Vec<usize>, Sampled>;
 type AxisCache = HashMap<(usize, usize), Option<Axis>>;
 
 /// Shares of the byte budget tried for the grid itself (the rest pays for
-/// the pruned subtrees' new nodes).
-const GRID_SHARES: [f64; 4] = [1.0, 0.5, 0.25, 0.1];
+/// the pruned subtrees' new nodes). All of it wins on double_integrator
+/// and unicycle_paper, half on coupled_masses; a quarter and a tenth, also
+/// tried until now, came nowhere near (their grids' expected costs 2.28 and
+/// 2.93 against 1.80, 4.83 and 5.32 against 4.27, 1.03 and 1.24 against
+/// 0.92) and cost 45% of coupled_masses' grid search.
+const GRID_SHARES: [f64; 2] = [1.0, 0.5];
 
 #[cfg(test)]
 mod tests {
