@@ -3,6 +3,8 @@
 
 use std::collections::BTreeMap;
 
+use rayon::prelude::*;
+
 use super::planes::{FacetRef, PlaneTable};
 use super::polytope::{Polytope, Side, SIDE_TOL};
 use super::search::{ceil_log2, Found, Piece, Search};
@@ -95,12 +97,20 @@ pub fn build_tree(
     let mut stats = TreeStats::default();
 
     let mut store = PolyStore::new(planes, n_facet_planes, tol);
+    // Each region's polytope (the box clipped by its facets) on its own,
+    // in parallel; stored in region order, so ids do not depend on threads.
+    let polys: Vec<Option<Polytope>> = region_facets
+        .par_iter()
+        .map(|facets| {
+            let mut poly = Some(boxed.clone());
+            for f in facets {
+                poly = poly.and_then(|p| p.clip(&store.planes, f.plane, f.flip, tol));
+            }
+            poly
+        })
+        .collect();
     let mut pieces = Vec::new();
-    for (r, (input, facets)) in regions.iter().zip(&region_facets).enumerate() {
-        let mut poly = Some(boxed.clone());
-        for f in facets {
-            poly = poly.and_then(|p| p.clip(&store.planes, f.plane, f.flip, tol));
-        }
+    for (r, (input, poly)) in regions.iter().zip(polys).enumerate() {
         match poly {
             Some(poly) => pieces.push(Piece {
                 label: input.law,
