@@ -161,7 +161,10 @@ pub fn main() -> i32 {
             return code;
         }
     };
-    match run(&cli.command) {
+    // The command runs on a worker of rayon's pool, so the solver's waves
+    // and the grid search's batches start on the thread that is already
+    // running instead of handing each batch over and sleeping till it ends.
+    match rayon::scope(|_| run(&cli.command)) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("mpcgen: {e}");
