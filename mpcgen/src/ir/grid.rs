@@ -247,6 +247,8 @@ struct Ctx<'a> {
     law: &'a ExplicitLaw,
     /// Per plane: `a` then `b`, rounded to `R` (as `f64`).
     rows: Vec<f64>,
+    /// Per plane: `|a|`, as rounded in `rows`.
+    abs_rows: Vec<f64>,
     /// Unit round-off of `R`.
     unit: f64,
     /// Per node: its subtree's height.
@@ -305,9 +307,14 @@ impl<'a> Ctx<'a> {
             height[k] = h + 1;
             node_guards[k] = g;
         }
+        let abs_rows = rows
+            .chunks(n + 1)
+            .flat_map(|r| r[..n].iter().map(|v| v.abs()))
+            .collect();
         Ctx {
             law,
             rows,
+            abs_rows,
             unit: R::UNIT,
             height,
             node_guards,
@@ -339,7 +346,7 @@ impl<'a> Ctx<'a> {
             Some(3) => return None,
             _ => {}
         }
-        let side = self.side_of_box(k, &cell.bounds);
+        let side = self.side_of_box(k, cell);
         if let Some(code) = cell.sides.get_mut(k) {
             *code = match side {
                 Some(true) => 1,
@@ -351,21 +358,20 @@ impl<'a> Ctx<'a> {
         side
     }
 
-    /// [`Ctx::side`] computed on the box `cell`.
-    fn side_of_box(&self, k: usize, cell: &[(f64, f64)]) -> Option<bool> {
+    /// [`Ctx::side`] computed on the box of `cell`: `a·x` spans `a·c ±
+    /// |a|·r` on it (centre `c`, half-widths `r`), within round-off of the
+    /// corners' extreme values; the margin covers both roundings.
+    fn side_of_box(&self, k: usize, cell: &Cell) -> Option<bool> {
         let n = self.law.n_x;
         let row = self.rows.get(k * (n + 1)..(k + 1) * (n + 1))?;
-        let (lo, hi, mag) = row[..n].iter().zip(cell).fold(
-            (0.0, 0.0, 0.0),
-            |(lo, hi, mag): (f64, f64, f64), (a, (l, u))| {
-                let (p, q) = (a * l, a * u);
-                (
-                    lo + p.min(q),
-                    hi + p.max(q),
-                    mag + a.abs() * l.abs().max(u.abs()),
-                )
-            },
-        );
+        let abs = self.abs_rows.get(k * n..(k + 1) * n)?;
+        let (mut mid, mut spread, mut mag) = (0.0, 0.0, 0.0);
+        for j in 0..n {
+            mid += row[j] * cell.centre[j];
+            spread += abs[j] * cell.half[j];
+            mag += abs[j] * cell.reach[j];
+        }
+        let (lo, hi) = (mid - spread, mid + spread);
         let b = row[n];
         let margin = ROUNDOFF_MARGIN * (n + 2) as f64 * self.unit * mag;
         if hi + margin <= b {
@@ -546,6 +552,11 @@ type Axis = Vec<(f64, f64)>;
 struct Cell {
     /// Per axis, the float interval of the cell.
     bounds: Vec<(f64, f64)>,
+    /// Per axis: the interval's centre `c`, half-width `r`, and largest
+    /// magnitude `max(|l|, |u|)` (for [`Ctx::side_of_box`]).
+    centre: Vec<f64>,
+    half: Vec<f64>,
+    reach: Vec<f64>,
     /// Per plane: 0 not yet computed, 1 below, 2 above, 3 straddling.
     sides: Vec<u8>,
     /// Planes whose side is stored (reset when the cell changes).
@@ -560,6 +571,9 @@ impl Cell {
     fn new(planes: usize, leaves: usize) -> Self {
         Cell {
             bounds: Vec::new(),
+            centre: Vec::new(),
+            half: Vec::new(),
+            reach: Vec::new(),
             sides: vec![0; planes],
             touched: Vec::new(),
             leaf_seen: vec![0; leaves],
@@ -595,6 +609,14 @@ impl Cell {
             self.bounds
                 .push(a.get(c % len).copied().unwrap_or((0.0, 0.0)));
             c /= len;
+        }
+        self.centre.clear();
+        self.half.clear();
+        self.reach.clear();
+        for (l, u) in &self.bounds {
+            self.centre.push(0.5 * (l + u));
+            self.half.push(0.5 * (u - l));
+            self.reach.push(l.abs().max(u.abs()));
         }
     }
 }
