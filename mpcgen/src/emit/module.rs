@@ -41,9 +41,11 @@
 //! order (`prettyplease` formats each item on its own, so the join is the
 //! text of the whole file).
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, PoisonError};
+
 use proc_macro2::{Ident, Span, TokenStream};
 use quote::{format_ident, quote};
-use rayon::prelude::*;
 use syn::{Expr, Item};
 
 use super::literal::{array, float, index, index_expr, Memo};
@@ -55,52 +57,113 @@ use crate::tree::{Child, FacetRef};
 /// laid out by `plan` (the law's [`ExplicitLaw::emit_plan`]).
 pub fn module_text(law: &ExplicitLaw, plan: &EmitPlan) -> Result<String, Error> {
     let ctx = Ctx::new(law, plan);
-    let texts = pieces(plan)
-        .into_par_iter()
-        // One piece per task: a few pieces (the code, the largest tables)
-        // take most of the time, and their order says nothing of that.
-        .with_max_len(1)
-        .map(|piece| {
-            let file = piece(&ctx)?;
-            Ok(prettyplease::unparse(&file))
-        })
-        .collect::<Result<Vec<String>, Error>>()?;
+    let texts = run_all(&pieces(&ctx), |piece| {
+        let file = piece(&ctx)?;
+        Ok(prettyplease::unparse(&file))
+    })?;
     Ok(texts.concat())
+}
+
+/// `job` of every piece, in order of the pieces. This thread and a helper
+/// task per rayon worker take the heaviest piece not yet taken until none
+/// is left: the work starts at once here, the first worker to wake joins
+/// in (an idle core can take a millisecond to wake, most of a small
+/// module's time; a worker that wakes late finds nothing left), and no
+/// large piece is left for last.
+fn run_all(
+    pieces: &[(Piece, usize)],
+    job: impl Fn(Piece) -> Result<String, Error> + Sync,
+) -> Result<Vec<String>, Error> {
+    let mut order: Vec<usize> = (0..pieces.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(pieces[i].1));
+    let next = AtomicUsize::new(0);
+    let done: Mutex<Vec<Option<Result<String, Error>>>> =
+        Mutex::new(pieces.iter().map(|_| None).collect());
+    let work = || {
+        while let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
+            let text = job(pieces[i].0);
+            // A poisoned lock only means another piece panicked; its slot
+            // stays empty and is reported below.
+            let mut slots = done.lock().unwrap_or_else(PoisonError::into_inner);
+            if let Some(slot) = slots.get_mut(i) {
+                *slot = Some(text);
+            }
+        }
+    };
+    rayon::in_place_scope(|scope| {
+        for _ in 0..rayon::current_num_threads() {
+            scope.spawn(|_| work());
+        }
+        work();
+    });
+    let slots = done.into_inner().unwrap_or_else(PoisonError::into_inner);
+    slots
+        .into_iter()
+        .map(|slot| slot.unwrap_or_else(|| Err(Error::Emit("a module piece was not built".into()))))
+        .collect()
 }
 
 /// One run of the module's items: code written as tokens and parsed, or a
 /// table built as syntax directly (see [`super::literal`]).
 type Piece = fn(&Ctx) -> Result<syn::File, Error>;
 
-/// The module's pieces in order.
-fn pieces(plan: &EmitPlan) -> Vec<Piece> {
-    let mut p: Vec<Piece> = vec![
-        header, node_a, node_b, plane_a, plane_b, guards, law_f, law_g, shared_fns,
+/// The rough cost of a run of code, in table entries: parsing and
+/// formatting one takes 0.1 to 0.4 ms, a table entry about 0.35 µs.
+const CODE_WEIGHT: usize = 600;
+
+/// The module's pieces in order, each with its rough cost (table entries).
+fn pieces(c: &Ctx) -> Vec<(Piece, usize)> {
+    let (law, plan) = (c.law, c.plan);
+    let (n, nodes, extra) = (law.n_x, plan.nodes.len(), plan.layout.extra.len());
+    let (laws, code) = (law.laws.len() * law.n_u, CODE_WEIGHT);
+    let mut p: Vec<(Piece, usize)> = vec![
+        (header, code),
+        (node_a, nodes * n),
+        (node_b, nodes),
+        (plane_a, extra * n),
+        (plane_b, extra),
+        (guards, c.guards.len()),
+        (law_f, laws * n),
+        (law_g, laws),
+        (shared_fns, code),
     ];
     if plan.single_leaf {
-        p.push(single_leaf_fns);
+        p.push((single_leaf_fns, code));
     } else {
-        p.extend([leaves_const, node_next, leaves, walk_fns] as [Piece; 4]);
-        if plan.grid.is_some() {
-            p.extend([grid_consts, grid, grid_locate] as [Piece; 3]);
-        } else {
-            p.push(root_locate);
+        p.extend([
+            (leaves_const as Piece, 0),
+            (node_next, 2 * nodes),
+            (leaves, 3 * c.leaves.len()),
+            (step_fns, code),
+            (walk_fns, code),
+        ]);
+        match &plan.grid {
+            Some(grid) => p.extend([
+                (grid_consts as Piece, code / 4),
+                (self::grid, grid.len()),
+                (grid_locate, code),
+            ]),
+            None => p.push((root_locate, code / 2)),
         }
     }
     // `region()`: the leaf's regions, the one with the largest smallest
     // slack when a leaf meets several.
     if plan.needs_slack {
         p.extend([
-            slack_consts,
-            leaf_regions,
-            region_facets,
-            facets,
-            slack_region_fns,
-        ] as [Piece; 5]);
+            (slack_consts as Piece, 0),
+            (leaf_regions, c.leaf_regions.len()),
+            (region_facets, c.region_facets.len()),
+            (facets, c.facets.len()),
+            (slack_region_fns, code),
+        ]);
     } else if plan.single_leaf {
-        p.push(single_region_fn);
+        p.push((single_region_fn, code / 4));
     } else {
-        p.extend([leaf_regions_const, leaf_regions, unique_region_fn] as [Piece; 3]);
+        p.extend([
+            (leaf_regions_const as Piece, 0),
+            (leaf_regions, c.leaf_regions.len()),
+            (unique_region_fn, code / 2),
+        ]);
     }
     p
 }
@@ -483,9 +546,8 @@ fn leaves(c: &Ctx) -> Result<syn::File, Error> {
     c.table("LEAVES", quote! { [[Idx; 3]; N_LEAVES] }, rows)
 }
 
-/// The tree walk: `test()`, `step()`, `descend()` and `leaf()`.
-fn walk_fns(c: &Ctx) -> Result<syn::File, Error> {
-    let leaf_guards = guard_test(quote! { GUARDS.get(first..end as usize)? });
+/// The tree walk's steps: `test()` and `step()`.
+fn step_fns(c: &Ctx) -> Result<syn::File, Error> {
     c.code_file(quote! {
         /// Whether x is on the `below` side of node c's hyperplane.
         #[inline(always)]
@@ -507,7 +569,13 @@ fn walk_fns(c: &Ctx) -> Result<syn::File, Error> {
             let n = next[usize::from(!below)] as usize;
             if c < N_NODES { n } else { c }
         }
+    })
+}
 
+/// The tree walk: `descend()` and `leaf()`.
+fn walk_fns(c: &Ctx) -> Result<syn::File, Error> {
+    let leaf_guards = guard_test(quote! { GUARDS.get(first..end as usize)? });
+    c.code_file(quote! {
         /// From code `child`, at most `2 * steps` tests down to a leaf.
         /// Two levels per step: both children's tests run while the
         /// node's own is computed, halving the dependent chain.
