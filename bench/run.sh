@@ -4,7 +4,8 @@
 # BENCHMARKS.md ("Solver") and then the thread table.
 # Usage: bench/run.sh [SPEC...]   (default: the shipped MPC specs)
 # Env: PPOPT_ALGORITHMS (default "combinatorial graph geometric"),
-#      PPOPT_TIMEOUT (seconds per PPOPT run, default 900), REPEATS (default 3).
+#      PPOPT_TIMEOUT (seconds per PPOPT run, default 900), REPEATS (default 3),
+#      BUILD_REPEATS (runs of `mpcgen build` per spec, default 20).
 # PPOPT is installed into bench/.venv from PyPI on first use.
 set -eu
 cd "$(dirname "$0")/.."
@@ -18,30 +19,37 @@ specs=("$@")
 [ ${#specs[@]} -gt 0 ] || specs=(specs/double_integrator.json specs/coupled_masses.json specs/unicycle_paper.json)
 algorithms=${PPOPT_ALGORITHMS:-"combinatorial graph geometric"}
 repeats=${REPEATS:-3}
+# A build takes milliseconds: more runs for its best (the machine's noise is
+# of the same order).
+build_repeats=${BUILD_REPEATS:-20}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 mpcgen=./target/release/mpcgen
 
-# Best wall-clock seconds of $repeats runs of a command.
-best_of() {
-  local best=""
-  for _ in $(seq "$repeats"); do
+# Best wall-clock seconds of $2 runs of the command after it. The clock is
+# bash's $EPOCHREALTIME (no process of its own: `$(date)` around the command
+# would add its fork and exec, about a millisecond, to every time).
+best_of_n() {
+  local n=$1 best=""
+  shift
+  for _ in $(seq "$n"); do
     local start end t
-    start=$(date +%s.%N)
+    start=$EPOCHREALTIME
     "$@" > "$tmp/out" 2>/dev/null
-    end=$(date +%s.%N)
+    end=$EPOCHREALTIME
     t=$(echo "$end - $start" | bc)
     if [ -z "$best" ] || [ "$(echo "$t < $best" | bc)" = 1 ]; then best=$t; fi
   done
   echo "$best"
 }
+best_of() { best_of_n "$repeats" "$@"; }
 json() { python3 -c "import json,sys; d=json.load(open('$1')); print($2)"; }
 
 echo "| problem | regions (mpcgen / PPOPT) | LPs/region | QPs | mpcgen solve s | mpcgen build s | $(for a in $algorithms; do printf 'PPOPT %s s | ' "$a"; done)solve vs best PPOPT | build vs best PPOPT |"
 echo "| --- | --- | ---: | ---: | ---: | ---: | $(for a in $algorithms; do printf -- '---: | '; done)---: | ---: |"
 for spec in "${specs[@]}"; do
   name=$(basename "$spec" .json)
-  build=$(best_of "$mpcgen" build "$spec" --out-dir "$tmp" --quiet)
+  build=$(best_of_n "$build_repeats" "$mpcgen" build "$spec" --out-dir "$tmp" --quiet)
   solve_best=""
   for _ in $(seq "$repeats"); do
     "$mpcgen" solve "$spec" --quiet > "$tmp/solve.json"
@@ -65,7 +73,7 @@ for spec in "${specs[@]}"; do
     fi
   done
   ratio() { python3 -c "print('-' if '$best_ppopt' == '' else '%.0f×' % (float('$best_ppopt') / max(float('$1'), 1e-9)))"; }
-  printf '| %s | %s / %s | %s | %s | %.4f | %.3f | %s%s | %s |\n' "$name" "$regions" "$pregions" "$lpr" "$qps" "$solve_best" "$build" "$cells" "$(ratio "$solve_best")" "$(ratio "$build")"
+  printf '| %s | %s / %s | %s | %s | %.4f | %.4f | %s%s | %s |\n' "$name" "$regions" "$pregions" "$lpr" "$qps" "$solve_best" "$build" "$cells" "$(ratio "$solve_best")" "$(ratio "$build")"
 done
 
 echo
