@@ -7,7 +7,7 @@ use rayon::prelude::*;
 
 use super::planes::{FacetRef, PlaneTable};
 use super::polytope::{Polytope, Side, SIDE_TOL};
-use super::search::{ceil_log2, Found, Piece, Search};
+use super::search::{ceil_log2, Found, Piece, Search, RANK_ALL_PLANES};
 use super::store::PolyStore;
 use super::{Child, Leaf, Node, SearchTree, TreeStats, MAX_DEPTH};
 
@@ -68,6 +68,13 @@ struct Builder<'s> {
     stats: TreeStats,
 }
 
+/// The most greedy-tree work (pieces ranked and split) for which the deep
+/// search runs at all: each of its trial splits estimates both halves by a
+/// greedy subtree, so past this its cost is many greedy trees (on a
+/// six-state partition, greedy work 292k, every trial took seconds). The
+/// shipped specs need at most 5.5k, the tests 2.8k.
+const DEEP_SEARCH_MAX_GREEDY_WORK: usize = 50_000;
+
 /// Builds the search tree of a partition of the box `x_min <= x <= x_max`
 /// into `regions`, whose laws index a table of `n_laws` unique laws.
 pub fn build_tree(
@@ -75,6 +82,18 @@ pub fn build_tree(
     x_max: &[f64],
     regions: &[RegionInput<'_>],
     n_laws: usize,
+) -> SearchTree {
+    build_tree_ranked(x_min, x_max, regions, n_laws, None)
+}
+
+/// [`build_tree`], ranking only the pieces' own facets when `own_facets`
+/// says so (by default: above [`RANK_ALL_PLANES`] region-facet planes).
+pub(crate) fn build_tree_ranked(
+    x_min: &[f64],
+    x_max: &[f64],
+    regions: &[RegionInput<'_>],
+    n_laws: usize,
+    own_facets: Option<bool>,
 ) -> SearchTree {
     let n = x_min.len();
     let scale = x_min
@@ -142,12 +161,17 @@ pub fn build_tree(
 
     // The greedy tree's depth, then ever shallower trees while the deep
     // search finds one within its budget.
-    let mut search = Search::new(store, n_laws);
+    let own_facets = own_facets.unwrap_or(n_facet_planes > RANK_ALL_PLANES);
+    let mut search = Search::new(store, n_laws, own_facets);
     let greedy = search.greedy(&pieces);
     let mut depth = greedy.depth;
     let goal = ceil_log2(regions.len()) + DEPTH_GOAL_SLACK;
     let polish = ((POLISH_EFFORT * greedy.work as f64) as usize).min(POLISH_MAX_WORK);
-    let mut budget = DEEP_EFFORT * greedy.work;
+    let mut budget = if greedy.work > DEEP_SEARCH_MAX_GREEDY_WORK {
+        0
+    } else {
+        DEEP_EFFORT * greedy.work
+    };
     while depth > 0 {
         if depth <= goal {
             budget = budget.min(polish);
@@ -258,5 +282,57 @@ impl Builder<'_> {
         };
         let next = self.leaves.len();
         Child::Leaf(*self.leaves.entry(leaf).or_insert(next))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ir::ExplicitLaw;
+    use rand::{Rng, SeedableRng};
+
+    /// The tree ranked by the pieces' own facets only (what partitions of
+    /// more than `RANK_ALL_PLANES` planes get) answers as the region scan
+    /// on a shipped 4-D law, at seeded points.
+    #[test]
+    fn own_facet_ranking_gives_a_tree_that_agrees_with_the_region_scan() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../generated/src/coupled_masses.law.json"
+        );
+        let text = std::fs::read_to_string(path).expect("shipped law");
+        let mut law: ExplicitLaw = serde_json::from_str(&text).expect("law json");
+        let inputs: Vec<RegionInput<'_>> = law
+            .regions
+            .iter()
+            .map(|r| RegionInput {
+                a: &r.a,
+                b: &r.b,
+                law: r.law,
+            })
+            .collect();
+        let tree = build_tree_ranked(&law.x_min, &law.x_max, &inputs, law.laws.len(), Some(true));
+        drop(inputs);
+        law.tree = tree;
+        law.validate().expect("consistent tables");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut feasible = 0;
+        for _ in 0..5000 {
+            let x: Vec<f64> = law
+                .x_min
+                .iter()
+                .zip(&law.x_max)
+                .map(|(lo, hi)| rng.random_range(*lo..*hi))
+                .collect();
+            let (tree, scan) = (law.evaluate(&x), law.evaluate_scan(&x));
+            assert_eq!(tree.feasible, scan.feasible, "at {x:?}");
+            if let (Some(u), Some(v)) = (&tree.u, &scan.u) {
+                feasible += 1;
+                for (a, b) in u.iter().zip(v) {
+                    assert!((a - b).abs() < 1e-9, "at {x:?}: {u:?} vs {v:?}");
+                }
+            }
+        }
+        assert!(feasible > 1000, "only {feasible} feasible points");
     }
 }

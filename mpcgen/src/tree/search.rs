@@ -40,6 +40,13 @@ use super::MAX_DEPTH;
 /// trials (each trial costs two greedy subtrees).
 pub(super) const DEEP_SCAN: usize = 4;
 
+/// Above this many region-facet planes a node ranks only its pieces' own
+/// facets (see [`Search::rank`]): every plane's side for every piece costs
+/// planes × vertices per piece, which on a six-state partition (3658
+/// planes, 85 vertices a piece) made the greedy tree alone take 17 s (5.6 s
+/// with own facets). The shipped specs have at most 256 planes.
+pub(super) const RANK_ALL_PLANES: usize = 1024;
+
 /// A region clipped to a cell.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Piece {
@@ -102,15 +109,19 @@ pub(super) struct Search {
     /// Number of labels (laws): labels are `0..n_labels`.
     n_labels: usize,
     sets: IdMap<Vec<PolyId>, SetInfo>,
+    /// Rank only the pieces' own facets ([`RANK_ALL_PLANES`]).
+    own_facets: bool,
 }
 
 impl Search {
-    /// An empty search over the polytopes of `store`.
-    pub fn new(store: PolyStore, n_labels: usize) -> Self {
+    /// An empty search over the polytopes of `store`; `own_facets` ranks
+    /// only the pieces' own facet planes at every node.
+    pub fn new(store: PolyStore, n_labels: usize, own_facets: bool) -> Self {
         Search {
             store,
             n_labels: n_labels.max(1),
             sets: IdMap::default(),
+            own_facets,
         }
     }
 
@@ -167,6 +178,9 @@ impl Search {
     /// The [`DEEP_SCAN`] best candidates of `pieces` (sorted by label, as
     /// all sets are), best first.
     fn rank(&mut self, pieces: &[Piece]) -> Vec<Candidate> {
+        if self.own_facets {
+            return self.rank_own_facets(pieces);
+        }
         let nf = self.store.n_facet();
         let stride = nf.div_ceil(4);
         // Per plane: pieces below and above, labels below and above,
@@ -216,6 +230,53 @@ impl Search {
             .filter(|&k| facet[k] || lb[k].max(la[k]) < labels)
             .map(|k| [lb[k].max(la[k]), lb[k] + la[k], pb[k].max(pa[k]), k as u32])
             .collect();
+        if scores.len() > DEEP_SCAN {
+            scores.select_nth_unstable(DEEP_SCAN);
+            scores.truncate(DEEP_SCAN);
+        }
+        scores.sort_unstable();
+        scores
+            .iter()
+            .map(|s| Candidate {
+                plane: s[3],
+                labels: s[0],
+            })
+            .collect()
+    }
+
+    /// [`Search::rank`] over the pieces' own facet planes only (see
+    /// [`RANK_ALL_PLANES`]): the sides of each piece for those planes, not
+    /// for every plane of the partition.
+    fn rank_own_facets(&mut self, pieces: &[Piece]) -> Vec<Candidate> {
+        let nf = self.store.n_facet();
+        let mut planes: Vec<u32> = pieces
+            .iter()
+            .flat_map(|p| self.store.plane_ids(p.poly).iter().copied())
+            .filter(|&k| (k as usize) < nf)
+            .collect();
+        planes.sort_unstable();
+        planes.dedup();
+        let mut scores: Vec<[u32; 4]> = Vec::with_capacity(planes.len());
+        for &k in &planes {
+            // Pieces and labels below and above (a straddler on both), the
+            // pieces coming label by label.
+            let [mut pb, mut pa, mut lb, mut la] = [0u32; 4];
+            let mut meets = 0u8;
+            for (i, piece) in pieces.iter().enumerate() {
+                let code = self.store.code(piece.poly, k as usize);
+                pb += u32::from(code & 1);
+                pa += u32::from(code >> 1);
+                meets |= code;
+                if pieces.get(i + 1).is_none_or(|q| q.label != piece.label) {
+                    lb += u32::from(meets & 1);
+                    la += u32::from(meets >> 1);
+                    meets = 0;
+                }
+            }
+            if pb > 0 && pa > 0 {
+                scores.push([lb.max(la), lb + la, pb.max(pa), k]);
+            }
+        }
         if scores.len() > DEEP_SCAN {
             scores.select_nth_unstable(DEEP_SCAN);
             scores.truncate(DEEP_SCAN);
