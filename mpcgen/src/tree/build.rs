@@ -31,25 +31,12 @@ pub struct RegionInput<'a> {
 const DEEP_EFFORT: usize = 16;
 
 /// The tree depth the deep search aims at: `⌈log2 R⌉ +` this for `R`
-/// regions (the emitted code's depth goal). Above it the search has the
-/// full [`DEEP_EFFORT`]; once the tree meets it, only [`POLISH_EFFORT`]
-/// (at most [`POLISH_MAX_WORK`]).
+/// regions (the emitted code's depth goal). The search runs only while the
+/// tree is deeper: past the goal, on the shipped specs, it found nothing in
+/// 2.6-3.4 greedy trees' work (coupled_masses, unicycle_paper: most of the
+/// build) and one level on double_integrator (7 -> 6, which the grid in
+/// front of the tree mostly hides).
 const DEPTH_GOAL_SLACK: usize = 3;
-
-/// The deep search's budget once the tree meets the depth goal, as a
-/// multiple of the greedy tree's work, at most [`POLISH_MAX_WORK`]. One
-/// level less costs the search 0.34 on double_integrator (found), while
-/// the failing searches that end it cost 0.8 (double_integrator), 2.6
-/// (unicycle_paper) and 3.4 (coupled_masses), more than the whole greedy
-/// tree, for no shallower tree: half the greedy work keeps the cheap finds
-/// and caps the proofs.
-const POLISH_EFFORT: f64 = 0.5;
-
-/// The most work (pieces split) the search may spend past the depth goal:
-/// about a millisecond here (a trial split of a 4-D piece set costs a few
-/// microseconds per piece), against the tree's 5-15 ms on coupled_masses
-/// and unicycle_paper; double_integrator's find needs 75.
-const POLISH_MAX_WORK: usize = 256;
 
 /// Candidates searched per deep-search node (see [`super::search`]):
 /// width 2 finds the shallowest trees known for the shipped specs; 3 and 4
@@ -159,23 +146,19 @@ pub(crate) fn build_tree_ranked(
         .collect();
     stats.feasible_set_facets = feasible_facets.len();
 
-    // The greedy tree's depth, then ever shallower trees while the deep
-    // search finds one within its budget.
+    // The greedy tree's depth, then ever shallower trees while the tree is
+    // deeper than the goal and the deep search finds one within its budget.
     let own_facets = own_facets.unwrap_or(n_facet_planes > RANK_ALL_PLANES);
     let mut search = Search::new(store, n_laws, own_facets);
     let greedy = search.greedy(&pieces);
     let mut depth = greedy.depth;
     let goal = ceil_log2(regions.len()) + DEPTH_GOAL_SLACK;
-    let polish = ((POLISH_EFFORT * greedy.work as f64) as usize).min(POLISH_MAX_WORK);
     let mut budget = if greedy.work > DEEP_SEARCH_MAX_GREEDY_WORK {
         0
     } else {
         DEEP_EFFORT * greedy.work
     };
-    while depth > 0 {
-        if depth <= goal {
-            budget = budget.min(polish);
-        }
+    while depth > goal {
         if search.solve(&pieces, depth - 1, DEEP_WIDTH, &mut budget) != Found::Yes {
             break;
         }
