@@ -108,7 +108,7 @@ pub enum Command {
         #[arg(long)]
         json: bool,
         /// Check the partition only (no tree, no emitted code): for
-        /// problems whose tree is too costly to build, e.g. six states.
+        /// problems whose tree is too costly to build, e.g. large six-state ones.
         #[arg(long, conflicts_with = "law")]
         partition_only: bool,
         /// Solver limits.
