@@ -28,10 +28,12 @@
 //!   pieces or leave fewer labels on each side than the node has, ranked by
 //!   the balance of labels (max labels per side, then labels on both sides,
 //!   then pieces).
-//!   The greedy tree splits on the best one; then a bounded AND-OR search
-//!   (module `search`) looks for ever shallower trees, trying at each node
-//!   the few best candidates ordered by the depth of their children's
-//!   greedy subtrees, and the shallowest tree found is built. (Greedy trees
+//!   The greedy tree splits on the best one; then, while the tree is deeper
+//!   than the depth goal `⌈log2 R⌉ + 3`, a bounded AND-OR search (module
+//!   `search`) looks for ever shallower trees, trying at each node the few
+//!   best candidates ordered by the depth of their children's greedy
+//!   subtrees, and the shallowest tree found is built. Above 1024 planes a
+//!   node ranks only its pieces' own facets. (Greedy trees
 //!   by TJB's piece balance and by other label rankings were tried as
 //!   well: none was shallower on any shipped spec.) Pieces that straddle
 //!   are clipped exactly into both children.
