@@ -106,6 +106,18 @@ pub struct ExplicitLaw {
     pub tree: SearchTree,
 }
 
+/// The regions as the tree construction reads them.
+pub(crate) fn tree_inputs(regions: &[RegionEntry]) -> Vec<RegionInput<'_>> {
+    regions
+        .iter()
+        .map(|r| RegionInput {
+            a: &r.a,
+            b: &r.b,
+            law: r.law,
+        })
+        .collect()
+}
+
 /// Two laws closer than this (max-abs over F and g, relative to the larger
 /// magnitude, floor 1) are the same law: the solver computes each region's
 /// law from its own KKT system, so equal laws differ by round-off (~1e-12);
@@ -138,14 +150,7 @@ impl ExplicitLaw {
             }
             regions.push(RegionEntry { a, b, law: idx });
         }
-        let inputs: Vec<RegionInput<'_>> = regions
-            .iter()
-            .map(|r| RegionInput {
-                a: &r.a,
-                b: &r.b,
-                law: r.law,
-            })
-            .collect();
+        let inputs = tree_inputs(&regions);
         let tree = build_tree(
             &partition.theta_min,
             &partition.theta_max,

@@ -285,15 +285,7 @@ mod tests {
         );
         let text = std::fs::read_to_string(path).expect("shipped law");
         let mut law: ExplicitLaw = serde_json::from_str(&text).expect("law json");
-        let inputs: Vec<RegionInput<'_>> = law
-            .regions
-            .iter()
-            .map(|r| RegionInput {
-                a: &r.a,
-                b: &r.b,
-                law: r.law,
-            })
-            .collect();
+        let inputs = crate::ir::tree_inputs(&law.regions);
         let tree = build_tree_ranked(&law.x_min, &law.x_max, &inputs, law.laws.len(), Some(true));
         drop(inputs);
         law.tree = tree;

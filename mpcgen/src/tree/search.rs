@@ -225,23 +225,12 @@ impl Search {
             }
         }
         let labels = self.distinct_labels(pieces) as u32;
-        let mut scores: Vec<[u32; 4]> = (0..nf)
+        let scores: Vec<[u32; 4]> = (0..nf)
             .filter(|&k| pb[k] > 0 && pa[k] > 0)
             .filter(|&k| facet[k] || lb[k].max(la[k]) < labels)
             .map(|k| [lb[k].max(la[k]), lb[k] + la[k], pb[k].max(pa[k]), k as u32])
             .collect();
-        if scores.len() > DEEP_SCAN {
-            scores.select_nth_unstable(DEEP_SCAN);
-            scores.truncate(DEEP_SCAN);
-        }
-        scores.sort_unstable();
-        scores
-            .iter()
-            .map(|s| Candidate {
-                plane: s[3],
-                labels: s[0],
-            })
-            .collect()
+        best_candidates(scores)
     }
 
     /// [`Search::rank`] over the pieces' own facet planes only (see
@@ -277,18 +266,7 @@ impl Search {
                 scores.push([lb.max(la), lb + la, pb.max(pa), k]);
             }
         }
-        if scores.len() > DEEP_SCAN {
-            scores.select_nth_unstable(DEEP_SCAN);
-            scores.truncate(DEEP_SCAN);
-        }
-        scores.sort_unstable();
-        scores
-            .iter()
-            .map(|s| Candidate {
-                plane: s[3],
-                labels: s[0],
-            })
-            .collect()
+        best_candidates(scores)
     }
 
     /// The ranked candidates of `pieces` (remembered per set).
@@ -419,6 +397,23 @@ impl Search {
         self.info(&key).failed = (d, width);
         Found::No
     }
+}
+
+/// The [`DEEP_SCAN`] best of the scored planes `[max labels per side,
+/// labels on both sides, max pieces per side, plane]`, best (least) first.
+fn best_candidates(mut scores: Vec<[u32; 4]>) -> Vec<Candidate> {
+    if scores.len() > DEEP_SCAN {
+        scores.select_nth_unstable(DEEP_SCAN);
+        scores.truncate(DEEP_SCAN);
+    }
+    scores.sort_unstable();
+    scores
+        .iter()
+        .map(|s| Candidate {
+            plane: s[3],
+            labels: s[0],
+        })
+        .collect()
 }
 
 /// `⌈log2 v⌉`: the depth that `v` leaves need.
