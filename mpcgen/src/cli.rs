@@ -26,7 +26,8 @@ pub struct SolveArgs {
     /// Stop with exit code 3 beyond this many critical regions.
     #[arg(long, default_value_t = 200_000)]
     pub max_regions: usize,
-    /// Stop with exit code 3 after this many seconds of solving.
+    /// Stop with exit code 3 after this many seconds of solving (the search
+    /// tree included, for commands that build one).
     #[arg(long, default_value_t = 3600.0)]
     pub time_limit: f64,
     /// Skip the seeded coverage pass after exploration.

@@ -32,6 +32,18 @@ pub enum SolveError {
         /// Regions found so far.
         regions: usize,
     },
+    /// The search tree's construction would take more memory than its
+    /// budget ([`crate::tree::TREE_MAX_BYTES`]).
+    #[error(
+        "the search tree of {regions} regions would need more than {bytes} bytes of polytopes; \
+         check the partition alone with `mpcgen verify --partition-only`"
+    )]
+    TreeMemory {
+        /// Bytes stored when it stopped.
+        bytes: usize,
+        /// Regions of the partition.
+        regions: usize,
+    },
     /// The problem is infeasible on the whole region box.
     #[error("the problem is infeasible everywhere in the region box")]
     InfeasibleEverywhere,

@@ -7,8 +7,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::SolveError;
 use crate::partition::{AffineLaw, Partition, SolveStats};
-use crate::tree::{build_tree, Child, RegionInput, SearchTree};
+use crate::tree::{build_tree, Child, RegionInput, SearchTree, TreeBudget, TreeStop};
 
 mod bound;
 mod grid;
@@ -125,13 +126,33 @@ pub(crate) fn tree_inputs(regions: &[RegionEntry]) -> Vec<RegionInput<'_>> {
 pub const LAW_DEDUP_TOL: f64 = 1e-9;
 
 impl ExplicitLaw {
-    /// Builds the law tables from a partition, deduplicating equal laws.
+    /// Builds the law tables from a partition, deduplicating equal laws,
+    /// with the default tree budget ([`TreeBudget::default`]: memory only).
     pub fn from_partition(
         provenance: Provenance,
         controller: ControllerKind,
         float: FloatKind,
         partition: &Partition,
-    ) -> Self {
+    ) -> Result<Self, SolveError> {
+        Self::from_partition_within(
+            provenance,
+            controller,
+            float,
+            partition,
+            &TreeBudget::default(),
+        )
+    }
+
+    /// [`ExplicitLaw::from_partition`] with the tree construction held to
+    /// `budget`: [`SolveError::TreeMemory`] or [`SolveError::TimeLimit`]
+    /// when it runs out.
+    pub fn from_partition_within(
+        provenance: Provenance,
+        controller: ControllerKind,
+        float: FloatKind,
+        partition: &Partition,
+        budget: &TreeBudget,
+    ) -> Result<Self, SolveError> {
         let mut laws: Vec<AffineLaw> = Vec::new();
         let mut regions = Vec::with_capacity(partition.regions.len());
         for r in &partition.regions {
@@ -151,13 +172,25 @@ impl ExplicitLaw {
             regions.push(RegionEntry { a, b, law: idx });
         }
         let inputs = tree_inputs(&regions);
+        let tree_start = std::time::Instant::now();
         let tree = build_tree(
             &partition.theta_min,
             &partition.theta_max,
             &inputs,
             laws.len(),
-        );
-        ExplicitLaw {
+            budget,
+        )
+        .map_err(|stop| match stop {
+            TreeStop::Memory(bytes) => SolveError::TreeMemory {
+                bytes,
+                regions: partition.regions.len(),
+            },
+            TreeStop::Time => SolveError::TimeLimit {
+                seconds: partition.stats.seconds + tree_start.elapsed().as_secs_f64(),
+                regions: partition.regions.len(),
+            },
+        })?;
+        Ok(ExplicitLaw {
             format: LAW_FORMAT,
             provenance,
             controller,
@@ -170,7 +203,7 @@ impl ExplicitLaw {
             laws,
             solve: partition.stats.clone(),
             tree,
-        }
+        })
     }
 
     /// Checks the dimensions and every index of the tables (a law read from

@@ -224,10 +224,24 @@ pub fn law_of(
     progress: Option<ProgressFn<'_>>,
 ) -> Result<ExplicitLaw, Error> {
     let partition = solve(problem, opts, progress)?;
-    Ok(ExplicitLaw::from_partition(
+    // The tree gets what is left of the time limit, and its memory budget.
+    let left = (opts.time_limit - partition.stats.seconds).max(0.0);
+    let budget = crate::tree::TreeBudget {
+        // (No deadline when it does not fit an instant: effectively none.)
+        deadline: std::time::Duration::try_from_secs_f64(left)
+            .ok()
+            .and_then(|d| std::time::Instant::now().checked_add(d)),
+        ..Default::default()
+    };
+    ExplicitLaw::from_partition_within(
         provenance(&problem.spec),
         problem.spec.controller,
         problem.spec.float,
         &partition,
-    ))
+        &budget,
+    )
+    .map_err(|source| Error::Solve {
+        file: problem.spec.file.clone(),
+        source,
+    })
 }

@@ -25,7 +25,8 @@ fn solve(name: &str, json: &str) -> (pipeline::Problem, ExplicitLaw, Partition) 
         problem.spec.controller,
         problem.spec.float,
         &partition,
-    );
+    )
+    .expect("law tables");
     (problem, law, partition)
 }
 

@@ -75,7 +75,7 @@ fn law_of(p: &Partition) -> ExplicitLaw {
         spec_hash: String::new(),
         tool_version: "test".into(),
     };
-    ExplicitLaw::from_partition(prov, ControllerKind::Mpc, FloatKind::F64, p)
+    ExplicitLaw::from_partition(prov, ControllerKind::Mpc, FloatKind::F64, p).expect("law tables")
 }
 
 /// Checks the tree against the construction at seeded points; returns

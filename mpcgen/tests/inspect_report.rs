@@ -86,6 +86,7 @@ fn planar() -> ExplicitLaw {
         FloatKind::F32,
         &p,
     )
+    .expect("law tables")
 }
 
 /// Distinct hyperplanes among the region rows, by pairwise comparison up
@@ -175,7 +176,8 @@ fn a_law_without_facets_costs_the_box_test_and_one_law() {
         ControllerKind::Dlqr,
         FloatKind::F64,
         &p,
-    );
+    )
+    .expect("law tables");
     let w = control_worst_case(&law);
     assert_eq!((w.comparisons, w.multiply_adds, w.additions), (6, 6, 2));
     assert_eq!(report(&law).tree.depth, 0);
@@ -232,7 +234,8 @@ fn one_split_and_one_guard_cost_by_hand() {
         ControllerKind::Mpc,
         FloatKind::F64,
         &p,
-    );
+    )
+    .expect("law tables");
     let r = report(&law);
     assert_eq!((r.tree.depth, r.tree.nodes, r.hyperplanes), (1, 1, 2));
     let w = r.control_worst_case;

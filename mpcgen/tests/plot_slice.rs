@@ -58,6 +58,7 @@ fn law_of(partition: &Partition, name: &str) -> ExplicitLaw {
         FloatKind::F64,
         partition,
     )
+    .expect("law tables")
 }
 
 /// Box [-2,2]×[-1,1] (area 8), feasible where x0 + x1 <= 1.5:

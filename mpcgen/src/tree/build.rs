@@ -9,7 +9,7 @@ use super::planes::{FacetRef, PlaneTable};
 use super::polytope::{Polytope, Side, SIDE_TOL};
 use super::search::{ceil_log2, Found, Piece, Search, RANK_ALL_PLANES};
 use super::store::PolyStore;
-use super::{Child, Leaf, Node, SearchTree, TreeStats, MAX_DEPTH};
+use super::{Child, Leaf, Node, SearchTree, TreeBudget, TreeStats, TreeStop, MAX_DEPTH};
 
 /// One region's halfspaces `a_i·x <= b_i` (unit rows, box excluded).
 #[derive(Debug, Clone, Copy)]
@@ -63,14 +63,16 @@ struct Builder<'s> {
 const DEEP_SEARCH_MAX_GREEDY_WORK: usize = 50_000;
 
 /// Builds the search tree of a partition of the box `x_min <= x <= x_max`
-/// into `regions`, whose laws index a table of `n_laws` unique laws.
+/// into `regions`, whose laws index a table of `n_laws` unique laws, within
+/// `budget` (else why it stopped).
 pub fn build_tree(
     x_min: &[f64],
     x_max: &[f64],
     regions: &[RegionInput<'_>],
     n_laws: usize,
-) -> SearchTree {
-    build_tree_ranked(x_min, x_max, regions, n_laws, None)
+    budget: &TreeBudget,
+) -> Result<SearchTree, TreeStop> {
+    build_tree_ranked(x_min, x_max, regions, n_laws, None, budget)
 }
 
 /// [`build_tree`], ranking only the pieces' own facets when `own_facets`
@@ -81,7 +83,8 @@ pub(crate) fn build_tree_ranked(
     regions: &[RegionInput<'_>],
     n_laws: usize,
     own_facets: Option<bool>,
-) -> SearchTree {
+    budget: &TreeBudget,
+) -> Result<SearchTree, TreeStop> {
     let n = x_min.len();
     let scale = x_min
         .iter()
@@ -102,7 +105,7 @@ pub(crate) fn build_tree_ranked(
     let boxed = Polytope::from_box(&mut planes, x_min, x_max);
     let mut stats = TreeStats::default();
 
-    let mut store = PolyStore::new(planes, n_facet_planes, tol);
+    let mut store = PolyStore::new(planes, n_facet_planes, tol, *budget);
     // Each region's polytope (the box clipped by its facets) on its own,
     // in parallel; stored in region order, so ids do not depend on threads.
     let polys: Vec<Option<Polytope>> = region_facets
@@ -173,11 +176,14 @@ pub(crate) fn build_tree_ranked(
         stats,
     };
     let root = b.build(pieces, Some(boxed), 0);
+    if let Some(stop) = b.search.store.stopped() {
+        return Err(stop);
+    }
     let (nodes, depth, stats) = (b.nodes, b.depth, b.stats);
     let mut leaves: Vec<(usize, Leaf)> = b.leaves.into_iter().map(|(l, i)| (i, l)).collect();
     leaves.sort_by_key(|(i, _)| *i);
     let planes = &search.store.planes;
-    SearchTree {
+    Ok(SearchTree {
         plane_a: planes.a[..n_facet_planes * n].to_vec(),
         plane_b: planes.b[..n_facet_planes].to_vec(),
         region_facets,
@@ -186,7 +192,7 @@ pub(crate) fn build_tree_ranked(
         root,
         depth,
         stats,
-    }
+    })
 }
 
 impl Builder<'_> {
@@ -194,7 +200,8 @@ impl Builder<'_> {
     /// pieces that meet it.
     fn build(&mut self, pieces: Vec<Piece>, cell: Option<Polytope>, depth: usize) -> Child {
         self.depth = self.depth.max(depth);
-        if self.search.distinct_labels(&pieces) <= 1 {
+        // Past the budget any leaf will do: the tree is discarded.
+        if self.search.distinct_labels(&pieces) <= 1 || self.search.store.stopped().is_some() {
             return self.leaf(&pieces, cell.as_ref(), false);
         }
         if depth >= MAX_DEPTH {
@@ -286,7 +293,15 @@ mod tests {
         let text = std::fs::read_to_string(path).expect("shipped law");
         let mut law: ExplicitLaw = serde_json::from_str(&text).expect("law json");
         let inputs = crate::ir::tree_inputs(&law.regions);
-        let tree = build_tree_ranked(&law.x_min, &law.x_max, &inputs, law.laws.len(), Some(true));
+        let tree = build_tree_ranked(
+            &law.x_min,
+            &law.x_max,
+            &inputs,
+            law.laws.len(),
+            Some(true),
+            &TreeBudget::default(),
+        )
+        .expect("within the default budget");
         drop(inputs);
         law.tree = tree;
         law.validate().expect("consistent tables");
@@ -309,5 +324,42 @@ mod tests {
             }
         }
         assert!(feasible > 1000, "only {feasible} feasible points");
+    }
+
+    /// The shipped coupled_masses law and its regions as tree input.
+    fn coupled() -> ExplicitLaw {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../generated/src/coupled_masses.law.json"
+        );
+        let text = std::fs::read_to_string(path).expect("shipped law");
+        serde_json::from_str(&text).expect("law json")
+    }
+
+    /// A memory budget below what the tree needs stops the construction
+    /// with the bytes stored, a passed deadline stops it for time, and the
+    /// default budget builds the committed tree.
+    #[test]
+    fn the_tree_budget_stops_the_construction() {
+        let law = coupled();
+        let inputs = crate::ir::tree_inputs(&law.regions);
+        let build = |budget: TreeBudget| {
+            build_tree(&law.x_min, &law.x_max, &inputs, law.laws.len(), &budget)
+        };
+        let small = TreeBudget {
+            max_bytes: 100_000,
+            deadline: None,
+        };
+        match build(small) {
+            Err(TreeStop::Memory(bytes)) => assert!(bytes > 100_000),
+            other => panic!("expected a memory stop, got {:?}", other.map(|t| t.depth)),
+        }
+        let late = TreeBudget {
+            max_bytes: usize::MAX,
+            deadline: Some(std::time::Instant::now()),
+        };
+        assert_eq!(build(late).err(), Some(TreeStop::Time));
+        let tree = build(TreeBudget::default()).expect("within the default budget");
+        assert_eq!(tree, law.tree);
     }
 }

@@ -62,6 +62,42 @@ pub use build::{build_tree, RegionInput};
 pub use planes::{FacetRef, HYPERPLANE_DEDUP_TOL};
 pub use polytope::SIDE_TOL;
 
+/// Memory the construction's stored polytopes may take before it stops
+/// (with [`crate::error::SolveError::TreeMemory`], exit code 3) instead of
+/// running the machine out of memory: the shipped specs need a few MB, the
+/// 1165-region six-state test problem's build peaks at 1.6 GB resident; a
+/// 14301-region six-state partition would need tens of GB.
+pub const TREE_MAX_BYTES: usize = 6 << 30;
+
+/// What the tree construction may use: memory for its polytopes and a
+/// deadline.
+#[derive(Debug, Clone, Copy)]
+pub struct TreeBudget {
+    /// Bytes of stored polytopes (and their side rows) at most.
+    pub max_bytes: usize,
+    /// Stop when this instant has passed (checked every few hundred
+    /// polytopes).
+    pub deadline: Option<std::time::Instant>,
+}
+
+impl Default for TreeBudget {
+    fn default() -> Self {
+        TreeBudget {
+            max_bytes: TREE_MAX_BYTES,
+            deadline: None,
+        }
+    }
+}
+
+/// Why the tree construction stopped early.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TreeStop {
+    /// Its polytopes reached [`TreeBudget::max_bytes`] (this many bytes).
+    Memory(usize),
+    /// The deadline passed.
+    Time,
+}
+
 /// Longest path the construction will build before resolving a leaf by
 /// priority. Balanced trees of the specs here are ~10-15 deep; 64 only
 /// stops a runaway on a defective (overlapping) partition.

@@ -61,6 +61,13 @@ pub(crate) struct Polytope {
 }
 
 impl Polytope {
+    /// Bytes the polytope takes (its heap buffers and itself).
+    pub fn heap_bytes(&self) -> usize {
+        std::mem::size_of::<Self>()
+            + 8 * (self.x.capacity() + self.center.capacity() + self.span.capacity())
+            + 4 * (self.active.capacity() + self.plane_ids.capacity())
+    }
+
     fn empty(n: usize) -> Self {
         Polytope {
             n,

@@ -293,7 +293,8 @@ impl Search {
     }
 
     fn greedy_at(&mut self, pieces: &[Piece], depth: usize) -> Greedy {
-        if self.distinct_labels(pieces) <= 1 || depth >= MAX_DEPTH {
+        if self.distinct_labels(pieces) <= 1 || depth >= MAX_DEPTH || self.store.stopped().is_some()
+        {
             return Greedy::default();
         }
         let key = Self::key(pieces);
@@ -332,6 +333,9 @@ impl Search {
     /// is left of the work allowed, charged the node's piece count per
     /// trial split.
     pub fn solve(&mut self, pieces: &[Piece], d: usize, width: usize, budget: &mut usize) -> Found {
+        if self.store.stopped().is_some() {
+            return Found::Unknown;
+        }
         let labels = self.distinct_labels(pieces);
         if labels <= 1 {
             return Found::Yes;

@@ -11,6 +11,7 @@
 
 use super::planes::PlaneTable;
 use super::polytope::{Polytope, Side};
+use super::{TreeBudget, TreeStop};
 
 /// Index of a polytope in a [`PolyStore`].
 pub(crate) type PolyId = u32;
@@ -66,13 +67,23 @@ pub(crate) struct PolyStore {
     /// equals a stored polytope (the same cuts made in another order) takes
     /// its id, so that the piece sets of different paths coincide.
     by_planes: IdMap<Vec<u32>, Vec<PolyId>>,
+    /// What the construction may use, what it has used, and why it stopped.
+    budget: TreeBudget,
+    bytes: usize,
+    stop: Option<TreeStop>,
 }
+
+/// Polytopes stored between two looks at the clock.
+const CLOCK_EVERY: usize = 256;
 
 impl PolyStore {
     /// An empty store over `planes`, whose first `n_facet` rows are region
     /// facets.
-    pub fn new(planes: PlaneTable, n_facet: usize, tol: f64) -> Self {
+    pub fn new(planes: PlaneTable, n_facet: usize, tol: f64, budget: TreeBudget) -> Self {
         PolyStore {
+            budget,
+            bytes: 0,
+            stop: None,
             planes,
             n_facet,
             stride: n_facet.div_ceil(4),
@@ -125,8 +136,28 @@ impl PolyStore {
     }
 
     fn push(&mut self, poly: Polytope) -> PolyId {
+        // The polytope, its side row, and its key in `by_planes` (about
+        // the same size as its plane list).
+        self.bytes += poly.heap_bytes() + self.stride + 4 * poly.plane_ids().len();
+        if self.bytes > self.budget.max_bytes {
+            self.stop.get_or_insert(TreeStop::Memory(self.bytes));
+        }
+        if self.polys.len().is_multiple_of(CLOCK_EVERY)
+            && self
+                .budget
+                .deadline
+                .is_some_and(|d| std::time::Instant::now() > d)
+        {
+            self.stop.get_or_insert(TreeStop::Time);
+        }
         self.polys.push(poly);
         (self.polys.len() - 1) as PolyId
+    }
+
+    /// Why the construction must stop, once its budget is spent: then the
+    /// searches return at once and the tree is discarded.
+    pub fn stopped(&self) -> Option<TreeStop> {
+        self.stop
     }
 
     /// The sorted ids of the planes (region facets and box facets) active
@@ -203,7 +234,7 @@ mod tests {
         let kx = planes.intern(&[1.0, 0.0], 1.0).plane;
         let ky = planes.intern(&[0.0, 1.0], 1.0).plane;
         let square = Polytope::from_box(&mut planes, &[0.0; 2], &[2.0; 2]);
-        let mut store = PolyStore::new(planes, 2, 1e-9);
+        let mut store = PolyStore::new(planes, 2, 1e-9, TreeBudget::default());
         let p = store.insert(square);
         let parts = store.clip(p, kx);
         let [px, _] = parts;

@@ -50,6 +50,7 @@ pub fn one_region() -> ExplicitLaw {
         FloatKind::F64,
         &p,
     )
+    .expect("law tables")
 }
 
 /// Box `[-1, 1]²`, feasible set `x1 <= 0.9`, `u = clamp(-(x1 + x2), -0.5, 0.5)`
@@ -88,6 +89,7 @@ pub fn saturated(float: FloatKind, name: &str) -> ExplicitLaw {
         stats: SolveStats::default(),
     };
     ExplicitLaw::from_partition(provenance(name), ControllerKind::Mpc, float, &p)
+        .expect("law tables")
 }
 
 /// The saturated law by hand: `None` outside the box or `x1 > 0.9`.
