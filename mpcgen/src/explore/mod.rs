@@ -668,7 +668,6 @@ impl Explorer<'_> {
             // 1. Candidates of every facet of the wave (cheap, algebraic).
             let mut counts = Counts::default();
             let mut per_facet: Vec<(usize, usize, Vec<Vec<usize>>)> = Vec::new();
-            let mut certified = Vec::new();
             for &r in &wave {
                 let set = self.regions[r].active_set.clone();
                 for (k, (row, witness)) in self.facet_rows[r].iter().enumerate() {
@@ -678,7 +677,7 @@ impl Explorer<'_> {
                     match candidates(&self.cx, &set, &row.labels, witness, &mut counts) {
                         Across::Candidates(cands) => per_facet.push((r, k, cands)),
                         // Proved: no QP needed to learn the far side is empty.
-                        Across::Infeasible => certified.push(Outer {
+                        Across::Infeasible => self.outer.push(Outer {
                             a: row.a.clone(),
                             b: row.b,
                             proof: OuterProof::Farkas,
@@ -687,7 +686,6 @@ impl Explorer<'_> {
                 }
             }
             counts.add_to(&mut self.stats);
-            self.outer.extend(certified);
             // 2. New candidates, sorted, built in parallel, inserted in order.
             // Each new set keeps the first facet (in wave order) proposing it.
             let mut fresh: BTreeMap<Vec<usize>, Probe> = BTreeMap::new();

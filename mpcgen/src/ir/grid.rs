@@ -46,7 +46,7 @@ use rayon::prelude::*;
 
 use super::walk::Real;
 use super::ExplicitLaw;
-use crate::tree::{Child, FacetRef, Node};
+use crate::tree::{Child, FacetRef, Leaf, Node, SearchTree};
 
 /// Safety factor on the round-off of a test over a cell: the emitted dot
 /// product errs by at most `γ_n Σ|a_j x_j|` (Higham eq. 3.5) and the `f64`
@@ -434,19 +434,11 @@ impl<'a> Ctx<'a> {
     /// the cell is certainly outside the feasible set (a guard fails on
     /// all of it, or every leaf is without law).
     fn guard_flags(&self, leaves: &[usize], cell: &mut Cell) -> (bool, bool) {
-        let tree = &self.law.tree;
-        let (mut guarded, mut outside) = (false, true);
-        let mut violated = false;
-        for l in leaves {
-            let Some(leaf) = tree.leaves.get(*l) else {
-                continue;
-            };
-            outside &= leaf.law.is_none();
-            let (g, v) = self.guard_status(&leaf.guards, cell);
-            guarded |= g;
-            violated |= v;
+        let mut flags = LeafFlags::default();
+        for leaf in leaves.iter().filter_map(|l| self.law.tree.leaves.get(*l)) {
+            flags.add(self, leaf, cell);
         }
-        (guarded, outside || violated)
+        flags.result()
     }
 
     /// Whether some of `guards` may fail on `cell`, and whether one fails
@@ -474,14 +466,10 @@ impl<'a> Ctx<'a> {
     /// ([`Ctx::prune`]), computed without storing it (see [`Ctx::pruned`]).
     fn cell_cost(&self, cell: &mut Cell) -> Option<(f64, f64)> {
         let c = self.deepest(cell)?;
-        let mut flags = LeafFlags {
-            guarded: false,
-            violated: false,
-            outside: true,
-        };
+        let mut flags = LeafFlags::default();
         let (height, _) = self.pruned(c, cell, &mut flags)?;
-        let cost = height as f64 + f64::from(u8::from(flags.guarded));
-        let outside = flags.outside || flags.violated;
+        let (guarded, outside) = flags.result();
+        let cost = height as f64 + f64::from(u8::from(guarded));
         Some((cost, if outside { 0.0 } else { 1.0 }))
     }
 
@@ -497,11 +485,7 @@ impl<'a> Ctx<'a> {
         let i = match c {
             Child::Leaf(l) => {
                 if cell.first_visit(l) {
-                    let leaf = self.law.tree.leaves.get(l)?;
-                    flags.outside &= leaf.law.is_none();
-                    let (g, v) = self.guard_status(&leaf.guards, cell);
-                    flags.guarded |= g;
-                    flags.violated |= v;
+                    flags.add(self, self.law.tree.leaves.get(l)?, cell);
                 }
                 return Some((0, mix(child_key(c) as u64)));
             }
@@ -535,6 +519,33 @@ struct LeafFlags {
     outside: bool,
 }
 
+impl Default for LeafFlags {
+    /// The flags of no leaf.
+    fn default() -> Self {
+        LeafFlags {
+            guarded: false,
+            violated: false,
+            outside: true,
+        }
+    }
+}
+
+impl LeafFlags {
+    /// Folds in one more leaf reached on `cell`.
+    fn add(&mut self, ctx: &Ctx<'_>, leaf: &Leaf, cell: &mut Cell) {
+        self.outside &= leaf.law.is_none();
+        let (g, v) = ctx.guard_status(&leaf.guards, cell);
+        self.guarded |= g;
+        self.violated |= v;
+    }
+
+    /// Whether a guard may fail on the cell, and whether the cell is
+    /// certainly outside the feasible set.
+    fn result(&self) -> (bool, bool) {
+        (self.guarded, self.outside || self.violated)
+    }
+}
+
 /// A 64-bit mixer (SplitMix64's finaliser): spreads structure signatures.
 fn mix(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
@@ -550,10 +561,9 @@ type Axis = Vec<(f64, f64)>;
 /// cell's walk, pruning and guard checks test the same planes many times:
 /// the guards are the feasible set's few facets, shared by most leaves).
 struct Cell {
-    /// Per axis, the float interval of the cell.
-    bounds: Vec<(f64, f64)>,
-    /// Per axis: the interval's centre `c`, half-width `r`, and largest
-    /// magnitude `max(|l|, |u|)` (for [`Ctx::side_of_box`]).
+    /// Per axis: the cell's float interval `[l, u]` as its centre `c`,
+    /// half-width `r`, and largest magnitude `max(|l|, |u|)` (for
+    /// [`Ctx::side_of_box`]).
     centre: Vec<f64>,
     half: Vec<f64>,
     reach: Vec<f64>,
@@ -570,7 +580,6 @@ struct Cell {
 impl Cell {
     fn new(planes: usize, leaves: usize) -> Self {
         Cell {
-            bounds: Vec::new(),
             centre: Vec::new(),
             half: Vec::new(),
             reach: Vec::new(),
@@ -601,19 +610,15 @@ impl Cell {
                 *s = 0;
             }
         }
-        self.bounds.clear();
+        self.centre.clear();
+        self.half.clear();
+        self.reach.clear();
         let mut c = i;
         for a in axes {
             let a = a.as_ref();
             let len = a.len().max(1);
-            self.bounds
-                .push(a.get(c % len).copied().unwrap_or((0.0, 0.0)));
+            let (l, u) = a.get(c % len).copied().unwrap_or((0.0, 0.0));
             c /= len;
-        }
-        self.centre.clear();
-        self.half.clear();
-        self.reach.clear();
-        for (l, u) in &self.bounds {
             self.centre.push(0.5 * (l + u));
             self.half.push(0.5 * (u - l));
             self.reach.push(l.abs().max(u.abs()));
@@ -634,14 +639,10 @@ fn axes<R: Real>(law: &ExplicitLaw, cells: &[usize]) -> Option<(Vec<f64>, Vec<Ax
     Some((scale, out))
 }
 
-/// Builds the grid with `cells` per axis, in float type `R`, and its mean
-/// weighted cost.
-fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option<(Grid, f64)> {
-    let (scale, axes) = axes::<R>(ctx.law, cells)?;
-    let tree = &ctx.law.tree;
-    let total: usize = cells.iter().product();
-    // The forest starts as the tree itself (post-order, so children come
-    // first), so a pruned subtree equal to a tree subtree costs nothing.
+/// A forest holding the tree's own nodes (post-order, so children come
+/// first) and, per tree node, its child in the forest; `None` for a tree
+/// whose child indices are out of range.
+fn seed_forest(tree: &SearchTree) -> Option<(Forest, Vec<Option<Child>>)> {
     let mut forest = Forest::default();
     let mut map = vec![None; tree.nodes.len()];
     let mut stack: Vec<usize> = (0..tree.nodes.len()).collect();
@@ -668,6 +669,17 @@ fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option
             }
         }
     }
+    Some((forest, map))
+}
+
+/// Builds the grid with `cells` per axis, in float type `R`, and its mean
+/// weighted cost.
+fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option<(Grid, f64)> {
+    let (scale, axes) = axes::<R>(ctx.law, cells)?;
+    let total: usize = cells.iter().product();
+    // The forest starts as the tree itself, so a pruned subtree equal to a
+    // tree subtree costs nothing.
+    let (mut forest, map) = seed_forest(&ctx.law.tree)?;
     let seeded = forest.nodes.len();
     // Every cell starts at the deepest tree node it reaches; then cells
     // switch to their pruned subtree, most tests saved first, while the
@@ -770,6 +782,11 @@ fn axis_sizes(max: usize) -> Vec<usize> {
 /// space and bytes, and past a few thousand cells the saving is small.
 const SIZE_PENALTY: f64 = 0.05;
 
+/// The size penalty of a grid of `cells` cells (see [`SIZE_PENALTY`]).
+fn size_penalty(cells: usize) -> f64 {
+    SIZE_PENALTY * (cells as f64).log2()
+}
+
 /// Rounds of the coordinate descent over the axis sizes.
 const DESCENT_PASSES: usize = 3;
 
@@ -864,7 +881,7 @@ impl ExplicitLaw {
             .collect();
         let mut best: Option<(f64, Grid)> = None;
         for (grid, cost) in built.into_iter().flatten() {
-            let value = cost + SIZE_PENALTY * (grid.len() as f64).log2();
+            let value = cost + size_penalty(grid.len());
             if value < tree_cost && best.as_ref().is_none_or(|(v, _)| value < *v) {
                 best = Some((value, grid));
             }
@@ -886,8 +903,7 @@ impl ExplicitLaw {
         }
         let n = self.n_x;
         let sizes = axis_sizes(max_cells);
-        let penalty =
-            |cells: &[usize]| SIZE_PENALTY * (cells.iter().product::<usize>() as f64).log2();
+        let penalty = |cells: &[usize]| size_penalty(cells.iter().product());
         // The objective where known exactly; None for an invalid grid or
         // one known only to be no better than the best when it was costed.
         let objective = |cells: &[usize], memo: &Memo| match memo.get(cells) {
@@ -1137,10 +1153,9 @@ mod tests {
                     cell.load(i, &axes);
                     let fast = ctx.cell_cost(&mut cell).expect("cost");
                     let start = ctx.deepest(&mut cell).expect("start");
-                    let mut forest = Forest::default();
-                    let seeded = seed_tree(&law, &mut forest);
+                    let (mut forest, seeded) = seed_forest(&law.tree).expect("seeded");
                     let start = match start {
-                        Child::Node(k) => seeded[k],
+                        Child::Node(k) => seeded[k].expect("mapped"),
                         leaf => leaf,
                     };
                     let pruned = ctx.prune(start, &mut cell, &mut forest).expect("prune");
@@ -1155,20 +1170,5 @@ mod tests {
                 }
             }
         }
-    }
-
-    /// The tree's nodes copied into a forest: tree node → forest child.
-    fn seed_tree(law: &ExplicitLaw, forest: &mut Forest) -> Vec<Child> {
-        fn copy(law: &ExplicitLaw, c: Child, forest: &mut Forest, map: &mut [Child]) -> Child {
-            let Child::Node(k) = c else { return c };
-            let node = law.tree.nodes[k];
-            let b = copy(law, node.below, forest, map);
-            let a = copy(law, node.above, forest, map);
-            map[k] = forest.node(node.plane, b, a);
-            map[k]
-        }
-        let mut map = vec![Child::Leaf(0); law.tree.nodes.len()];
-        copy(law, law.tree.root, forest, &mut map);
-        map
     }
 }
