@@ -47,6 +47,10 @@ pub enum SolveError {
     /// The problem is infeasible on the whole region box.
     #[error("the problem is infeasible everywhere in the region box")]
     InfeasibleEverywhere,
+    /// The feasible set has no interior in the region box (it is a point, a
+    /// segment or another lower-dimensional set): no law has a region.
+    #[error("the feasible set has no interior in the region box (it is lower-dimensional)")]
+    NoInterior,
     /// A QP/LP backend failure or an ill-conditioned KKT system.
     #[error("numerical failure: {0}")]
     Numerical(String),

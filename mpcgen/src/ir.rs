@@ -8,7 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::SolveError;
-use crate::partition::{AffineLaw, Partition, SolveStats};
+use crate::partition::{AffineLaw, Halfspace, Partition, SolveStats};
 use crate::tree::{build_tree, Child, RegionInput, SearchTree, TreeBudget, TreeStop};
 
 mod bound;
@@ -101,6 +101,10 @@ pub struct ExplicitLaw {
     pub regions: Vec<RegionEntry>,
     /// Unique affine laws (regions with equal laws share one entry).
     pub laws: Vec<AffineLaw>,
+    /// Proved valid inequalities of the feasible set (the partition's
+    /// [`Partition::boundary`]), from which the tree's guards are taken.
+    #[serde(default)]
+    pub boundary: Vec<Halfspace>,
     /// Solver counters.
     pub solve: SolveStats,
     /// The point-location tree that the emitted code walks.
@@ -177,6 +181,7 @@ impl ExplicitLaw {
             &partition.theta_min,
             &partition.theta_max,
             &inputs,
+            &partition.boundary,
             laws.len(),
             budget,
         )
@@ -201,6 +206,7 @@ impl ExplicitLaw {
             x_max: partition.theta_max.clone(),
             regions,
             laws,
+            boundary: partition.boundary.clone(),
             solve: partition.stats.clone(),
             tree,
         })

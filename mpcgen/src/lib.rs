@@ -20,6 +20,7 @@
 //! * [`tree`] and [`emit`] turn the law into firmware code.
 //! * [`verify`] compares the law with an online QP solve.
 
+pub mod check;
 pub mod cli;
 pub mod emit;
 pub mod error;
@@ -33,6 +34,7 @@ pub mod mpqp;
 pub mod partition;
 pub mod pipeline;
 pub mod plot;
+pub mod precondition;
 pub mod progress;
 pub mod qp;
 pub mod regen;

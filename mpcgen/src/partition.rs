@@ -102,6 +102,13 @@ pub struct Partition {
     pub theta_max: Vec<f64>,
     /// Critical regions, in deterministic discovery order.
     pub regions: Vec<CriticalRegion>,
+    /// Proved valid inequalities `a·θ ≤ b` of the feasible set K (every
+    /// feasible θ satisfies each; each is a Farkas certificate or a
+    /// parameter-only constraint), deduplicated: the feasibility guards of
+    /// the search tree. Together they cut the box down to K along every
+    /// facet of K that the solver reached.
+    #[serde(default)]
+    pub boundary: Vec<Halfspace>,
     /// Solver counters.
     pub stats: SolveStats,
 }

@@ -168,6 +168,7 @@ pub fn dlqr_partition(problem: &Problem, lqr: &model::Lqr) -> Partition {
             interior_point: center,
             inscribed_radius: radius,
         }],
+        boundary: Vec::new(),
         stats: SolveStats::default(),
     }
 }
@@ -194,6 +195,18 @@ pub fn solve(
                 "the problem is infeasible for every initial state in the region box",
             ))
         }
+        SolveError::NoInterior => {
+            let path = match problem.spec.problem {
+                SpecProblem::Mpqp(_) => "mpqp",
+                SpecProblem::Mpc(_) => "constraints",
+            };
+            Error::Spec(problem.spec.error(
+                path,
+                "the problem is feasible only on a set without interior in the region box \
+                 (lower-dimensional: e.g. constraints that hold with equality), so no \
+                 critical region is full-dimensional",
+            ))
+        }
         other => Error::Solve {
             file: problem.spec.file.clone(),
             source: other,
@@ -217,7 +230,8 @@ pub fn build_law(path: &Path, opts: &SolveOptions) -> Result<ExplicitLaw, Error>
     law_of(&problem, opts, None)
 }
 
-/// Problem → explicit law.
+/// Problem → explicit law, checked against its partition
+/// ([`crate::check::check_law`]) before it is returned.
 pub fn law_of(
     problem: &Problem,
     opts: &SolveOptions,
@@ -233,7 +247,7 @@ pub fn law_of(
             .and_then(|d| std::time::Instant::now().checked_add(d)),
         ..Default::default()
     };
-    ExplicitLaw::from_partition_within(
+    let law = ExplicitLaw::from_partition_within(
         provenance(&problem.spec),
         problem.spec.controller,
         problem.spec.float,
@@ -243,5 +257,8 @@ pub fn law_of(
     .map_err(|source| Error::Solve {
         file: problem.spec.file.clone(),
         source,
-    })
+    })?;
+    // No law leaves here unchecked against the partition it came from.
+    crate::check::check_law(problem, &partition, &law)?;
+    Ok(law)
 }

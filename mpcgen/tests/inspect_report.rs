@@ -66,6 +66,7 @@ fn planar() -> ExplicitLaw {
                 -1.0,
             ),
         ],
+        boundary: vec![halfspace(&[1.0, 1.0], 1.5)],
         stats: SolveStats {
             candidates: 5,
             lps: 12,
@@ -164,6 +165,7 @@ fn a_law_without_facets_costs_the_box_test_and_one_law() {
             interior_point: vec![0.0; 3],
             inscribed_radius: 1.0,
         }],
+        boundary: vec![],
         stats: SolveStats::default(),
     };
     let law = ExplicitLaw::from_partition(
@@ -222,6 +224,7 @@ fn one_split_and_one_guard_cost_by_hand() {
                 inscribed_radius: 0.5,
             },
         ],
+        boundary: vec![line(1.0, 1.0)],
         stats: SolveStats::default(),
     };
     let law = ExplicitLaw::from_partition(

@@ -94,6 +94,7 @@ fn planar() -> ExplicitLaw {
                 2,
             ),
         ],
+        boundary: vec![halfspace(&[1.0, 1.0], 1.5)],
         stats: SolveStats::default(),
     };
     law_of(&p, "planar")
@@ -128,6 +129,7 @@ fn spatial() -> ExplicitLaw {
                 3,
             ),
         ],
+        boundary: vec![halfspace(&[1.0, 0.0, 1.0], 1.4)],
         stats: SolveStats::default(),
     };
     law_of(&p, "spatial")

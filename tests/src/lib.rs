@@ -6,6 +6,7 @@
 //! (A, B) come from `mpcgen`.
 
 pub mod closed_loop;
+pub mod corpus;
 pub mod online;
 pub mod reference;
 pub mod riccati;

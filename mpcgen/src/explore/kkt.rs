@@ -114,6 +114,18 @@ impl LeastDistance {
         })
     }
 
+    /// The right-hand side `d + Dθ` of the rows at θ.
+    pub fn rhs(&self, theta: &[f64]) -> Vec<f64> {
+        (0..self.m.nrows())
+            .map(|i| {
+                self.d[i]
+                    + (0..theta.len())
+                        .map(|j| self.dm[(i, j)] * theta[j])
+                        .sum::<f64>()
+            })
+            .collect()
+    }
+
     /// Number of constraints.
     pub fn n_constraints(&self) -> usize {
         self.m.nrows()

@@ -42,6 +42,8 @@ use crate::error::SolveError;
 use crate::geometry::{self, Bounds, Label, Precheck, Row};
 use crate::mpqp::Mpqp;
 use crate::partition::{CriticalRegion, Halfspace, Partition, SolveStats};
+use crate::precondition::precondition;
+use crate::qp::active_set::{Ldp, LeastDistanceRows};
 use crate::qp::{QpBackend, QpStatus};
 use kkt::LeastDistance;
 
@@ -66,9 +68,21 @@ pub const REPAIR_SAMPLES_PER_DIM: usize = 100;
 /// (~1e-12), far below the coverage step (1e-5 of the box diameter).
 pub const OUTER_MARGIN: f64 = 1e-9;
 
-/// A facet witness is in the facet's relative interior when every other
-/// facet and the box have slack above this fraction of the box diameter.
-pub const RELATIVE_INTERIOR_REL: f64 = 1e-7;
+/// A Farkas certificate's hyperplane is the facet's own when normals and
+/// offsets (unit normals, unit box) agree to this: both are exact up to the
+/// round-off of their KKT and certificate solves (~1e-12).
+pub const CERTIFICATE_MATCH: f64 = 1e-8;
+
+/// Cutting planes tried for the deep point before its fallback LP: each
+/// cut is a facet-like inequality of K near the optimum, and K has at most
+/// a few dozen there in the problems explicit MPC is used for.
+const DEEP_POINT_CUTS: usize = 200;
+
+/// The cutting-plane LP's depth below which K is empty: every cut is valid
+/// for K, so a negative depth proves emptiness; this margin (unit box) is
+/// far above the LP's round-off (~1e-9) and far below any feasible set
+/// worth a law.
+const DEEP_POINT_EMPTY: f64 = 1e-7;
 
 /// Facets with more coinciding labels than this try only single moves and
 /// the full combined move, not every subset (2^k candidates).
@@ -116,6 +130,8 @@ pub type BackendFactory<'a> = &'a (dyn Fn() -> Box<dyn QpBackend + Send> + Sync)
 struct Context<'a> {
     mp: &'a Mpqp,
     ld: LeastDistance,
+    /// The rows of `ld` for the exact active-set QP of a seed.
+    ldp: LeastDistanceRows,
     bx: Bounds,
 }
 
@@ -161,14 +177,18 @@ struct Explorer<'a> {
     start: Instant,
     /// Whether the last [`Explorer::seed_at`] found the QP infeasible.
     last_seed_infeasible: bool,
-    /// Supporting hyperplanes `a·θ ≤ b` of the feasible set K, proved by a
-    /// Farkas certificate of a facet ([`Across::Infeasible`]) or by an
-    /// infeasible QP just beyond a relative-interior point of a region facet
-    /// (see [`Explorer::drain`]); points beyond one are infeasible.
+    /// The valid inequality of K that the last infeasible seed's Farkas
+    /// certificate gives (None when it gave none).
+    last_certificate: Option<Outer>,
+    /// Valid inequalities `a·θ ≤ b` of the feasible set K, each proved by
+    /// a Farkas certificate: of a facet's dependency ([`Across::Infeasible`]),
+    /// of an infeasible QP ([`Explorer::seed_at`]), or a parameter-only
+    /// constraint; points beyond one are infeasible.
     outer: Vec<Outer>,
 }
 
-/// A proved supporting hyperplane `a·θ ≤ b` of the feasible set K.
+/// A proved valid inequality `a·θ ≤ b` of the feasible set K (unit normal).
+#[derive(Debug, Clone)]
 struct Outer {
     a: Vec<f64>,
     b: f64,
@@ -177,30 +197,39 @@ struct Outer {
     proof: OuterProof,
 }
 
-/// How a supporting hyperplane of K was proved.
+/// How a valid inequality of K was proved.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum OuterProof {
     /// A Farkas certificate from the facet's dependency ([`Across::Infeasible`]).
     Farkas,
-    /// An infeasible QP just beyond a relative-interior facet point.
+    /// The Farkas certificate `y` of an infeasible QP at a point just beyond
+    /// a facet: `yᵀM = 0`, `y ≥ 0`, so every feasible θ has
+    /// `yᵀ(d + Dθ) ≥ 0`.
     Qp,
+    /// A constraint without decision variables, `0 ≤ d_j + D_j θ`.
+    Param,
 }
 
-/// Solves the mpQP into a partition of its feasible part of the box.
+/// Solves the mpQP into a partition of its feasible part of the box: the
+/// problem is scaled to the unit box first ([`precondition`]) and the
+/// partition mapped back.
 pub fn explore(
     mp: &Mpqp,
     make_backend: BackendFactory<'_>,
     opts: &ExploreOptions,
     progress: Option<ProgressFn<'_>>,
 ) -> Result<Partition, SolveError> {
-    if opts.threads == 0 {
-        return explore_in_pool(mp, make_backend, opts, progress);
-    }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.threads)
-        .build()
-        .map_err(|e| SolveError::Numerical(format!("thread pool: {e}")))?;
-    pool.install(|| explore_in_pool(mp, make_backend, opts, progress))
+    let (scaled, scaling) = precondition(mp);
+    let part = if opts.threads == 0 {
+        explore_in_pool(&scaled, make_backend, opts, progress)?
+    } else {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(opts.threads)
+            .build()
+            .map_err(|e| SolveError::Numerical(format!("thread pool: {e}")))?;
+        pool.install(|| explore_in_pool(&scaled, make_backend, opts, progress))?
+    };
+    Ok(scaling.partition(part, &mp.theta_min, &mp.theta_max))
 }
 
 fn explore_in_pool(
@@ -227,10 +256,14 @@ impl<'a> Explorer<'a> {
         };
         Ok(Explorer {
             index: index::HullIndex::new(&bx),
-            cx: Context {
-                mp,
-                ld: LeastDistance::new(mp)?,
-                bx,
+            cx: {
+                let ld = LeastDistance::new(mp)?;
+                Context {
+                    mp,
+                    ldp: LeastDistanceRows::new(ld.m.clone()),
+                    ld,
+                    bx,
+                }
             },
             make_backend,
             backend: make_backend(),
@@ -242,6 +275,7 @@ impl<'a> Explorer<'a> {
             opts,
             start: Instant::now(),
             last_seed_infeasible: false,
+            last_certificate: None,
             outer: Vec::new(),
         })
     }
@@ -250,7 +284,7 @@ impl<'a> Explorer<'a> {
     fn run(&mut self, progress: Option<ProgressFn<'_>>) -> Result<(), SolveError> {
         let mp = self.cx.mp;
         let opts = self.opts;
-        let theta0 = self.deep_point()?;
+        let (theta0, depth) = self.deep_point()?;
         self.seed_at(&theta0)?;
         if self.regions.is_empty() {
             // θ0 sat on a boundary of every candidate: try seeded points.
@@ -264,9 +298,13 @@ impl<'a> Explorer<'a> {
             }
         }
         if self.regions.is_empty() {
-            return Err(SolveError::Numerical(
-                "no full-dimensional critical region found from 65 seed points".into(),
-            ));
+            return Err(if depth <= geometry::FULL_DIM_REL * self.cx.bx.diameter() {
+                SolveError::NoInterior
+            } else {
+                SolveError::Numerical(
+                    "no full-dimensional critical region found from 65 seed points".into(),
+                )
+            });
         }
         self.drain(progress)?;
         if opts.repair {
@@ -284,15 +322,32 @@ impl<'a> Explorer<'a> {
         Ok(())
     }
 
-    /// The partition found.
+    /// The partition found, with the proved inequalities of K deduplicated.
     fn into_partition(self) -> Partition {
         let mp = self.cx.mp;
+        let mut boundary: Vec<Halfspace> = Vec::new();
+        for o in &self.outer {
+            let same = |h: &Halfspace| {
+                (h.b - o.b).abs() <= geometry::SAME_ROW
+                    && h.a
+                        .iter()
+                        .zip(&o.a)
+                        .all(|(x, y)| (x - y).abs() <= geometry::SAME_ROW)
+            };
+            if !boundary.iter().any(same) {
+                boundary.push(Halfspace {
+                    a: o.a.clone(),
+                    b: o.b,
+                });
+            }
+        }
         Partition {
             n_theta: mp.n_theta(),
             n_out: mp.n_out,
             theta_min: mp.theta_min.clone(),
             theta_max: mp.theta_max.clone(),
             regions: self.regions,
+            boundary,
             stats: self.stats,
         }
     }
@@ -509,10 +564,98 @@ impl Explorer<'_> {
             .find(|&r| self.regions[r].contains(theta, tol))
     }
 
-    /// A parameter deep inside the feasible set: maximise the common slack
-    /// t of all (normalised) constraints over (z, θ) in the box. Errors with
-    /// [`SolveError::InfeasibleEverywhere`] when no θ of the box is feasible.
-    fn deep_point(&mut self) -> Result<Vec<f64>, SolveError> {
+    /// A parameter deep inside the feasible set K and its depth: the
+    /// largest s such that some v satisfies every row tightened by s times
+    /// its θ-sensitivity (`M v ≤ d + Dθ − s|D_i|`, so that the ball of
+    /// radius s about θ lies in K) with θ in the box shrunk by s. Kelley's
+    /// cutting planes: an LP over (θ, s) and the cuts found so far gives a
+    /// candidate; the exact least-distance QP at it is feasible (done) or
+    /// returns a Farkas certificate y, which is the valid cut
+    /// `−(yᵀD)θ + (yᵀ|D|)s ≤ yᵀd` of every feasible (θ, s). Errors with
+    /// [`SolveError::InfeasibleEverywhere`] when the cuts leave no θ at
+    /// s = 0: then K is empty, proved by the certificates.
+    fn deep_point(&mut self) -> Result<(Vec<f64>, f64), SolveError> {
+        let (m, nt) = (self.cx.ld.n_constraints(), self.cx.ld.dm.ncols());
+        let sens: Vec<f64> = (0..m).map(|i| self.cx.ld.dm.row(i).norm()).collect();
+        let bx = self.cx.bx.clone();
+        let cap = 0.5
+            * bx.lo
+                .iter()
+                .zip(&bx.hi)
+                .map(|(l, h)| h - l)
+                .fold(f64::INFINITY, f64::min);
+        let mut cuts: Vec<(Vec<f64>, f64)> = Vec::new();
+        for _ in 0..DEEP_POINT_CUTS {
+            // max s over the cuts and the shrunk box, s ≤ cap.
+            let rows = cuts.len() + 2 * nt + 1;
+            let mut a = DMatrix::zeros(rows, nt + 1);
+            let mut b = Vec::with_capacity(rows);
+            for (k, (row, rhs)) in cuts.iter().enumerate() {
+                for (j, v) in row.iter().enumerate() {
+                    a[(k, j)] = *v;
+                }
+                b.push(*rhs);
+            }
+            let base = cuts.len();
+            for j in 0..nt {
+                a[(base + 2 * j, j)] = 1.0;
+                a[(base + 2 * j, nt)] = 1.0;
+                b.push(bx.hi[j]);
+                a[(base + 2 * j + 1, j)] = -1.0;
+                a[(base + 2 * j + 1, nt)] = 1.0;
+                b.push(-bx.lo[j]);
+            }
+            a[(rows - 1, nt)] = 1.0;
+            b.push(cap);
+            let mut q = vec![0.0; nt + 1];
+            q[nt] = -1.0;
+            self.stats.lps += 1;
+            let sol = self.backend.solve(None, &q, &a, &b)?;
+            if sol.status != QpStatus::Optimal {
+                break;
+            }
+            let (theta, depth) = (sol.x[..nt].to_vec(), sol.x[nt]);
+            if depth < -DEEP_POINT_EMPTY {
+                return Err(SolveError::InfeasibleEverywhere);
+            }
+            let s = depth.max(0.0);
+            let rhs: Vec<f64> = self
+                .cx
+                .ld
+                .rhs(&theta)
+                .iter()
+                .zip(&sens)
+                .map(|(r, d)| r - s * d)
+                .collect();
+            self.stats.qps += 1;
+            match self.cx.ldp.solve(&rhs, &[]) {
+                Ldp::Optimal { .. } => return Ok((theta, depth)),
+                Ldp::Infeasible { certificate: y } => {
+                    let ld = &self.cx.ld;
+                    let mut row: Vec<f64> = (0..nt)
+                        .map(|j| -(0..m).map(|i| y[i] * ld.dm[(i, j)]).sum::<f64>())
+                        .collect();
+                    row.push((0..m).map(|i| y[i] * sens[i]).sum());
+                    let mut rhs: f64 = (0..m).map(|i| y[i] * ld.d[i]).sum();
+                    let norm = geometry::dot(&row, &row).sqrt();
+                    if norm <= 0.0 || !norm.is_finite() {
+                        // No θ or s in it: y proves the rows infeasible
+                        // for every θ (yᵀd < 0).
+                        return Err(SolveError::InfeasibleEverywhere);
+                    }
+                    row.iter_mut().for_each(|v| *v /= norm);
+                    rhs /= norm;
+                    cuts.push((row, rhs));
+                }
+                Ldp::Stalled => break,
+            }
+        }
+        self.deep_point_lp().map(|t| (t, 0.0))
+    }
+
+    /// [`Explorer::deep_point`] by one LP (Clarabel): the fallback when the
+    /// active-set solver stalls.
+    fn deep_point_lp(&mut self) -> Result<Vec<f64>, SolveError> {
         let mp = self.cx.mp;
         let bx = &self.cx.bx;
         let (nz, nt, m) = (mp.n_z(), mp.n_theta(), mp.n_constraints());
@@ -552,13 +695,103 @@ impl Explorer<'_> {
         }
     }
 
-    /// Solves the QP at θ and adds the region of its optimal active set
-    /// (a linearly independent subset with non-negative multipliers).
+    /// Solves the QP at θ (exactly, by the active-set solver; by Clarabel
+    /// if that stalls) and adds the region of its optimal active set, or of
+    /// that set without one weakly active member when the set's own region
+    /// is lower-dimensional. An infeasible QP leaves its Farkas certificate
+    /// in [`Explorer::last_certificate`].
     fn seed_at(&mut self, theta: &[f64]) -> Result<Option<usize>, SolveError> {
+        self.stats.qps += 1;
+        self.last_seed_infeasible = false;
+        self.last_certificate = None;
+        let rhs = self.cx.ld.rhs(theta);
+        let basis = match self.cx.ldp.solve(&rhs, &[]) {
+            Ldp::Optimal { active, lambda, .. } => {
+                // Weakest multipliers first among the sets without one.
+                let mut order: Vec<usize> = (0..active.len()).collect();
+                order.sort_by(|&i, &j| lambda[i].total_cmp(&lambda[j]).then(i.cmp(&j)));
+                let mut tries = vec![active.clone()];
+                for k in order {
+                    let mut t = active.clone();
+                    t.remove(k);
+                    tries.push(t);
+                }
+                tries
+            }
+            Ldp::Infeasible { certificate } => {
+                self.last_seed_infeasible = true;
+                self.last_certificate = self.certificate_inequality(&certificate);
+                return Ok(None);
+            }
+            Ldp::Stalled => match self.clarabel_basis(theta)? {
+                Some(tries) => tries,
+                None => return Ok(None),
+            },
+        };
+        for set in basis {
+            if let Some(idx) = self.try_set(set)? {
+                if self.regions[idx].contains(theta, SEED_CONTAINS) {
+                    return Ok(Some(idx));
+                }
+            }
+        }
+        Ok(None)
+    }
+
+    /// The valid inequality `a·θ ≤ b` of K that a Farkas certificate y of
+    /// the least-distance rows gives: `yᵀM = 0`, `y ≥ 0`, so a feasible θ
+    /// has `yᵀ(d + Dθ) ≥ 0`. None when it does not depend on θ.
+    fn certificate_inequality(&self, y: &[f64]) -> Option<Outer> {
+        let ld = &self.cx.ld;
+        let nt = ld.dm.ncols();
+        let a: Vec<f64> = (0..nt)
+            .map(|j| -(0..y.len()).map(|i| y[i] * ld.dm[(i, j)]).sum::<f64>())
+            .collect();
+        let b: f64 = (0..y.len()).map(|i| y[i] * ld.d[i]).sum();
+        let norm = geometry::dot(&a, &a).sqrt();
+        let scale = y.iter().cloned().fold(0.0, f64::max);
+        (norm > geometry::ZERO_NORMAL * scale.max(f64::MIN_POSITIVE)).then(|| Outer {
+            a: a.iter().map(|x| x / norm).collect(),
+            b: b / norm,
+            proof: OuterProof::Qp,
+        })
+    }
+
+    /// Records the inequality of K proved by the last seed, if it was
+    /// infeasible: the facet (r, k) itself when the certificate's
+    /// hyperplane is the facet's, else the certificate's own inequality.
+    fn record_certificate(&mut self, r: usize, k: usize) {
+        if !self.last_seed_infeasible {
+            return;
+        }
+        let Some(cert) = self.last_certificate.take() else {
+            return;
+        };
+        let (row, _) = &self.facet_rows[r][k];
+        let same = (row.b - cert.b).abs() <= CERTIFICATE_MATCH
+            && row
+                .a
+                .iter()
+                .zip(&cert.a)
+                .all(|(x, y)| (x - y).abs() <= CERTIFICATE_MATCH);
+        self.outer.push(if same {
+            Outer {
+                a: row.a.clone(),
+                b: row.b,
+                proof: OuterProof::Qp,
+            }
+        } else {
+            cert
+        });
+    }
+
+    /// The seed's candidate sets from a Clarabel solve: the constraints it
+    /// holds tight, a linearly independent subset by decreasing multiplier,
+    /// then that basis without each member. None when infeasible.
+    fn clarabel_basis(&mut self, theta: &[f64]) -> Result<Option<Vec<Vec<usize>>>, SolveError> {
         let mp = self.cx.mp;
         let (nz, m) = (mp.n_z(), mp.n_constraints());
         let (lin, rhs) = mp.qp_at(theta);
-        self.stats.qps += 1;
         let sol = self.backend.solve(Some(&mp.h), &lin, &mp.g, &rhs)?;
         self.last_seed_infeasible = sol.status == QpStatus::Infeasible;
         if sol.status != QpStatus::Optimal {
@@ -582,21 +815,13 @@ impl Explorer<'_> {
                 basis = trial;
             }
         }
-        // The basis, then the basis without each weakly active member.
         let mut tries = vec![basis.clone()];
         for k in 0..basis.len() {
             let mut t = basis.clone();
             t.remove(k);
             tries.push(t);
         }
-        for set in tries {
-            if let Some(idx) = self.try_set(set)? {
-                if self.regions[idx].contains(theta, SEED_CONTAINS) {
-                    return Ok(Some(idx));
-                }
-            }
-        }
-        Ok(None)
+        Ok(Some(tries))
     }
 
     /// Whether θ lies strictly beyond a proved supporting hyperplane of K.
@@ -604,22 +829,6 @@ impl Explorer<'_> {
         self.outer
             .iter()
             .any(|o| geometry::dot(&o.a, theta) > o.b + OUTER_MARGIN)
-    }
-
-    /// Whether facet k's witness of region r is strictly inside every other
-    /// facet of r and the box (so it is in the facet's relative interior).
-    fn witness_in_relative_interior(&self, r: usize, k: usize) -> bool {
-        let margin = RELATIVE_INTERIOR_REL * self.cx.bx.diameter();
-        let (_, w) = &self.facet_rows[r][k];
-        let inside_box = w
-            .iter()
-            .zip(self.cx.bx.lo.iter().zip(&self.cx.bx.hi))
-            .all(|(x, (l, h))| x - l > margin && h - x > margin);
-        inside_box
-            && self.facet_rows[r]
-                .iter()
-                .enumerate()
-                .all(|(j, (row, _))| j == k || row.slack(w) > margin)
     }
 
     /// Records the outcome of a candidate; queues a new full-dimensional region.
@@ -672,7 +881,13 @@ impl Explorer<'_> {
                 let set = self.regions[r].active_set.clone();
                 for (k, (row, witness)) in self.facet_rows[r].iter().enumerate() {
                     if row.labels.iter().all(|l| matches!(l, Label::Param(_))) {
-                        continue; // beyond is infeasible
+                        // A constraint on θ alone: beyond is infeasible.
+                        self.outer.push(Outer {
+                            a: row.a.clone(),
+                            b: row.b,
+                            proof: OuterProof::Param,
+                        });
+                        continue;
                     }
                     match candidates(&self.cx, &set, &row.labels, witness, &mut counts) {
                         Across::Candidates(cands) => per_facet.push((r, k, cands)),
@@ -742,21 +957,7 @@ impl Explorer<'_> {
                     continue;
                 }
                 self.seed_at(&out)?;
-                if self.last_seed_infeasible && self.witness_in_relative_interior(r, k) {
-                    // K is convex and contains the region's half-ball at the
-                    // witness w (w in the relative interior of the facet), and
-                    // the point one step beyond w is infeasible, so ∂K passes
-                    // within one step of w; the only hyperplane through w
-                    // that supports such a set is the facet's own. So K lies
-                    // below it, up to a slab thinner than the facet step,
-                    // which the coverage check cannot resolve either.
-                    let (row, _) = &self.facet_rows[r][k];
-                    self.outer.push(Outer {
-                        a: row.a.clone(),
-                        b: row.b,
-                        proof: OuterProof::Qp,
-                    });
-                }
+                self.record_certificate(r, k);
             }
             if let Some(p) = progress {
                 p(self.regions.len(), self.frontier.len());

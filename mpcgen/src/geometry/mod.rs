@@ -33,9 +33,26 @@ pub const BOX_EMPTY: f64 = 1e-9;
 pub const SAME_ROW: f64 = 1e-9;
 
 /// A region is full-dimensional when its Chebyshev radius exceeds
-/// `FULL_DIM_REL` times the box diameter. Lower-dimensional regions have
-/// radius 0 up to the LP tolerance (1e-9); 1e-7 keeps a margin above that.
-pub const FULL_DIM_REL: f64 = 1e-7;
+/// `FULL_DIM_REL` times the box diameter. The solver works in the unit box
+/// (`precondition`), and the radius that decides is exact to round-off
+/// (the LP optimum polished on its active rows, [`chebyshev`]):
+/// lower-dimensional regions have radius ~1e-16 there, while genuine
+/// regions between nearly dependent constraints can be as thin as 1e-8;
+/// 1e-11 separates the two with three orders of margin on each side.
+pub const FULL_DIM_REL: f64 = 1e-11;
+
+/// Above this radius (relative to the box diameter) the interior-point LP
+/// radius decides alone: its error (~1e-9, Clarabel's tolerance) cannot
+/// move it across [`FULL_DIM_REL`]. Below it the LP optimum is polished.
+pub const POLISH_BELOW_REL: f64 = 1e-6;
+
+/// Rows whose slack at the interior-point LP optimum is below this (the
+/// LP tolerance with margin) are taken as active for the polish.
+const POLISH_ACTIVE: f64 = 1e-7;
+
+/// The polished optimum must satisfy every row to this (unit rows): exact
+/// solves on the active rows leave round-off ~1e-15.
+const POLISH_FEAS: f64 = 1e-12;
 
 /// A row is a facet (not redundant) when the LP maximum of `a · θ` over the
 /// other rows exceeds `b + REDUNDANT_LP_TOL`: above the LP tolerance, and
@@ -209,6 +226,9 @@ fn lp_rows(
 }
 
 /// Chebyshev ball of rows ∩ box: `Some((centre, radius))` when non-empty.
+/// A small radius (below [`POLISH_BELOW_REL`] of the diameter) is polished:
+/// the LP's active rows are solved as equalities, so that the radius is
+/// exact to round-off and [`FULL_DIM_REL`] can tell thin from empty.
 pub fn chebyshev(
     backend: &mut dyn QpBackend,
     rows: &[Row],
@@ -222,12 +242,51 @@ pub fn chebyshev(
     *lps += 1;
     let sol = backend.solve(None, &q, &a, &b)?;
     match sol.status {
-        QpStatus::Optimal => Ok(Some((sol.x[..n].to_vec(), sol.x[n]))),
+        QpStatus::Optimal => {
+            let (x, r) = (sol.x[..n].to_vec(), sol.x[n]);
+            if r < POLISH_BELOW_REL * bx.diameter() {
+                if let Some(p) = polish_vertex(&a, &b, &sol.x) {
+                    return Ok(Some((p[..n].to_vec(), p[n])));
+                }
+            }
+            Ok(Some((x, r)))
+        }
         QpStatus::Infeasible => Ok(None),
         QpStatus::Unbounded => Err(SolveError::Numerical(
             "Chebyshev LP unbounded despite the radius cap".into(),
         )),
     }
+}
+
+/// The exact optimum of `max r` over `a (x, r) ≤ b` near the interior-point
+/// optimum `y`: the active rows solved as equalities (least squares with
+/// minimum norm correction from `y`). At an optimum the objective is in
+/// the span of the active rows, so r is the same at every solution of
+/// them; None when the result violates a row (the guess of active rows was
+/// wrong).
+fn polish_vertex(a: &DMatrix<f64>, b: &[f64], y: &[f64]) -> Option<Vec<f64>> {
+    let k = y.len();
+    let yv = nalgebra::DVector::from_column_slice(y);
+    let ay = a * &yv;
+    let active: Vec<usize> = (0..b.len())
+        .filter(|&i| b[i] - ay[i] <= POLISH_ACTIVE * b[i].abs().max(1.0))
+        .collect();
+    if active.is_empty() {
+        return None;
+    }
+    let aa = a.select_rows(&active);
+    let res = nalgebra::DVector::from_iterator(active.len(), active.iter().map(|&i| b[i] - ay[i]));
+    // y + δ with aa δ = residual and δ of least norm.
+    let svd = aa.svd(true, true);
+    let delta = svd.solve(&res, 1e-12).ok()?;
+    let p = yv + delta;
+    let ap = a * &p;
+    let ok = (0..b.len()).all(|i| ap[i] <= b[i] + POLISH_FEAS * b[i].abs().max(1.0));
+    let exact = active
+        .iter()
+        .all(|&i| (ap[i] - b[i]).abs() <= POLISH_FEAS * b[i].abs().max(1.0));
+    (ok && exact && p.iter().all(|v| v.is_finite()) && p[k - 1] >= 0.0)
+        .then(|| p.iter().cloned().collect())
 }
 
 /// The part `[t_lo, t_hi]` of the line `p + t d` inside rows ∩ box, or None

@@ -1,6 +1,7 @@
 //! The LP/QP backend behind one small trait. [`clarabel`] is the only file
 //! that imports Clarabel; the solver and `verify` see only this trait.
 
+pub mod active_set;
 pub mod clarabel;
 
 use nalgebra::DMatrix;

@@ -10,6 +10,7 @@ use super::polytope::{Polytope, Side, SIDE_TOL};
 use super::search::{ceil_log2, Found, Piece, Search, RANK_ALL_PLANES};
 use super::store::PolyStore;
 use super::{Child, Leaf, Node, SearchTree, TreeBudget, TreeStats, TreeStop, MAX_DEPTH};
+use crate::partition::Halfspace;
 
 /// One region's halfspaces `a_i·x <= b_i` (unit rows, box excluded).
 #[derive(Debug, Clone, Copy)]
@@ -64,15 +65,19 @@ const DEEP_SEARCH_MAX_GREEDY_WORK: usize = 50_000;
 
 /// Builds the search tree of a partition of the box `x_min <= x <= x_max`
 /// into `regions`, whose laws index a table of `n_laws` unique laws, within
-/// `budget` (else why it stopped).
+/// `budget` (else why it stopped). `boundary` holds proved valid
+/// inequalities of the feasible set (the partition's
+/// [`crate::partition::Partition::boundary`]): the leaves' feasibility
+/// guards are taken from them and from nothing else.
 pub fn build_tree(
     x_min: &[f64],
     x_max: &[f64],
     regions: &[RegionInput<'_>],
+    boundary: &[Halfspace],
     n_laws: usize,
     budget: &TreeBudget,
 ) -> Result<SearchTree, TreeStop> {
-    build_tree_ranked(x_min, x_max, regions, n_laws, None, budget)
+    build_tree_ranked(x_min, x_max, regions, boundary, n_laws, None, budget)
 }
 
 /// [`build_tree`], ranking only the pieces' own facets when `own_facets`
@@ -81,6 +86,7 @@ pub(crate) fn build_tree_ranked(
     x_min: &[f64],
     x_max: &[f64],
     regions: &[RegionInput<'_>],
+    boundary: &[Halfspace],
     n_laws: usize,
     own_facets: Option<bool>,
     budget: &TreeBudget,
@@ -101,6 +107,18 @@ pub(crate) fn build_tree_ranked(
                 .collect()
         })
         .collect();
+    // The guards: the proved inequalities of K, as (oriented) planes of
+    // the same table (they are region facets, so most are there already).
+    let feasible_facets: Vec<FacetRef> = {
+        let mut f: Vec<FacetRef> = boundary
+            .iter()
+            .filter(|h| h.a.len() == n)
+            .map(|h| planes.intern(&h.a, h.b))
+            .collect();
+        f.sort_by_key(|r| (r.plane, r.flip));
+        f.dedup();
+        f
+    };
     let n_facet_planes = planes.len();
     let boxed = Polytope::from_box(&mut planes, x_min, x_max);
     let mut stats = TreeStats::default();
@@ -133,20 +151,6 @@ pub(crate) fn build_tree_ranked(
     // the pieces of a label are adjacent wherever they are counted.
     pieces.sort_by_key(|p| (p.label, p.region));
 
-    // Facets of K: oriented planes that no region uses the other way round.
-    let mut orientations = vec![[false; 2]; n_facet_planes];
-    for f in region_facets.iter().flatten() {
-        orientations[f.plane][usize::from(f.flip)] = true;
-    }
-    let feasible_facets: Vec<FacetRef> = orientations
-        .iter()
-        .enumerate()
-        .filter_map(|(plane, o)| match o {
-            [true, false] => Some(FacetRef { plane, flip: false }),
-            [false, true] => Some(FacetRef { plane, flip: true }),
-            _ => None,
-        })
-        .collect();
     stats.feasible_set_facets = feasible_facets.len();
 
     // The greedy tree's depth, then ever shallower trees while the tree is
@@ -297,6 +301,7 @@ mod tests {
             &law.x_min,
             &law.x_max,
             &inputs,
+            &law.boundary,
             law.laws.len(),
             Some(true),
             &TreeBudget::default(),
@@ -344,7 +349,14 @@ mod tests {
         let law = coupled();
         let inputs = crate::ir::tree_inputs(&law.regions);
         let build = |budget: TreeBudget| {
-            build_tree(&law.x_min, &law.x_max, &inputs, law.laws.len(), &budget)
+            build_tree(
+                &law.x_min,
+                &law.x_max,
+                &inputs,
+                &law.boundary,
+                law.laws.len(),
+                &budget,
+            )
         };
         let small = TreeBudget {
             max_bytes: 100_000,

@@ -42,6 +42,7 @@ pub fn one_region() -> ExplicitLaw {
         theta_min: vec![-1.0, -1.0],
         theta_max: vec![2.0, 1.0],
         regions: vec![region(vec![], vec![-0.5, -1.0], vec![0.25])],
+        boundary: vec![],
         stats: SolveStats::default(),
     };
     ExplicitLaw::from_partition(
@@ -58,6 +59,7 @@ pub fn one_region() -> ExplicitLaw {
 /// so two regions share one law).
 pub fn saturated(float: FloatKind, name: &str) -> ExplicitLaw {
     let k = half(&[1.0, 0.0], 0.9);
+    let boundary = vec![k.clone()];
     let regions = vec![
         region(
             vec![half(&[1.0, 1.0], 0.5), half(&[-1.0, -1.0], 0.5), k.clone()],
@@ -86,6 +88,7 @@ pub fn saturated(float: FloatKind, name: &str) -> ExplicitLaw {
         theta_min: vec![-1.0, -1.0],
         theta_max: vec![1.0, 1.0],
         regions,
+        boundary,
         stats: SolveStats::default(),
     };
     ExplicitLaw::from_partition(provenance(name), ControllerKind::Mpc, float, &p)

@@ -1,0 +1,250 @@
+//! The check that every built law passes before anything is written: the
+//! search tree and the emitted arithmetic against the partition they were
+//! built from.
+//!
+//! At the interior point of every region, and at a seeded sample of the
+//! box, the law's tree walk ([`ExplicitLaw::evaluate`], the firmware's
+//! path in `f64`) and the emitted arithmetic in the law's float type
+//! ([`ExplicitLaw::evaluate_emitted`]) must give the partition's answer:
+//!
+//! * where a region holds the point, that region's law (to the
+//!   verification tolerance, plus the emitted round-off bound for the
+//!   emitted layer), and not "infeasible";
+//! * where no region holds it, "infeasible", unless the point is feasible
+//!   after all (an exact QP decides: the tree may cover a sliver that the
+//!   regions leave between them, with the neighbour's law) or lies within
+//!   the verification margin of the feasible set.
+//!
+//! The first disagreement names the point and the region, and the build
+//! stops with exit code 1 and nothing written. The sample is small
+//! ([`CHECK_SAMPLES`]): the check costs a fraction of the build, and the
+//! thorough comparison with the online solve is `mpcgen verify`.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::Error;
+use crate::explore::kkt::LeastDistance;
+use crate::ir::{Evaluation, ExplicitLaw};
+use crate::partition::Partition;
+use crate::pipeline::Problem;
+use crate::qp::active_set::{Ldp, LeastDistanceRows};
+use crate::verify::{self, BOUNDARY_MARGIN, LAW_TOL_REL};
+
+/// Seeded points of the box compared besides every region's interior
+/// point: enough to meet every leaf of a shipped law many times (a few
+/// hundred leaves), few enough to cost about a tenth of the build.
+pub const CHECK_SAMPLES: usize = 1000;
+
+/// Seed of the check's sample (fixed: the same law always gets the same
+/// check).
+const CHECK_SEED: u64 = 0x0063_6865_636b;
+
+/// What the check compared.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CheckReport {
+    /// Region interior points compared.
+    pub interior_points: usize,
+    /// Sample points compared.
+    pub samples: usize,
+    /// Sample points that no region holds and an exact QP found feasible
+    /// (covered by the tree with a neighbour's law).
+    pub covered_gaps: usize,
+}
+
+/// Compares the law with its partition (module docs). `Err` is an
+/// [`Error::Verification`] naming the first disagreement.
+pub fn check_law(
+    problem: &Problem,
+    partition: &Partition,
+    law: &ExplicitLaw,
+) -> Result<CheckReport, Error> {
+    let name = &law.provenance.name;
+    let scale = verify::input_scale(problem);
+    let bound = law.roundoff_bound();
+    let emitted_tol: Vec<f64> = scale
+        .iter()
+        .zip(&bound.output)
+        .map(|(s, b)| LAW_TOL_REL * s + b)
+        .collect();
+    let exact_tol: Vec<f64> = scale.iter().map(|s| LAW_TOL_REL * s).collect();
+    let fail = |x: &[f64], what: String| {
+        Error::Verification(format!(
+            "{name}: the built law disagrees with its partition at x = {x:?}: {what}; nothing was written"
+        ))
+    };
+    let mut rep = CheckReport::default();
+    let oracle = Oracle::new(problem);
+    let near_boundary = |x: &[f64]| -> bool { oracle.near_boundary(x) };
+
+    let compare = |x: &[f64], expected: &[f64], e: &Evaluation, tol: &[f64], layer: &str| {
+        match &e.u {
+            None => Err(format!(
+                "the {layer} says infeasible, the partition gives u = {expected:?}"
+            )),
+            Some(u) => {
+                let worst = u
+                    .iter()
+                    .zip(expected)
+                    .zip(tol)
+                    .map(|((a, b), t)| (a - b).abs() / t)
+                    .fold(0.0, f64::max);
+                if worst <= 1.0 {
+                    Ok(())
+                } else {
+                    Err(format!(
+                        "the {layer} gives u = {u:?} (region {:?}), the partition u = {expected:?}",
+                        e.region
+                    ))
+                }
+            }
+        }
+        .map_err(|m| fail(x, m))
+    };
+
+    for (k, r) in partition.regions.iter().enumerate() {
+        let x = &r.interior_point;
+        if !partition.in_box(x) {
+            continue;
+        }
+        let expected = r.law.apply(x);
+        compare(x, &expected, &law.evaluate(x), &exact_tol, "tree")
+            .map_err(|e| with_region(e, k))?;
+        compare(
+            x,
+            &expected,
+            &law.evaluate_emitted(x),
+            &emitted_tol,
+            "emitted code",
+        )
+        .map_err(|e| with_region(e, k))?;
+        rep.interior_points += 1;
+    }
+
+    let mut rng = ChaCha8Rng::seed_from_u64(CHECK_SEED);
+    for _ in 0..CHECK_SAMPLES {
+        let x: Vec<f64> = partition
+            .theta_min
+            .iter()
+            .zip(&partition.theta_max)
+            .map(|(l, h)| l + (h - l) * rng.random::<f64>())
+            .collect();
+        rep.samples += 1;
+        let tree = law.evaluate(&x);
+        let emitted = law.evaluate_emitted(&x);
+        match partition.locate(&x, crate::tol::POINT_IN_REGION) {
+            Some(k) => {
+                let expected = partition.regions[k].law.apply(&x);
+                if tree.u.is_none() && near_boundary(&x) {
+                    continue;
+                }
+                compare(&x, &expected, &tree, &exact_tol, "tree").map_err(|e| with_region(e, k))?;
+                if emitted.u.is_none() && oracle.within(&x, bound.location) {
+                    continue;
+                }
+                compare(&x, &expected, &emitted, &emitted_tol, "emitted code")
+                    .map_err(|e| with_region(e, k))?;
+            }
+            None => {
+                if tree.u.is_none() && emitted.u.is_none() {
+                    continue;
+                }
+                match oracle.feasible(&x) {
+                    Some(true) => rep.covered_gaps += 1,
+                    Some(false) if near_boundary(&x) => {}
+                    Some(false) => {
+                        return Err(fail(
+                            &x,
+                            format!(
+                                "the point is infeasible (exact QP) and in no region, but the tree gives {:?} and the emitted code {:?}",
+                                tree.u, emitted.u
+                            ),
+                        ))
+                    }
+                    // DLQR: no QP; its one region covers the box.
+                    None => {}
+                }
+            }
+        }
+    }
+    Ok(rep)
+}
+
+fn with_region(e: Error, k: usize) -> Error {
+    match e {
+        Error::Verification(m) => Error::Verification(format!("{m} (region {k})")),
+        other => other,
+    }
+}
+
+/// Feasibility of the mpQP at a parameter, exactly (active-set QP), and
+/// whether a point lies within a distance of the feasible set's boundary.
+struct Oracle {
+    /// None for a DLQR law (no constraints).
+    rows: Option<(LeastDistance, LeastDistanceRows)>,
+    /// |D_i|: how far row i's right-hand side moves per unit of θ.
+    sensitivity: Vec<f64>,
+}
+
+impl Oracle {
+    fn new(problem: &Problem) -> Self {
+        if problem.is_dlqr() {
+            return Oracle {
+                rows: None,
+                sensitivity: Vec::new(),
+            };
+        }
+        let rows = LeastDistance::new(&problem.mpqp).ok().map(|ld| {
+            let r = LeastDistanceRows::new(ld.m.clone());
+            (ld, r)
+        });
+        let sensitivity = rows
+            .as_ref()
+            .map(|(ld, _)| {
+                (0..ld.n_constraints())
+                    .map(|i| ld.dm.row(i).norm())
+                    .collect()
+            })
+            .unwrap_or_default();
+        Oracle { rows, sensitivity }
+    }
+
+    /// Whether the QP is feasible at x with every row tightened by what a
+    /// move of `margin` in θ changes it by (so, for a positive margin, the
+    /// ball of that radius about x is feasible with one z); None without
+    /// constraints or when the solver stalls.
+    fn feasible_with(&self, x: &[f64], margin: f64) -> Option<bool> {
+        let (ld, rows) = self.rows.as_ref()?;
+        let rhs: Vec<f64> = ld
+            .rhs(x)
+            .iter()
+            .zip(&self.sensitivity)
+            .map(|(r, d)| r - margin * d)
+            .collect();
+        match rows.solve(&rhs, &[]) {
+            Ldp::Optimal { .. } => Some(true),
+            Ldp::Infeasible { .. } => Some(false),
+            Ldp::Stalled => None,
+        }
+    }
+
+    fn feasible(&self, x: &[f64]) -> Option<bool> {
+        self.feasible_with(x, 0.0)
+    }
+
+    /// Feasible with the rows relaxed by `margin` but not tightened by it:
+    /// x is within about `margin` of ∂K.
+    fn within(&self, x: &[f64], margin: f64) -> bool {
+        match (
+            self.feasible_with(x, margin),
+            self.feasible_with(x, -margin),
+        ) {
+            (Some(tight), Some(relaxed)) => tight != relaxed,
+            _ => true,
+        }
+    }
+
+    fn near_boundary(&self, x: &[f64]) -> bool {
+        self.within(x, BOUNDARY_MARGIN)
+    }
+}

@@ -1,0 +1,237 @@
+//! Scaling of an mpQP before it is solved, and of its partition back.
+//!
+//! The parameter box becomes the unit box, `θ = c + D t` with `c` its
+//! centre and `D = diag(half-widths)`, `t ∈ [-1, 1]ⁿ`; the decision
+//! variables are scaled so that H has a unit diagonal, `z = Z y` with
+//! `Z = diag(1/√H_ii)`; every constraint row is scaled to unit length in y
+//! (rows without a decision variable: in t). In the scaled problem
+//!
+//! ```text
+//! minimise ½ yᵀ(ZHZ)y + (Z F D t + Z(c + F c_θ))ᵀ y
+//! subject to  (G Z) y ≤ (w + S c_θ) + (S D) t,     t ∈ [-1, 1]ⁿ,
+//! ```
+//!
+//! every tolerance of the solver is relative to a box of diameter 2√n and
+//! to unit rows, whatever units the user wrote the problem in. Row order is
+//! kept, so active sets mean the same rows.
+//!
+//! The partition of the scaled problem maps back exactly: a halfspace
+//! `α·t ≤ β` is `(D⁻¹α)·θ ≤ β + (D⁻¹α)·c`, and a law `y = F_t t + g_t`
+//! gives `u = Z_out(F_t D⁻¹ θ + g_t − F_t D⁻¹ c)`.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::mpqp::Mpqp;
+use crate::partition::{AffineLaw, CriticalRegion, Halfspace, Partition};
+
+/// The change of variables of one mpQP.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scaling {
+    /// Box centre c_θ.
+    pub center: Vec<f64>,
+    /// Box half-widths (the diagonal of D); positive.
+    pub half: Vec<f64>,
+    /// The diagonal of Z for the outputs (the first `n_out` variables).
+    pub z_out: Vec<f64>,
+}
+
+/// Half-widths below this (absolute) are treated as this: a box side of
+/// zero width would make D singular; a spec's box is validated to be
+/// ordered, and a zero width only means that parameter is fixed.
+const MIN_HALF_WIDTH: f64 = 1e-300;
+
+/// The scaled problem and the scaling that maps its partition back.
+pub fn precondition(mp: &Mpqp) -> (Mpqp, Scaling) {
+    let (nz, nt) = (mp.n_z(), mp.n_theta());
+    let center: Vec<f64> = mp
+        .theta_min
+        .iter()
+        .zip(&mp.theta_max)
+        .map(|(l, h)| 0.5 * (l + h))
+        .collect();
+    let half: Vec<f64> = mp
+        .theta_min
+        .iter()
+        .zip(&mp.theta_max)
+        .map(|(l, h)| (0.5 * (h - l)).max(MIN_HALF_WIDTH))
+        .collect();
+    let z: Vec<f64> = (0..nz)
+        .map(|i| {
+            let d = mp.h[(i, i)];
+            if d > 0.0 && d.is_finite() {
+                1.0 / d.sqrt()
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let zd = DMatrix::from_diagonal(&DVector::from_column_slice(&z));
+    let dd = DMatrix::from_diagonal(&DVector::from_column_slice(&half));
+    let ct = DVector::from_column_slice(&center);
+    let h = &zd * &mp.h * &zd;
+    let h = (&h + h.transpose()) * 0.5;
+    let f = &zd * &mp.f * &dd;
+    let c = &zd * (&mp.c + &mp.f * &ct);
+    let mut g = &mp.g * &zd;
+    let mut s = &mp.s * &dd;
+    let mut w = &mp.w + &mp.s * &ct;
+    for i in 0..g.nrows() {
+        let norm = g.row(i).norm();
+        let norm = if norm > 0.0 { norm } else { s.row(i).norm() };
+        if norm > 0.0 && norm.is_finite() {
+            g.row_mut(i).scale_mut(1.0 / norm);
+            s.row_mut(i).scale_mut(1.0 / norm);
+            w[i] /= norm;
+        }
+    }
+    let scaled = Mpqp {
+        h,
+        f,
+        c,
+        g,
+        w,
+        s,
+        n_out: mp.n_out,
+        theta_min: vec![-1.0; nt],
+        theta_max: vec![1.0; nt],
+    };
+    let scaling = Scaling {
+        center,
+        half,
+        z_out: z[..mp.n_out].to_vec(),
+    };
+    (scaled, scaling)
+}
+
+impl Scaling {
+    /// θ of a scaled parameter t.
+    pub fn theta(&self, t: &[f64]) -> Vec<f64> {
+        t.iter()
+            .zip(self.center.iter().zip(&self.half))
+            .map(|(t, (c, d))| c + d * t)
+            .collect()
+    }
+
+    /// The scaled parameter t of θ.
+    pub fn t(&self, theta: &[f64]) -> Vec<f64> {
+        theta
+            .iter()
+            .zip(self.center.iter().zip(&self.half))
+            .map(|(x, (c, d))| (x - c) / d)
+            .collect()
+    }
+
+    /// A halfspace `α·t ≤ β` of the scaled problem in θ, unit normal.
+    pub fn halfspace(&self, h: &Halfspace) -> Halfspace {
+        let a: Vec<f64> = h.a.iter().zip(&self.half).map(|(a, d)| a / d).collect();
+        let b = h.b + a.iter().zip(&self.center).map(|(a, c)| a * c).sum::<f64>();
+        let norm = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 0.0 {
+            Halfspace {
+                a: a.iter().map(|x| x / norm).collect(),
+                b: b / norm,
+            }
+        } else {
+            Halfspace { a, b }
+        }
+    }
+
+    /// A law of the scaled problem in θ and the original outputs.
+    pub fn law(&self, law: &AffineLaw) -> AffineLaw {
+        let n = self.half.len();
+        let mut f = Vec::with_capacity(law.f.len());
+        let mut g = Vec::with_capacity(law.g.len());
+        for (i, zi) in self.z_out.iter().enumerate() {
+            let row = &law.f[i * n..(i + 1) * n];
+            let fi: Vec<f64> = row
+                .iter()
+                .zip(&self.half)
+                .map(|(f, d)| zi * f / d)
+                .collect();
+            let shift: f64 = fi.iter().zip(&self.center).map(|(f, c)| f * c).sum();
+            g.push(zi * law.g[i] - shift);
+            f.extend(fi);
+        }
+        AffineLaw { f, g }
+    }
+
+    /// The partition of the scaled problem in the original variables, over
+    /// the original box `theta_min ≤ θ ≤ theta_max`.
+    pub fn partition(&self, p: Partition, theta_min: &[f64], theta_max: &[f64]) -> Partition {
+        let shortest = self.half.iter().cloned().fold(f64::INFINITY, f64::min);
+        let regions = p
+            .regions
+            .into_iter()
+            .map(|r| CriticalRegion {
+                active_set: r.active_set,
+                halfspaces: r.halfspaces.iter().map(|h| self.halfspace(h)).collect(),
+                law: self.law(&r.law),
+                interior_point: self.theta(&r.interior_point),
+                // The ball of radius ρ in t is an ellipsoid in θ that holds
+                // the ball of radius ρ·min(D).
+                inscribed_radius: r.inscribed_radius * shortest,
+            })
+            .collect();
+        Partition {
+            n_theta: p.n_theta,
+            n_out: p.n_out,
+            theta_min: theta_min.to_vec(),
+            theta_max: theta_max.to_vec(),
+            regions,
+            boundary: p.boundary.iter().map(|h| self.halfspace(h)).collect(),
+            stats: p.stats,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A scaled problem's law and halfspace, mapped back, give at every θ
+    /// what the scaled ones give at t(θ).
+    #[test]
+    fn laws_and_halfspaces_map_back_pointwise() {
+        let mp = Mpqp {
+            h: DMatrix::from_row_slice(2, 2, &[4.0, 1.0, 1.0, 9.0]),
+            f: DMatrix::from_row_slice(2, 2, &[1.0, 2.0, -3.0, 0.5]),
+            c: DVector::from_vec(vec![0.3, -0.1]),
+            g: DMatrix::from_row_slice(1, 2, &[2.0, -1.0]),
+            w: DVector::from_vec(vec![1.0]),
+            s: DMatrix::from_row_slice(1, 2, &[0.5, 1.0]),
+            n_out: 1,
+            theta_min: vec![-3.0, 10.0],
+            theta_max: vec![1.0, 10.5],
+        };
+        let (scaled, sc) = precondition(&mp);
+        assert!((scaled.h[(0, 0)] - 1.0).abs() < 1e-15 && (scaled.h[(1, 1)] - 1.0).abs() < 1e-15);
+        // The unconstrained minimiser's first entry: scaled and original.
+        let law_t = {
+            let hinv = scaled.h.clone().try_inverse().unwrap();
+            let f = -(&hinv * &scaled.f);
+            let g = -(&hinv * &scaled.c);
+            AffineLaw {
+                f: vec![f[(0, 0)], f[(0, 1)]],
+                g: vec![g[0]],
+            }
+        };
+        let law = sc.law(&law_t);
+        let hinv = mp.h.clone().try_inverse().unwrap();
+        for theta in [[-3.0, 10.0], [0.2, 10.3], [1.0, 10.5]] {
+            let th = DVector::from_column_slice(&theta);
+            let z = -(&hinv * (&mp.f * &th + &mp.c));
+            assert!((law.apply(&theta)[0] - z[0]).abs() < 1e-12);
+            let t = sc.t(&theta);
+            let row = Halfspace {
+                a: scaled.s.row(0).iter().map(|v| -v).collect(),
+                b: scaled.w[0],
+            };
+            // −S t ≤ w in t is −S θ ≤ w in θ (the same set).
+            let back = sc.halfspace(&row);
+            let norm = mp.s.row(0).norm();
+            let direct = (mp.w[0] + mp.s.row(0).dot(&th.transpose())) / norm;
+            assert!((back.slack(&theta) - direct).abs() < 1e-12);
+            assert!(row.slack(&t) * direct >= 0.0);
+        }
+    }
+}

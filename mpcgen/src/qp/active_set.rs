@@ -1,0 +1,546 @@
+//! An exact dual active-set solver for the least-distance problem
+//!
+//! ```text
+//! minimise ½|v|²   subject to   M v ≤ b,
+//! ```
+//!
+//! the method of DAQP (Arnström, Bemporad and Axehill, "A dual active-set
+//! solver for embedded quadratic programming using recursive LDLᵀ
+//! updates", IEEE TAC 2022), written here for small dense problems.
+//!
+//! The dual is `min ½ λᵀ(M_W M_Wᵀ)λ + b_Wᵀλ` over λ ≥ 0. The method keeps a
+//! working set W of linearly independent rows with λ_W ≥ 0 and the primal
+//! point v = −M_Wᵀλ_W. When the stationary point λ* = −(M_W M_Wᵀ)⁻¹ b_W of
+//! W is non-negative, v* = −M_Wᵀλ* is optimal for the rows of W; the most
+//! violated other row then joins W, or v* is optimal for all rows. When λ*
+//! has negative entries, λ moves towards λ* until the first entry reaches
+//! zero, and that row leaves W. When a joining row j depends on W
+//! (M_j = Σ α_i M_i), λ_j grows while λ_W decreases along −α, keeping v
+//! fixed, until an entry of λ_W reaches zero and leaves; if no α_i is
+//! positive the growth is unbounded, a Farkas certificate y ≥ 0 with
+//! yᵀM = 0 and yᵀb < 0: the constraints are infeasible.
+//!
+//! The answer is exact up to round-off: the optimal W is found
+//! combinatorially and v, λ come from one Cholesky solve on it, so rows that
+//! are never active (bounds of 1e7 beside O(1) data) never enter and cannot
+//! spoil the accuracy, unlike an interior-point method whose tolerances are
+//! relative to |b|.
+
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+
+/// A row is violated when `M_j v − b_j` exceeds this times `max(1, |b_j|)`
+/// (unit rows): far above the round-off of an exact solve on the working
+/// set (~1e-15 relative), far below any violation that matters.
+pub const PRIMAL_TOL: f64 = 1e-10;
+
+/// A stationary multiplier is taken as non-negative when it exceeds
+/// `-DUAL_TOL · max(1, |λ*|_max)`: the Cholesky solve of a well-conditioned
+/// working set (pivots above [`PIVOT_TOL`]) is accurate far beyond this.
+pub const DUAL_TOL: f64 = 1e-11;
+
+/// Rows of the working set are linearly independent when every squared
+/// pivot of the Cholesky factor of their Gram matrix (unit rows) is at
+/// least this: the LICQ test of the explorer (`explore::kkt::LICQ_PIVOT`).
+pub const PIVOT_TOL: f64 = 1e-10;
+
+/// A coefficient of a dependent row's expansion takes part in the ratio
+/// test when it exceeds this (unit rows; the expansion is exact to ~1e-14).
+const DEPENDENCY_COEF: f64 = 1e-9;
+
+/// A joining row depends on the working set when the residual of its
+/// expansion in the set's rows is below this (unit rows): exact
+/// dependencies (duplicated or combined rows) leave round-off ~1e-15.
+/// Rows between this and [`PIVOT_TOL`] are nearly but not exactly
+/// dependent: they join with a Gram factor whose squared pivots are only
+/// required to exceed [`ILL_PIVOT`], and the answer is then checked.
+const DEPENDENT_RESIDUAL: f64 = 1e-11;
+
+/// Smallest squared pivot accepted for a nearly dependent working set
+/// (see [`DEPENDENT_RESIDUAL`]); the optimum found with it is kept only if
+/// its active rows hold with equality to [`COMPLEMENTARITY_TOL`].
+const ILL_PIVOT: f64 = 1e-22;
+
+/// At an optimum the working set's rows hold with equality to this times
+/// `max(1, |b_i|)` (unit rows), and a Farkas certificate has
+/// `|yᵀM| ≤ this · Σ y_i` (exact dependencies leave ~1e-15, the nearly
+/// dependent ones accepted by [`DEPENDENT_RESIDUAL`] ~1e-11).
+const COMPLEMENTARITY_TOL: f64 = 1e-9;
+
+/// A Farkas certificate proves infeasibility when `yᵀb < −this · Σ y_i |b_i|`:
+/// the round-off of that sum is ~1e-16 of its terms, so this is a margin
+/// of four orders, and it holds for points a relative 1e-12 beyond the
+/// feasible set, however large the right-hand sides.
+const CERTIFICATE_GAP: f64 = 1e-12;
+
+/// Rows shorter than this (relative to the longest) involve no variable:
+/// the constraint is `0 ≤ b_j`.
+const ZERO_ROW_REL: f64 = 1e-12;
+
+/// Iterations allowed per row and variable: each iteration adds or removes
+/// one row and the dual objective strictly increases, so a finite method
+/// needs far fewer; the cap only stops a cycle under heavy degeneracy.
+const ITERATIONS_PER_ROW: usize = 20;
+
+/// The outcome of a least-distance problem.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Ldp {
+    /// The minimiser, its active working set (sorted, linearly independent
+    /// rows) and their multipliers (in the order of `active`).
+    Optimal {
+        /// v*.
+        v: Vec<f64>,
+        /// The working set at the optimum, sorted.
+        active: Vec<usize>,
+        /// λ of each row of `active` (non-negative).
+        lambda: Vec<f64>,
+    },
+    /// No v satisfies the rows: `y ≥ 0` (one entry per row) with `yᵀM = 0`
+    /// and `yᵀb < 0`.
+    Infeasible {
+        /// The Farkas certificate.
+        certificate: Vec<f64>,
+    },
+    /// The iteration cap was reached (a degenerate cycle).
+    Stalled,
+}
+
+/// The least-distance data, rows scaled to unit length once.
+#[derive(Debug, Clone)]
+pub struct LeastDistanceRows {
+    m: DMatrix<f64>,
+    norms: Vec<f64>,
+    zero: Vec<bool>,
+}
+
+impl LeastDistanceRows {
+    /// Takes `M` (any row lengths; zero rows allowed).
+    pub fn new(m: DMatrix<f64>) -> Self {
+        let norms: Vec<f64> = (0..m.nrows()).map(|i| m.row(i).norm()).collect();
+        let longest = norms.iter().cloned().fold(0.0, f64::max);
+        let zero = norms
+            .iter()
+            .map(|n| *n <= ZERO_ROW_REL * longest || *n == 0.0)
+            .collect();
+        LeastDistanceRows { m, norms, zero }
+    }
+
+    /// Solves `min ½|v|² s.t. M v ≤ b`, starting from the working set
+    /// `warm` (rows that are dependent or have negative multipliers are
+    /// dropped on the way).
+    pub fn solve(&self, b: &[f64], warm: &[usize]) -> Ldp {
+        Solver::new(self, b).run(warm)
+    }
+}
+
+struct Solver<'r> {
+    rows: &'r LeastDistanceRows,
+    /// b scaled like the rows.
+    b: Vec<f64>,
+    /// Working set and its multipliers (same order).
+    w: Vec<usize>,
+    lambda: Vec<f64>,
+}
+
+impl<'r> Solver<'r> {
+    fn new(rows: &'r LeastDistanceRows, b: &[f64]) -> Self {
+        let b = b
+            .iter()
+            .zip(&rows.norms)
+            .zip(&rows.zero)
+            .map(|((b, n), z)| if *z { *b } else { b / n })
+            .collect();
+        Solver {
+            rows,
+            b,
+            w: Vec::new(),
+            lambda: Vec::new(),
+        }
+    }
+
+    /// Row i of M, unit length.
+    fn row(&self, i: usize) -> DVector<f64> {
+        self.rows.m.row(i).transpose() / self.rows.norms[i]
+    }
+
+    fn gram(&self, set: &[usize]) -> Option<Cholesky<f64, Dyn>> {
+        self.gram_with(set, PIVOT_TOL)
+    }
+
+    fn gram_with(&self, set: &[usize], pivot: f64) -> Option<Cholesky<f64, Dyn>> {
+        let k = set.len();
+        let nz = self.rows.m.ncols();
+        if k > nz {
+            return None;
+        }
+        let mut ma = DMatrix::zeros(k, nz);
+        for (r, &i) in set.iter().enumerate() {
+            ma.row_mut(r).copy_from(&self.row(i).transpose());
+        }
+        let chol = Cholesky::new(&ma * ma.transpose())?;
+        let l = chol.l_dirty();
+        (0..k)
+            .all(|i| l[(i, i)] * l[(i, i)] >= pivot)
+            .then_some(chol)
+    }
+
+    /// v = −M_Wᵀλ.
+    fn primal(&self, set: &[usize], lambda: &[f64]) -> DVector<f64> {
+        let mut v = DVector::zeros(self.rows.m.ncols());
+        for (&i, l) in set.iter().zip(lambda) {
+            v -= self.row(i) * *l;
+        }
+        v
+    }
+
+    fn run(mut self, warm: &[usize]) -> Ldp {
+        // Zero rows are `0 ≤ b_j`: infeasible at once when b_j < 0.
+        for j in 0..self.b.len() {
+            if self.rows.zero[j] && self.b[j] < -PRIMAL_TOL * self.b[j].abs().max(1.0) {
+                let mut y = vec![0.0; self.b.len()];
+                y[j] = 1.0;
+                return Ldp::Infeasible { certificate: y };
+            }
+        }
+        // A warm start: the largest independent prefix of `warm`, λ = 0
+        // (dual feasible; the first stationary solve moves it).
+        for &j in warm {
+            if j < self.b.len() && !self.rows.zero[j] && !self.w.contains(&j) {
+                let mut trial = self.w.clone();
+                trial.push(j);
+                if self.gram(&trial).is_some() {
+                    self.w = trial;
+                    self.lambda.push(0.0);
+                }
+            }
+        }
+        let nz = self.rows.m.ncols();
+        let cap = ITERATIONS_PER_ROW * (self.b.len() + nz + 1);
+        for _ in 0..cap {
+            let chol = match self.gram(&self.w) {
+                Some(c) => c,
+                None if self.last_depends() => {
+                    // The last row added depends on the others.
+                    match self.exchange_dependent() {
+                        Some(()) => continue,
+                        None => return self.infeasible(),
+                    }
+                }
+                None => match self.gram_with(&self.w, ILL_PIVOT) {
+                    Some(c) => c,
+                    None => return Ldp::Stalled,
+                },
+            };
+            let bw = DVector::from_iterator(self.w.len(), self.w.iter().map(|&i| self.b[i]));
+            let star = -chol.solve(&bw);
+            let scale = star.amax().max(1.0);
+            if star.iter().all(|l| *l >= -DUAL_TOL * scale) {
+                self.lambda = star.iter().map(|l| l.max(0.0)).collect();
+                let v = self.primal(&self.w, &self.lambda);
+                match self.most_violated(&v) {
+                    None => return self.optimal(v),
+                    Some(j) => {
+                        self.w.push(j);
+                        self.lambda.push(0.0);
+                    }
+                }
+            } else {
+                // Move towards λ* until the first entry that turns
+                // negative reaches zero; that row leaves.
+                let mut step = 1.0;
+                let mut leave = None;
+                for (k, (&l, &s)) in self.lambda.iter().zip(star.iter()).enumerate() {
+                    if s < 0.0 && l - s > 0.0 {
+                        let t = l / (l - s);
+                        if t < step {
+                            step = t;
+                            leave = Some(k);
+                        }
+                    }
+                }
+                let leave = leave.unwrap_or_else(|| {
+                    // λ already at zero where λ* is negative: drop the most
+                    // negative entry.
+                    (0..star.len())
+                        .min_by(|&a, &b| star[a].total_cmp(&star[b]))
+                        .unwrap_or(0)
+                });
+                for (l, s) in self.lambda.iter_mut().zip(star.iter()) {
+                    *l += step * (s - *l);
+                }
+                self.w.remove(leave);
+                self.lambda.remove(leave);
+            }
+        }
+        Ldp::Stalled
+    }
+
+    /// The row j (last in W) depends on the others: M_j = Σ α_i M_i. Grow
+    /// λ_j by t and lower λ_i by t α_i (v unchanged) until a λ_i with
+    /// α_i > 0 reaches zero; that row leaves. None when no α_i is positive
+    /// (the growth is unbounded: infeasible).
+    fn exchange_dependent(&mut self) -> Option<()> {
+        let j = *self.w.last()?;
+        let others: Vec<usize> = self.w[..self.w.len() - 1].to_vec();
+        let (alpha, _) = self.expansion(&others, j)?;
+        let mut best: Option<(f64, usize)> = None;
+        for (k, a) in alpha.iter().enumerate() {
+            if *a > DEPENDENCY_COEF {
+                let t = self.lambda[k].max(0.0) / a;
+                if best.is_none_or(|(bt, _)| t < bt) {
+                    best = Some((t, k));
+                }
+            }
+        }
+        let (t, leave) = best?;
+        let last = self.lambda.len() - 1;
+        for (k, a) in alpha.iter().enumerate() {
+            self.lambda[k] = (self.lambda[k] - t * a).max(0.0);
+        }
+        self.lambda[last] += t;
+        self.w.remove(leave);
+        self.lambda.remove(leave);
+        Some(())
+    }
+
+    /// Whether the last row of W lies in the span of the others (to
+    /// [`DEPENDENT_RESIDUAL`]); always when W has more rows than columns.
+    fn last_depends(&self) -> bool {
+        let Some(&j) = self.w.last() else {
+            return false;
+        };
+        if self.w.len() > self.rows.m.ncols() {
+            return true;
+        }
+        let others = &self.w[..self.w.len() - 1];
+        self.expansion(others, j)
+            .is_some_and(|(_, residual)| residual <= DEPENDENT_RESIDUAL)
+    }
+
+    /// α with M_j ≈ Σ α_i M_i over `set` (least squares by a QR factor of
+    /// the set's rows, so that an ill-conditioned set keeps its accuracy),
+    /// and the residual |M_j − Σ α_i M_i|. None when the set's rows are
+    /// numerically dependent themselves.
+    fn expansion(&self, set: &[usize], j: usize) -> Option<(DVector<f64>, f64)> {
+        let mj = self.row(j);
+        if set.is_empty() {
+            return Some((DVector::zeros(0), mj.norm()));
+        }
+        let nz = self.rows.m.ncols();
+        let mut cols = DMatrix::zeros(nz, set.len());
+        for (c, &i) in set.iter().enumerate() {
+            cols.column_mut(c).copy_from(&self.row(i));
+        }
+        let qr = cols.qr();
+        let (q, r) = (qr.q(), qr.r());
+        let qt_mj = q.transpose() * &mj;
+        let residual = (&mj - &q * &qt_mj).norm();
+        let alpha = r.solve_upper_triangular(&qt_mj)?;
+        alpha
+            .iter()
+            .all(|a| a.is_finite())
+            .then_some((alpha, residual))
+    }
+
+    /// The Farkas certificate of a dependent row j with no positive
+    /// coefficient: y_j = 1, y_i = −α_i ≥ 0 on the others; checked
+    /// ([`COMPLEMENTARITY_TOL`]) before it is returned, else stalled.
+    fn infeasible(&self) -> Ldp {
+        let n_rows = self.b.len();
+        let mut y = vec![0.0; n_rows];
+        let j = self.w[self.w.len() - 1];
+        let others = &self.w[..self.w.len() - 1];
+        if let Some((alpha, _)) = self.expansion(others, j) {
+            for (&i, a) in others.iter().zip(alpha.iter()) {
+                y[i] = (-a).max(0.0);
+            }
+        }
+        y[j] = 1.0;
+        // Check on the unit rows: yᵀM̃ = 0 and yᵀb̃ < 0.
+        let mut ym = DVector::zeros(self.rows.m.ncols());
+        let (mut yb, mut weight, mut b_weight) = (0.0, 0.0, 0.0);
+        for (i, yi) in y.iter().enumerate() {
+            if *yi > 0.0 {
+                ym += self.row(i) * *yi;
+                yb += yi * self.b[i];
+                weight += yi;
+                b_weight += yi * self.b[i].abs();
+            }
+        }
+        if ym.norm() > COMPLEMENTARITY_TOL * weight || yb >= -CERTIFICATE_GAP * b_weight {
+            return Ldp::Stalled;
+        }
+        // Back to the caller's row scale: ỹ_i M̃_i = (ỹ_i / |M_i|) M_i.
+        for (yi, n) in y.iter_mut().zip(&self.rows.norms) {
+            if *yi > 0.0 {
+                *yi /= n;
+            }
+        }
+        Ldp::Infeasible { certificate: y }
+    }
+
+    fn most_violated(&self, v: &DVector<f64>) -> Option<usize> {
+        let mut best: Option<(f64, usize)> = None;
+        for j in 0..self.b.len() {
+            if self.rows.zero[j] || self.w.contains(&j) {
+                continue;
+            }
+            let r = self.row(j).dot(v) - self.b[j];
+            if r > PRIMAL_TOL * self.b[j].abs().max(1.0) && best.is_none_or(|(br, _)| r > br) {
+                best = Some((r, j));
+            }
+        }
+        best.map(|(_, j)| j)
+    }
+
+    fn optimal(self, v: DVector<f64>) -> Ldp {
+        let tight = self.w.iter().all(|&i| {
+            (self.row(i).dot(&v) - self.b[i]).abs()
+                <= COMPLEMENTARITY_TOL * self.b[i].abs().max(1.0)
+        });
+        if !tight {
+            return Ldp::Stalled;
+        }
+        let mut pairs: Vec<(usize, f64)> = self
+            .w
+            .iter()
+            .zip(&self.lambda)
+            .map(|(&i, &l)| (i, l / self.rows.norms[i]))
+            .collect();
+        pairs.sort_by_key(|p| p.0);
+        Ldp::Optimal {
+            v: v.iter().cloned().collect(),
+            active: pairs.iter().map(|p| p.0).collect(),
+            lambda: pairs.iter().map(|p| p.1).collect(),
+        }
+    }
+}
+
+/// A strictly convex QP `min ½ xᵀHx + qᵀx s.t. A x ≤ b` solved through its
+/// least-distance form (H = LLᵀ, v = Lᵀx + L⁻¹q): the minimiser, or None
+/// when infeasible, stalled, or H is not positive definite.
+pub fn solve_qp(h: &DMatrix<f64>, q: &[f64], a: &DMatrix<f64>, b: &[f64]) -> Option<QpActiveSet> {
+    let chol = Cholesky::new(h.clone())?;
+    let l = chol.l();
+    let l_inv = l.try_inverse()?;
+    let m = a * l_inv.transpose();
+    let qv = DVector::from_column_slice(q);
+    let linv_q = &l_inv * &qv;
+    // A x = M v − M L⁻¹q, so A x ≤ b ⇔ M v ≤ b + M L⁻¹q.
+    let shift = &m * &linv_q;
+    let bv: Vec<f64> = b.iter().zip(shift.iter()).map(|(b, s)| b + s).collect();
+    let rows = LeastDistanceRows::new(m);
+    match rows.solve(&bv, &[]) {
+        Ldp::Optimal { v, active, lambda } => {
+            let v = DVector::from_vec(v);
+            let x = l_inv.transpose() * (v - linv_q);
+            Some(QpActiveSet::Optimal {
+                x: x.iter().cloned().collect(),
+                active,
+                lambda,
+            })
+        }
+        Ldp::Infeasible { .. } => Some(QpActiveSet::Infeasible),
+        Ldp::Stalled => None,
+    }
+}
+
+/// The outcome of [`solve_qp`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum QpActiveSet {
+    /// The minimiser, the optimal active set and its multipliers.
+    Optimal {
+        /// x*.
+        x: Vec<f64>,
+        /// Active rows, sorted.
+        active: Vec<usize>,
+        /// Their multipliers.
+        lambda: Vec<f64>,
+    },
+    /// No x satisfies the constraints.
+    Infeasible,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::qp::{clarabel::ClarabelBackend, QpBackend, QpStatus};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Hand case: min ½|v|² s.t. v₁ ≥ 1 (−v₁ ≤ −1), v₁ + v₂ ≥ 3: the
+    /// projection of 0 on v₁ + v₂ = 3 is (1.5, 1.5), which meets v₁ ≥ 1, so
+    /// only the second row is active, with v = −M₁ᵀλ, λ = 1.5.
+    #[test]
+    fn projection_onto_two_halfplanes() {
+        let m = DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, -1.0, -1.0]);
+        let rows = LeastDistanceRows::new(m);
+        match rows.solve(&[-1.0, -3.0], &[]) {
+            Ldp::Optimal { v, active, lambda } => {
+                assert!((v[0] - 1.5).abs() < 1e-14 && (v[1] - 1.5).abs() < 1e-14);
+                assert_eq!(active, vec![1]);
+                // v = −M₁ᵀλ: (1.5, 1.5) = λ (1, 1).
+                assert!((lambda[0] - 1.5).abs() < 1e-14);
+            }
+            other => panic!("{other:?}"),
+        }
+        // v₁ ≤ −1 and v₁ ≥ 1: infeasible, with a certificate.
+        let m = DMatrix::from_row_slice(2, 1, &[1.0, -1.0]);
+        match LeastDistanceRows::new(m).solve(&[-1.0, -1.0], &[]) {
+            Ldp::Infeasible { certificate: y } => {
+                assert!(y.iter().all(|v| *v >= 0.0));
+                // yᵀM = y₀ − y₁ = 0 and yᵀb = −y₀ − y₁ < 0.
+                assert!((y[0] - y[1]).abs() < 1e-14);
+                assert!(-y[0] - y[1] < 0.0);
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// Random strictly convex QPs with bounds of 1e7 appended (never
+    /// active) and duplicated rows (degenerate): the active-set answer
+    /// agrees with Clarabel's where Clarabel solves, and is infeasible
+    /// exactly where Clarabel says so.
+    #[test]
+    fn agrees_with_clarabel_on_random_qps() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let mut clarabel = ClarabelBackend::default();
+        let mut compared = 0;
+        for trial in 0..300 {
+            let n = rng.random_range(1..=8usize);
+            let m = rng.random_range(1..=30usize);
+            let q = DMatrix::from_fn(n, n, |_, _| rng.random_range(-1.0..1.0));
+            let h = &q * q.transpose() + DMatrix::identity(n, n) * 0.1;
+            let lin: Vec<f64> = (0..n).map(|_| rng.random_range(-5.0..5.0)).collect();
+            let mut a = DMatrix::from_fn(m + 2 * n + 1, n, |_, _| rng.random_range(-1.0..1.0));
+            let mut b: Vec<f64> = (0..m).map(|_| rng.random_range(-1.0..1.0)).collect();
+            // Duplicate row 0 (degenerate), then ±1e7 bounds.
+            let r0 = a.row(0).clone_owned();
+            a.row_mut(m).copy_from(&r0);
+            b.push(b[0]);
+            for i in 0..n {
+                for (k, s) in [1.0, -1.0].iter().enumerate() {
+                    let row = m + 1 + 2 * i + k;
+                    a.row_mut(row).fill(0.0);
+                    a[(row, i)] = *s;
+                    b.push(1e7);
+                }
+            }
+            let ours = solve_qp(&h, &lin, &a, &b).expect("no stall");
+            let theirs = clarabel.solve(Some(&h), &lin, &a, &b);
+            let Ok(theirs) = theirs else { continue };
+            match (&ours, theirs.status) {
+                (QpActiveSet::Optimal { x, .. }, QpStatus::Optimal) => {
+                    compared += 1;
+                    for (u, v) in x.iter().zip(&theirs.x) {
+                        assert!((u - v).abs() < 1e-5 * (1.0 + v.abs()), "trial {trial}");
+                    }
+                    let ax = &a * DVector::from_column_slice(x);
+                    assert!((0..b.len()).all(|i| ax[i] <= b[i] + 1e-9 * b[i].abs().max(1.0)));
+                }
+                (QpActiveSet::Infeasible, QpStatus::Infeasible) => {}
+                (o, t) => panic!("trial {trial}: ours {o:?}, clarabel {t:?}"),
+            }
+        }
+        assert!(compared > 100, "only {compared} compared");
+    }
+}

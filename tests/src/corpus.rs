@@ -1,0 +1,310 @@
+//! A seeded corpus of random multiparametric QPs of the kind published mpQP
+//! benchmark sets hold, written as raw-mpQP specs (`SPEC-FORMAT.md`, "Raw
+//! mpQP form"), and unstable MPC plants with large condensed entries.
+//!
+//! Each random problem is
+//!
+//! ```text
+//! minimise ½ zᵀHz + (Fθ + c)ᵀz   subject to   Gz ≤ w + Sθ,   θ in a box,
+//! ```
+//!
+//! with H = QQᵀ + δI random positive definite (condition numbers up to
+//! ~1e4), G, S, F random normal, and w chosen so that a random centre
+//! (z₀, θ₀) is feasible with a random positive slack. On top of that, drawn
+//! per problem:
+//!
+//! * every z bounded by ±1e7 (rows appended, as such sets do);
+//! * degeneracy: rows duplicated exactly, duplicated with a positive scale,
+//!   or made tight at the centre (z* on a constraint at θ₀: weakly active);
+//! * bad scaling: F or S multiplied by up to ~5e6, the box scaled by up to
+//!   1e2 either way;
+//! * some problems infeasible for every θ (a pair of contradicting rows);
+//! * some problems independent of θ (F = 0, S = 0).
+//!
+//! The generator is a pure function of the seed, so the corpus is the same
+//! on every machine and nobody tunes the solver to it by hand.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::{json, Value};
+
+/// The bound appended on every decision variable, |z_i| ≤ this.
+pub const Z_BOUND: f64 = 1e7;
+
+/// What a corpus problem is built to be (the tests check the tool agrees).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// Feasible at the centre θ₀ of the box, so feasible somewhere.
+    Feasible,
+    /// Two rows contradict for every θ: infeasible everywhere.
+    Infeasible,
+    /// F = 0 and S = 0: one law (a constant) over the whole box.
+    Constant,
+}
+
+/// One generated problem: its spec (a JSON value) and what it was built to be.
+#[derive(Debug, Clone)]
+pub struct CorpusProblem {
+    /// Spec name (`rand_mpqp_SEED`).
+    pub name: String,
+    /// The raw-mpQP spec.
+    pub spec: Value,
+    /// What the generator made it.
+    pub kind: Kind,
+    /// Parameters, decision variables and constraint rows.
+    pub dims: (usize, usize, usize),
+}
+
+fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    // Box-Muller: two uniforms on (0, 1].
+    let u1: f64 = 1.0 - rng.random::<f64>();
+    let u2: f64 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// Rounds to 12 significant digits, so the JSON text is short and exact.
+fn round(v: f64) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let digits = 11 - v.abs().log10().floor() as i32;
+    let p = 10f64.powi(digits.clamp(-300, 300));
+    (v * p).round() / p
+}
+
+fn matrix(rows: &[Vec<f64>]) -> Value {
+    Value::Array(
+        rows.iter()
+            .map(|r| Value::Array(r.iter().map(|v| json!(round(*v))).collect()))
+            .collect(),
+    )
+}
+
+/// The random problem of one seed.
+pub fn random_mpqp(seed: u64) -> CorpusProblem {
+    let mut rng = ChaCha8Rng::seed_from_u64(0xc0_72_05 ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    let nt = rng.random_range(1..=8usize);
+    let nz = rng.random_range(1..=8usize);
+    // Core rows beyond the ±1e7 bounds: 8-70 rows in all.
+    let core = rng.random_range(6..=(54 - 2 * nz).max(8));
+    let kind = match seed % 17 {
+        5 => Kind::Infeasible,
+        11 if seed % 34 == 11 => Kind::Constant,
+        _ => Kind::Feasible,
+    };
+
+    // H = Q Qᵀ + δ I, δ from 1e-3 to 1 relative to |Q|².
+    let q: Vec<Vec<f64>> = (0..nz)
+        .map(|_| (0..nz).map(|_| normal(&mut rng)).collect())
+        .collect();
+    let delta = 10f64.powf(rng.random_range(-3.0..0.0)) * nz as f64;
+    let h_scale = 10f64.powf(rng.random_range(-1.0..2.0));
+    let h: Vec<Vec<f64>> = (0..nz)
+        .map(|i| {
+            (0..nz)
+                .map(|j| {
+                    let s: f64 = (0..nz).map(|k| q[i][k] * q[j][k]).sum();
+                    h_scale * (s + if i == j { delta } else { 0.0 })
+                })
+                .collect()
+        })
+        .collect();
+
+    // Bad scaling of F and S (up to ~5e6) on a third of the problems each.
+    let big = |rng: &mut ChaCha8Rng| {
+        if rng.random_range(0..3) == 0 {
+            10f64.powf(rng.random_range(0.0..6.7))
+        } else {
+            1.0
+        }
+    };
+    let (f_scale, s_scale) = (big(&mut rng), big(&mut rng));
+    let box_half = 10f64.powf(rng.random_range(-2.0..2.0));
+    let constant = kind == Kind::Constant;
+    let f: Vec<Vec<f64>> = (0..nz)
+        .map(|_| {
+            (0..nt)
+                .map(|_| {
+                    if constant {
+                        0.0
+                    } else {
+                        f_scale * normal(&mut rng) / box_half
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let c: Vec<f64> = (0..nz).map(|_| normal(&mut rng)).collect();
+
+    // The centre: θ₀ inside the box (not always its middle), z₀ random.
+    let theta0: Vec<f64> = (0..nt)
+        .map(|_| box_half * rng.random_range(-0.5..0.5))
+        .collect();
+    let z0: Vec<f64> = (0..nz).map(|_| normal(&mut rng)).collect();
+    let mut g: Vec<Vec<f64>> = Vec::new();
+    let mut w: Vec<f64> = Vec::new();
+    let mut s: Vec<Vec<f64>> = Vec::new();
+    for _ in 0..core {
+        let gi: Vec<f64> = (0..nz).map(|_| normal(&mut rng)).collect();
+        let si: Vec<f64> = (0..nt)
+            .map(|_| {
+                if constant {
+                    0.0
+                } else {
+                    s_scale * normal(&mut rng) / box_half
+                }
+            })
+            .collect();
+        let gz: f64 = gi.iter().zip(&z0).map(|(a, b)| a * b).sum();
+        let st: f64 = si.iter().zip(&theta0).map(|(a, b)| a * b).sum();
+        // A tenth of the rows tight at the centre (weakly active there).
+        let slack = if rng.random_range(0..10) == 0 {
+            0.0
+        } else {
+            rng.random_range(0.05..1.5) * s_scale.sqrt()
+        };
+        g.push(gi);
+        w.push(gz - st + slack);
+        s.push(si);
+    }
+    // Degeneracy: exact and scaled duplicates of some rows.
+    let dups = rng.random_range(0..=3usize);
+    for _ in 0..dups {
+        let k = rng.random_range(0..g.len());
+        let scale = if rng.random::<bool>() {
+            1.0
+        } else {
+            rng.random_range(0.1..10.0)
+        };
+        g.push(g[k].iter().map(|v| v * scale).collect());
+        w.push(w[k] * scale);
+        s.push(s[k].iter().map(|v| v * scale).collect());
+    }
+    if kind == Kind::Infeasible {
+        // g·z ≤ w and −g·z ≤ −w − 1 (S = 0 on both): no z for any θ.
+        let gi: Vec<f64> = (0..nz).map(|_| normal(&mut rng)).collect();
+        let wi = rng.random_range(-1.0..1.0);
+        g.push(gi.clone());
+        w.push(wi);
+        s.push(vec![0.0; nt]);
+        g.push(gi.iter().map(|v| -v).collect());
+        w.push(-wi - 1.0);
+        s.push(vec![0.0; nt]);
+    }
+    for i in 0..nz {
+        for sign in [1.0, -1.0] {
+            let mut gi = vec![0.0; nz];
+            gi[i] = sign;
+            g.push(gi);
+            w.push(Z_BOUND);
+            s.push(vec![0.0; nt]);
+        }
+    }
+    let m = g.len();
+    let outputs = rng.random_range(1..=nz);
+    let name = format!("rand_mpqp_{seed}");
+    let spec = json!({
+        "format": 1,
+        "name": name,
+        "mpqp": {
+            "h": matrix(&h),
+            "f": matrix(&f),
+            "c": c.iter().map(|v| round(*v)).collect::<Vec<_>>(),
+            "g": matrix(&g),
+            "w": w.iter().map(|v| round(*v)).collect::<Vec<_>>(),
+            "s": matrix(&s),
+            "outputs": outputs,
+        },
+        "region": {
+            "x_min": vec![-box_half; nt],
+            "x_max": vec![box_half; nt],
+        },
+        "codegen": { "float": "f64" },
+    });
+    CorpusProblem {
+        name,
+        spec,
+        kind,
+        dims: (nt, nz, m),
+    }
+}
+
+/// The corpus: problems of seeds `0..count`.
+pub fn random_corpus(count: u64) -> Vec<CorpusProblem> {
+    (0..count).map(random_mpqp).collect()
+}
+
+/// Unstable plants whose condensed F and H have large entries: a linearised
+/// cart-pendulum (open-loop pole at +4.6 rad/s, |F| to ~2e3) and an unstable
+/// two-mass system (a negative spring), as MPC specs.
+pub fn unstable_plants() -> Vec<CorpusProblem> {
+    // Cart 1 kg, pole 0.1 kg with its mass 0.5 m up: ẍ = u − 0.981 φ,
+    // φ̈ = 21.58 φ − 2 u.
+    let cart = json!({
+        "format": 1,
+        "name": "cart_pendulum",
+        "model": {
+            "continuous": {
+                "a": [[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, -0.981, 0.0],
+                      [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 21.582, 0.0]],
+                "b": [[0.0], [1.0], [0.0], [-2.0]]
+            },
+            "ts": 0.05
+        },
+        "horizon": 10,
+        "weights": { "q": [10.0, 1.0, 100.0, 1.0], "r": [0.01], "terminal": "lqr" },
+        "constraints": {
+            "u_min": [-1.0], "u_max": [1.0],
+            "x_min": [-0.7, null, -0.3, null], "x_max": [0.7, null, 0.3, null]
+        },
+        "region": { "x_min": [-0.7, -0.7, -0.3, -0.3], "x_max": [0.7, 0.7, 0.3, 0.3] },
+        "codegen": { "float": "f64" }
+    });
+    // Two unit masses, the first tied to the wall by a negative spring
+    // (−2: unstable), coupled to the second by a spring of 1.
+    let masses = json!({
+        "format": 1,
+        "name": "unstable_masses",
+        "model": {
+            "continuous": {
+                "a": [[0.0, 1.0, 0.0, 0.0], [3.0, 0.0, -1.0, 0.0],
+                      [0.0, 0.0, 0.0, 1.0], [1.0, 0.0, -1.0, 0.0]],
+                "b": [[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]
+            },
+            "ts": 0.1
+        },
+        "horizon": 6,
+        "weights": { "q": [10.0, 1.0, 10.0, 1.0], "r": [0.1, 0.1], "terminal": "lqr" },
+        "constraints": {
+            "u_min": [-1.0, -1.0], "u_max": [1.0, 1.0],
+            "x_min": [-1.0, null, -1.0, null], "x_max": [1.0, null, 1.0, null]
+        },
+        "region": { "x_min": [-0.5, -0.5, -0.5, -0.5], "x_max": [0.5, 0.5, 0.5, 0.5] },
+        "codegen": { "float": "f64" }
+    });
+    [cart, masses]
+        .into_iter()
+        .map(|spec| CorpusProblem {
+            name: spec["name"].as_str().unwrap_or_default().to_string(),
+            spec,
+            kind: Kind::Feasible,
+            dims: (4, 0, 0),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The same seed gives the same spec; the kinds all occur in 100.
+    #[test]
+    fn corpus_is_deterministic_and_varied() {
+        assert_eq!(random_mpqp(7).spec, random_mpqp(7).spec);
+        let c = random_corpus(100);
+        for kind in [Kind::Feasible, Kind::Infeasible, Kind::Constant] {
+            assert!(c.iter().any(|p| p.kind == kind), "{kind:?} missing");
+        }
+        assert!(c.iter().all(|p| (8..=70).contains(&p.dims.2)), "row counts");
+    }
+}
