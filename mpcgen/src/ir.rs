@@ -65,6 +65,15 @@ pub struct RegionEntry {
     pub b: Vec<f64>,
     /// Index into [`ExplicitLaw::laws`].
     pub law: usize,
+    /// A point inside the region (the solver's inscribed-ball centre).
+    #[serde(default)]
+    pub interior: Vec<f64>,
+    /// The radius of a ball about `interior` inside the region.
+    #[serde(default)]
+    pub radius: f64,
+    /// The region's bounding box, when the solver knew it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bounds: Option<crate::partition::RegionBounds>,
 }
 
 /// The result of evaluating the law at one point.
@@ -119,6 +128,9 @@ pub(crate) fn tree_inputs(regions: &[RegionEntry]) -> Vec<RegionInput<'_>> {
             a: &r.a,
             b: &r.b,
             law: r.law,
+            interior: &r.interior,
+            radius: r.radius,
+            bounds: r.bounds.as_ref(),
         })
         .collect()
 }
@@ -173,7 +185,14 @@ impl ExplicitLaw {
                 a.extend_from_slice(&h.a);
                 b.push(h.b);
             }
-            regions.push(RegionEntry { a, b, law: idx });
+            regions.push(RegionEntry {
+                a,
+                b,
+                law: idx,
+                interior: r.interior_point.clone(),
+                radius: r.inscribed_radius,
+                bounds: r.bounds.clone(),
+            });
         }
         let inputs = tree_inputs(&regions);
         let tree_start = std::time::Instant::now();

@@ -62,6 +62,20 @@ pub struct CriticalRegion {
     /// Radius of that ball (> the full-dimensionality tolerance; at most
     /// the Chebyshev radius).
     pub inscribed_radius: f64,
+    /// The region's bounding box within the region box, when the solver
+    /// enumerated its vertices (small dimensions): the search tree decides
+    /// most sides of the region with it, without an LP.
+    #[serde(default)]
+    pub bounds: Option<RegionBounds>,
+}
+
+/// An axis-aligned box `lo ≤ θ ≤ hi` around a region.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RegionBounds {
+    /// Lower corner.
+    pub lo: Vec<f64>,
+    /// Upper corner.
+    pub hi: Vec<f64>,
 }
 
 impl CriticalRegion {

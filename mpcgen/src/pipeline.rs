@@ -167,6 +167,7 @@ pub fn dlqr_partition(problem: &Problem, lqr: &model::Lqr) -> Partition {
             },
             interior_point: center,
             inscribed_radius: radius,
+            bounds: None,
         }],
         boundary: Vec::new(),
         stats: SolveStats::default(),

@@ -15,6 +15,11 @@
 //! to unit rows, whatever units the user wrote the problem in. Row order is
 //! kept, so active sets mean the same rows.
 //!
+//! Rows that are positive multiples of another row (same constraint
+//! written twice, the commonest degeneracy of published mpQP sets) are
+//! dropped: with both, every region of the constraint would appear twice,
+//! once per copy, with the same law. The kept row's index stands for both.
+//!
 //! The partition of the scaled problem maps back exactly: a halfspace
 //! `α·t ≤ β` is `(D⁻¹α)·θ ≤ β + (D⁻¹α)·c`, and a law `y = F_t t + g_t`
 //! gives `u = Z_out(F_t D⁻¹ θ + g_t − F_t D⁻¹ c)`.
@@ -22,7 +27,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::mpqp::Mpqp;
-use crate::partition::{AffineLaw, CriticalRegion, Halfspace, Partition};
+use crate::partition::{AffineLaw, CriticalRegion, Halfspace, Partition, RegionBounds};
 
 /// The change of variables of one mpQP.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,7 +38,19 @@ pub struct Scaling {
     pub half: Vec<f64>,
     /// The diagonal of Z for the outputs (the first `n_out` variables).
     pub z_out: Vec<f64>,
+    /// The original index of each row of the scaled problem.
+    pub rows: Vec<usize>,
 }
+
+/// Two scaled rows (unit length in y, offsets and θ parts scaled alike)
+/// are one constraint when every entry agrees to this: copies of one row
+/// written with different positive scales agree to round-off (~1e-15).
+pub const DUPLICATE_ROW_TOL: f64 = 1e-12;
+
+/// Rows are hashed by their entries times this, rounded: a grid of 1e-9,
+/// so copies (equal to 1e-15) share a bucket unless an entry sits within
+/// round-off of a grid line (then the copy is merely kept, as before).
+const DUPLICATE_HASH_SCALE: f64 = 1e9;
 
 /// Half-widths below this (absolute) are treated as this: a box side of
 /// zero width would make D singular; a spec's box is validated to be
@@ -84,6 +101,45 @@ pub fn precondition(mp: &Mpqp) -> (Mpqp, Scaling) {
             w[i] /= norm;
         }
     }
+    // Drop rows that repeat an earlier one (after scaling, copies are
+    // equal): hashed by their entries rounded to a grid far coarser than
+    // the round-off, compared exactly within the bucket.
+    let mut kept: Vec<usize> = Vec::new();
+    let same = |i: usize, k: usize| {
+        (w[i] - w[k]).abs() <= DUPLICATE_ROW_TOL * w[i].abs().max(1.0)
+            && g.row(i)
+                .iter()
+                .zip(g.row(k).iter())
+                .all(|(a, b)| (a - b).abs() <= DUPLICATE_ROW_TOL)
+            && s.row(i)
+                .iter()
+                .zip(s.row(k).iter())
+                .all(|(a, b)| (a - b).abs() <= DUPLICATE_ROW_TOL)
+    };
+    let mut buckets: rustc_hash::FxHashMap<Vec<i64>, Vec<usize>> = Default::default();
+    for i in 0..g.nrows() {
+        let key: Vec<i64> = g
+            .row(i)
+            .iter()
+            .chain(s.row(i).iter())
+            .chain(std::iter::once(&w[i]))
+            .map(|v| (v * DUPLICATE_HASH_SCALE).round() as i64)
+            .collect();
+        let bucket = buckets.entry(key).or_default();
+        if !bucket.iter().any(|&k| same(i, k)) {
+            bucket.push(i);
+            kept.push(i);
+        }
+    }
+    let (g, s, w) = if kept.len() == g.nrows() {
+        (g, s, w)
+    } else {
+        (
+            g.select_rows(&kept),
+            s.select_rows(&kept),
+            DVector::from_iterator(kept.len(), kept.iter().map(|&i| w[i])),
+        )
+    };
     let scaled = Mpqp {
         h,
         f,
@@ -99,6 +155,7 @@ pub fn precondition(mp: &Mpqp) -> (Mpqp, Scaling) {
         center,
         half,
         z_out: z[..mp.n_out].to_vec(),
+        rows: kept,
     };
     (scaled, scaling)
 }
@@ -163,13 +220,17 @@ impl Scaling {
             .regions
             .into_iter()
             .map(|r| CriticalRegion {
-                active_set: r.active_set,
+                active_set: r.active_set.iter().map(|&i| self.rows[i]).collect(),
                 halfspaces: r.halfspaces.iter().map(|h| self.halfspace(h)).collect(),
                 law: self.law(&r.law),
                 interior_point: self.theta(&r.interior_point),
                 // The ball of radius ρ in t is an ellipsoid in θ that holds
                 // the ball of radius ρ·min(D).
                 inscribed_radius: r.inscribed_radius * shortest,
+                bounds: r.bounds.map(|b| RegionBounds {
+                    lo: self.theta(&b.lo),
+                    hi: self.theta(&b.hi),
+                }),
             })
             .collect();
         Partition {

@@ -178,15 +178,29 @@ fn licq_violation_dual_degeneracy_and_lower_dimensional_regions() {
     assert_verified("licq_corner", &problem, &law);
 }
 
-/// The same corner with the constraint z1 ≤ 1 written twice: every active
-/// set holding both copies violates LICQ.
+/// The same corner with the constraint z1 ≤ 1 written twice (once scaled
+/// by 3): every active set holding both copies would violate LICQ, and
+/// each region of the constraint would appear once per copy.
 const DUPLICATE_ROWS: &str = r#"{
   "format": 1, "name": "duplicate_rows",
   "mpqp": {
     "h": [[2, 0.5], [0.5, 1]], "f": [[-1, 0.2], [0, -1]],
-    "g": [[1, 0], [1, 0], [0, 1], [-1, 0], [0, -1]],
-    "w": [1, 1, 1, 1, 1],
+    "g": [[1, 0], [3, 0], [0, 1], [-1, 0], [0, -1]],
+    "w": [1, 3, 1, 1, 1],
     "s": [[0, 0], [0, 0], [0, 0], [0, 0], [0, 0]]
+  },
+  "region": { "x_min": [-4, -4], "x_max": [4, 4] },
+  "codegen": { "float": "f64" }
+}"#;
+
+/// The corner written once.
+const SINGLE_ROWS: &str = r#"{
+  "format": 1, "name": "single_rows",
+  "mpqp": {
+    "h": [[2, 0.5], [0.5, 1]], "f": [[-1, 0.2], [0, -1]],
+    "g": [[1, 0], [0, 1], [-1, 0], [0, -1]],
+    "w": [1, 1, 1, 1],
+    "s": [[0, 0], [0, 0], [0, 0], [0, 0]]
   },
   "region": { "x_min": [-4, -4], "x_max": [4, 4] },
   "codegen": { "float": "f64" }
@@ -195,12 +209,11 @@ const DUPLICATE_ROWS: &str = r#"{
 #[test]
 fn duplicated_constraints_violate_licq_and_still_verify() {
     let (problem, law, part) = solve("duplicate_rows", DUPLICATE_ROWS);
-    assert!(part.stats.licq_rejected > 0);
-    // No region holds both copies of the duplicated row.
-    assert!(part
-        .regions
-        .iter()
-        .all(|r| !(r.active_set.contains(&0) && r.active_set.contains(&1))));
+    let (_, _, single) = solve("single_rows", SINGLE_ROWS);
+    // The copy (row 1) is one constraint with row 0: never active on its
+    // own, and the partition is that of the problem written once.
+    assert!(part.regions.iter().all(|r| !r.active_set.contains(&1)));
+    assert_eq!(part.regions.len(), single.regions.len());
     assert_verified("duplicate_rows", &problem, &law);
 }
 

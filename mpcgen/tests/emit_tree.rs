@@ -54,6 +54,7 @@ fn voronoi(
                 law: law_table[i % laws].clone(),
                 interior_point: vec![],
                 inscribed_radius: 0.1,
+                bounds: None,
             }
         })
         .collect();
@@ -189,6 +190,7 @@ fn shared_facets_are_one_hyperplane_despite_round_off() {
         },
         interior_point: vec![],
         inscribed_radius: 0.5,
+        bounds: None,
     };
     let p = Partition {
         n_theta: 2,
@@ -223,6 +225,7 @@ fn overlapping_regions_resolve_to_the_first_and_are_counted() {
         },
         interior_point: vec![],
         inscribed_radius: 0.1,
+        bounds: None,
     };
     let p = Partition {
         n_theta: 1,

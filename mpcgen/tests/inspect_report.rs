@@ -34,6 +34,7 @@ fn region(halfspaces: Vec<Halfspace>, g: f64) -> CriticalRegion {
         },
         interior_point: vec![0.0; 2],
         inscribed_radius: 0.1,
+        bounds: None,
     }
 }
 
@@ -164,6 +165,7 @@ fn a_law_without_facets_costs_the_box_test_and_one_law() {
             },
             interior_point: vec![0.0; 3],
             inscribed_radius: 1.0,
+            bounds: None,
         }],
         boundary: vec![],
         stats: SolveStats::default(),
@@ -212,6 +214,7 @@ fn one_split_and_one_guard_cost_by_hand() {
                 },
                 interior_point: vec![-1.0],
                 inscribed_radius: 1.0,
+                bounds: None,
             },
             CriticalRegion {
                 active_set: vec![0],
@@ -222,6 +225,7 @@ fn one_split_and_one_guard_cost_by_hand() {
                 },
                 interior_point: vec![0.5],
                 inscribed_radius: 0.5,
+                bounds: None,
             },
         ],
         boundary: vec![line(1.0, 1.0)],

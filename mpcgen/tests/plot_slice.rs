@@ -43,6 +43,7 @@ fn region(halfspaces: Vec<Halfspace>, f: &[f64], g: &[f64], n: usize) -> Critica
         },
         interior_point: vec![0.0; n],
         inscribed_radius: 0.1,
+        bounds: None,
     }
 }
 

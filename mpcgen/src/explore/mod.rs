@@ -41,7 +41,7 @@ use rayon::prelude::*;
 use crate::error::SolveError;
 use crate::geometry::{self, Bounds, Label, Precheck, Row};
 use crate::mpqp::Mpqp;
-use crate::partition::{CriticalRegion, Halfspace, Partition, SolveStats};
+use crate::partition::{CriticalRegion, Halfspace, Partition, RegionBounds, SolveStats};
 use crate::precondition::precondition;
 use crate::qp::active_set::{Ldp, LeastDistanceRows};
 use crate::qp::{QpBackend, QpStatus};
@@ -392,6 +392,10 @@ fn build_region(
         return Ok(None);
     }
     let found = geometry::facets(backend, &rows, &cx.bx, &center, &mut counts.lps)?;
+    let bounds = found.hull.as_ref().map(|h| RegionBounds {
+        lo: h.lo.clone(),
+        hi: h.hi.clone(),
+    });
     let hull = found.hull.unwrap_or_else(|| cx.bx.clone());
     let kept: Vec<(Row, Vec<f64>)> = found
         .facets
@@ -410,6 +414,7 @@ fn build_region(
         law: data.law,
         interior_point: center,
         inscribed_radius: radius,
+        bounds,
     };
     Ok(Some(Built {
         region,

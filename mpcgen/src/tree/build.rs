@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 
 use rayon::prelude::*;
 
+use super::classify;
 use super::planes::{FacetRef, PlaneTable};
 use super::polytope::{Polytope, Side, SIDE_TOL};
 use super::search::{ceil_log2, Found, Piece, Search, RANK_ALL_PLANES};
@@ -21,7 +22,25 @@ pub struct RegionInput<'a> {
     pub b: &'a [f64],
     /// The region's law (index into the deduplicated law table).
     pub law: usize,
+    /// A point inside the region (empty: unknown, then computed).
+    pub interior: &'a [f64],
+    /// The radius of a ball about `interior` inside the region.
+    pub radius: f64,
+    /// Its bounding box, when known.
+    pub bounds: Option<&'a crate::partition::RegionBounds>,
 }
+
+/// The vertex-polytope tree (exact clipping, deep search for shallow
+/// trees) is used up to this dimension: its polytopes have at most a few
+/// dozen vertices there; above, vertex counts grow combinatorially and the
+/// LP-classified tree ([`super::classify`]) takes over.
+pub const VERTEX_TREE_MAX_DIM: usize = 4;
+
+/// ... and up to this many regions: the shipped four-dimensional partitions
+/// have a few hundred, an unstable four-state cart-pendulum a few
+/// thousand; beyond this the exact clipping's pieces take more time and
+/// memory than the classification needs.
+pub const VERTEX_TREE_MAX_REGIONS: usize = 10_000;
 
 /// The deep search's budget, over all depths tried, as a multiple of the
 /// greedy tree's work (pieces ranked and split): the search then costs a
@@ -77,7 +96,110 @@ pub fn build_tree(
     n_laws: usize,
     budget: &TreeBudget,
 ) -> Result<SearchTree, TreeStop> {
-    build_tree_ranked(x_min, x_max, regions, boundary, n_laws, None, budget)
+    let n = x_min.len();
+    if n <= VERTEX_TREE_MAX_DIM && regions.len() <= VERTEX_TREE_MAX_REGIONS {
+        match build_tree_ranked(x_min, x_max, regions, boundary, n_laws, None, budget) {
+            // Pieces that could not be separated: the clipping's tolerance
+            // lost a region; classification by LP resolves it.
+            Ok(t) if t.stats.resolved_overlaps == 0 => return Ok(t),
+            Ok(_) | Err(TreeStop::Memory(_)) => {}
+            Err(stop) => return Err(stop),
+        }
+    }
+    build_tree_classified(x_min, x_max, regions, boundary, budget)
+}
+
+/// The tree by LP classification ([`super::classify`]).
+pub(crate) fn build_tree_classified(
+    x_min: &[f64],
+    x_max: &[f64],
+    regions: &[RegionInput<'_>],
+    boundary: &[Halfspace],
+    budget: &TreeBudget,
+) -> Result<SearchTree, TreeStop> {
+    let n = x_min.len();
+    let scale = x_min
+        .iter()
+        .chain(x_max)
+        .fold(1.0_f64, |m, v| m.max(v.abs()));
+    let mut planes = PlaneTable::new(n, scale);
+    let region_facets: Vec<Vec<FacetRef>> = regions
+        .iter()
+        .map(|r| {
+            r.b.iter()
+                .enumerate()
+                .map(|(i, b)| planes.intern(&r.a[i * n..(i + 1) * n], *b))
+                .collect()
+        })
+        .collect();
+    let mut guards: Vec<FacetRef> = boundary
+        .iter()
+        .filter(|h| h.a.len() == n)
+        .map(|h| planes.intern(&h.a, h.b))
+        .collect();
+    guards.sort_by_key(|r| (r.plane, r.flip));
+    guards.dedup();
+    let inputs: Vec<classify::Region<'_>> = regions
+        .iter()
+        .zip(&region_facets)
+        .map(|(r, facets)| {
+            let (centre, radius) = if r.interior.len() == n {
+                (r.interior.to_vec(), r.radius)
+            } else {
+                inscribed_ball(r, x_min, x_max)
+            };
+            let (bb_lo, bb_hi) = match r.bounds {
+                Some(b) if b.lo.len() == n && b.hi.len() == n => (b.lo.clone(), b.hi.clone()),
+                _ => (x_min.to_vec(), x_max.to_vec()),
+            };
+            classify::Region {
+                a: r.a,
+                b: r.b,
+                law: r.law,
+                facets,
+                centre,
+                radius,
+                bb_lo,
+                bb_hi,
+            }
+        })
+        .collect();
+    let built = classify::build(&planes, &inputs, &guards, x_min, x_max, budget)?;
+    Ok(SearchTree {
+        plane_a: planes.a.clone(),
+        plane_b: planes.b.clone(),
+        region_facets,
+        nodes: built.nodes,
+        leaves: built.leaves,
+        root: built.root,
+        depth: built.depth,
+        stats: built.stats,
+    })
+}
+
+/// The Chebyshev ball of a region within the box (for law files written
+/// without interior points); the box centre when the LP fails.
+fn inscribed_ball(r: &RegionInput<'_>, lo: &[f64], hi: &[f64]) -> (Vec<f64>, f64) {
+    let n = lo.len();
+    let rows: Vec<crate::geometry::Row> =
+        r.b.iter()
+            .enumerate()
+            .map(|(i, b)| crate::geometry::Row {
+                a: r.a[i * n..(i + 1) * n].to_vec(),
+                b: *b,
+                labels: Vec::new(),
+            })
+            .collect();
+    let bx = crate::geometry::Bounds {
+        lo: lo.to_vec(),
+        hi: hi.to_vec(),
+    };
+    let mut backend = crate::qp::default_backend();
+    let mut lps = 0;
+    match crate::geometry::chebyshev(&mut backend, &rows, &bx, &mut lps) {
+        Ok(Some(ball)) => ball,
+        _ => (lo.iter().zip(hi).map(|(l, h)| 0.5 * (l + h)).collect(), 0.0),
+    }
 }
 
 /// [`build_tree`], ranking only the pieces' own facets when `own_facets`
@@ -341,37 +463,56 @@ mod tests {
         serde_json::from_str(&text).expect("law json")
     }
 
-    /// A memory budget below what the tree needs stops the construction
-    /// with the bytes stored, a passed deadline stops it for time, and the
-    /// default budget builds the committed tree.
+    /// A memory budget below what the vertex tree needs stops its
+    /// construction with the bytes stored, and `build_tree` then builds the
+    /// LP-classified tree instead (it stores no polytopes), which answers as
+    /// the region scan; a passed deadline stops both for time; the default
+    /// budget builds the committed tree.
     #[test]
     fn the_tree_budget_stops_the_construction() {
-        let law = coupled();
+        let mut law = coupled();
         let inputs = crate::ir::tree_inputs(&law.regions);
-        let build = |budget: TreeBudget| {
-            build_tree(
-                &law.x_min,
-                &law.x_max,
-                &inputs,
-                &law.boundary,
-                law.laws.len(),
-                &budget,
-            )
-        };
         let small = TreeBudget {
             max_bytes: 100_000,
             deadline: None,
         };
-        match build(small) {
+        let (lo, hi, bd, nl) = (&law.x_min, &law.x_max, &law.boundary, law.laws.len());
+        match build_tree_ranked(lo, hi, &inputs, bd, nl, None, &small) {
             Err(TreeStop::Memory(bytes)) => assert!(bytes > 100_000),
             other => panic!("expected a memory stop, got {:?}", other.map(|t| t.depth)),
         }
+        let classified = build_tree(lo, hi, &inputs, bd, nl, &small).expect("classified tree");
         let late = TreeBudget {
             max_bytes: usize::MAX,
             deadline: Some(std::time::Instant::now()),
         };
-        assert_eq!(build(late).err(), Some(TreeStop::Time));
-        let tree = build(TreeBudget::default()).expect("within the default budget");
+        assert_eq!(
+            build_tree(lo, hi, &inputs, bd, nl, &late).err(),
+            Some(TreeStop::Time)
+        );
+        let tree = build_tree(lo, hi, &inputs, bd, nl, &TreeBudget::default()).expect("default");
         assert_eq!(tree, law.tree);
+        drop(inputs);
+        law.tree = classified;
+        law.validate().expect("consistent tables");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let mut feasible = 0;
+        for _ in 0..5000 {
+            let x: Vec<f64> = law
+                .x_min
+                .iter()
+                .zip(&law.x_max)
+                .map(|(lo, hi)| rng.random_range(*lo..*hi))
+                .collect();
+            let (tree, scan) = (law.evaluate(&x), law.evaluate_scan(&x));
+            assert_eq!(tree.feasible, scan.feasible, "at {x:?}");
+            if let (Some(u), Some(v)) = (&tree.u, &scan.u) {
+                feasible += 1;
+                for (a, b) in u.iter().zip(v) {
+                    assert!((a - b).abs() < 1e-9, "at {x:?}: {u:?} vs {v:?}");
+                }
+            }
+        }
+        assert!(feasible > 1000, "only {feasible} feasible points");
     }
 }

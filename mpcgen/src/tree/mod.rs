@@ -51,6 +51,8 @@
 //!   event is counted in [`TreeStats::resolved_overlaps`].
 
 mod build;
+mod classify;
+mod lp;
 pub mod planes;
 mod polytope;
 mod search;
@@ -58,7 +60,8 @@ mod store;
 
 use serde::{Deserialize, Serialize};
 
-pub use build::{build_tree, RegionInput};
+pub use build::{build_tree, RegionInput, VERTEX_TREE_MAX_DIM, VERTEX_TREE_MAX_REGIONS};
+pub use classify::CLASSIFY_TOL;
 pub use planes::{FacetRef, HYPERPLANE_DEDUP_TOL};
 pub use polytope::SIDE_TOL;
 

@@ -21,6 +21,12 @@ pub struct FacetRef {
     pub flip: bool,
 }
 
+/// The side of the cells that hash near-equal hyperplanes together: far
+/// above [`HYPERPLANE_DEDUP_TOL`], so two copies of one plane fall in
+/// different cells only when a coordinate sits within the tolerance of a
+/// cell boundary; a second grid shifted by half a cell catches those.
+const HASH_CELL: f64 = 1e-6;
+
 /// Growing table of unique oriented hyperplanes.
 #[derive(Debug, Clone)]
 pub(crate) struct PlaneTable {
@@ -30,6 +36,24 @@ pub(crate) struct PlaneTable {
     pub b: Vec<f64>,
     /// Scale used to compare offsets (max |box bound|, at least 1).
     scale: f64,
+    /// Planes by their cell in each of the two hash grids (normal and
+    /// offset/scale, quantised), oriented with their first non-zero
+    /// coordinate positive so a plane and its negation share a cell.
+    cells: [rustc_hash::FxHashMap<Vec<i64>, Vec<usize>>; 2],
+}
+
+/// The hash cell of a plane in grid `g` (0 plain, 1 shifted by half).
+fn cell_key(a: &[f64], b: f64, scale: f64, g: usize) -> Vec<i64> {
+    let sign = a
+        .iter()
+        .find(|v| v.abs() > HYPERPLANE_DEDUP_TOL)
+        .map_or(1.0, |v| v.signum());
+    let shift = 0.5 * g as f64;
+    a.iter()
+        .copied()
+        .chain(std::iter::once(b / scale))
+        .map(|v| (sign * v / HASH_CELL + shift).floor() as i64)
+        .collect()
 }
 
 impl PlaneTable {
@@ -39,6 +63,7 @@ impl PlaneTable {
             a: Vec::new(),
             b: Vec::new(),
             scale,
+            cells: Default::default(),
         }
     }
 
@@ -69,31 +94,41 @@ impl PlaneTable {
     /// stored row has the opposite orientation.
     pub fn intern(&mut self, a: &[f64], b: f64) -> FacetRef {
         let tol = HYPERPLANE_DEDUP_TOL;
-        for k in 0..self.len() {
-            let ak = self.normal(k);
-            let same = ak.iter().zip(a).all(|(p, q)| (p - q).abs() <= tol)
-                && (self.b[k] - b).abs() <= tol * self.scale;
-            if same {
-                return FacetRef {
-                    plane: k,
-                    flip: false,
-                };
-            }
-            let opposite = ak.iter().zip(a).all(|(p, q)| (p + q).abs() <= tol)
-                && (self.b[k] + b).abs() <= tol * self.scale;
-            if opposite {
-                return FacetRef {
-                    plane: k,
-                    flip: true,
-                };
+        let keys = [0, 1].map(|g| cell_key(a, b, self.scale, g));
+        for (g, key) in keys.iter().enumerate() {
+            let Some(list) = self.cells[g].get(key) else {
+                continue;
+            };
+            for &k in list {
+                let ak = self.normal(k);
+                let same = ak.iter().zip(a).all(|(p, q)| (p - q).abs() <= tol)
+                    && (self.b[k] - b).abs() <= tol * self.scale;
+                if same {
+                    return FacetRef {
+                        plane: k,
+                        flip: false,
+                    };
+                }
+                let opposite = ak.iter().zip(a).all(|(p, q)| (p + q).abs() <= tol)
+                    && (self.b[k] + b).abs() <= tol * self.scale;
+                if opposite {
+                    return FacetRef {
+                        plane: k,
+                        flip: true,
+                    };
+                }
             }
         }
         // Stored as given, with -0.0 normalised so emitted literals are stable.
         self.a
             .extend(a.iter().map(|v| if *v == 0.0 { 0.0 } else { *v }));
         self.b.push(if b == 0.0 { 0.0 } else { b });
+        let k = self.len() - 1;
+        for (g, key) in keys.into_iter().enumerate() {
+            self.cells[g].entry(key).or_default().push(k);
+        }
         FacetRef {
-            plane: self.len() - 1,
+            plane: k,
             flip: false,
         }
     }

@@ -22,6 +22,7 @@ fn region(halfspaces: Vec<Halfspace>, f: Vec<f64>, g: Vec<f64>) -> CriticalRegio
         law: AffineLaw { f, g },
         interior_point: vec![],
         inscribed_radius: 0.1,
+        bounds: None,
     }
 }
 

@@ -1,0 +1,544 @@
+//! The search tree by LP classification: no vertex-described polytopes, so
+//! memory stays at the regions and a path's worth of cells, in any
+//! dimension and for regions of any thinness.
+//!
+//! A node is a cell (the box cut by the tests on its path) and the regions
+//! that meet it, each with a point in region ∩ cell. A split plane is chosen
+//! among the facets of a sample of those regions by an estimate (the side of
+//! each region's point, or both sides when the plane crosses the region's
+//! inscribed ball; the side of its own facets exactly), and then each region
+//! is classified exactly: the small LP ([`super::lp`]) maximises (or
+//! minimises) the plane's normal over region ∩ cell from the region's
+//! point; a region reaches a side when it passes the plane by more than
+//! [`CLASSIFY_TOL`] there, and the LP's optimum is its point in that child.
+//! A node whose regions carry one law is a leaf; its guards are the proved
+//! inequalities of the feasible set that the cell crosses (an LP over the
+//! cell decides, parents' answers are inherited), and a cell that no region
+//! meets is outside the feasible set (a leaf without law).
+//!
+//! The deadline is read at every node, and the classification of a node's
+//! regions runs in parallel.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::lp::{reach, Rows};
+use super::planes::{FacetRef, PlaneTable};
+use super::{Child, Leaf, Node, TreeBudget, TreeStats, TreeStop, MAX_DEPTH};
+
+/// A region passes a plane (reaches its other side) when region ∩ cell
+/// holds a point beyond the plane by more than this, relative to the box's
+/// largest coordinate. Facets shared by two regions are computed from two
+/// KKT systems and agree to round-off (~1e-13 of that); a region part
+/// thinner than this is left to the neighbour's leaf, whose law differs
+/// from the region's by at most the law's slope times this width.
+pub const CLASSIFY_TOL: f64 = 1e-9;
+
+/// Regions whose facets are proposed as split candidates at a node: a
+/// sample spread over the node's regions (all of them below this count).
+const CANDIDATE_REGIONS: usize = 24;
+
+/// The split estimate reads at most this many regions of a node (a stride
+/// through them): enough to rank candidates by balance, cheap at the root
+/// of a partition of tens of thousands of regions.
+const ESTIMATE_SAMPLE: usize = 4096;
+
+/// Region classifications spent per node on comparing candidates exactly
+/// (the estimate's best first): a few milliseconds of LPs, which buys
+/// trees far shallower than the estimate alone picks in high dimension,
+/// where a facet of one region cuts through most others.
+const EXACT_BUDGET: usize = 512;
+
+/// Candidates compared exactly at a node, however many regions it has.
+const EXACT_MIN: usize = 2;
+
+/// Nodes whose regions are classified in parallel: below this the rayon
+/// hand-over costs more than the LPs.
+const PARALLEL_ITEMS: usize = 64;
+
+/// One region of the tree's input, with a point strictly inside it.
+pub(crate) struct Region<'a> {
+    /// `rows × n`, row-major, unit rows.
+    pub a: &'a [f64],
+    pub b: &'a [f64],
+    pub law: usize,
+    /// Its facets in the plane table.
+    pub facets: &'a [FacetRef],
+    /// A point inside it and the radius of a ball about it inside it.
+    pub centre: Vec<f64>,
+    pub radius: f64,
+    /// A box around it (the region box when no tighter one is known).
+    pub bb_lo: Vec<f64>,
+    pub bb_hi: Vec<f64>,
+}
+
+impl Region<'_> {
+    /// Whether the region box was all that is known of its extent.
+    fn bounded_by(&self, lo: &[f64], hi: &[f64]) -> bool {
+        self.bb_lo.as_slice() != lo || self.bb_hi.as_slice() != hi
+    }
+}
+
+/// A region at a node: its point in region ∩ cell.
+#[derive(Clone)]
+struct Item {
+    region: usize,
+    point: Vec<f64>,
+}
+
+/// A test on the path to a node: the cell lies on `below` of `plane`.
+#[derive(Clone, Copy)]
+struct Cut {
+    plane: usize,
+    below: bool,
+}
+
+struct Builder<'a> {
+    planes: &'a PlaneTable,
+    regions: &'a [Region<'a>],
+    lo: &'a [f64],
+    hi: &'a [f64],
+    tol: f64,
+    deadline: Option<Instant>,
+    stopped: bool,
+    nodes: Vec<Node>,
+    leaves: BTreeMap<Leaf, usize>,
+    depth: usize,
+    stats: TreeStats,
+    /// Per plane: whether regions of different laws have it as a facet (a
+    /// law boundary); planes between regions of one law split nothing.
+    boundary: Vec<bool>,
+}
+
+/// The built tree's parts: nodes, leaves, root, depth and counters.
+pub(crate) struct Built {
+    pub nodes: Vec<Node>,
+    pub leaves: Vec<Leaf>,
+    pub root: Child,
+    pub depth: usize,
+    pub stats: TreeStats,
+}
+
+/// A candidate split: its score, plane, and the items of each child.
+type Split = ([usize; 3], usize, Vec<Item>, Vec<Item>);
+
+/// A region's points below and above a plane (None: it does not reach).
+type Sides = (Option<Vec<f64>>, Option<Vec<f64>>);
+
+/// Builds the tree (see the module docs). `guards` are the proved
+/// inequalities of the feasible set as planes of `planes`.
+pub(crate) fn build(
+    planes: &PlaneTable,
+    regions: &[Region<'_>],
+    guards: &[FacetRef],
+    lo: &[f64],
+    hi: &[f64],
+    budget: &TreeBudget,
+) -> Result<Built, TreeStop> {
+    let mut b = Builder {
+        planes,
+        regions,
+        lo,
+        hi,
+        tol: CLASSIFY_TOL * lo.iter().chain(hi).fold(0.0_f64, |m, v| m.max(v.abs())),
+        deadline: budget.deadline,
+        stopped: false,
+        nodes: Vec::new(),
+        leaves: BTreeMap::new(),
+        depth: 0,
+        stats: TreeStats {
+            feasible_set_facets: guards.len(),
+            ..TreeStats::default()
+        },
+        boundary: law_boundaries(planes.len(), regions),
+    };
+    let items: Vec<Item> = regions
+        .iter()
+        .enumerate()
+        .map(|(r, reg)| Item {
+            region: r,
+            point: reg.centre.clone(),
+        })
+        .collect();
+    let root = b.node(items, &mut Vec::new(), guards.to_vec(), 0);
+    if b.stopped {
+        return Err(TreeStop::Time);
+    }
+    let mut leaves: Vec<(usize, Leaf)> = b.leaves.into_iter().map(|(l, i)| (i, l)).collect();
+    leaves.sort_by_key(|(i, _)| *i);
+    Ok(Built {
+        nodes: b.nodes,
+        leaves: leaves.into_iter().map(|(_, l)| l).collect(),
+        root,
+        depth: b.depth,
+        stats: b.stats,
+    })
+}
+
+/// The score of a split from the laws of the regions on each side (with
+/// repeats, any order): max distinct laws on a side, distinct laws on both
+/// sides together, max regions on a side; lower is better (a balanced
+/// split of the laws first, then of the regions).
+fn score(below: &mut Vec<usize>, above: &mut Vec<usize>) -> [usize; 3] {
+    let items = below.len().max(above.len());
+    below.sort_unstable();
+    below.dedup();
+    above.sort_unstable();
+    above.dedup();
+    [
+        below.len().max(above.len()),
+        below.len() + above.len(),
+        items,
+    ]
+}
+
+/// Per plane of the table, whether it is a facet of regions of at least
+/// two laws.
+fn law_boundaries(planes: usize, regions: &[Region<'_>]) -> Vec<bool> {
+    let mut first: Vec<Option<usize>> = vec![None; planes];
+    let mut boundary = vec![false; planes];
+    for r in regions {
+        for f in r.facets {
+            match first[f.plane] {
+                None => first[f.plane] = Some(r.law),
+                Some(l) if l != r.law => boundary[f.plane] = true,
+                Some(_) => {}
+            }
+        }
+    }
+    boundary
+}
+
+/// Where a region lies with respect to a plane (estimated or exact).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Side {
+    Below,
+    Above,
+    Both,
+}
+
+impl Builder<'_> {
+    /// The side of a plane the region's box lies on (beyond the tolerance),
+    /// if it lies on one.
+    fn box_side(&self, reg: &Region<'_>, plane: usize) -> Option<Side> {
+        let a = self.planes.normal(plane);
+        let (mut lo, mut hi) = (-self.planes.b[plane], -self.planes.b[plane]);
+        for ((a, l), h) in a.iter().zip(&reg.bb_lo).zip(&reg.bb_hi) {
+            let (p, q) = (a * l, a * h);
+            lo += p.min(q);
+            hi += p.max(q);
+        }
+        if hi <= self.tol {
+            Some(Side::Below)
+        } else if lo >= -self.tol {
+            Some(Side::Above)
+        } else {
+            None
+        }
+    }
+
+    fn out_of_time(&mut self) -> bool {
+        if !self.stopped {
+            self.stopped = self.deadline.is_some_and(|d| Instant::now() > d);
+        }
+        self.stopped
+    }
+
+    fn node(
+        &mut self,
+        items: Vec<Item>,
+        path: &mut Vec<Cut>,
+        guards: Vec<FacetRef>,
+        depth: usize,
+    ) -> Child {
+        self.depth = self.depth.max(depth);
+        if self.out_of_time() {
+            return Child::Leaf(0);
+        }
+        let guards = self.live_guards(&items, path, guards);
+        if self.labels(&items) <= 1 {
+            return self.leaf(&items, guards, false);
+        }
+        if depth >= MAX_DEPTH {
+            self.stats.resolved_overlaps += 1;
+            return self.leaf(&items, guards, true);
+        }
+        // The best of the estimate's first candidates by the score of
+        // their exact split; a split must leave some region out of a child.
+        let mut split: Option<Split> = None;
+        let exact = (EXACT_BUDGET / items.len().max(1)).max(EXACT_MIN);
+        for (k, plane) in self.candidates(&items, path).into_iter().enumerate() {
+            if k >= exact && split.is_some() {
+                break;
+            }
+            let (below, above) = self.split(&items, path, plane);
+            if below.is_empty() || above.is_empty() {
+                continue;
+            }
+            let laws = |items: &[Item]| -> Vec<usize> {
+                items.iter().map(|i| self.regions[i.region].law).collect()
+            };
+            let sc = score(&mut laws(&below), &mut laws(&above));
+            if split.as_ref().is_none_or(|s| sc < s.0) {
+                split = Some((sc, plane, below, above));
+            }
+        }
+        let split = split.map(|(_, p, b, a)| (p, b, a));
+        let Some((plane, below, above)) = split else {
+            self.stats.resolved_overlaps += 1;
+            return self.leaf(&items, guards, true);
+        };
+        let id = self.nodes.len();
+        self.nodes.push(Node {
+            plane,
+            below: Child::Leaf(0),
+            above: Child::Leaf(0),
+        });
+        path.push(Cut { plane, below: true });
+        let b = self.node(below, path, guards.clone(), depth + 1);
+        path.pop();
+        path.push(Cut {
+            plane,
+            below: false,
+        });
+        let a = self.node(above, path, guards, depth + 1);
+        path.pop();
+        self.nodes[id].below = b;
+        self.nodes[id].above = a;
+        Child::Node(id)
+    }
+
+    fn labels(&self, items: &[Item]) -> usize {
+        let mut laws: Vec<usize> = items.iter().map(|i| self.regions[i.region].law).collect();
+        laws.sort_unstable();
+        laws.dedup();
+        laws.len()
+    }
+
+    /// The rows of region ∩ cell (`region` None: the cell alone): the
+    /// region's own rows, then the path's tests except those on the
+    /// region's own facet planes (the same hyperplane twice makes a
+    /// degenerate problem).
+    fn rows(&self, region: Option<usize>, path: &[Cut]) -> Rows {
+        let n = self.planes.n;
+        let mut rows = Rows::new(n);
+        let own: &[FacetRef] = match region {
+            Some(r) => {
+                let reg = &self.regions[r];
+                for (i, b) in reg.b.iter().enumerate() {
+                    rows.push(&reg.a[i * n..(i + 1) * n], *b);
+                }
+                reg.facets
+            }
+            None => &[],
+        };
+        for c in path {
+            if own.iter().any(|f| f.plane == c.plane) {
+                continue;
+            }
+            let (a, b) = (self.planes.normal(c.plane), self.planes.b[c.plane]);
+            if c.below {
+                rows.push(a, b);
+            } else {
+                rows.push_neg(a, b);
+            }
+        }
+        rows.push_box(self.lo, self.hi);
+        rows
+    }
+
+    /// Candidate planes, best estimated balance first: facets of a sample
+    /// of the node's regions, not on the path.
+    fn candidates(&self, items: &[Item], path: &[Cut]) -> Vec<usize> {
+        let stride = items.len().div_ceil(CANDIDATE_REGIONS).max(1);
+        let gather = |law_boundaries_only: bool| -> Vec<usize> {
+            let mut c: Vec<usize> = items
+                .iter()
+                .step_by(stride)
+                .flat_map(|i| self.regions[i.region].facets.iter().map(|f| f.plane))
+                .filter(|p| !law_boundaries_only || self.boundary[*p])
+                .filter(|p| !path.iter().any(|c| c.plane == *p))
+                .collect();
+            c.sort_unstable();
+            c.dedup();
+            c
+        };
+        let mut cands = gather(true);
+        if cands.is_empty() {
+            cands = gather(false);
+        }
+        let sample_stride = items.len().div_ceil(ESTIMATE_SAMPLE).max(1);
+        let sample: Vec<&Item> = items.iter().step_by(sample_stride).collect();
+        let mut scored: Vec<([usize; 3], usize)> = cands
+            .into_iter()
+            .map(|p| (self.estimate(&sample, p), p))
+            .collect();
+        scored.sort_unstable();
+        scored.into_iter().map(|(_, p)| p).collect()
+    }
+
+    /// The estimated [`score`] of a plane (lower is better): each sampled
+    /// region's side from its own facets, its box, or (when only the
+    /// region box is known of it) its inscribed ball and point; a plane
+    /// that leaves every sampled region on one side scores worst.
+    fn estimate(&self, sample: &[&Item], plane: usize) -> [usize; 3] {
+        let mut below: Vec<usize> = Vec::new();
+        let mut above: Vec<usize> = Vec::new();
+        for it in sample {
+            let reg = &self.regions[it.region];
+            let side = match reg.facets.iter().find(|f| f.plane == plane) {
+                Some(f) if f.flip => Side::Above,
+                Some(_) => Side::Below,
+                None => match self.box_side(reg, plane) {
+                    Some(side) => side,
+                    None if reg.bounded_by(self.lo, self.hi) => Side::Both,
+                    // Only the region box is known: the inscribed ball and
+                    // the region's point guess.
+                    None if self.planes.value(plane, &reg.centre).abs() < reg.radius => Side::Both,
+                    None if self.planes.value(plane, &it.point) <= 0.0 => Side::Below,
+                    None => Side::Above,
+                },
+            };
+            if side != Side::Above {
+                below.push(reg.law);
+            }
+            if side != Side::Below {
+                above.push(reg.law);
+            }
+        }
+        if below.is_empty() || above.is_empty() {
+            return [usize::MAX; 3];
+        }
+        score(&mut below, &mut above)
+    }
+
+    /// The items of each child: a region goes below (above) when region ∩
+    /// cell passes below (above) the plane by more than the tolerance, with
+    /// the LP optimum as its point there.
+    fn split(&self, items: &[Item], path: &[Cut], plane: usize) -> (Vec<Item>, Vec<Item>) {
+        let classify = |it: &Item| self.classify(it, path, plane);
+        let sides: Vec<Sides> = if items.len() >= PARALLEL_ITEMS {
+            items.par_iter().map(classify).collect()
+        } else {
+            items.iter().map(classify).collect()
+        };
+        let mut below = Vec::new();
+        let mut above = Vec::new();
+        for (it, (b, a)) in items.iter().zip(sides) {
+            if let Some(point) = b {
+                below.push(Item {
+                    region: it.region,
+                    point,
+                });
+            }
+            if let Some(point) = a {
+                above.push(Item {
+                    region: it.region,
+                    point,
+                });
+            }
+        }
+        (below, above)
+    }
+
+    /// A region's points below and above a plane within the cell (None on
+    /// a side it does not reach by more than the tolerance). The side of
+    /// the item's own point needs no LP when the point is clear of the
+    /// plane; the other side is the LP optimum towards it.
+    fn classify(
+        &self,
+        it: &Item,
+        path: &[Cut],
+        plane: usize,
+    ) -> (Option<Vec<f64>>, Option<Vec<f64>>) {
+        let reg = &self.regions[it.region];
+        if let Some(f) = reg.facets.iter().find(|f| f.plane == plane) {
+            return if f.flip {
+                (None, Some(it.point.clone()))
+            } else {
+                (Some(it.point.clone()), None)
+            };
+        }
+        match self.box_side(reg, plane) {
+            Some(Side::Below) => return (Some(it.point.clone()), None),
+            Some(Side::Above) => return (None, Some(it.point.clone())),
+            _ => {}
+        }
+        let a = self.planes.normal(plane);
+        let b = self.planes.b[plane];
+        let neg: Vec<f64> = a.iter().map(|x| -x).collect();
+        let v = self.planes.value(plane, &it.point);
+        let rows = self.rows(Some(it.region), path);
+        let tol = self.tol;
+        // Below: a point with −a·x ≥ −(b − tol); above: a·x ≥ b + tol.
+        // Undecided (both solvers failed): kept there, with its point.
+        let below = if v < -tol {
+            Some(it.point.clone())
+        } else {
+            reach(&rows, &it.point, &neg, -(b - tol)).unwrap_or_else(|()| Some(it.point.clone()))
+        };
+        let above = if v > tol {
+            Some(it.point.clone())
+        } else {
+            reach(&rows, &it.point, a, b + tol).unwrap_or_else(|()| Some(it.point.clone()))
+        };
+        // Neither: region ∩ cell lies within the tolerance of the plane (a
+        // sliver without volume at this width), and no child gets it.
+        (below, above)
+    }
+
+    /// Drops the guards that the cell lies inside of (an LP over the cell
+    /// from any item's point, which is in the cell).
+    fn live_guards(&self, items: &[Item], path: &[Cut], guards: Vec<FacetRef>) -> Vec<FacetRef> {
+        let Some(start) = items.first().map(|i| i.point.clone()) else {
+            return Vec::new();
+        };
+        let rows = self.rows(None, path);
+        guards
+            .into_iter()
+            .filter(|g| {
+                // The guard's feasible side is a·x ≤ b (a·x ≥ b if flipped):
+                // it is live when the cell passes beyond it.
+                let a = self.planes.normal(g.plane);
+                let b = self.planes.b[g.plane];
+                let found = if g.flip {
+                    let neg: Vec<f64> = a.iter().map(|x| -x).collect();
+                    reach(&rows, &start, &neg, -(b - self.tol))
+                } else {
+                    reach(&rows, &start, a, b + self.tol)
+                };
+                // Undecided: kept (a guard too many only costs a test).
+                found.map_or(true, |x| x.is_some())
+            })
+            .collect()
+    }
+
+    /// A leaf of the items' law (with `resolve`, the lowest region's law:
+    /// the items carry several). No items: outside the feasible set.
+    fn leaf(&mut self, items: &[Item], guards: Vec<FacetRef>, resolve: bool) -> Child {
+        let label = if resolve {
+            items
+                .iter()
+                .min_by_key(|i| i.region)
+                .map(|i| self.regions[i.region].law)
+        } else {
+            items.first().map(|i| self.regions[i.region].law)
+        };
+        let mut regions: Vec<usize> = items
+            .iter()
+            .filter(|i| Some(self.regions[i.region].law) == label)
+            .map(|i| i.region)
+            .collect();
+        regions.sort_unstable();
+        regions.dedup();
+        let leaf = Leaf {
+            law: label,
+            regions,
+            guards: if label.is_some() { guards } else { Vec::new() },
+        };
+        let next = self.leaves.len();
+        Child::Leaf(*self.leaves.entry(leaf).or_insert(next))
+    }
+}
