@@ -273,8 +273,9 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             solve,
         } => {
             let pname = points.display().to_string();
-            let text = std::fs::read(points)
-                .map_err(|e| Error::input(&pname, format!("cannot read: {e}")))?;
+            let text =
+                crate::input::read_regular(points, crate::input::MAX_POINTS_BYTES, "a points file")
+                    .map_err(|e| Error::input(&pname, e.to_string()))?;
             let pts: Vec<Vec<f64>> = serde_json::from_slice(&text).map_err(|e| {
                 Error::input(
                     &pname,

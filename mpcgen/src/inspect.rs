@@ -176,13 +176,14 @@ fn table_bytes_as(law: &ExplicitLaw, float: FloatKind) -> usize {
     other.table_stats().table_bytes
 }
 
-/// Reads and checks a law file: JSON of [`ExplicitLaw`], format
+/// Reads and checks a law file: a regular file of at most
+/// [`crate::input::MAX_LAW_BYTES`], JSON of [`ExplicitLaw`], format
 /// [`LAW_FORMAT`], tables consistent with the dimensions.
 pub fn read_law(path: &Path) -> Result<ExplicitLaw, Error> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::input(&file, format!("cannot read: {e}")))?;
-    let law: ExplicitLaw = serde_json::from_str(&text)
+    let bytes = crate::input::read_regular(path, crate::input::MAX_LAW_BYTES, "a law file")
+        .map_err(|e| Error::input(&file, e.to_string()))?;
+    let law: ExplicitLaw = serde_json::from_slice(&bytes)
         .map_err(|e| Error::input(&file, format!("not a law file: {e}")))?;
     check_law(&law)
         .and_then(|()| law.validate())

@@ -11,7 +11,8 @@
 //!              mpqp)
 //! ```
 //!
-//! * [`spec`] reads and validates a spec (unknown keys rejected).
+//! * [`spec`] reads and validates a spec (unknown and repeated keys
+//!   rejected; [`input`] bounds what is read, [`json`] refuses repeated keys).
 //! * [`model`] discretises and computes the Riccati terminal weight.
 //! * [`mpqp`] condenses the MPC problem into
 //!   `min ½ zᵀHz + (Fθ + c)ᵀz  s.t.  Gz ≤ w + Sθ`.
@@ -26,8 +27,10 @@ pub mod error;
 pub mod explore;
 pub mod fsio;
 pub mod geometry;
+pub mod input;
 pub mod inspect;
 pub mod ir;
+pub mod json;
 pub mod model;
 pub mod mpqp;
 pub mod partition;

@@ -114,7 +114,8 @@ fn canonical_spec_file(specs_dir: &Path, spec: &Path) -> String {
     }
 }
 
-/// The spec files of `specs_dir`, sorted by file name.
+/// The spec files of `specs_dir` (every `*.json` entry: one that is not a
+/// regular file is refused when it is read), sorted by file name.
 fn spec_files(specs_dir: &Path) -> Result<Vec<PathBuf>, Error> {
     let dir = std::fs::read_dir(specs_dir)
         .map_err(|e| Error::input(specs_dir.display().to_string(), format!("cannot list: {e}")))?;
@@ -124,7 +125,7 @@ fn spec_files(specs_dir: &Path) -> Result<Vec<PathBuf>, Error> {
             Error::input(specs_dir.display().to_string(), format!("cannot list: {e}"))
         })?;
         let path = entry.path();
-        if path.extension().is_some_and(|x| x == "json") && path.is_file() {
+        if path.extension().is_some_and(|x| x == "json") {
             files.push(path);
         }
     }
@@ -205,9 +206,16 @@ pub fn regen(
     let mut differing = Vec::new();
     for (file, text) in &expected {
         let path = generated_src.join(file);
-        match std::fs::read_to_string(&path) {
-            Ok(old) if old == *text => {}
-            Ok(_) => differing.push((file.clone(), "differs")),
+        // One byte more than expected tells a longer file apart.
+        let limit = text.len() as u64 + 1;
+        match crate::input::read_regular(&path, limit, "a generated file") {
+            Ok(old) if old == text.as_bytes() => {}
+            Ok(_) | Err(crate::input::InputError::TooLarge { .. }) => {
+                differing.push((file.clone(), "differs"))
+            }
+            Err(crate::input::InputError::NotRegular { .. }) => {
+                differing.push((file.clone(), "not a regular file"))
+            }
             Err(_) => differing.push((file.clone(), "missing")),
         }
     }

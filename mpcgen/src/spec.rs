@@ -2,8 +2,9 @@
 //!
 //! The JSON is walked by hand (from a `serde_json::Value`) rather than
 //! deserialised with derive, so that every error names the JSON path of the
-//! offending key (`weights.r`, `model.discrete.a[1][0]`), unknown keys are
-//! rejected with their path, and nothing is silently defaulted.
+//! offending key (`weights.r`, `model.discrete.a[1][0]`), unknown and
+//! repeated keys are rejected with their path, and nothing is silently
+//! defaulted.
 //!
 //! Project extension (keeps every version-1 spec valid): an optional
 //! top-level `"controller": "mpc" | "dlqr"` (default `"mpc"`). A `"dlqr"`
@@ -170,29 +171,27 @@ impl Spec {
     }
 }
 
-/// Reads and validates the spec at `path`.
+/// Reads and validates the spec at `path` (a regular file of at most
+/// [`crate::input::MAX_SPEC_BYTES`]).
 pub fn load(path: &Path) -> Result<Spec, SpecError> {
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| SpecError {
-        file: file.clone(),
-        path: "(file)".into(),
-        message: format!("cannot read: {e}"),
-    })?;
+    let bytes =
+        crate::input::read_regular(path, crate::input::MAX_SPEC_BYTES, "a spec").map_err(|e| {
+            SpecError {
+                file: file.clone(),
+                path: "(file)".into(),
+                message: e.to_string(),
+            }
+        })?;
     parse(&file, &bytes)
 }
 
 /// Parses and validates spec bytes; `file` names them in errors.
 pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
     let cx = Cx { file };
-    let value: Value = serde_json::from_slice(bytes).map_err(|e| {
-        cx.err(
-            "(root)",
-            format!(
-                "malformed JSON at line {} column {}: {e}",
-                e.line(),
-                e.column()
-            ),
-        )
+    let value: Value = crate::json::parse_strict(bytes).map_err(|e| match e {
+        crate::json::StrictJsonError::DuplicateKey { ref path, .. } => cx.err(path, e.to_string()),
+        crate::json::StrictJsonError::Malformed(_) => cx.err("(root)", e.to_string()),
     })?;
     let hash = hex(&Sha256::digest(bytes));
     let root = cx.object(&value, "(root)")?;

@@ -43,6 +43,8 @@ const CORPUS: &[(&str, &str, &str)] = &[
     ("mpqp_h_not_pd.json", "mpqp.h", "positive definite"),
     ("wrong_format.json", "format", "unsupported format"),
     ("missing_region.json", "region", "required"),
+    ("duplicate_key.json", "horizon", "duplicate key"),
+    ("duplicate_nested_key.json", "weights.q", "duplicate key"),
 ];
 
 fn corpus_dir() -> PathBuf {
