@@ -23,6 +23,27 @@ pub use stats::{EmitPlan, PlaneLayout, TableStats};
 /// Version of the law JSON layout.
 pub const LAW_FORMAT: u32 = 1;
 
+/// Largest magnitude of a region box coordinate, in a spec's `region` and
+/// in a law file. The solver's absolute tolerances ([`crate::tol`]) assume
+/// a box of O(1)-O(10), so a coordinate beyond 1e9 is a unit mistake; the
+/// bound also keeps every product of a coordinate with a unit normal or a
+/// law gain far from overflow, and the plot's axis ranges within what
+/// `plotters` can lay out (±1e308 made it loop).
+pub const MAX_BOX_MAGNITUDE: f64 = 1e9;
+
+/// Narrowest side of a region box, relative to `max(1, |x_min|, |x_max|)`
+/// of that side: `f32` resolves 1.2e-7 of a magnitude, so a side this wide
+/// keeps several floats between its ends in either scalar type (a side that
+/// rounds to nothing, or to a subnormal, would make the emitted grid's
+/// scale `cells / width` infinite), and the solver's absolute tolerances
+/// (1e-9, [`crate::tol`]) stay small against it.
+pub const MIN_BOX_WIDTH_REL: f64 = 1e-6;
+
+/// Whether the box side `[lo, hi]` is wide enough ([`MIN_BOX_WIDTH_REL`]).
+pub fn box_side_ok(lo: f64, hi: f64) -> bool {
+    hi - lo >= MIN_BOX_WIDTH_REL * lo.abs().max(hi.abs()).max(1.0)
+}
+
 /// Scalar type of the emitted tables and routine (`codegen.float`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

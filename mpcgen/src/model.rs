@@ -1,10 +1,16 @@
 //! Models: exact zero-order-hold discretisation, the unicycle error model, and
 //! the discrete algebraic Riccati equation (terminal weight and DLQR).
+//!
+//! Every matrix function here checks what it is given and what it returns:
+//! a non-finite or overflowing result is a [`ModelError`], never a NaN
+//! passed on, and the iterative decompositions (Schur, SVD) are capped
+//! ([`crate::spec::eig_max_iter`]), so a hostile model cannot make nalgebra
+//! panic or iterate forever.
 
-use nalgebra::{Complex, DMatrix};
+use nalgebra::{Complex, DMatrix, DVector, Schur, SVD};
 use thiserror::Error;
 
-use crate::spec::ModelSpec;
+use crate::spec::{eig_max_iter, ModelSpec, MAX_MAGNITUDE};
 
 /// The DARE iteration stops when successive iterates differ by less than
 /// `DARE_TOL · max(1, |P|_max)`: the doubling algorithm converges
@@ -41,6 +47,54 @@ pub enum ModelError {
     /// The Riccati iteration did not converge to a stabilising solution.
     #[error("the Riccati equation has no stabilising solution (iteration did not converge)")]
     NoStabilisingSolution,
+    /// The zero-order hold `exp([A B; 0 0]·ts)` overflows or has an entry
+    /// above [`MAX_MAGNITUDE`].
+    #[error(
+        "the discretised model exp([A B; 0 0]·ts) has an entry of magnitude {largest:e} \
+         (at most {MAX_MAGNITUDE:e}): the sampling time is too long for these dynamics"
+    )]
+    Discretisation {
+        /// The largest magnitude found (infinite or NaN when it overflowed).
+        largest: f64,
+    },
+    /// A matrix computed on the way (`what`) is not finite.
+    #[error("{what} is not finite: the model's numbers are too large")]
+    NonFinite {
+        /// What was computed.
+        what: &'static str,
+    },
+    /// An iterative decomposition did not converge within its cap.
+    #[error("{what} did not converge in {iterations} iterations")]
+    NoConvergence {
+        /// The decomposition.
+        what: &'static str,
+        /// The cap.
+        iterations: usize,
+    },
+}
+
+fn finite(m: &DMatrix<f64>) -> bool {
+    m.iter().all(|x| x.is_finite())
+}
+
+/// The eigenvalues of `a` from its real Schur form, the iteration capped by
+/// [`eig_max_iter`]; `what` names the matrix in the error.
+pub fn eigenvalues(
+    a: &DMatrix<f64>,
+    what: &'static str,
+) -> Result<DVector<Complex<f64>>, ModelError> {
+    if !finite(a) {
+        return Err(ModelError::NonFinite { what });
+    }
+    let iterations = eig_max_iter(a.nrows());
+    let eig = Schur::try_new(a.clone(), f64::EPSILON, iterations)
+        .map(|s| s.complex_eigenvalues())
+        .ok_or(ModelError::NoConvergence { what, iterations })?;
+    if eig.iter().all(|l| l.re.is_finite() && l.im.is_finite()) {
+        Ok(eig)
+    } else {
+        Err(ModelError::NonFinite { what })
+    }
 }
 
 /// A discrete linear model `x⁺ = A x + B u`.
@@ -52,17 +106,41 @@ pub struct DiscreteModel {
     pub b: DMatrix<f64>,
 }
 
-/// Exact zero-order hold: `[Ad Bd; 0 I] = exp([A B; 0 0] · ts)`.
-pub fn zero_order_hold(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> DiscreteModel {
+/// Exact zero-order hold: `[Ad Bd; 0 I] = exp([A B; 0 0] · ts)`. The
+/// result's entries must be finite and at most [`MAX_MAGNITUDE`], the bound
+/// a discrete spec's model has.
+pub fn zero_order_hold(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    ts: f64,
+) -> Result<DiscreteModel, ModelError> {
     let (n, m) = (a.nrows(), b.ncols());
     let mut blk = DMatrix::zeros(n + m, n + m);
     blk.view_mut((0, 0), (n, n)).copy_from(&(a * ts));
     blk.view_mut((0, n), (n, m)).copy_from(&(b * ts));
+    // nalgebra's scaling and squaring takes log2 of the exponent's norm
+    // squarings: a non-finite exponent would make that count unbounded.
+    if !finite(&blk) {
+        return Err(ModelError::Discretisation {
+            largest: f64::INFINITY,
+        });
+    }
     let e = blk.exp();
-    DiscreteModel {
+    let largest = e.iter().fold(0.0f64, |m, x| {
+        if x.is_finite() {
+            m.max(x.abs())
+        } else {
+            f64::INFINITY
+        }
+    });
+    // (A NaN entry counts as infinite, so `largest` is never NaN.)
+    if largest > MAX_MAGNITUDE {
+        return Err(ModelError::Discretisation { largest });
+    }
+    Ok(DiscreteModel {
         a: e.view((0, 0), (n, n)).into_owned(),
         b: e.view((0, n), (n, m)).into_owned(),
-    }
+    })
 }
 
 /// The continuous unicycle error model (`SPEC-FORMAT.md`), state
@@ -74,12 +152,12 @@ pub fn unicycle_error_continuous(v_ref: f64, w_ref: f64) -> (DMatrix<f64>, DMatr
 }
 
 /// The discrete model of a spec's `model` key.
-pub fn discretise(model: &ModelSpec) -> DiscreteModel {
+pub fn discretise(model: &ModelSpec) -> Result<DiscreteModel, ModelError> {
     match model {
-        ModelSpec::Discrete { a, b } => DiscreteModel {
+        ModelSpec::Discrete { a, b } => Ok(DiscreteModel {
             a: a.clone(),
             b: b.clone(),
-        },
+        }),
         ModelSpec::Continuous { a, b, ts } => zero_order_hold(a, b, *ts),
         ModelSpec::UnicycleError { v_ref, w_ref, ts } => {
             let (a, b) = unicycle_error_continuous(*v_ref, *w_ref);
@@ -91,8 +169,11 @@ pub fn discretise(model: &ModelSpec) -> DiscreteModel {
 /// PBH test: every eigenvalue λ of A with |λ| >= 1 has rank [A - λI, B] = n.
 pub fn check_stabilisable(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(), ModelError> {
     let n = a.nrows();
+    if !finite(b) {
+        return Err(ModelError::NonFinite { what: "B" });
+    }
     let scale = a.amax().max(b.amax()).max(1.0);
-    for lam in a.complex_eigenvalues().iter() {
+    for lam in eigenvalues(a, "the eigenvalues of A")?.iter() {
         if lam.norm() < 1.0 - UNSTABLE_TOL {
             continue;
         }
@@ -108,7 +189,17 @@ pub fn check_stabilisable(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(), Mode
         }
         // Rank of an n×(n+m) matrix: its n singular values of m·mᴴ's square roots.
         let gram = &m * m.adjoint();
-        let sv = gram.singular_values();
+        let what = "the singular values of [A - λI, B]";
+        if !gram.iter().all(|z| z.re.is_finite() && z.im.is_finite()) {
+            return Err(ModelError::NonFinite { what });
+        }
+        let iterations = eig_max_iter(n);
+        let sv = SVD::try_new_unordered(gram, false, false, f64::EPSILON, iterations)
+            .ok_or(ModelError::NoConvergence { what, iterations })?
+            .singular_values;
+        if !sv.iter().all(|s| s.is_finite()) {
+            return Err(ModelError::NonFinite { what });
+        }
         let smallest = sv.iter().cloned().fold(f64::INFINITY, f64::min).sqrt();
         if smallest <= PBH_RANK_TOL * scale {
             return Err(ModelError::NotStabilisable {
@@ -182,8 +273,10 @@ pub fn dlqr(
         * a;
     // The solution must stabilise: spectral radius of A - BK below one.
     let closed = a - b * &k;
-    let rho = closed
-        .complex_eigenvalues()
+    if !finite(&k) {
+        return Err(ModelError::NoStabilisingSolution);
+    }
+    let rho = eigenvalues(&closed, "the eigenvalues of A - BK")?
         .iter()
         .map(|l| l.norm())
         .fold(0.0, f64::max);
@@ -203,7 +296,7 @@ mod tests {
         let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
         let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
         let t = 0.3;
-        let d = zero_order_hold(&a, &b, t);
+        let d = zero_order_hold(&a, &b, t).unwrap();
         let ad = DMatrix::from_row_slice(2, 2, &[1.0, t, 0.0, 1.0]);
         let bd = DMatrix::from_row_slice(2, 1, &[t * t / 2.0, t]);
         assert!((d.a - ad).amax() < 1e-14);
@@ -215,7 +308,7 @@ mod tests {
         // ẋ = -2x + u: Ad = e^{-2T}, Bd = (1 - e^{-2T})/2.
         let a = DMatrix::from_element(1, 1, -2.0);
         let b = DMatrix::from_element(1, 1, 1.0);
-        let d = zero_order_hold(&a, &b, 0.5);
+        let d = zero_order_hold(&a, &b, 0.5).unwrap();
         let e = (-1.0f64).exp();
         assert!((d.a[(0, 0)] - e).abs() < 1e-14);
         assert!((d.b[(0, 0)] - (1.0 - e) / 2.0).abs() < 1e-14);
@@ -226,7 +319,7 @@ mod tests {
         // w = 0: ẏ = v θ, θ̇ = u_ω ⇒ over T: y += v T θ + v T²/2 u_ω.
         let (v, t) = (0.3, 0.1);
         let (a, b) = unicycle_error_continuous(v, 0.0);
-        let d = zero_order_hold(&a, &b, t);
+        let d = zero_order_hold(&a, &b, t).unwrap();
         let ad = DMatrix::from_row_slice(3, 3, &[1.0, 0.0, 0.0, 0.0, 1.0, v * t, 0.0, 0.0, 1.0]);
         let bd = DMatrix::from_row_slice(3, 2, &[t, 0.0, 0.0, v * t * t / 2.0, 0.0, t]);
         assert!((d.a - ad).amax() < 1e-14);
@@ -241,6 +334,57 @@ mod tests {
         let p = (1.0 + 5f64.sqrt()) / 2.0;
         assert!((l.p[(0, 0)] - p).abs() < 1e-12);
         assert!((l.k[(0, 0)] - p / (1.0 + p)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_overflowing_zero_order_hold_is_an_error() {
+        // exp(1000) overflows; exp(40) ≈ 2e17 is above the bound.
+        let one = DMatrix::from_element(1, 1, 1.0);
+        for ts in [1000.0, 40.0] {
+            assert!(
+                matches!(
+                    zero_order_hold(&one, &one, ts),
+                    Err(ModelError::Discretisation { .. })
+                ),
+                "ts = {ts}"
+            );
+        }
+        let nan = DMatrix::from_element(1, 1, f64::NAN);
+        assert!(zero_order_hold(&nan, &one, 1.0).is_err());
+        // A 2×2 block takes nalgebra's Padé path (not the scalar shortcut).
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1e12, -1e12, 0.0]);
+        let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+        assert!(zero_order_hold(&a, &b, 1e12).is_err());
+    }
+
+    #[test]
+    fn non_finite_models_are_refused_without_a_decomposition() {
+        // A NaN made nalgebra's Schur iteration run forever, and an
+        // overflowing Gram matrix made its SVD panic ("Singular value was NaN").
+        let b = DMatrix::from_element(2, 1, 1.0);
+        for bad in [f64::NAN, f64::INFINITY] {
+            let a = DMatrix::from_row_slice(2, 2, &[1.0, bad, 0.0, 1.0]);
+            assert!(matches!(
+                check_stabilisable(&a, &b),
+                Err(ModelError::NonFinite { .. })
+            ));
+        }
+        let a = DMatrix::from_row_slice(2, 2, &[1e300, 1e300, 0.0, 1.0]);
+        assert!(matches!(
+            check_stabilisable(&a, &b),
+            Err(ModelError::NonFinite { .. })
+        ));
+    }
+
+    #[test]
+    fn large_finite_models_end_with_an_answer() {
+        // Entries at the spec's bound: an answer (either way), no panic.
+        let a = DMatrix::from_row_slice(2, 2, &[1e12, -1e12, 1e12, 1e12]);
+        let b = DMatrix::from_row_slice(2, 1, &[1e12, 1.0]);
+        let q = DMatrix::identity(2, 2);
+        let r = DMatrix::from_element(1, 1, 1e-12);
+        let _ = dlqr(&a, &b, &q, &r);
+        assert!(eigenvalues(&a, "A").is_ok());
     }
 
     #[test]

@@ -51,6 +51,33 @@ fn model_error(spec: &Spec, e: ModelError) -> Error {
     Error::Spec(spec.error(path, e.to_string()))
 }
 
+/// The JSON path that a failed discretisation blames: the sampling time of
+/// a continuous model (the dynamics themselves are bounded by the spec's
+/// validation), or the model.
+fn discretisation_path(model: &spec::ModelSpec) -> &'static str {
+    match model {
+        spec::ModelSpec::Discrete { .. } => "model",
+        _ => "model.ts",
+    }
+}
+
+/// The first non-finite matrix of a condensed problem (the model's powers
+/// `Aᵏ`, k up to the horizon, can overflow although `A` is bounded).
+fn non_finite_part(mp: &Mpqp) -> Option<&'static str> {
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    [
+        ("H", mp.h.as_slice()),
+        ("F", mp.f.as_slice()),
+        ("c", mp.c.as_slice()),
+        ("G", mp.g.as_slice()),
+        ("w", mp.w.as_slice()),
+        ("S", mp.s.as_slice()),
+    ]
+    .into_iter()
+    .find(|(_, v)| !finite(v))
+    .map(|(name, _)| name)
+}
+
 /// Reads, validates and condenses the spec at `path`.
 pub fn load_problem(path: &Path) -> Result<Problem, Error> {
     let spec = spec::load(path)?;
@@ -84,7 +111,9 @@ pub fn problem_of(spec: Spec) -> Result<Problem, Error> {
             })
         }
         SpecProblem::Mpc(m) => {
-            let dm = model::discretise(&m.model);
+            let dm = model::discretise(&m.model).map_err(|e| {
+                Error::Spec(spec.error(discretisation_path(&m.model), e.to_string()))
+            })?;
             let (lqr, p) = match (&spec.controller, &m.terminal) {
                 (ControllerKind::Dlqr, _) | (_, Terminal::Lqr) => {
                     let l =
@@ -126,6 +155,16 @@ pub fn problem_of(spec: Spec) -> Result<Problem, Error> {
                     hi,
                 )
             };
+            if let Some(part) = non_finite_part(&mpqp) {
+                return Err(Error::Spec(spec.error(
+                    "horizon",
+                    format!(
+                        "the condensed problem's {part} overflows: the model's powers A^k \
+                         up to the horizon grow beyond floating point (shorten the horizon \
+                         or rescale the model)"
+                    ),
+                )));
+            }
             Ok(Problem {
                 q: Some(m.q.clone()),
                 r: Some(m.r.clone()),

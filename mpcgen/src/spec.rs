@@ -6,6 +6,12 @@
 //! repeated keys are rejected with their path, and nothing is silently
 //! defaulted.
 //!
+//! Every number and size is bounded ([`MAX_MAGNITUDE`], [`MAX_STATES`], …)
+//! so that the numerical work done on a spec before the solver (the
+//! zero-order hold, the stabilisability test, the Riccati equation, the
+//! eigenvalue checks of the weights) can neither overflow nor run without
+//! end.
+//!
 //! Project extension (keeps every version-1 spec valid): an optional
 //! top-level `"controller": "mpc" | "dlqr"` (default `"mpc"`). A `"dlqr"`
 //! spec gives `model`, `weights.q`, `weights.r`, `region` and `codegen`, and
@@ -25,6 +31,48 @@ use crate::ir::{ControllerKind, FloatKind};
 /// `2N(m + n)` constraints; beyond 100 steps an explicit solution is far out of
 /// reach (region counts grow combinatorially), so a larger value is a typo.
 pub const MAX_HORIZON: usize = 100;
+
+/// Largest magnitude of a number in a spec (matrix and weight entries,
+/// bounds, `v_ref`, `w_ref`, `ts`), and of an entry of the discretised
+/// model. A well-posed control problem in any sensible units is many
+/// orders below it, and it keeps the products formed before the solver
+/// (`[A − λI, B]` times its adjoint, `AᵀPA` in the Riccati iteration, the
+/// Padé terms of the matrix exponential) below ~1e50, far from the
+/// overflow (1e308) that turns nalgebra's iterative decompositions into
+/// NaN loops or panics.
+pub const MAX_MAGNITUDE: f64 = 1e12;
+
+/// Most states (parameters of a raw mpQP). Explicit solutions are out of
+/// reach long before (region counts grow combinatorially with the state
+/// dimension); the bound keeps the load-time checks (a Schur and an SVD
+/// per unstable eigenvalue in the stabilisability test: O(n⁴)) well below
+/// a second.
+pub const MAX_STATES: usize = 64;
+
+/// Most inputs of a model spec, for the same reason as [`MAX_STATES`].
+pub const MAX_INPUTS: usize = 64;
+
+/// Most decision variables of a raw mpQP: `mpqp.h` is checked positive
+/// definite by a symmetric eigen-decomposition at load time, O(n_z³),
+/// about a second at 1000.
+pub const MAX_MPQP_VARIABLES: usize = 1000;
+
+/// Most constraint rows of a raw mpQP: as many as the largest condensed
+/// MPC problem has, `2 · MAX_HORIZON · (MAX_STATES + MAX_INPUTS)`.
+pub const MAX_MPQP_CONSTRAINTS: usize = 2 * MAX_HORIZON * (MAX_STATES + MAX_INPUTS);
+
+/// Iterations an eigenvalue decomposition may take per matrix dimension
+/// (at least 10 dimensions' worth) before it counts as not converging.
+/// LAPACK allows 30 per dimension; nalgebra's QR iteration has no
+/// exceptional shifts, so it gets more room. Without a cap a matrix with a
+/// NaN (or on the edge of overflow) makes nalgebra iterate forever.
+pub const EIG_ITER_PER_DIM: usize = 100;
+
+/// The iteration cap of an eigenvalue decomposition of an `n × n` matrix
+/// ([`EIG_ITER_PER_DIM`]).
+pub fn eig_max_iter(n: usize) -> usize {
+    EIG_ITER_PER_DIM * n.max(10)
+}
 
 /// Symmetry is tested as `|M - Mᵀ|_max <= SYMMETRY_TOL · max(1, |M|_max)`:
 /// matrices typed in JSON are symmetric to the digit, so anything above
@@ -332,9 +380,24 @@ impl Cx<'_> {
 
     fn number(&self, v: &Value, path: &str) -> Result<f64, SpecError> {
         match v.as_f64() {
-            Some(x) if x.is_finite() => Ok(x),
+            Some(x) if x.is_finite() && x.abs() <= MAX_MAGNITUDE => Ok(x),
+            Some(x) if x.is_finite() => Err(self.err(
+                path,
+                format!("{x:e} is too large (magnitude at most {MAX_MAGNITUDE:e})"),
+            )),
             _ => Err(self.err(path, "must be a finite number")),
         }
+    }
+
+    /// A dimension of at most `max`.
+    fn dimension(&self, path: &str, what: &str, got: usize, max: usize) -> Result<(), SpecError> {
+        if got > max {
+            return Err(self.err(
+                path,
+                format!("{got} {what} is more than the {max} an explicit solution can have"),
+            ));
+        }
+        Ok(())
     }
 
     fn positive(&self, v: Option<&Value>, path: &str) -> Result<f64, SpecError> {
@@ -445,13 +508,27 @@ impl Cx<'_> {
         Ok(())
     }
 
-    fn min_eigenvalue(m: &DMatrix<f64>) -> f64 {
+    /// The smallest eigenvalue of the symmetric part of `m` (an iteration
+    /// capped by [`eig_max_iter`]).
+    fn min_eigenvalue(&self, m: &DMatrix<f64>, path: &str) -> Result<f64, SpecError> {
         let sym = (m + m.transpose()) * 0.5;
-        sym.symmetric_eigenvalues().min()
+        let n = sym.nrows();
+        nalgebra::SymmetricEigen::try_new(sym, f64::EPSILON, eig_max_iter(n))
+            .map(|e| e.eigenvalues.min())
+            .filter(|e| e.is_finite())
+            .ok_or_else(|| {
+                self.err(
+                    path,
+                    format!(
+                        "its eigenvalues did not converge in {} iterations",
+                        eig_max_iter(n)
+                    ),
+                )
+            })
     }
 
     fn psd(&self, m: &DMatrix<f64>, path: &str) -> Result<(), SpecError> {
-        let e = Self::min_eigenvalue(m);
+        let e = self.min_eigenvalue(m, path)?;
         if e < -PSD_TOL * m.amax().max(1.0) {
             return Err(self.err(
                 path,
@@ -462,7 +539,7 @@ impl Cx<'_> {
     }
 
     fn pd(&self, m: &DMatrix<f64>, path: &str) -> Result<(), SpecError> {
-        let e = Self::min_eigenvalue(m);
+        let e = self.min_eigenvalue(m, path)?;
         if e <= PD_TOL * m.amax().max(1.0) {
             return Err(self.err(
                 path,
@@ -504,7 +581,9 @@ impl Cx<'_> {
                 let a = self.matrix(inner.get("a").unwrap_or(&Value::Null), &pa)?;
                 let b = self.matrix(inner.get("b").unwrap_or(&Value::Null), &pb)?;
                 let n = a.nrows();
+                self.dimension(&pa, "states", n, MAX_STATES)?;
                 self.shape(&a, &pa, n, n)?;
+                self.dimension(&pb, "inputs", b.ncols(), MAX_INPUTS)?;
                 if b.nrows() != n {
                     return Err(self.err(
                         &pb,
@@ -661,6 +740,7 @@ impl Cx<'_> {
         };
         let h = self.matrix(get("h")?, "mpqp.h")?;
         let nz = h.nrows();
+        self.dimension("mpqp.h", "variables", nz, MAX_MPQP_VARIABLES)?;
         self.shape(&h, "mpqp.h", nz, nz)?;
         self.symmetric(&h, "mpqp.h")?;
         self.pd(&h, "mpqp.h")?;
@@ -669,6 +749,7 @@ impl Cx<'_> {
             return Err(self.err("mpqp.f", format!("must have {nz} rows like H")));
         }
         let nt = f.ncols();
+        self.dimension("mpqp.f", "parameters", nt, MAX_STATES)?;
         let c = match o.get("c") {
             None => DVector::zeros(nz),
             Some(v) => {
@@ -684,6 +765,7 @@ impl Cx<'_> {
             return Err(self.err("mpqp.g", format!("must have {nz} columns like H")));
         }
         let mc = g.nrows();
+        self.dimension("mpqp.g", "constraints", mc, MAX_MPQP_CONSTRAINTS)?;
         let w = self.vector(get("w")?, "mpqp.w")?;
         if w.len() != mc {
             return Err(self.err("mpqp.w", format!("must have {mc} entries like G's rows")));
@@ -720,6 +802,16 @@ impl Cx<'_> {
             if x.len() != n {
                 return Err(self.err(&p, format!("must have {n} entries (got {})", x.len())));
             }
+            let bound = crate::ir::MAX_BOX_MAGNITUDE;
+            if let Some(i) = x.iter().position(|v| v.abs() > bound) {
+                return Err(self.err(
+                    &format!("{p}[{i}]"),
+                    format!(
+                        "{:e} is too large for the region box (magnitude at most {bound:e})",
+                        x[i]
+                    ),
+                ));
+            }
             out.push(x);
         }
         let hi = out.pop().unwrap_or_default();
@@ -729,6 +821,17 @@ impl Cx<'_> {
                 return Err(self.err(
                     &format!("region.x_min[{i}]"),
                     format!("must be below region.x_max[{i}] ({} >= {})", lo[i], hi[i]),
+                ));
+            }
+            if !crate::ir::box_side_ok(lo[i], hi[i]) {
+                return Err(self.err(
+                    &format!("region.x_min[{i}]"),
+                    format!(
+                        "the side [{}, {}] is too narrow (at least {:e} of its magnitude)",
+                        lo[i],
+                        hi[i],
+                        crate::ir::MIN_BOX_WIDTH_REL
+                    ),
                 ));
             }
         }

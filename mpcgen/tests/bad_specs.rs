@@ -45,6 +45,25 @@ const CORPUS: &[(&str, &str, &str)] = &[
     ("missing_region.json", "region", "required"),
     ("duplicate_key.json", "horizon", "duplicate key"),
     ("duplicate_nested_key.json", "weights.q", "duplicate key"),
+    (
+        "entry_too_large.json",
+        "model.discrete.a[0][0]",
+        "1e300 is too large",
+    ),
+    ("region_too_large.json", "region.x_max[1]", "too large"),
+    ("region_too_narrow.json", "region.x_min[0]", "too narrow"),
+    (
+        "too_many_states.json",
+        "model.discrete.a",
+        "65 states is more than the 64",
+    ),
+    ("zoh_overflow.json", "model.ts", "sampling time is too long"),
+    (
+        "unicycle_huge_reference.json",
+        "model.unicycle_error.w_ref",
+        "too large",
+    ),
+    ("condensed_overflow.json", "horizon", "overflows"),
 ];
 
 fn corpus_dir() -> PathBuf {
