@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::error::Error;
-use crate::ir::{ControllerKind, ExplicitLaw, FloatKind, LAW_FORMAT};
+use crate::ir::{ControllerKind, ExplicitLaw, FloatKind};
 use crate::partition::SolveStats;
 use crate::tree::Child;
 
@@ -177,73 +177,22 @@ fn table_bytes_as(law: &ExplicitLaw, float: FloatKind) -> usize {
 }
 
 /// Reads and checks a law file: a regular file of at most
-/// [`crate::input::MAX_LAW_BYTES`], JSON of [`ExplicitLaw`], format
-/// [`LAW_FORMAT`], tables consistent with the dimensions.
+/// [`crate::input::MAX_LAW_BYTES`], JSON of [`ExplicitLaw`] (unknown and
+/// repeated keys refused), passing [`ExplicitLaw::validate`].
 pub fn read_law(path: &Path) -> Result<ExplicitLaw, Error> {
     let file = path.display().to_string();
     let bytes = crate::input::read_regular(path, crate::input::MAX_LAW_BYTES, "a law file")
         .map_err(|e| Error::input(&file, e.to_string()))?;
-    let law: ExplicitLaw = serde_json::from_slice(&bytes)
-        .map_err(|e| Error::input(&file, format!("not a law file: {e}")))?;
-    check_law(&law)
-        .and_then(|()| law.validate())
-        .map_err(|m| Error::input(&file, m))?;
-    Ok(law)
+    parse_law(&file, &bytes)
 }
 
-/// The first inconsistency of a law's tables, as `key: what is wrong`.
-pub fn check_law(law: &ExplicitLaw) -> Result<(), String> {
-    if law.format != LAW_FORMAT {
-        return Err(format!(
-            "format: {} is not the supported law format {LAW_FORMAT}",
-            law.format
-        ));
-    }
-    let n = law.n_x;
-    if n == 0 {
-        return Err("n_x: must be at least 1".into());
-    }
-    for (key, v) in [("x_min", &law.x_min), ("x_max", &law.x_max)] {
-        if v.len() != n {
-            return Err(format!("{key}: {} entries for n_x = {n}", v.len()));
-        }
-        if let Some(k) = v.iter().position(|x| !x.is_finite()) {
-            return Err(format!("{key}[{k}]: not finite"));
-        }
-    }
-    if let Some(k) = (0..n).find(|&k| law.x_min[k] >= law.x_max[k]) {
-        return Err(format!("x_min[{k}]: not below x_max[{k}]"));
-    }
-    for (r, region) in law.regions.iter().enumerate() {
-        if region.a.len() != region.b.len() * n {
-            return Err(format!(
-                "regions[{r}].a: {} entries for {} rows of {n}",
-                region.a.len(),
-                region.b.len()
-            ));
-        }
-        if region.law >= law.laws.len() {
-            return Err(format!(
-                "regions[{r}].law: {} but there are {} laws",
-                region.law,
-                law.laws.len()
-            ));
-        }
-        if region.a.iter().chain(&region.b).any(|v| !v.is_finite()) {
-            return Err(format!("regions[{r}]: non-finite entry"));
-        }
-    }
-    for (l, aff) in law.laws.iter().enumerate() {
-        if aff.f.len() != law.n_u * n || aff.g.len() != law.n_u {
-            return Err(format!(
-                "laws[{l}]: f has {} and g {} entries for n_u = {}, n_x = {n}",
-                aff.f.len(),
-                aff.g.len(),
-                law.n_u
-            ));
-        }
-    }
-    Ok(())
+/// Parses and checks the bytes of a law file; `file` names it in errors.
+pub fn parse_law(file: &str, bytes: &[u8]) -> Result<ExplicitLaw, Error> {
+    let law: ExplicitLaw = serde_json::from_slice(bytes)
+        .map_err(|e| Error::input(file, format!("not a law file: {e}")))?;
+    law.validate()
+        .map_err(|e| Error::input(file, e.to_string()))?;
+    Ok(law)
 }
 
 /// The figures of `law`.

@@ -9,14 +9,16 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::SolveError;
 use crate::partition::{AffineLaw, Partition, SolveStats};
-use crate::tree::{build_tree, Child, RegionInput, SearchTree, TreeBudget, TreeStop};
+use crate::tree::{build_tree, RegionInput, SearchTree, TreeBudget, TreeStop};
 
 mod bound;
+mod check;
 mod grid;
 mod stats;
 mod walk;
 
 pub use bound::RoundoffBound;
+pub use check::{LawError, LawProblem, MAX_LAW_OUTPUTS, MAX_LAW_STATES};
 pub use grid::Grid;
 pub use stats::{EmitPlan, PlaneLayout, TableStats};
 
@@ -66,6 +68,7 @@ pub enum ControllerKind {
 
 /// Where a law came from: enough to name it in an emitted header.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Provenance {
     /// The spec's `name`.
     pub name: String,
@@ -79,6 +82,7 @@ pub struct Provenance {
 
 /// One critical region in the law tables: `{x : A x <= b}` inside the box.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RegionEntry {
     /// `A`, `rows × n_x`, row-major (unit-norm rows).
     pub a: Vec<f64>,
@@ -101,6 +105,7 @@ pub struct Evaluation {
 
 /// The explicit law of one spec.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ExplicitLaw {
     /// [`LAW_FORMAT`].
     pub format: u32,
@@ -227,66 +232,12 @@ impl ExplicitLaw {
         })
     }
 
-    /// Checks the dimensions and every index of the tables (a law read from
-    /// JSON may be inconsistent), so evaluation and emission cannot fail.
-    pub fn validate(&self) -> Result<(), String> {
-        let (n, m) = (self.n_x, self.n_u);
-        if self.x_min.len() != n || self.x_max.len() != n {
-            return Err(format!("x_min/x_max must have n_x = {n} entries"));
-        }
-        if self
-            .x_min
-            .iter()
-            .zip(&self.x_max)
-            .any(|(lo, hi)| !(lo.is_finite() && hi.is_finite() && lo <= hi))
-        {
-            return Err("the region box must be finite with x_min <= x_max".into());
-        }
-        for (k, r) in self.regions.iter().enumerate() {
-            if r.a.len() != r.b.len() * n || r.law >= self.laws.len() {
-                return Err(format!("regions[{k}]: bad shape or law index"));
-            }
-        }
-        for (k, l) in self.laws.iter().enumerate() {
-            if l.f.len() != m * n || l.g.len() != m {
-                return Err(format!("laws[{k}]: F must be {m}x{n} and g {m} long"));
-            }
-        }
-        let t = &self.tree;
-        let planes = t.plane_count();
-        if t.plane_a.len() != planes * n {
-            return Err("tree.plane_a: must have n_x entries per plane".into());
-        }
-        if t.region_facets.len() != self.regions.len() {
-            return Err("tree.region_facets: one list per region".into());
-        }
-        if t.region_facets.iter().flatten().any(|f| f.plane >= planes) {
-            return Err("tree.region_facets: plane index out of range".into());
-        }
-        let child_ok = |c: &Child| match c {
-            Child::Node(i) => *i < t.nodes.len(),
-            Child::Leaf(i) => *i < t.leaves.len(),
-        };
-        if !child_ok(&t.root) {
-            return Err("tree.root: out of range".into());
-        }
-        for (k, node) in t.nodes.iter().enumerate() {
-            if node.plane >= planes || !child_ok(&node.below) || !child_ok(&node.above) {
-                return Err(format!("tree.nodes[{k}]: index out of range"));
-            }
-        }
-        for (k, leaf) in t.leaves.iter().enumerate() {
-            let law_ok = leaf.law.is_none_or(|l| l < self.laws.len());
-            let regions_ok = leaf.regions.iter().all(|r| {
-                self.regions
-                    .get(*r)
-                    .is_some_and(|e| Some(e.law) == leaf.law)
-            });
-            if !law_ok || !regions_ok {
-                return Err(format!("tree.leaves[{k}]: bad law or region index"));
-            }
-        }
-        Ok(())
+    /// Checks the dimensions, every index and float of the tables and the
+    /// shape of the tree (a law read from JSON may be anything), so that
+    /// evaluation, inspection, plotting and emission cannot fail or loop;
+    /// the first problem found, with its JSON path (module `check`).
+    pub fn validate(&self) -> Result<(), LawError> {
+        check::validate(self)
     }
 
     /// Whether `x` is finite, of the right length and inside the box.

@@ -26,6 +26,7 @@ impl Halfspace {
 
 /// An affine law `u = F θ + g` over the first `n_out` outputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AffineLaw {
     /// `F`, `n_out × n_theta`, row-major.
     pub f: Vec<f64>,
@@ -73,6 +74,7 @@ impl CriticalRegion {
 
 /// Counters reported by the solver.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SolveStats {
     /// Candidate active sets examined (each a KKT solve).
     pub candidates: usize,

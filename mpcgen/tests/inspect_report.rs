@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use mpcgen::inspect::{check_law, control_worst_case, report, LawReport};
+use mpcgen::inspect::{control_worst_case, report, LawReport};
 use mpcgen::ir::{ControllerKind, ExplicitLaw, FloatKind, Provenance};
 use mpcgen::partition::{AffineLaw, CriticalRegion, Halfspace, Partition, SolveStats};
 
@@ -253,22 +253,23 @@ fn one_split_and_one_guard_cost_by_hand() {
 #[test]
 fn inconsistent_laws_are_rejected_with_the_key() {
     let good = planar();
-    assert_eq!(check_law(&good), Ok(()));
+    assert_eq!(good.validate(), Ok(()));
+    let path = |law: &ExplicitLaw| law.validate().unwrap_err().path;
     let mut bad = good.clone();
     bad.format = 99;
-    assert!(check_law(&bad).unwrap_err().starts_with("format: 99"));
+    assert_eq!(path(&bad), "format");
     let mut bad = good.clone();
     bad.regions[1].law = 7;
-    assert!(check_law(&bad).unwrap_err().starts_with("regions[1].law"));
+    assert_eq!(path(&bad), "regions[1].law");
     let mut bad = good.clone();
     bad.regions[2].a.pop();
-    assert!(check_law(&bad).unwrap_err().starts_with("regions[2].a"));
+    assert_eq!(path(&bad), "regions[2].a");
     let mut bad = good.clone();
     bad.x_max[0] = f64::NAN;
-    assert!(check_law(&bad).unwrap_err().starts_with("x_max[0]"));
+    assert_eq!(path(&bad), "x_max[0]");
     let mut bad = good;
     bad.laws[0].g.clear();
-    assert!(check_law(&bad).unwrap_err().starts_with("laws[0]"));
+    assert_eq!(path(&bad), "laws[0].g");
 }
 
 /// The constants and `static` table sizes of an emitted module, read from

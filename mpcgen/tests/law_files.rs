@@ -1,0 +1,224 @@
+//! Law files are checked before any command trusts them: bounded
+//! dimensions, finite and bounded boxes, indices in range, a search tree
+//! that is a tree (`ExplicitLaw::validate`), unknown and repeated keys
+//! refused.
+
+use std::path::{Path, PathBuf};
+
+use mpcgen::ir::{ExplicitLaw, LawProblem};
+use mpcgen::tree::{Child, Node, MAX_DEPTH};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn committed_text(name: &str) -> String {
+    std::fs::read_to_string(root().join(format!("generated/src/{name}.law.json"))).unwrap()
+}
+
+fn committed(name: &str) -> ExplicitLaw {
+    serde_json::from_str(&committed_text(name)).unwrap()
+}
+
+/// The first problem `validate` finds: its path and kind.
+fn problem(law: &ExplicitLaw) -> (String, LawProblem) {
+    let e = law.validate().unwrap_err();
+    (e.path, e.problem)
+}
+
+#[test]
+fn committed_laws_pass() {
+    for name in [
+        "double_integrator",
+        "coupled_masses",
+        "unicycle_paper",
+        "unicycle_dlqr",
+    ] {
+        assert_eq!(committed(name).validate(), Ok(()), "{name}");
+    }
+}
+
+#[test]
+fn absurd_dimensions_are_refused_before_any_allocation() {
+    let good = committed("double_integrator");
+    for n_u in [1usize << 40, 1 << 62, 1 << 63, 0] {
+        let mut bad = good.clone();
+        bad.n_u = n_u;
+        assert!(
+            matches!(problem(&bad), (p, LawProblem::Dimension { .. }) if p == "n_u"),
+            "n_u = {n_u}"
+        );
+    }
+    let mut bad = good.clone();
+    bad.n_x = 1 << 40;
+    assert_eq!(problem(&bad).0, "n_x");
+}
+
+#[test]
+fn boxes_must_be_finite_ordered_and_bounded() {
+    let good = committed("double_integrator");
+    let mut bad = good.clone();
+    bad.x_max[0] = 1e308;
+    assert!(matches!(problem(&bad), (p, LawProblem::Magnitude { .. }) if p == "x_max[0]"));
+    let mut bad = good.clone();
+    bad.x_min[1] = -1e10;
+    assert!(matches!(problem(&bad), (p, LawProblem::Magnitude { .. }) if p == "x_min[1]"));
+    let mut bad = good.clone();
+    bad.x_min[1] = bad.x_max[1];
+    assert!(matches!(problem(&bad), (p, LawProblem::Unordered { .. }) if p == "x_min[1]"));
+    let mut bad = good.clone();
+    bad.x_max[0] = bad.x_min[0] + 1e-9;
+    assert!(matches!(problem(&bad), (p, LawProblem::Narrow { .. }) if p == "x_min[0]"));
+    let mut bad = good;
+    bad.x_min[0] = f64::INFINITY;
+    assert!(matches!(problem(&bad), (p, LawProblem::NonFinite) if p == "x_min[0]"));
+}
+
+#[test]
+fn a_cycle_or_a_shared_node_is_not_a_tree() {
+    let good = committed("double_integrator");
+    assert!(good.tree.nodes.len() > 3);
+    // A node whose child is itself.
+    let mut bad = good.clone();
+    bad.tree.nodes[0].below = Child::Node(0);
+    assert!(matches!(problem(&bad), (p, LawProblem::ReachedTwice) if p == "tree.nodes[0]"));
+    // A back edge from the last node to the root.
+    let mut bad = good.clone();
+    let last = bad.tree.nodes.len() - 1;
+    bad.tree.nodes[last].above = Child::Node(0);
+    assert!(matches!(problem(&bad), (p, LawProblem::ReachedTwice) if p == "tree.nodes[0]"));
+    // A node not reached from the root.
+    let mut bad = good.clone();
+    bad.tree.nodes.push(Node {
+        plane: 0,
+        below: Child::Leaf(0),
+        above: Child::Leaf(0),
+    });
+    let extra = bad.tree.nodes.len() - 1;
+    assert_eq!(
+        problem(&bad),
+        (format!("tree.nodes[{extra}]"), LawProblem::Unreached)
+    );
+}
+
+/// A chain of `len` nodes from the root; node i's children are
+/// `children(i)`.
+fn chain(
+    good: &ExplicitLaw,
+    len: usize,
+    children: impl Fn(usize) -> (Child, Child),
+) -> ExplicitLaw {
+    let mut law = good.clone();
+    law.tree.nodes = (0..len)
+        .map(|i| {
+            let (below, above) = children(i);
+            Node {
+                plane: 0,
+                below,
+                above,
+            }
+        })
+        .collect();
+    law.tree.root = Child::Node(0);
+    law
+}
+
+#[test]
+fn a_diamond_chain_is_refused_in_linear_time() {
+    // 64 nodes whose two children are both the next node: 2^64 paths.
+    let good = committed("double_integrator");
+    let next = |i: usize| {
+        if i + 1 < 64 {
+            (Child::Node(i + 1), Child::Node(i + 1))
+        } else {
+            (Child::Leaf(0), Child::Leaf(1))
+        }
+    };
+    let bad = chain(&good, 64, next);
+    assert!(matches!(problem(&bad), (p, LawProblem::ReachedTwice) if p.starts_with("tree.nodes[")));
+}
+
+#[test]
+fn depth_must_be_the_longest_path_and_within_the_construction_limit() {
+    let good = committed("double_integrator");
+    let mut bad = good.clone();
+    bad.tree.depth += 1;
+    assert!(matches!(
+        problem(&bad),
+        (p, LawProblem::Depth { stated, actual }) if p == "tree.depth" && stated == actual + 1
+    ));
+    // A proper chain (one child a leaf) longer than MAX_DEPTH.
+    let len = MAX_DEPTH + 1;
+    let step = |i: usize| {
+        let below = if i + 1 < len {
+            Child::Node(i + 1)
+        } else {
+            Child::Leaf(0)
+        };
+        (below, Child::Leaf(0))
+    };
+    let mut bad = chain(&good, len, step);
+    bad.tree.depth = len;
+    assert!(matches!(problem(&bad), (_, LawProblem::TooDeep)));
+    // At MAX_DEPTH it is a valid (if poor) tree.
+    let len = MAX_DEPTH;
+    let step = |i: usize| {
+        let below = if i + 1 < len {
+            Child::Node(i + 1)
+        } else {
+            Child::Leaf(0)
+        };
+        (below, Child::Leaf(0))
+    };
+    let mut ok = chain(&good, len, step);
+    ok.tree.depth = len;
+    assert_eq!(ok.validate(), Ok(()));
+}
+
+#[test]
+fn indices_out_of_range_are_named() {
+    let good = committed("double_integrator");
+    let planes = good.tree.plane_count();
+    let mut bad = good.clone();
+    bad.tree.nodes[2].plane = planes;
+    assert!(matches!(
+        problem(&bad),
+        (p, LawProblem::Index { index, len, .. }) if p == "tree.nodes[2].plane" && index == planes && len == planes
+    ));
+    let mut bad = good.clone();
+    bad.tree.nodes[1].above = Child::Leaf(usize::MAX);
+    assert_eq!(problem(&bad).0, "tree.nodes[1].above");
+    let mut bad = good.clone();
+    bad.tree.region_facets[0][0].plane = usize::MAX;
+    assert_eq!(problem(&bad).0, "tree.region_facets[0][0].plane");
+    let mut bad = good.clone();
+    let leaf = bad
+        .tree
+        .leaves
+        .iter()
+        .position(|l| l.law.is_some() && !l.regions.is_empty())
+        .unwrap();
+    let other = (0..bad.regions.len())
+        .find(|&r| Some(bad.regions[r].law) != bad.tree.leaves[leaf].law)
+        .unwrap();
+    bad.tree.leaves[leaf].regions[0] = other;
+    assert!(matches!(problem(&bad), (_, LawProblem::LeafRegion { .. })));
+    let mut bad = good;
+    bad.regions[0].b.push(0.0);
+    assert!(matches!(
+        problem(&bad),
+        (p, LawProblem::Length { .. }) if p == "regions[0].a"
+    ));
+}
+
+#[test]
+fn unknown_and_repeated_keys_are_refused() {
+    let text = committed_text("unicycle_dlqr");
+    let unknown = text.replacen("\"n_x\"", "\"n_y\": 1, \"n_x\"", 1);
+    let e = mpcgen::inspect::parse_law("law.json", unknown.as_bytes()).unwrap_err();
+    assert!(e.to_string().contains("unknown field `n_y`"), "{e}");
+    let repeated = text.replacen("\"n_x\"", "\"n_u\": 7, \"n_x\"", 1);
+    let e = mpcgen::inspect::parse_law("law.json", repeated.as_bytes()).unwrap_err();
+    assert!(e.to_string().contains("duplicate field `n_u`"), "{e}");
+    assert!(mpcgen::inspect::parse_law("law.json", text.as_bytes()).is_ok());
+}
