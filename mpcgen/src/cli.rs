@@ -11,6 +11,12 @@ use crate::ir::ExplicitLaw;
 use crate::pipeline::{self, SolveOptions};
 use crate::progress::Progress;
 
+/// Most exploration threads `--threads` may ask for: far more than any
+/// machine's cores (the waves gain nothing past them), and few enough that
+/// their stacks and allocator arenas stay a fraction of a gigabyte
+/// (100000 threads were spawned until the kernel killed the process).
+pub const MAX_THREADS: usize = 256;
+
 /// Exact explicit MPC: spec → critical regions → no_std Rust.
 #[derive(Debug, Parser)]
 #[command(name = "mpcgen", version, about)]
@@ -36,7 +42,7 @@ pub struct SolveArgs {
     /// No progress display.
     #[arg(long, short)]
     pub quiet: bool,
-    /// Worker threads for the exploration (0: one per core).
+    /// Worker threads for the exploration (0: one per core; at most 256).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
 }
@@ -52,6 +58,15 @@ impl SolveArgs {
         }
         if self.max_regions == 0 {
             return Err(Error::input("--max-regions", "must be at least 1"));
+        }
+        if self.threads > MAX_THREADS {
+            return Err(Error::input(
+                "--threads",
+                format!(
+                    "{} is more than the {MAX_THREADS} threads allowed (0: one per core)",
+                    self.threads
+                ),
+            ));
         }
         Ok(SolveOptions {
             max_regions: self.max_regions,
@@ -175,7 +190,7 @@ pub fn main() -> i32 {
 }
 
 pub use crate::fsio::write_atomic;
-pub use crate::inspect::read_law;
+pub use crate::inspect::{read_law, read_law_for};
 
 fn solve_with_progress(
     problem: &pipeline::Problem,
@@ -246,11 +261,14 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                     "output directory does not exist",
                 ));
             }
+            solve.options()?;
+            // Every spec is read and its name checked before any is solved.
+            let loaded = crate::spec::load_unique(specs)?;
             // Solve and emit everything first, then write: a bad spec later
             // in the list leaves no file of an earlier one half-updated.
             let mut outputs = Vec::new();
-            for spec in specs {
-                let problem = pipeline::load_problem(spec)?;
+            for spec in loaded {
+                let problem = pipeline::problem_of(spec)?;
                 let law = solve_with_progress(&problem, solve)?;
                 let plan = law.emit_plan();
                 let module = crate::emit::emit_module_with(&law, &plan)?;
@@ -272,6 +290,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             law,
             solve,
         } => {
+            solve.options()?;
             let pname = points.display().to_string();
             let text =
                 crate::input::read_regular(points, crate::input::MAX_POINTS_BYTES, "a points file")
@@ -283,7 +302,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 )
             })?;
             let law = match law {
-                Some(l) => read_law(l)?,
+                Some(l) => read_law_for(l, &crate::spec::load(spec)?)?,
                 None => solve_with_progress(&pipeline::load_problem(spec)?, solve)?,
             };
             for (i, p) in pts.iter().enumerate() {
@@ -310,6 +329,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             partition_only,
             solve,
         } => {
+            solve.options()?;
             let problem = pipeline::load_problem(spec)?;
             let solve_error = |e| Error::Solve {
                 file: spec.display().to_string(),
@@ -322,7 +342,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 (problem.spec.name.clone(), rep)
             } else {
                 let law = match law {
-                    Some(l) => read_law(l)?,
+                    Some(l) => read_law_for(l, &problem.spec)?,
                     None => solve_with_progress(&problem, solve)?,
                 };
                 let rep =

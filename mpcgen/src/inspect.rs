@@ -195,6 +195,36 @@ pub fn parse_law(file: &str, bytes: &[u8]) -> Result<ExplicitLaw, Error> {
     Ok(law)
 }
 
+/// Reads the law file at `path` for `spec` (`eval --law`, `verify
+/// --law`): besides [`read_law`]'s checks, the law must have the spec's
+/// dimensions and have been built from this very spec (the SHA-256 of its
+/// bytes), else an error names both files.
+pub fn read_law_for(path: &Path, spec: &crate::spec::Spec) -> Result<ExplicitLaw, Error> {
+    let law = read_law(path)?;
+    let file = path.display().to_string();
+    let (n, m) = (spec.n_x(), spec.n_u());
+    if (law.n_x, law.n_u) != (n, m) {
+        return Err(Error::input(
+            file,
+            format!(
+                "has n_x = {}, n_u = {}, but {} has n_x = {n}, n_u = {m}: not a law of this spec",
+                law.n_x, law.n_u, spec.file
+            ),
+        ));
+    }
+    if law.provenance.spec_hash != spec.hash {
+        return Err(Error::input(
+            file,
+            format!(
+                "was built from {} (sha256 {}), not from {} (sha256 {}): rebuild it with \
+                 `mpcgen build {}`",
+                law.provenance.spec_file, law.provenance.spec_hash, spec.file, spec.hash, spec.file
+            ),
+        ));
+    }
+    Ok(law)
+}
+
 /// The figures of `law`.
 pub fn report(law: &ExplicitLaw) -> LawReport {
     let stats = law.table_stats();

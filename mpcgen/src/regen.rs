@@ -83,23 +83,6 @@ pub fn committed_law_json(law: &ExplicitLaw) -> Result<String, Error> {
         .map_err(|e| Error::Emit(format!("{}: law JSON: {e}", law.provenance.name)))
 }
 
-/// Whether `name` can be a module name (`SPEC-FORMAT.md`: `[a-z][a-z0-9_]*`,
-/// and not a Rust keyword or `lib`).
-fn valid_module_name(name: &str) -> bool {
-    const RESERVED: &[&str] = &[
-        "abstract", "as", "async", "await", "become", "box", "break", "const", "continue", "crate",
-        "do", "dyn", "else", "enum", "extern", "false", "final", "fn", "for", "gen", "if", "impl",
-        "in", "let", "lib", "loop", "macro", "match", "mod", "move", "mut", "override", "priv",
-        "pub", "ref", "return", "self", "static", "struct", "super", "trait", "true", "try",
-        "type", "typeof", "union", "unsafe", "unsized", "use", "virtual", "where", "while",
-        "yield",
-    ];
-    let mut chars = name.chars();
-    chars.next().is_some_and(|c| c.is_ascii_lowercase())
-        && chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
-        && !RESERVED.contains(&name)
-}
-
 /// `spec` named as `DIR/FILE`, `DIR` the last component of `specs_dir`.
 fn canonical_spec_file(specs_dir: &Path, spec: &Path) -> String {
     let file = spec.file_name().map(|f| f.to_string_lossy().into_owned());
@@ -170,13 +153,8 @@ pub fn regen(
         // The spec file as `DIR/FILE` (the specs folder's own name), so the
         // committed bytes do not depend on where regen was run from.
         law.provenance.spec_file = canonical_spec_file(specs_dir, &spec);
+        // (The spec's validation has checked that the name can be a module.)
         let name = law.provenance.name.clone();
-        if !valid_module_name(&name) {
-            return Err(Error::input(
-                spec.display().to_string(),
-                format!("name: `{name}` cannot be a Rust module name"),
-            ));
-        }
         if modules.iter().any(|m: &RegenModule| m.name == name) {
             return Err(Error::input(
                 spec.display().to_string(),

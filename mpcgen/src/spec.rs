@@ -61,6 +61,23 @@ pub const MAX_MPQP_VARIABLES: usize = 1000;
 /// MPC problem has, `2 · MAX_HORIZON · (MAX_STATES + MAX_INPUTS)`.
 pub const MAX_MPQP_CONSTRAINTS: usize = 2 * MAX_HORIZON * (MAX_STATES + MAX_INPUTS);
 
+/// Longest spec `name`. `NAME.law.json` with its temporary suffix
+/// (`.NAME.law.json.PID-COUNTER-RANDOM.tmp`, about 50 more bytes) stays far
+/// below the 255-byte file-name limit of common file systems, so a name
+/// that passes validation can always be written.
+pub const MAX_NAME_LEN: usize = 64;
+
+/// Names that cannot be a module of the generated crate: every Rust
+/// keyword (strict, reserved and the edition-dependent ones), and `lib`
+/// (`lib.rs` is the crate root).
+pub const RESERVED_NAMES: &[&str] = &[
+    "abstract", "as", "async", "await", "become", "box", "break", "const", "continue", "crate",
+    "do", "dyn", "else", "enum", "extern", "false", "final", "fn", "for", "gen", "if", "impl",
+    "in", "let", "lib", "loop", "macro", "match", "mod", "move", "mut", "override", "priv", "pub",
+    "ref", "return", "self", "static", "struct", "super", "trait", "true", "try", "type", "typeof",
+    "union", "unsafe", "unsized", "use", "virtual", "where", "while", "yield",
+];
+
 /// Iterations an eigenvalue decomposition may take per matrix dimension
 /// (at least 10 dimensions' worth) before it counts as not converging.
 /// LAPACK allows 30 per dimension; nalgebra's QR iteration has no
@@ -209,6 +226,15 @@ impl Spec {
         self.region_min.len()
     }
 
+    /// Input (output) dimension: the model's inputs, or the raw mpQP's
+    /// `outputs`.
+    pub fn n_u(&self) -> usize {
+        match &self.problem {
+            Problem::Mpc(m) => m.r.nrows(),
+            Problem::Mpqp(r) => r.outputs,
+        }
+    }
+
     /// A [`SpecError`] for this spec's file.
     pub fn error(&self, path: &str, message: impl Into<String>) -> SpecError {
         SpecError {
@@ -232,6 +258,48 @@ pub fn load(path: &Path) -> Result<Spec, SpecError> {
             }
         })?;
     parse(&file, &bytes)
+}
+
+/// Reads and validates the specs of one command (`mpcgen build`): no two
+/// may have the same name, since they would write the same files.
+pub fn load_unique(paths: &[std::path::PathBuf]) -> Result<Vec<Spec>, SpecError> {
+    let mut specs: Vec<Spec> = Vec::with_capacity(paths.len());
+    for path in paths {
+        let spec = load(path)?;
+        if let Some(first) = specs.iter().find(|s| s.name == spec.name) {
+            return Err(spec.error(
+                "name",
+                format!(
+                    "`{}` is also the name of {}: both would write {}.rs and {}.law.json",
+                    spec.name, first.file, spec.name, spec.name
+                ),
+            ));
+        }
+        specs.push(spec);
+    }
+    Ok(specs)
+}
+
+/// Why `name` cannot be a spec's `name` (`None` when it can): the one rule
+/// for every command, since it names the generated module and its files.
+pub fn name_problem(name: &str) -> Option<String> {
+    let mut chars = name.chars();
+    let identifier = matches!(chars.next(), Some('a'..='z'))
+        && chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
+    if !identifier {
+        Some(format!("{name:?} is not an identifier [a-z][a-z0-9_]*"))
+    } else if name.len() > MAX_NAME_LEN {
+        Some(format!(
+            "is {} characters long (at most {MAX_NAME_LEN}: it names the generated files)",
+            name.len()
+        ))
+    } else if RESERVED_NAMES.contains(&name) {
+        Some(format!(
+            "`{name}` cannot be a module of the generated crate (a Rust keyword, or `lib`)"
+        ))
+    } else {
+        None
+    }
 }
 
 /// Parses and validates spec bytes; `file` names them in errors.
@@ -285,13 +353,10 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
         None => return Err(cx.err("format", "required: the number 1")),
     }
     let name = match root.get("name").and_then(Value::as_str) {
-        Some(n) if valid_name(n) => n.to_string(),
-        Some(n) => {
-            return Err(cx.err(
-                "name",
-                format!("{n:?} is not an identifier [a-z][a-z0-9_]*"),
-            ))
-        }
+        Some(n) => match name_problem(n) {
+            None => n.to_string(),
+            Some(why) => return Err(cx.err("name", why)),
+        },
         None => return Err(cx.err("name", "required: a string [a-z][a-z0-9_]*")),
     };
     let problem = if has_mpqp {
@@ -329,12 +394,6 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
         region_max,
         float,
     })
-}
-
-fn valid_name(n: &str) -> bool {
-    let mut chars = n.chars();
-    matches!(chars.next(), Some('a'..='z'))
-        && chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
 }
 
 fn hex(bytes: &[u8]) -> String {

@@ -45,6 +45,9 @@ const CORPUS: &[(&str, &str, &str)] = &[
     ("missing_region.json", "region", "required"),
     ("duplicate_key.json", "horizon", "duplicate key"),
     ("duplicate_nested_key.json", "weights.q", "duplicate key"),
+    ("name_keyword.json", "name", "cannot be a module"),
+    ("name_lib.json", "name", "cannot be a module"),
+    ("name_too_long.json", "name", "246 characters long"),
     (
         "entry_too_large.json",
         "model.discrete.a[0][0]",
@@ -131,5 +134,36 @@ fn a_good_spec_after_a_bad_one_writes_nothing_either() {
         .unwrap();
     assert_eq!(res.status.code(), Some(2));
     assert_eq!(std::fs::read_dir(&out).unwrap().count(), 0);
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn two_specs_with_one_name_are_refused_before_solving() {
+    // The second would overwrite the first's files.
+    let out = std::env::temp_dir().join(format!("mpcgen-samename-{}", std::process::id()));
+    std::fs::create_dir_all(&out).unwrap();
+    let good = Path::new(env!("CARGO_MANIFEST_DIR")).join("../specs/unicycle_dlqr.json");
+    let copy = out.join("copy.json");
+    std::fs::copy(&good, &copy).unwrap();
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["build", "--quiet", "--out-dir"])
+        .arg(&out)
+        .arg(&good)
+        .arg(&copy)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(res.status.code(), Some(2), "{err}");
+    let expected = format!(
+        "{}: name: `unicycle_dlqr` is also the name of {}",
+        copy.display(),
+        good.display()
+    );
+    assert!(err.contains(&expected), "{err}");
+    let left: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left, ["copy.json"]);
     std::fs::remove_dir_all(&out).unwrap();
 }

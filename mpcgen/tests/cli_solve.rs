@@ -46,6 +46,25 @@ fn bad_flag_value_is_exit_2() {
 }
 
 #[test]
+fn threads_above_the_maximum_are_exit_2() {
+    // 100000 threads were spawned until the kernel killed the process.
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["solve", "--quiet", "--threads", "257"])
+        .arg(spec("double_integrator"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(res.status.code(), Some(2), "{err}");
+    assert!(err.contains("--threads: 257 is more than the 256"), "{err}");
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["solve", "--quiet", "--threads", "256"])
+        .arg(spec("double_integrator"))
+        .output()
+        .unwrap();
+    assert_eq!(res.status.code(), Some(0));
+}
+
+#[test]
 fn eval_prints_interface_format_and_matches_online_solve() {
     let dir = tmp_dir("eval");
     let pts = dir.join("points.json");

@@ -1,9 +1,10 @@
 //! Law files are checked before any command trusts them: bounded
 //! dimensions, finite and bounded boxes, indices in range, a search tree
 //! that is a tree (`ExplicitLaw::validate`), unknown and repeated keys
-//! refused.
+//! refused; and `eval --law` / `verify --law` refuse a law of another spec.
 
 use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
 use mpcgen::ir::{ExplicitLaw, LawProblem};
 use mpcgen::tree::{Child, Node, MAX_DEPTH};
@@ -221,4 +222,83 @@ fn unknown_and_repeated_keys_are_refused() {
     let e = mpcgen::inspect::parse_law("law.json", repeated.as_bytes()).unwrap_err();
     assert!(e.to_string().contains("duplicate field `n_u`"), "{e}");
     assert!(mpcgen::inspect::parse_law("law.json", text.as_bytes()).is_ok());
+}
+
+fn mpcgen_cmd(args: &[&Path]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn scratch(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mpcgen-lawfiles-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn eval_and_verify_refuse_a_law_of_another_spec() {
+    let dir = scratch("other");
+    let points = dir.join("points.json");
+    std::fs::write(&points, "[[0.1, 0.2]]").unwrap();
+    let spec = root().join("specs/double_integrator.json");
+    let own = root().join("generated/src/double_integrator.law.json");
+    // The law of another spec with the same dimensions: only its hash tells.
+    let mut other: ExplicitLaw = committed("double_integrator");
+    other.provenance.spec_hash = "0".repeat(64);
+    let other_file = dir.join("other.law.json");
+    std::fs::write(&other_file, serde_json::to_string(&other).unwrap()).unwrap();
+    // A law of other dimensions.
+    let wide = root().join("generated/src/coupled_masses.law.json");
+
+    let ok = mpcgen_cmd(&[
+        Path::new("eval"),
+        &spec,
+        Path::new("--points"),
+        &points,
+        Path::new("--law"),
+        &own,
+    ]);
+    assert_eq!(
+        ok.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+
+    let eval = mpcgen_cmd(&[
+        Path::new("eval"),
+        &spec,
+        Path::new("--points"),
+        &points,
+        Path::new("--law"),
+        &other_file,
+    ]);
+    let err = String::from_utf8_lossy(&eval.stderr);
+    assert_eq!(eval.status.code(), Some(2), "{err}");
+    assert!(err.contains(&other_file.display().to_string()), "{err}");
+    assert!(err.contains(&spec.display().to_string()), "{err}");
+    assert!(err.contains("sha256"), "{err}");
+    assert!(eval.stdout.is_empty());
+
+    for args in [
+        vec![
+            Path::new("eval"),
+            &spec,
+            Path::new("--points"),
+            &points,
+            Path::new("--law"),
+            &wide,
+        ],
+        vec![Path::new("verify"), &spec, Path::new("--law"), &wide],
+    ] {
+        let out = mpcgen_cmd(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("has n_x = 4, n_u = 1"), "{err}");
+        assert!(err.contains(&wide.display().to_string()), "{err}");
+        assert!(err.contains(&spec.display().to_string()), "{err}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }
