@@ -2,7 +2,7 @@
 //! `regen`, `inspect`, `plot`. One top-level error report, exit codes 0
 //! success, 1 verification disagreement, 2 bad input, 3 solver stopped.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
@@ -242,10 +242,12 @@ pub fn summary(law: &ExplicitLaw, t: &crate::ir::TableStats) -> String {
     )
 }
 
-fn law_json(law: &ExplicitLaw) -> Result<String, Error> {
-    serde_json::to_string_pretty(law)
-        .map(|s| s + "\n")
-        .map_err(|e| Error::Emit(format!("law JSON: {e}")))
+/// The output files of one built law: `(DIR/NAME.rs, DIR/NAME.law.json)`.
+fn output_paths(out_dir: &Path, name: &str) -> [PathBuf; 2] {
+    [
+        out_dir.join(format!("{name}.rs")),
+        out_dir.join(format!("{name}.law.json")),
+    ]
 }
 
 fn run(cmd: &Command) -> Result<i32, Error> {
@@ -255,31 +257,45 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             out_dir,
             solve,
         } => {
-            if !out_dir.is_dir() {
-                return Err(Error::input(
-                    out_dir.display().to_string(),
-                    "output directory does not exist",
-                ));
-            }
             solve.options()?;
-            // Every spec is read and its name checked before any is solved.
+            crate::fsio::check_out_dir(out_dir)?;
+            // Every spec is read and its name checked before any is solved,
+            // and temporaries of killed earlier runs are cleared.
             let loaded = crate::spec::load_unique(specs)?;
+            for spec in &loaded {
+                let (rs, law) = (
+                    format!("{}.rs", spec.name),
+                    format!("{}.law.json", spec.name),
+                );
+                crate::fsio::remove_stale_temps(out_dir, &[&rs, &law]);
+            }
             // Solve and emit everything first, then write: a bad spec later
             // in the list leaves no file of an earlier one half-updated.
-            let mut outputs = Vec::new();
+            let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
+            let mut lines = Vec::new();
             for spec in loaded {
                 let problem = pipeline::problem_of(spec)?;
-                let law = solve_with_progress(&problem, solve)?;
+                let mut law = solve_with_progress(&problem, solve)?;
+                // As `regen` writes it, so that the files are the same
+                // bytes wherever the build runs from; the timings go to
+                // the summary line.
+                law.provenance.spec_file =
+                    crate::regen::canonical_spec_file(Path::new(&problem.spec.file));
                 let plan = law.emit_plan();
                 let module = crate::emit::emit_module_with(&law, &plan)?;
-                let json = law_json(&law)?;
-                let line = summary(&law, &plan.stats);
-                outputs.push((law, module, json, line));
+                let json = crate::regen::committed_law_json(&law)?;
+                lines.push(summary(&law, &plan.stats));
+                let [rs, law_file] = output_paths(out_dir, &law.provenance.name);
+                files.push((rs, module.into_bytes()));
+                files.push((law_file, json.into_bytes()));
             }
-            for (law, module, json, line) in outputs {
-                let name = &law.provenance.name;
-                write_atomic(&out_dir.join(format!("{name}.rs")), module.as_bytes())?;
-                write_atomic(&out_dir.join(format!("{name}.law.json")), json.as_bytes())?;
+            crate::fsio::create_out_dir(out_dir)?;
+            let batch: Vec<(PathBuf, &[u8])> = files
+                .iter()
+                .map(|(p, b)| (p.clone(), b.as_slice()))
+                .collect();
+            crate::fsio::write_all_atomic(&batch)?;
+            for line in lines {
                 println!("{line}");
             }
             Ok(0)

@@ -57,7 +57,8 @@ pub struct LawReport {
     /// Worst case of one `control()` call of the emitted module.
     pub control_worst_case: OpCount,
     /// Wall-clock seconds of the solve; `None` when the file records none
-    /// (`mpcgen regen` writes 0 so committed files are reproducible).
+    /// (`mpcgen build` and `mpcgen regen` write 0 so that the same spec
+    /// gives the same bytes; `build` prints the time instead).
     pub build_seconds: Option<f64>,
     /// Solver counters.
     pub solve: SolveStats,

@@ -6,8 +6,10 @@
 //! law, with the solver's wall-clock time and LP count zeroed so that the
 //! same spec gives the same bytes, see [`committed_law_json`]), and `lib.rs`
 //! listing the modules in spec-file order.
-//! Every file is written to a temporary sibling and renamed into place;
-//! module and law files of specs that no longer exist are removed.
+//! Every file is written to a temporary sibling, all of them before the
+//! first is renamed into place ([`crate::fsio::write_all_atomic`]); module
+//! and law files of specs that no longer exist are removed. `mpcgen build`
+//! writes a spec's two files with the same bytes.
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -83,10 +85,16 @@ pub fn committed_law_json(law: &ExplicitLaw) -> Result<String, Error> {
         .map_err(|e| Error::Emit(format!("{}: law JSON: {e}", law.provenance.name)))
 }
 
-/// `spec` named as `DIR/FILE`, `DIR` the last component of `specs_dir`.
-fn canonical_spec_file(specs_dir: &Path, spec: &Path) -> String {
+/// `spec` named as `DIR/FILE`, `DIR` the last component of the directory
+/// the spec is in (`specs/unicycle_paper.json`), so the committed bytes do
+/// not depend on where the build was run from.
+pub fn canonical_spec_file(spec: &Path) -> String {
     let file = spec.file_name().map(|f| f.to_string_lossy().into_owned());
-    let dir = specs_dir
+    let parent = match spec.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let dir = parent
         .canonicalize()
         .ok()
         .and_then(|d| d.file_name().map(|f| f.to_string_lossy().into_owned()));
@@ -150,9 +158,7 @@ pub fn regen(
     let mut modules = Vec::new();
     for spec in spec_files(specs_dir)? {
         let mut law = pipeline::build_law(&spec, opts)?;
-        // The spec file as `DIR/FILE` (the specs folder's own name), so the
-        // committed bytes do not depend on where regen was run from.
-        law.provenance.spec_file = canonical_spec_file(specs_dir, &spec);
+        law.provenance.spec_file = canonical_spec_file(&spec);
         // (The spec's validation has checked that the name can be a module.)
         let name = law.provenance.name.clone();
         if modules.iter().any(|m: &RegenModule| m.name == name) {
@@ -227,12 +233,16 @@ pub fn regen(
             format!("cannot create: {e}"),
         )
     })?;
-    let mut written = Vec::new();
-    for (file, _) in &differing {
-        let path = generated_src.join(file);
-        crate::fsio::write_atomic(&path, expected[file].as_bytes())?;
-        written.push(path);
-    }
+    let written: Vec<PathBuf> = differing
+        .iter()
+        .map(|(file, _)| generated_src.join(file))
+        .collect();
+    let batch: Vec<(PathBuf, &[u8])> = differing
+        .iter()
+        .zip(&written)
+        .map(|((file, _), path)| (path.clone(), expected[file].as_bytes()))
+        .collect();
+    crate::fsio::write_all_atomic(&batch)?;
     let mut removed = Vec::new();
     for file in extra {
         let path = generated_src.join(file);

@@ -120,6 +120,43 @@ fn eval_prints_interface_format_and_matches_online_solve() {
 }
 
 #[test]
+fn build_writes_the_committed_bytes_and_prints_the_timings() {
+    // The README's claim: a build reproduces the committed files byte for
+    // byte (the law's wall-clock time and LP count are printed, not written).
+    let out = tmp_dir("repro");
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["build", "--quiet", "--out-dir"])
+        .arg(&out)
+        .arg(spec("double_integrator"))
+        .arg(spec("unicycle_dlqr"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    assert_eq!(
+        res.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    assert!(
+        stdout.starts_with("double_integrator: ") && stdout.contains(" s ("),
+        "{stdout}"
+    );
+    let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/src");
+    for name in ["double_integrator", "unicycle_dlqr"] {
+        for ext in ["rs", "law.json"] {
+            let file = format!("{name}.{ext}");
+            assert!(
+                std::fs::read(out.join(&file)).unwrap()
+                    == std::fs::read(committed.join(&file)).unwrap(),
+                "{file} differs from the committed one"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
 fn verify_command_passes_on_coupled_masses() {
     let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
         .args(["verify", "--quiet", "--samples", "2000", "--json"])
