@@ -242,6 +242,51 @@ pub fn summary(law: &ExplicitLaw, t: &crate::ir::TableStats) -> String {
     )
 }
 
+/// One point of `mpcgen eval`'s output: the evaluation (`INTERFACES.md`),
+/// why it has no value, and for an `f32` law what the emitted `f32`
+/// module returns there.
+#[derive(serde::Serialize)]
+struct EvalPoint {
+    #[serde(flatten)]
+    eval: crate::ir::Evaluation,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    reason: Option<crate::ir::Infeasibility>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    f32: Option<Box<EvalPoint>>,
+}
+
+/// Prints the evaluations of `law` at `points` as one JSON array, point by
+/// point (no copy of the whole output in memory).
+fn print_evaluations(law: &ExplicitLaw, points: &[Vec<f64>]) -> Result<(), Error> {
+    use std::io::Write;
+    let stdout_error = |e: std::io::Error| Error::input("(standard output)", e.to_string());
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    out.write_all(b"[").map_err(stdout_error)?;
+    for (i, p) in points.iter().enumerate() {
+        if i > 0 {
+            out.write_all(b",").map_err(stdout_error)?;
+        }
+        let emitted = (law.float == crate::ir::FloatKind::F32).then(|| {
+            Box::new(EvalPoint {
+                eval: law.evaluate_emitted(p),
+                reason: law.infeasibility(p, true),
+                f32: None,
+            })
+        });
+        let point = EvalPoint {
+            eval: law.evaluate(p),
+            reason: law.infeasibility(p, false),
+            f32: emitted,
+        };
+        serde_json::to_writer(&mut out, &point).map_err(|e| match e.io_error_kind() {
+            Some(_) => Error::input("(standard output)", e.to_string()),
+            None => Error::Emit(e.to_string()),
+        })?;
+    }
+    out.write_all(b"]\n").map_err(stdout_error)?;
+    out.flush().map_err(stdout_error)
+}
+
 /// The output files of one built law: `(DIR/NAME.rs, DIR/NAME.law.json)`.
 fn output_paths(out_dir: &Path, name: &str) -> [PathBuf; 2] {
     [
@@ -329,11 +374,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                     ));
                 }
             }
-            let out: Vec<_> = pts.iter().map(|p| law.evaluate(p)).collect();
-            println!(
-                "{}",
-                serde_json::to_string(&out).map_err(|e| Error::Emit(e.to_string()))?
-            );
+            print_evaluations(&law, &pts)?;
             Ok(0)
         }
         Command::Verify {

@@ -103,6 +103,18 @@ pub struct Evaluation {
     pub region: Option<usize>,
 }
 
+/// Why a point has no control value (`mpcgen eval`'s `"reason"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Infeasibility {
+    /// The point lies outside the region box (or has the wrong length).
+    OutsideBox,
+    /// Inside the box, but the MPC problem has no solution there.
+    Infeasible,
+    /// The point has a NaN or infinite coordinate.
+    NonFinite,
+}
+
 /// The explicit law of one spec.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -261,6 +273,32 @@ impl ExplicitLaw {
         match self.float {
             FloatKind::F32 => walk::evaluate::<f32>(self, x),
             FloatKind::F64 => walk::evaluate::<f64>(self, x),
+        }
+    }
+
+    /// Why [`ExplicitLaw::evaluate`] (with `emitted`,
+    /// [`ExplicitLaw::evaluate_emitted`]) has no value at `x`; `None` when
+    /// it has one. A non-finite coordinate of `x` comes first, then the
+    /// box test in the evaluation's own arithmetic, then infeasibility.
+    pub fn infeasibility(&self, x: &[f64], emitted: bool) -> Option<Infeasibility> {
+        let (found, inside) = match (emitted, self.float) {
+            (true, FloatKind::F32) => (
+                walk::evaluate::<f32>(self, x).feasible,
+                walk::in_box::<f32>(self, x),
+            ),
+            _ => (
+                walk::evaluate::<f64>(self, x).feasible,
+                walk::in_box::<f64>(self, x),
+            ),
+        };
+        if found {
+            None
+        } else if x.iter().any(|v| !v.is_finite()) {
+            Some(Infeasibility::NonFinite)
+        } else if !inside {
+            Some(Infeasibility::OutsideBox)
+        } else {
+            Some(Infeasibility::Infeasible)
         }
     }
 

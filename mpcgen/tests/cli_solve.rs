@@ -115,7 +115,64 @@ fn eval_prints_interface_format_and_matches_online_solve() {
                 assert!(o["u"].is_null() && o["region"].is_null());
             }
         }
+        // Why there is no value; an f64 law has no separate f32 answer.
+        let reason = match (inside, o["feasible"].as_bool().unwrap()) {
+            (_, true) => serde_json::Value::Null,
+            (true, false) => "infeasible".into(),
+            (false, false) => "outside_box".into(),
+        };
+        assert_eq!(o["reason"], reason, "{p:?}: {o}");
+        assert!(o.get("f32").is_none(), "{o}");
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn eval_of_an_f32_law_also_prints_the_f32_module_answer() {
+    let dir = tmp_dir("eval32");
+    let pts = dir.join("points.json");
+    let law_file =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/src/unicycle_paper.law.json");
+    let law = mpcgen::inspect::read_law(&law_file).unwrap();
+    // Inside, outside the box, and one coordinate just outside the box in
+    // f64 that rounds onto its edge in f32.
+    let edge = law.x_max[0] + 1e-12;
+    let points = vec![
+        vec![0.1, -0.2, 0.3],
+        vec![2.0, 0.0, 0.0],
+        vec![edge, 0.0, 0.0],
+    ];
+    std::fs::write(&pts, serde_json::to_string(&points).unwrap()).unwrap();
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["eval", "--quiet"])
+        .arg(spec("unicycle_paper"))
+        .arg("--points")
+        .arg(&pts)
+        .arg("--law")
+        .arg(&law_file)
+        .output()
+        .unwrap();
+    assert_eq!(
+        res.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let out: Vec<serde_json::Value> = serde_json::from_slice(&res.stdout).unwrap();
+    for (p, o) in points.iter().zip(&out) {
+        let e = law.evaluate_emitted(p);
+        let f = &o["f32"];
+        assert_eq!(f["feasible"].as_bool(), Some(e.feasible), "{p:?}: {o}");
+        assert_eq!(f["region"].as_u64().map(|r| r as usize), e.region, "{o}");
+        let u: Option<Vec<f64>> = serde_json::from_value(f["u"].clone()).unwrap();
+        assert_eq!(u, e.u, "{o}");
+    }
+    assert_eq!(out[1]["reason"], "outside_box");
+    assert_eq!(out[1]["f32"]["reason"], "outside_box");
+    // The f64 reference refuses the point beyond the edge; the f32 module
+    // sees it on the edge.
+    assert_eq!(out[2]["reason"], "outside_box");
+    assert_eq!(out[2]["f32"]["feasible"], true, "{}", out[2]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

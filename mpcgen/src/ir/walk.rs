@@ -104,19 +104,26 @@ const NONE: Evaluation = Evaluation {
     region: None,
 };
 
+/// The emitted module's box test of `x` rounded to `R`: the right length,
+/// and `lo <= v && v <= hi` per coordinate (false for NaN).
+pub(crate) fn in_box<R: Real>(law: &ExplicitLaw, x: &[f64]) -> bool {
+    x.len() == law.n_x
+        && x.iter()
+            .zip(&law.x_min)
+            .zip(&law.x_max)
+            .all(|((v, lo), hi)| {
+                let v = R::from_f64(*v);
+                R::from_f64(*lo) <= v && v <= R::from_f64(*hi)
+            })
+}
+
 /// Evaluates `law` at `x` exactly as the emitted module with `Real = R` does
 /// (x is first rounded to `R`, as a caller of the module would).
 pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
-    if x.len() != law.n_x {
+    if !in_box::<R>(law, x) {
         return NONE;
     }
     let x: Vec<R> = x.iter().map(|v| R::from_f64(*v)).collect();
-    for ((v, lo), hi) in x.iter().zip(&law.x_min).zip(&law.x_max) {
-        let inside = R::from_f64(*lo) <= *v && *v <= R::from_f64(*hi);
-        if !inside {
-            return NONE;
-        }
-    }
     let Some(leaf) = locate(law, &x).and_then(|l| law.tree.leaves.get(l)) else {
         return NONE;
     };
