@@ -61,6 +61,29 @@ pub const MAX_MPQP_VARIABLES: usize = 1000;
 /// MPC problem has, `2 · MAX_HORIZON · (MAX_STATES + MAX_INPUTS)`.
 pub const MAX_MPQP_CONSTRAINTS: usize = 2 * MAX_HORIZON * (MAX_STATES + MAX_INPUTS);
 
+/// Most matrix entries the condensing of a model spec may hold
+/// ([`condensed_entries`]): 2^27 entries are 1 GiB of `f64`. The shipped
+/// specs need below 10⁵; 64 states and 64 inputs over 100 steps would need
+/// 1.6 · 10⁸ and run the machine out of memory before the solver starts.
+pub const MAX_CONDENSED_ENTRIES: u64 = 1 << 27;
+
+/// The entries of the largest matrices that condensing an MPC problem of
+/// horizon `horizon`, `n` states, `m` inputs and `rows` constraint rows
+/// holds at once: H (`(N·m)²`), G (`rows × N·m`, built as rows and then
+/// copied), the prediction matrix Γ and ΓᵀQ̄ (`2 · N·n × N·m`) and the
+/// block-diagonal state weight Q̄ (`(N·n)²`).
+pub fn condensed_entries(horizon: usize, n: usize, m: usize, rows: usize) -> u64 {
+    let (nz, nx, rows) = (
+        (horizon as u64).saturating_mul(m as u64),
+        (horizon as u64).saturating_mul(n as u64),
+        rows as u64,
+    );
+    nz.saturating_mul(nz)
+        .saturating_add(rows.saturating_mul(nz).saturating_mul(2))
+        .saturating_add(nx.saturating_mul(nx))
+        .saturating_add(nx.saturating_mul(nz).saturating_mul(2))
+}
+
 /// Longest spec `name`. `NAME.law.json` with its temporary suffix
 /// (`.NAME.law.json.PID-COUNTER-RANDOM.tmp`, about 50 more bytes) stays far
 /// below the 255-byte file-name limit of common file systems, so a name
@@ -776,6 +799,21 @@ impl Cx<'_> {
                     }
                 }
             }
+        }
+        // Rows of G: every bounded input at k = 0 … N-1, every bounded state
+        // at k = 1 … N.
+        let bounded = |v: &Bounds| v.iter().filter(|b| b.is_some()).count();
+        let per_step = bounded(&u_min) + bounded(&u_max) + bounded(&x_min) + bounded(&x_max);
+        let entries = condensed_entries(horizon, n, m, horizon.saturating_mul(per_step));
+        if entries > MAX_CONDENSED_ENTRIES {
+            return Err(self.err(
+                "horizon",
+                format!(
+                    "the condensed problem would hold {entries} matrix entries, more than \
+                     {MAX_CONDENSED_ENTRIES} (1 GiB): shorten the horizon, or use fewer states, \
+                     inputs or bounds"
+                ),
+            ));
         }
         Ok(MpcSpec {
             model,

@@ -67,6 +67,11 @@ const CORPUS: &[(&str, &str, &str)] = &[
         "too large",
     ),
     ("condensed_overflow.json", "horizon", "overflows"),
+    (
+        "condensed_too_large.json",
+        "horizon",
+        "would hold 163840000 matrix entries",
+    ),
 ];
 
 fn corpus_dir() -> PathBuf {
