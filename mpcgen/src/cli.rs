@@ -2,11 +2,13 @@
 //! `regen`, `inspect`, `plot`. One top-level error report, exit codes 0
 //! success, 1 verification disagreement, 2 bad input, 3 solver stopped.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
 use crate::error::Error;
+use crate::fsio::{print_stdout, stdout_error};
 use crate::ir::ExplicitLaw;
 use crate::pipeline::{self, SolveOptions};
 use crate::progress::Progress;
@@ -183,7 +185,8 @@ pub fn main() -> i32 {
     match rayon::scope(|_| run(&cli.command)) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("mpcgen: {e}");
+            // Not eprintln!, which panics when standard error is a closed pipe.
+            let _ = writeln!(std::io::stderr(), "mpcgen: {e}");
             e.exit_code()
         }
     }
@@ -258,8 +261,6 @@ struct EvalPoint {
 /// Prints the evaluations of `law` at `points` as one JSON array, point by
 /// point (no copy of the whole output in memory).
 fn print_evaluations(law: &ExplicitLaw, points: &[Vec<f64>]) -> Result<(), Error> {
-    use std::io::Write;
-    let stdout_error = |e: std::io::Error| Error::input("(standard output)", e.to_string());
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     out.write_all(b"[").map_err(stdout_error)?;
     for (i, p) in points.iter().enumerate() {
@@ -340,9 +341,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 .map(|(p, b)| (p.clone(), b.as_slice()))
                 .collect();
             crate::fsio::write_all_atomic(&batch)?;
-            for line in lines {
-                println!("{line}");
-            }
+            print_stdout(&lines.iter().map(|l| format!("{l}\n")).collect::<String>())?;
             Ok(0)
         }
         Command::Eval {
@@ -406,14 +405,14 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                     crate::verify::verify(&problem, &law, *samples, *seed).map_err(solve_error)?;
                 (law.provenance.name.clone(), rep)
             };
+            let mut text = String::new();
             if *json {
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&rep).map_err(|e| Error::Emit(e.to_string()))?
-                );
+                text =
+                    serde_json::to_string_pretty(&rep).map_err(|e| Error::Emit(e.to_string()))?;
+                text.push('\n');
             } else {
-                println!(
-                    "{name}: {} samples ({} feasible online)",
+                text += &format!(
+                    "{name}: {} samples ({} feasible online)\n",
                     rep.samples, rep.feasible
                 );
                 for (layer, l, tol) in [
@@ -422,15 +421,16 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                     ("emitted", &rep.emitted, rep.emitted_tolerance),
                 ] {
                     if rep.partition_only && layer != "partition" {
-                        println!("  {layer:<9} not checked (--partition-only)");
+                        text += &format!("  {layer:<9} not checked (--partition-only)\n");
                         continue;
                     }
-                    println!(
-                        "  {layer:<9} largest error {:.3e} (tol {:.0e}), feasibility disagreements {}, points in no region {}",
+                    text += &format!(
+                        "  {layer:<9} largest error {:.3e} (tol {:.0e}), feasibility disagreements {}, points in no region {}\n",
                         l.max_error, tol, l.feasibility_disagreements, l.points_in_no_region
                     );
                 }
             }
+            print_stdout(&text)?;
             if rep.passed() {
                 Ok(0)
             } else {
@@ -447,7 +447,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
         } => {
             let opts = solve.options()?;
             let report = crate::regen::regen(specs, out_dir, *check, &opts)?;
-            print!("{report}");
+            print_stdout(&report.to_string())?;
             Ok(0)
         }
         Command::Solve { spec, solve } => {
@@ -458,7 +458,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 "regions": part.regions.len(),
                 "stats": part.stats,
             });
-            println!("{out}");
+            print_stdout(&format!("{out}\n"))?;
             Ok(0)
         }
         Command::ExportMpqp { spec } => {
@@ -476,7 +476,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 "outputs": m.n_out,
                 "theta_min": m.theta_min, "theta_max": m.theta_max,
             });
-            println!("{out}");
+            print_stdout(&format!("{out}\n"))?;
             Ok(0)
         }
         Command::Inspect(args) => crate::inspect::run(args).map(|_| 0),

@@ -160,6 +160,20 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), Error> {
     write_all_atomic(&[(path.to_path_buf(), contents)])
 }
 
+/// The error of a failed write to standard output (exit 2).
+pub fn stdout_error(e: std::io::Error) -> Error {
+    Error::input("(standard output)", format!("cannot write: {e}"))
+}
+
+/// Writes `text` to standard output. A closed pipe (`mpcgen … | head`) or
+/// a full disk is an error, where `print!` would panic.
+pub fn print_stdout(text: &str) -> Result<(), Error> {
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .map_err(stdout_error)
+}
+
 /// Whether the process `pid` may still be running. Without `/proc` (not
 /// Linux) every process counts as running, so nothing is removed.
 fn may_be_running(pid: u32) -> bool {

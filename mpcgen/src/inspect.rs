@@ -345,9 +345,9 @@ pub fn run(args: &InspectArgs) -> Result<(), Error> {
     if args.json {
         let text = serde_json::to_string_pretty(&r)
             .map_err(|e| Error::input(args.law.display().to_string(), e.to_string()))?;
-        println!("{text}");
+        crate::fsio::print_stdout(&format!("{text}\n"))?;
     } else {
-        print!("{}", render_table(&r));
+        crate::fsio::print_stdout(&render_table(&r))?;
     }
     Ok(())
 }

@@ -542,3 +542,36 @@ fn a_build_removes_the_temporaries_of_killed_runs_only() {
     }
     std::fs::remove_dir_all(&area).unwrap();
 }
+
+#[test]
+fn a_closed_standard_output_is_an_error_not_a_panic() {
+    // `mpcgen … | head`: print! panicked on the closed pipe. Each command
+    // here works for a while before it prints, so the pipe is closed by then.
+    let root = manifest().join("..");
+    let area = scratch("pipe");
+    let points = area.join("points.json");
+    std::fs::write(&points, "[[0.1, 0.2]]").unwrap();
+    let spec = root.join("specs/double_integrator.json");
+    for args in [
+        os(&[&"verify", &"--quiet", &"--samples", &"300", &spec]),
+        os(&[&"eval", &"--quiet", &spec, &"--points", &points]),
+        os(&[&"solve", &"--quiet", &spec]),
+    ] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+            .args(&args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("(standard output): cannot write"),
+            "{args:?}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    std::fs::remove_dir_all(&area).unwrap();
+}
