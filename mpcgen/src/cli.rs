@@ -2,14 +2,22 @@
 //! `regen`, `inspect`, `plot`. One top-level error report, exit codes 0
 //! success, 1 verification disagreement, 2 bad input, 3 solver stopped.
 
-use std::path::PathBuf;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
 use crate::error::Error;
+use crate::fsio::{print_stdout, stdout_error};
 use crate::ir::ExplicitLaw;
 use crate::pipeline::{self, SolveOptions};
 use crate::progress::Progress;
+
+/// Most exploration threads `--threads` may ask for: far more than any
+/// machine's cores (the waves gain nothing past them), and few enough that
+/// their stacks and allocator arenas stay a fraction of a gigabyte
+/// (100000 threads were spawned until the kernel killed the process).
+pub const MAX_THREADS: usize = 256;
 
 /// Exact explicit MPC: spec → critical regions → no_std Rust.
 #[derive(Debug, Parser)]
@@ -36,7 +44,7 @@ pub struct SolveArgs {
     /// No progress display.
     #[arg(long, short)]
     pub quiet: bool,
-    /// Worker threads for the exploration (0: one per core).
+    /// Worker threads for the exploration (0: one per core; at most 256).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
 }
@@ -52,6 +60,15 @@ impl SolveArgs {
         }
         if self.max_regions == 0 {
             return Err(Error::input("--max-regions", "must be at least 1"));
+        }
+        if self.threads > MAX_THREADS {
+            return Err(Error::input(
+                "--threads",
+                format!(
+                    "{} is more than the {MAX_THREADS} threads allowed (0: one per core)",
+                    self.threads
+                ),
+            ));
         }
         Ok(SolveOptions {
             max_regions: self.max_regions,
@@ -168,14 +185,15 @@ pub fn main() -> i32 {
     match rayon::scope(|_| run(&cli.command)) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("mpcgen: {e}");
+            // Not eprintln!, which panics when standard error is a closed pipe.
+            let _ = writeln!(std::io::stderr(), "mpcgen: {e}");
             e.exit_code()
         }
     }
 }
 
 pub use crate::fsio::write_atomic;
-pub use crate::inspect::read_law;
+pub use crate::inspect::{read_law, read_law_for};
 
 fn solve_with_progress(
     problem: &pipeline::Problem,
@@ -227,10 +245,55 @@ pub fn summary(law: &ExplicitLaw, t: &crate::ir::TableStats) -> String {
     )
 }
 
-fn law_json(law: &ExplicitLaw) -> Result<String, Error> {
-    serde_json::to_string_pretty(law)
-        .map(|s| s + "\n")
-        .map_err(|e| Error::Emit(format!("law JSON: {e}")))
+/// One point of `mpcgen eval`'s output: the evaluation (`INTERFACES.md`),
+/// why it has no value, and for an `f32` law what the emitted `f32`
+/// module returns there.
+#[derive(serde::Serialize)]
+struct EvalPoint {
+    #[serde(flatten)]
+    eval: crate::ir::Evaluation,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    reason: Option<crate::ir::Infeasibility>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    f32: Option<Box<EvalPoint>>,
+}
+
+/// Prints the evaluations of `law` at `points` as one JSON array, point by
+/// point (no copy of the whole output in memory).
+fn print_evaluations(law: &ExplicitLaw, points: &[Vec<f64>]) -> Result<(), Error> {
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    out.write_all(b"[").map_err(stdout_error)?;
+    for (i, p) in points.iter().enumerate() {
+        if i > 0 {
+            out.write_all(b",").map_err(stdout_error)?;
+        }
+        let emitted = (law.float == crate::ir::FloatKind::F32).then(|| {
+            Box::new(EvalPoint {
+                eval: law.evaluate_emitted(p),
+                reason: law.infeasibility(p, true),
+                f32: None,
+            })
+        });
+        let point = EvalPoint {
+            eval: law.evaluate(p),
+            reason: law.infeasibility(p, false),
+            f32: emitted,
+        };
+        serde_json::to_writer(&mut out, &point).map_err(|e| match e.io_error_kind() {
+            Some(_) => Error::input("(standard output)", e.to_string()),
+            None => Error::Emit(e.to_string()),
+        })?;
+    }
+    out.write_all(b"]\n").map_err(stdout_error)?;
+    out.flush().map_err(stdout_error)
+}
+
+/// The output files of one built law: `(DIR/NAME.rs, DIR/NAME.law.json)`.
+fn output_paths(out_dir: &Path, name: &str) -> [PathBuf; 2] {
+    [
+        out_dir.join(format!("{name}.rs")),
+        out_dir.join(format!("{name}.law.json")),
+    ]
 }
 
 fn run(cmd: &Command) -> Result<i32, Error> {
@@ -240,30 +303,45 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             out_dir,
             solve,
         } => {
-            if !out_dir.is_dir() {
-                return Err(Error::input(
-                    out_dir.display().to_string(),
-                    "output directory does not exist",
-                ));
+            solve.options()?;
+            crate::fsio::check_out_dir(out_dir)?;
+            // Every spec is read and its name checked before any is solved,
+            // and temporaries of killed earlier runs are cleared.
+            let loaded = crate::spec::load_unique(specs)?;
+            for spec in &loaded {
+                let (rs, law) = (
+                    format!("{}.rs", spec.name),
+                    format!("{}.law.json", spec.name),
+                );
+                crate::fsio::remove_stale_temps(out_dir, &[&rs, &law]);
             }
             // Solve and emit everything first, then write: a bad spec later
             // in the list leaves no file of an earlier one half-updated.
-            let mut outputs = Vec::new();
-            for spec in specs {
-                let problem = pipeline::load_problem(spec)?;
-                let law = solve_with_progress(&problem, solve)?;
+            let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
+            let mut lines = Vec::new();
+            for spec in loaded {
+                let problem = pipeline::problem_of(spec)?;
+                let mut law = solve_with_progress(&problem, solve)?;
+                // As `regen` writes it, so that the files are the same
+                // bytes wherever the build runs from; the timings go to
+                // the summary line.
+                law.provenance.spec_file =
+                    crate::regen::canonical_spec_file(Path::new(&problem.spec.file));
                 let plan = law.emit_plan();
                 let module = crate::emit::emit_module_with(&law, &plan)?;
-                let json = law_json(&law)?;
-                let line = summary(&law, &plan.stats);
-                outputs.push((law, module, json, line));
+                let json = crate::regen::committed_law_json(&law)?;
+                lines.push(summary(&law, &plan.stats));
+                let [rs, law_file] = output_paths(out_dir, &law.provenance.name);
+                files.push((rs, module.into_bytes()));
+                files.push((law_file, json.into_bytes()));
             }
-            for (law, module, json, line) in outputs {
-                let name = &law.provenance.name;
-                write_atomic(&out_dir.join(format!("{name}.rs")), module.as_bytes())?;
-                write_atomic(&out_dir.join(format!("{name}.law.json")), json.as_bytes())?;
-                println!("{line}");
-            }
+            crate::fsio::create_out_dir(out_dir)?;
+            let batch: Vec<(PathBuf, &[u8])> = files
+                .iter()
+                .map(|(p, b)| (p.clone(), b.as_slice()))
+                .collect();
+            crate::fsio::write_all_atomic(&batch)?;
+            print_stdout(&lines.iter().map(|l| format!("{l}\n")).collect::<String>())?;
             Ok(0)
         }
         Command::Eval {
@@ -272,9 +350,11 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             law,
             solve,
         } => {
+            solve.options()?;
             let pname = points.display().to_string();
-            let text = std::fs::read(points)
-                .map_err(|e| Error::input(&pname, format!("cannot read: {e}")))?;
+            let text =
+                crate::input::read_regular(points, crate::input::MAX_POINTS_BYTES, "a points file")
+                    .map_err(|e| Error::input(&pname, e.to_string()))?;
             let pts: Vec<Vec<f64>> = serde_json::from_slice(&text).map_err(|e| {
                 Error::input(
                     &pname,
@@ -282,7 +362,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 )
             })?;
             let law = match law {
-                Some(l) => read_law(l)?,
+                Some(l) => read_law_for(l, &crate::spec::load(spec)?)?,
                 None => solve_with_progress(&pipeline::load_problem(spec)?, solve)?,
             };
             for (i, p) in pts.iter().enumerate() {
@@ -293,11 +373,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                     ));
                 }
             }
-            let out: Vec<_> = pts.iter().map(|p| law.evaluate(p)).collect();
-            println!(
-                "{}",
-                serde_json::to_string(&out).map_err(|e| Error::Emit(e.to_string()))?
-            );
+            print_evaluations(&law, &pts)?;
             Ok(0)
         }
         Command::Verify {
@@ -309,6 +385,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             partition_only,
             solve,
         } => {
+            solve.options()?;
             let problem = pipeline::load_problem(spec)?;
             let solve_error = |e| Error::Solve {
                 file: spec.display().to_string(),
@@ -321,21 +398,21 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 (problem.spec.name.clone(), rep)
             } else {
                 let law = match law {
-                    Some(l) => read_law(l)?,
+                    Some(l) => read_law_for(l, &problem.spec)?,
                     None => solve_with_progress(&problem, solve)?,
                 };
                 let rep =
                     crate::verify::verify(&problem, &law, *samples, *seed).map_err(solve_error)?;
                 (law.provenance.name.clone(), rep)
             };
+            let mut text = String::new();
             if *json {
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&rep).map_err(|e| Error::Emit(e.to_string()))?
-                );
+                text =
+                    serde_json::to_string_pretty(&rep).map_err(|e| Error::Emit(e.to_string()))?;
+                text.push('\n');
             } else {
-                println!(
-                    "{name}: {} samples ({} feasible online)",
+                text += &format!(
+                    "{name}: {} samples ({} feasible online)\n",
                     rep.samples, rep.feasible
                 );
                 for (layer, l, tol) in [
@@ -344,15 +421,16 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                     ("emitted", &rep.emitted, rep.emitted_tolerance),
                 ] {
                     if rep.partition_only && layer != "partition" {
-                        println!("  {layer:<9} not checked (--partition-only)");
+                        text += &format!("  {layer:<9} not checked (--partition-only)\n");
                         continue;
                     }
-                    println!(
-                        "  {layer:<9} largest error {:.3e} (tol {:.0e}), feasibility disagreements {}, points in no region {}",
+                    text += &format!(
+                        "  {layer:<9} largest error {:.3e} (tol {:.0e}), feasibility disagreements {}, points in no region {}\n",
                         l.max_error, tol, l.feasibility_disagreements, l.points_in_no_region
                     );
                 }
             }
+            print_stdout(&text)?;
             if rep.passed() {
                 Ok(0)
             } else {
@@ -369,7 +447,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
         } => {
             let opts = solve.options()?;
             let report = crate::regen::regen(specs, out_dir, *check, &opts)?;
-            print!("{report}");
+            print_stdout(&report.to_string())?;
             Ok(0)
         }
         Command::Solve { spec, solve } => {
@@ -380,7 +458,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 "regions": part.regions.len(),
                 "stats": part.stats,
             });
-            println!("{out}");
+            print_stdout(&format!("{out}\n"))?;
             Ok(0)
         }
         Command::ExportMpqp { spec } => {
@@ -398,7 +476,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 "outputs": m.n_out,
                 "theta_min": m.theta_min, "theta_max": m.theta_max,
             });
-            println!("{out}");
+            print_stdout(&format!("{out}\n"))?;
             Ok(0)
         }
         Command::Inspect(args) => crate::inspect::run(args).map(|_| 0),

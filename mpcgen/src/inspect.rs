@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::error::Error;
-use crate::ir::{ControllerKind, ExplicitLaw, FloatKind, LAW_FORMAT};
+use crate::ir::{ControllerKind, ExplicitLaw, FloatKind};
 use crate::partition::SolveStats;
 use crate::tree::Child;
 
@@ -57,7 +57,8 @@ pub struct LawReport {
     /// Worst case of one `control()` call of the emitted module.
     pub control_worst_case: OpCount,
     /// Wall-clock seconds of the solve; `None` when the file records none
-    /// (`mpcgen regen` writes 0 so committed files are reproducible).
+    /// (`mpcgen build` and `mpcgen regen` write 0 so that the same spec
+    /// gives the same bytes; `build` prints the time instead).
     pub build_seconds: Option<f64>,
     /// Solver counters.
     pub solve: SolveStats,
@@ -176,73 +177,53 @@ fn table_bytes_as(law: &ExplicitLaw, float: FloatKind) -> usize {
     other.table_stats().table_bytes
 }
 
-/// Reads and checks a law file: JSON of [`ExplicitLaw`], format
-/// [`LAW_FORMAT`], tables consistent with the dimensions.
+/// Reads and checks a law file: a regular file of at most
+/// [`crate::input::MAX_LAW_BYTES`], JSON of [`ExplicitLaw`] (unknown and
+/// repeated keys refused), passing [`ExplicitLaw::validate`].
 pub fn read_law(path: &Path) -> Result<ExplicitLaw, Error> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::input(&file, format!("cannot read: {e}")))?;
-    let law: ExplicitLaw = serde_json::from_str(&text)
-        .map_err(|e| Error::input(&file, format!("not a law file: {e}")))?;
-    check_law(&law)
-        .and_then(|()| law.validate())
-        .map_err(|m| Error::input(&file, m))?;
+    let bytes = crate::input::read_regular(path, crate::input::MAX_LAW_BYTES, "a law file")
+        .map_err(|e| Error::input(&file, e.to_string()))?;
+    parse_law(&file, &bytes)
+}
+
+/// Parses and checks the bytes of a law file; `file` names it in errors.
+pub fn parse_law(file: &str, bytes: &[u8]) -> Result<ExplicitLaw, Error> {
+    let law: ExplicitLaw = serde_json::from_slice(bytes)
+        .map_err(|e| Error::input(file, format!("not a law file: {e}")))?;
+    law.validate()
+        .map_err(|e| Error::input(file, e.to_string()))?;
     Ok(law)
 }
 
-/// The first inconsistency of a law's tables, as `key: what is wrong`.
-pub fn check_law(law: &ExplicitLaw) -> Result<(), String> {
-    if law.format != LAW_FORMAT {
-        return Err(format!(
-            "format: {} is not the supported law format {LAW_FORMAT}",
-            law.format
+/// Reads the law file at `path` for `spec` (`eval --law`, `verify
+/// --law`): besides [`read_law`]'s checks, the law must have the spec's
+/// dimensions and have been built from this very spec (the SHA-256 of its
+/// bytes), else an error names both files.
+pub fn read_law_for(path: &Path, spec: &crate::spec::Spec) -> Result<ExplicitLaw, Error> {
+    let law = read_law(path)?;
+    let file = path.display().to_string();
+    let (n, m) = (spec.n_x(), spec.n_u());
+    if (law.n_x, law.n_u) != (n, m) {
+        return Err(Error::input(
+            file,
+            format!(
+                "has n_x = {}, n_u = {}, but {} has n_x = {n}, n_u = {m}: not a law of this spec",
+                law.n_x, law.n_u, spec.file
+            ),
         ));
     }
-    let n = law.n_x;
-    if n == 0 {
-        return Err("n_x: must be at least 1".into());
+    if law.provenance.spec_hash != spec.hash {
+        return Err(Error::input(
+            file,
+            format!(
+                "was built from {} (sha256 {}), not from {} (sha256 {}): rebuild it with \
+                 `mpcgen build {}`",
+                law.provenance.spec_file, law.provenance.spec_hash, spec.file, spec.hash, spec.file
+            ),
+        ));
     }
-    for (key, v) in [("x_min", &law.x_min), ("x_max", &law.x_max)] {
-        if v.len() != n {
-            return Err(format!("{key}: {} entries for n_x = {n}", v.len()));
-        }
-        if let Some(k) = v.iter().position(|x| !x.is_finite()) {
-            return Err(format!("{key}[{k}]: not finite"));
-        }
-    }
-    if let Some(k) = (0..n).find(|&k| law.x_min[k] >= law.x_max[k]) {
-        return Err(format!("x_min[{k}]: not below x_max[{k}]"));
-    }
-    for (r, region) in law.regions.iter().enumerate() {
-        if region.a.len() != region.b.len() * n {
-            return Err(format!(
-                "regions[{r}].a: {} entries for {} rows of {n}",
-                region.a.len(),
-                region.b.len()
-            ));
-        }
-        if region.law >= law.laws.len() {
-            return Err(format!(
-                "regions[{r}].law: {} but there are {} laws",
-                region.law,
-                law.laws.len()
-            ));
-        }
-        if region.a.iter().chain(&region.b).any(|v| !v.is_finite()) {
-            return Err(format!("regions[{r}]: non-finite entry"));
-        }
-    }
-    for (l, aff) in law.laws.iter().enumerate() {
-        if aff.f.len() != law.n_u * n || aff.g.len() != law.n_u {
-            return Err(format!(
-                "laws[{l}]: f has {} and g {} entries for n_u = {}, n_x = {n}",
-                aff.f.len(),
-                aff.g.len(),
-                law.n_u
-            ));
-        }
-    }
-    Ok(())
+    Ok(law)
 }
 
 /// The figures of `law`.
@@ -364,9 +345,9 @@ pub fn run(args: &InspectArgs) -> Result<(), Error> {
     if args.json {
         let text = serde_json::to_string_pretty(&r)
             .map_err(|e| Error::input(args.law.display().to_string(), e.to_string()))?;
-        println!("{text}");
+        crate::fsio::print_stdout(&format!("{text}\n"))?;
     } else {
-        print!("{}", render_table(&r));
+        crate::fsio::print_stdout(&render_table(&r))?;
     }
     Ok(())
 }

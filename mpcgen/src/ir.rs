@@ -9,19 +9,42 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::SolveError;
 use crate::partition::{AffineLaw, Halfspace, Partition, SolveStats};
-use crate::tree::{build_tree, Child, RegionInput, SearchTree, TreeBudget, TreeStop};
+use crate::tree::{build_tree, RegionInput, SearchTree, TreeBudget, TreeStop};
 
 mod bound;
+mod check;
 mod grid;
 mod stats;
 mod walk;
 
 pub use bound::RoundoffBound;
+pub use check::{LawError, LawProblem, MAX_LAW_OUTPUTS, MAX_LAW_STATES};
 pub use grid::Grid;
 pub use stats::{EmitPlan, PlaneLayout, TableStats};
 
 /// Version of the law JSON layout.
 pub const LAW_FORMAT: u32 = 1;
+
+/// Largest magnitude of a region box coordinate, in a spec's `region` and
+/// in a law file. The solver's absolute tolerances ([`crate::tol`]) assume
+/// a box of O(1)-O(10), so a coordinate beyond 1e9 is a unit mistake; the
+/// bound also keeps every product of a coordinate with a unit normal or a
+/// law gain far from overflow, and the plot's axis ranges within what
+/// `plotters` can lay out (±1e308 made it loop).
+pub const MAX_BOX_MAGNITUDE: f64 = 1e9;
+
+/// Narrowest side of a region box, relative to `max(1, |x_min|, |x_max|)`
+/// of that side: `f32` resolves 1.2e-7 of a magnitude, so a side this wide
+/// keeps several floats between its ends in either scalar type (a side that
+/// rounds to nothing, or to a subnormal, would make the emitted grid's
+/// scale `cells / width` infinite), and the solver's absolute tolerances
+/// (1e-9, [`crate::tol`]) stay small against it.
+pub const MIN_BOX_WIDTH_REL: f64 = 1e-6;
+
+/// Whether the box side `[lo, hi]` is wide enough ([`MIN_BOX_WIDTH_REL`]).
+pub fn box_side_ok(lo: f64, hi: f64) -> bool {
+    hi - lo >= MIN_BOX_WIDTH_REL * lo.abs().max(hi.abs()).max(1.0)
+}
 
 /// Scalar type of the emitted tables and routine (`codegen.float`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -45,6 +68,7 @@ pub enum ControllerKind {
 
 /// Where a law came from: enough to name it in an emitted header.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Provenance {
     /// The spec's `name`.
     pub name: String,
@@ -58,6 +82,7 @@ pub struct Provenance {
 
 /// One critical region in the law tables: `{x : A x <= b}` inside the box.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RegionEntry {
     /// `A`, `rows × n_x`, row-major (unit-norm rows).
     pub a: Vec<f64>,
@@ -87,8 +112,21 @@ pub struct Evaluation {
     pub region: Option<usize>,
 }
 
+/// Why a point has no control value (`mpcgen eval`'s `"reason"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Infeasibility {
+    /// The point lies outside the region box (or has the wrong length).
+    OutsideBox,
+    /// Inside the box, but the MPC problem has no solution there.
+    Infeasible,
+    /// The point has a NaN or infinite coordinate.
+    NonFinite,
+}
+
 /// The explicit law of one spec.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ExplicitLaw {
     /// [`LAW_FORMAT`].
     pub format: u32,
@@ -231,66 +269,12 @@ impl ExplicitLaw {
         })
     }
 
-    /// Checks the dimensions and every index of the tables (a law read from
-    /// JSON may be inconsistent), so evaluation and emission cannot fail.
-    pub fn validate(&self) -> Result<(), String> {
-        let (n, m) = (self.n_x, self.n_u);
-        if self.x_min.len() != n || self.x_max.len() != n {
-            return Err(format!("x_min/x_max must have n_x = {n} entries"));
-        }
-        if self
-            .x_min
-            .iter()
-            .zip(&self.x_max)
-            .any(|(lo, hi)| !(lo.is_finite() && hi.is_finite() && lo <= hi))
-        {
-            return Err("the region box must be finite with x_min <= x_max".into());
-        }
-        for (k, r) in self.regions.iter().enumerate() {
-            if r.a.len() != r.b.len() * n || r.law >= self.laws.len() {
-                return Err(format!("regions[{k}]: bad shape or law index"));
-            }
-        }
-        for (k, l) in self.laws.iter().enumerate() {
-            if l.f.len() != m * n || l.g.len() != m {
-                return Err(format!("laws[{k}]: F must be {m}x{n} and g {m} long"));
-            }
-        }
-        let t = &self.tree;
-        let planes = t.plane_count();
-        if t.plane_a.len() != planes * n {
-            return Err("tree.plane_a: must have n_x entries per plane".into());
-        }
-        if t.region_facets.len() != self.regions.len() {
-            return Err("tree.region_facets: one list per region".into());
-        }
-        if t.region_facets.iter().flatten().any(|f| f.plane >= planes) {
-            return Err("tree.region_facets: plane index out of range".into());
-        }
-        let child_ok = |c: &Child| match c {
-            Child::Node(i) => *i < t.nodes.len(),
-            Child::Leaf(i) => *i < t.leaves.len(),
-        };
-        if !child_ok(&t.root) {
-            return Err("tree.root: out of range".into());
-        }
-        for (k, node) in t.nodes.iter().enumerate() {
-            if node.plane >= planes || !child_ok(&node.below) || !child_ok(&node.above) {
-                return Err(format!("tree.nodes[{k}]: index out of range"));
-            }
-        }
-        for (k, leaf) in t.leaves.iter().enumerate() {
-            let law_ok = leaf.law.is_none_or(|l| l < self.laws.len());
-            let regions_ok = leaf.regions.iter().all(|r| {
-                self.regions
-                    .get(*r)
-                    .is_some_and(|e| Some(e.law) == leaf.law)
-            });
-            if !law_ok || !regions_ok {
-                return Err(format!("tree.leaves[{k}]: bad law or region index"));
-            }
-        }
-        Ok(())
+    /// Checks the dimensions, every index and float of the tables and the
+    /// shape of the tree (a law read from JSON may be anything), so that
+    /// evaluation, inspection, plotting and emission cannot fail or loop;
+    /// the first problem found, with its JSON path (module `check`).
+    pub fn validate(&self) -> Result<(), LawError> {
+        check::validate(self)
     }
 
     /// Whether `x` is finite, of the right length and inside the box.
@@ -314,6 +298,32 @@ impl ExplicitLaw {
         match self.float {
             FloatKind::F32 => walk::evaluate::<f32>(self, x),
             FloatKind::F64 => walk::evaluate::<f64>(self, x),
+        }
+    }
+
+    /// Why [`ExplicitLaw::evaluate`] (with `emitted`,
+    /// [`ExplicitLaw::evaluate_emitted`]) has no value at `x`; `None` when
+    /// it has one. A non-finite coordinate of `x` comes first, then the
+    /// box test in the evaluation's own arithmetic, then infeasibility.
+    pub fn infeasibility(&self, x: &[f64], emitted: bool) -> Option<Infeasibility> {
+        let (found, inside) = match (emitted, self.float) {
+            (true, FloatKind::F32) => (
+                walk::evaluate::<f32>(self, x).feasible,
+                walk::in_box::<f32>(self, x),
+            ),
+            _ => (
+                walk::evaluate::<f64>(self, x).feasible,
+                walk::in_box::<f64>(self, x),
+            ),
+        };
+        if found {
+            None
+        } else if x.iter().any(|v| !v.is_finite()) {
+            Some(Infeasibility::NonFinite)
+        } else if !inside {
+            Some(Infeasibility::OutsideBox)
+        } else {
+            Some(Infeasibility::Infeasible)
         }
     }
 

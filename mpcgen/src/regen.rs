@@ -6,8 +6,10 @@
 //! law, with the solver's wall-clock time and LP count zeroed so that the
 //! same spec gives the same bytes, see [`committed_law_json`]), and `lib.rs`
 //! listing the modules in spec-file order.
-//! Every file is written to a temporary sibling and renamed into place;
-//! module and law files of specs that no longer exist are removed.
+//! Every file is written to a temporary sibling, all of them before the
+//! first is renamed into place ([`crate::fsio::write_all_atomic`]); module
+//! and law files of specs that no longer exist are removed. `mpcgen build`
+//! writes a spec's two files with the same bytes.
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -83,27 +85,16 @@ pub fn committed_law_json(law: &ExplicitLaw) -> Result<String, Error> {
         .map_err(|e| Error::Emit(format!("{}: law JSON: {e}", law.provenance.name)))
 }
 
-/// Whether `name` can be a module name (`SPEC-FORMAT.md`: `[a-z][a-z0-9_]*`,
-/// and not a Rust keyword or `lib`).
-fn valid_module_name(name: &str) -> bool {
-    const RESERVED: &[&str] = &[
-        "abstract", "as", "async", "await", "become", "box", "break", "const", "continue", "crate",
-        "do", "dyn", "else", "enum", "extern", "false", "final", "fn", "for", "gen", "if", "impl",
-        "in", "let", "lib", "loop", "macro", "match", "mod", "move", "mut", "override", "priv",
-        "pub", "ref", "return", "self", "static", "struct", "super", "trait", "true", "try",
-        "type", "typeof", "union", "unsafe", "unsized", "use", "virtual", "where", "while",
-        "yield",
-    ];
-    let mut chars = name.chars();
-    chars.next().is_some_and(|c| c.is_ascii_lowercase())
-        && chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
-        && !RESERVED.contains(&name)
-}
-
-/// `spec` named as `DIR/FILE`, `DIR` the last component of `specs_dir`.
-fn canonical_spec_file(specs_dir: &Path, spec: &Path) -> String {
+/// `spec` named as `DIR/FILE`, `DIR` the last component of the directory
+/// the spec is in (`specs/unicycle_paper.json`), so the committed bytes do
+/// not depend on where the build was run from.
+pub fn canonical_spec_file(spec: &Path) -> String {
     let file = spec.file_name().map(|f| f.to_string_lossy().into_owned());
-    let dir = specs_dir
+    let parent = match spec.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let dir = parent
         .canonicalize()
         .ok()
         .and_then(|d| d.file_name().map(|f| f.to_string_lossy().into_owned()));
@@ -114,7 +105,8 @@ fn canonical_spec_file(specs_dir: &Path, spec: &Path) -> String {
     }
 }
 
-/// The spec files of `specs_dir`, sorted by file name.
+/// The spec files of `specs_dir` (every `*.json` entry: one that is not a
+/// regular file is refused when it is read), sorted by file name.
 fn spec_files(specs_dir: &Path) -> Result<Vec<PathBuf>, Error> {
     let dir = std::fs::read_dir(specs_dir)
         .map_err(|e| Error::input(specs_dir.display().to_string(), format!("cannot list: {e}")))?;
@@ -124,7 +116,7 @@ fn spec_files(specs_dir: &Path) -> Result<Vec<PathBuf>, Error> {
             Error::input(specs_dir.display().to_string(), format!("cannot list: {e}"))
         })?;
         let path = entry.path();
-        if path.extension().is_some_and(|x| x == "json") && path.is_file() {
+        if path.extension().is_some_and(|x| x == "json") {
             files.push(path);
         }
     }
@@ -166,16 +158,9 @@ pub fn regen(
     let mut modules = Vec::new();
     for spec in spec_files(specs_dir)? {
         let mut law = pipeline::build_law(&spec, opts)?;
-        // The spec file as `DIR/FILE` (the specs folder's own name), so the
-        // committed bytes do not depend on where regen was run from.
-        law.provenance.spec_file = canonical_spec_file(specs_dir, &spec);
+        law.provenance.spec_file = canonical_spec_file(&spec);
+        // (The spec's validation has checked that the name can be a module.)
         let name = law.provenance.name.clone();
-        if !valid_module_name(&name) {
-            return Err(Error::input(
-                spec.display().to_string(),
-                format!("name: `{name}` cannot be a Rust module name"),
-            ));
-        }
         if modules.iter().any(|m: &RegenModule| m.name == name) {
             return Err(Error::input(
                 spec.display().to_string(),
@@ -205,9 +190,16 @@ pub fn regen(
     let mut differing = Vec::new();
     for (file, text) in &expected {
         let path = generated_src.join(file);
-        match std::fs::read_to_string(&path) {
-            Ok(old) if old == *text => {}
-            Ok(_) => differing.push((file.clone(), "differs")),
+        // One byte more than expected tells a longer file apart.
+        let limit = text.len() as u64 + 1;
+        match crate::input::read_regular(&path, limit, "a generated file") {
+            Ok(old) if old == text.as_bytes() => {}
+            Ok(_) | Err(crate::input::InputError::TooLarge { .. }) => {
+                differing.push((file.clone(), "differs"))
+            }
+            Err(crate::input::InputError::NotRegular { .. }) => {
+                differing.push((file.clone(), "not a regular file"))
+            }
             Err(_) => differing.push((file.clone(), "missing")),
         }
     }
@@ -241,12 +233,16 @@ pub fn regen(
             format!("cannot create: {e}"),
         )
     })?;
-    let mut written = Vec::new();
-    for (file, _) in &differing {
-        let path = generated_src.join(file);
-        crate::fsio::write_atomic(&path, expected[file].as_bytes())?;
-        written.push(path);
-    }
+    let written: Vec<PathBuf> = differing
+        .iter()
+        .map(|(file, _)| generated_src.join(file))
+        .collect();
+    let batch: Vec<(PathBuf, &[u8])> = differing
+        .iter()
+        .zip(&written)
+        .map(|((file, _), path)| (path.clone(), expected[file].as_bytes()))
+        .collect();
+    crate::fsio::write_all_atomic(&batch)?;
     let mut removed = Vec::new();
     for file in extra {
         let path = generated_src.join(file);

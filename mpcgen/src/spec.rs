@@ -2,8 +2,15 @@
 //!
 //! The JSON is walked by hand (from a `serde_json::Value`) rather than
 //! deserialised with derive, so that every error names the JSON path of the
-//! offending key (`weights.r`, `model.discrete.a[1][0]`), unknown keys are
-//! rejected with their path, and nothing is silently defaulted.
+//! offending key (`weights.r`, `model.discrete.a[1][0]`), unknown and
+//! repeated keys are rejected with their path, and nothing is silently
+//! defaulted.
+//!
+//! Every number and size is bounded ([`MAX_MAGNITUDE`], [`MAX_STATES`], …)
+//! so that the numerical work done on a spec before the solver (the
+//! zero-order hold, the stabilisability test, the Riccati equation, the
+//! eigenvalue checks of the weights) can neither overflow nor run without
+//! end.
 //!
 //! Project extension (keeps every version-1 spec valid): an optional
 //! top-level `"controller": "mpc" | "dlqr"` (default `"mpc"`). A `"dlqr"`
@@ -24,6 +31,88 @@ use crate::ir::{ControllerKind, FloatKind};
 /// `2N(m + n)` constraints; beyond 100 steps an explicit solution is far out of
 /// reach (region counts grow combinatorially), so a larger value is a typo.
 pub const MAX_HORIZON: usize = 100;
+
+/// Largest magnitude of a number in a spec (matrix and weight entries,
+/// bounds, `v_ref`, `w_ref`, `ts`), and of an entry of the discretised
+/// model. A well-posed control problem in any sensible units is many
+/// orders below it, and it keeps the products formed before the solver
+/// (`[A − λI, B]` times its adjoint, `AᵀPA` in the Riccati iteration, the
+/// Padé terms of the matrix exponential) below ~1e50, far from the
+/// overflow (1e308) that turns nalgebra's iterative decompositions into
+/// NaN loops or panics.
+pub const MAX_MAGNITUDE: f64 = 1e12;
+
+/// Most states (parameters of a raw mpQP). Explicit solutions are out of
+/// reach long before (region counts grow combinatorially with the state
+/// dimension); the bound keeps the load-time checks (a Schur and an SVD
+/// per unstable eigenvalue in the stabilisability test: O(n⁴)) well below
+/// a second.
+pub const MAX_STATES: usize = 64;
+
+/// Most inputs of a model spec, for the same reason as [`MAX_STATES`].
+pub const MAX_INPUTS: usize = 64;
+
+/// Most decision variables of a raw mpQP: `mpqp.h` is checked positive
+/// definite by a symmetric eigen-decomposition at load time, O(n_z³),
+/// about a second at 1000.
+pub const MAX_MPQP_VARIABLES: usize = 1000;
+
+/// Most constraint rows of a raw mpQP: as many as the largest condensed
+/// MPC problem has, `2 · MAX_HORIZON · (MAX_STATES + MAX_INPUTS)`.
+pub const MAX_MPQP_CONSTRAINTS: usize = 2 * MAX_HORIZON * (MAX_STATES + MAX_INPUTS);
+
+/// Most matrix entries the condensing of a model spec may hold
+/// ([`condensed_entries`]): 2^27 entries are 1 GiB of `f64`. The shipped
+/// specs need below 10⁵; 64 states and 64 inputs over 100 steps would need
+/// 1.6 · 10⁸ and run the machine out of memory before the solver starts.
+pub const MAX_CONDENSED_ENTRIES: u64 = 1 << 27;
+
+/// The entries of the largest matrices that condensing an MPC problem of
+/// horizon `horizon`, `n` states, `m` inputs and `rows` constraint rows
+/// holds at once: H (`(N·m)²`), G (`rows × N·m`, built as rows and then
+/// copied), the prediction matrix Γ and ΓᵀQ̄ (`2 · N·n × N·m`) and the
+/// block-diagonal state weight Q̄ (`(N·n)²`).
+pub fn condensed_entries(horizon: usize, n: usize, m: usize, rows: usize) -> u64 {
+    let (nz, nx, rows) = (
+        (horizon as u64).saturating_mul(m as u64),
+        (horizon as u64).saturating_mul(n as u64),
+        rows as u64,
+    );
+    nz.saturating_mul(nz)
+        .saturating_add(rows.saturating_mul(nz).saturating_mul(2))
+        .saturating_add(nx.saturating_mul(nx))
+        .saturating_add(nx.saturating_mul(nz).saturating_mul(2))
+}
+
+/// Longest spec `name`. `NAME.law.json` with its temporary suffix
+/// (`.NAME.law.json.PID-COUNTER-RANDOM.tmp`, about 50 more bytes) stays far
+/// below the 255-byte file-name limit of common file systems, so a name
+/// that passes validation can always be written.
+pub const MAX_NAME_LEN: usize = 64;
+
+/// Names that cannot be a module of the generated crate: every Rust
+/// keyword (strict, reserved and the edition-dependent ones), and `lib`
+/// (`lib.rs` is the crate root).
+pub const RESERVED_NAMES: &[&str] = &[
+    "abstract", "as", "async", "await", "become", "box", "break", "const", "continue", "crate",
+    "do", "dyn", "else", "enum", "extern", "false", "final", "fn", "for", "gen", "if", "impl",
+    "in", "let", "lib", "loop", "macro", "match", "mod", "move", "mut", "override", "priv", "pub",
+    "ref", "return", "self", "static", "struct", "super", "trait", "true", "try", "type", "typeof",
+    "union", "unsafe", "unsized", "use", "virtual", "where", "while", "yield",
+];
+
+/// Iterations an eigenvalue decomposition may take per matrix dimension
+/// (at least 10 dimensions' worth) before it counts as not converging.
+/// LAPACK allows 30 per dimension; nalgebra's QR iteration has no
+/// exceptional shifts, so it gets more room. Without a cap a matrix with a
+/// NaN (or on the edge of overflow) makes nalgebra iterate forever.
+pub const EIG_ITER_PER_DIM: usize = 100;
+
+/// The iteration cap of an eigenvalue decomposition of an `n × n` matrix
+/// ([`EIG_ITER_PER_DIM`]).
+pub fn eig_max_iter(n: usize) -> usize {
+    EIG_ITER_PER_DIM * n.max(10)
+}
 
 /// Symmetry is tested as `|M - Mᵀ|_max <= SYMMETRY_TOL · max(1, |M|_max)`:
 /// matrices typed in JSON are symmetric to the digit, so anything above
@@ -160,6 +249,15 @@ impl Spec {
         self.region_min.len()
     }
 
+    /// Input (output) dimension: the model's inputs, or the raw mpQP's
+    /// `outputs`.
+    pub fn n_u(&self) -> usize {
+        match &self.problem {
+            Problem::Mpc(m) => m.r.nrows(),
+            Problem::Mpqp(r) => r.outputs,
+        }
+    }
+
     /// A [`SpecError`] for this spec's file.
     pub fn error(&self, path: &str, message: impl Into<String>) -> SpecError {
         SpecError {
@@ -170,29 +268,69 @@ impl Spec {
     }
 }
 
-/// Reads and validates the spec at `path`.
+/// Reads and validates the spec at `path` (a regular file of at most
+/// [`crate::input::MAX_SPEC_BYTES`]).
 pub fn load(path: &Path) -> Result<Spec, SpecError> {
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| SpecError {
-        file: file.clone(),
-        path: "(file)".into(),
-        message: format!("cannot read: {e}"),
-    })?;
+    let bytes =
+        crate::input::read_regular(path, crate::input::MAX_SPEC_BYTES, "a spec").map_err(|e| {
+            SpecError {
+                file: file.clone(),
+                path: "(file)".into(),
+                message: e.to_string(),
+            }
+        })?;
     parse(&file, &bytes)
+}
+
+/// Reads and validates the specs of one command (`mpcgen build`): no two
+/// may have the same name, since they would write the same files.
+pub fn load_unique(paths: &[std::path::PathBuf]) -> Result<Vec<Spec>, SpecError> {
+    let mut specs: Vec<Spec> = Vec::with_capacity(paths.len());
+    for path in paths {
+        let spec = load(path)?;
+        if let Some(first) = specs.iter().find(|s| s.name == spec.name) {
+            return Err(spec.error(
+                "name",
+                format!(
+                    "`{}` is also the name of {}: both would write {}.rs and {}.law.json",
+                    spec.name, first.file, spec.name, spec.name
+                ),
+            ));
+        }
+        specs.push(spec);
+    }
+    Ok(specs)
+}
+
+/// Why `name` cannot be a spec's `name` (`None` when it can): the one rule
+/// for every command, since it names the generated module and its files.
+pub fn name_problem(name: &str) -> Option<String> {
+    let mut chars = name.chars();
+    let identifier = matches!(chars.next(), Some('a'..='z'))
+        && chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
+    if !identifier {
+        Some(format!("{name:?} is not an identifier [a-z][a-z0-9_]*"))
+    } else if name.len() > MAX_NAME_LEN {
+        Some(format!(
+            "is {} characters long (at most {MAX_NAME_LEN}: it names the generated files)",
+            name.len()
+        ))
+    } else if RESERVED_NAMES.contains(&name) {
+        Some(format!(
+            "`{name}` cannot be a module of the generated crate (a Rust keyword, or `lib`)"
+        ))
+    } else {
+        None
+    }
 }
 
 /// Parses and validates spec bytes; `file` names them in errors.
 pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
     let cx = Cx { file };
-    let value: Value = serde_json::from_slice(bytes).map_err(|e| {
-        cx.err(
-            "(root)",
-            format!(
-                "malformed JSON at line {} column {}: {e}",
-                e.line(),
-                e.column()
-            ),
-        )
+    let value: Value = crate::json::parse_strict(bytes).map_err(|e| match e {
+        crate::json::StrictJsonError::DuplicateKey { ref path, .. } => cx.err(path, e.to_string()),
+        crate::json::StrictJsonError::Malformed(_) => cx.err("(root)", e.to_string()),
     })?;
     let hash = hex(&Sha256::digest(bytes));
     let root = cx.object(&value, "(root)")?;
@@ -238,13 +376,10 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
         None => return Err(cx.err("format", "required: the number 1")),
     }
     let name = match root.get("name").and_then(Value::as_str) {
-        Some(n) if valid_name(n) => n.to_string(),
-        Some(n) => {
-            return Err(cx.err(
-                "name",
-                format!("{n:?} is not an identifier [a-z][a-z0-9_]*"),
-            ))
-        }
+        Some(n) => match name_problem(n) {
+            None => n.to_string(),
+            Some(why) => return Err(cx.err("name", why)),
+        },
         None => return Err(cx.err("name", "required: a string [a-z][a-z0-9_]*")),
     };
     let problem = if has_mpqp {
@@ -282,12 +417,6 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
         region_max,
         float,
     })
-}
-
-fn valid_name(n: &str) -> bool {
-    let mut chars = n.chars();
-    matches!(chars.next(), Some('a'..='z'))
-        && chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
 }
 
 fn hex(bytes: &[u8]) -> String {
@@ -333,9 +462,24 @@ impl Cx<'_> {
 
     fn number(&self, v: &Value, path: &str) -> Result<f64, SpecError> {
         match v.as_f64() {
-            Some(x) if x.is_finite() => Ok(x),
+            Some(x) if x.is_finite() && x.abs() <= MAX_MAGNITUDE => Ok(x),
+            Some(x) if x.is_finite() => Err(self.err(
+                path,
+                format!("{x:e} is too large (magnitude at most {MAX_MAGNITUDE:e})"),
+            )),
             _ => Err(self.err(path, "must be a finite number")),
         }
+    }
+
+    /// A dimension of at most `max`.
+    fn dimension(&self, path: &str, what: &str, got: usize, max: usize) -> Result<(), SpecError> {
+        if got > max {
+            return Err(self.err(
+                path,
+                format!("{got} {what} is more than the {max} an explicit solution can have"),
+            ));
+        }
+        Ok(())
     }
 
     fn positive(&self, v: Option<&Value>, path: &str) -> Result<f64, SpecError> {
@@ -446,13 +590,27 @@ impl Cx<'_> {
         Ok(())
     }
 
-    fn min_eigenvalue(m: &DMatrix<f64>) -> f64 {
+    /// The smallest eigenvalue of the symmetric part of `m` (an iteration
+    /// capped by [`eig_max_iter`]).
+    fn min_eigenvalue(&self, m: &DMatrix<f64>, path: &str) -> Result<f64, SpecError> {
         let sym = (m + m.transpose()) * 0.5;
-        sym.symmetric_eigenvalues().min()
+        let n = sym.nrows();
+        nalgebra::SymmetricEigen::try_new(sym, f64::EPSILON, eig_max_iter(n))
+            .map(|e| e.eigenvalues.min())
+            .filter(|e| e.is_finite())
+            .ok_or_else(|| {
+                self.err(
+                    path,
+                    format!(
+                        "its eigenvalues did not converge in {} iterations",
+                        eig_max_iter(n)
+                    ),
+                )
+            })
     }
 
     fn psd(&self, m: &DMatrix<f64>, path: &str) -> Result<(), SpecError> {
-        let e = Self::min_eigenvalue(m);
+        let e = self.min_eigenvalue(m, path)?;
         if e < -PSD_TOL * m.amax().max(1.0) {
             return Err(self.err(
                 path,
@@ -463,7 +621,7 @@ impl Cx<'_> {
     }
 
     fn pd(&self, m: &DMatrix<f64>, path: &str) -> Result<(), SpecError> {
-        let e = Self::min_eigenvalue(m);
+        let e = self.min_eigenvalue(m, path)?;
         if e <= PD_TOL * m.amax().max(1.0) {
             return Err(self.err(
                 path,
@@ -505,7 +663,9 @@ impl Cx<'_> {
                 let a = self.matrix(inner.get("a").unwrap_or(&Value::Null), &pa)?;
                 let b = self.matrix(inner.get("b").unwrap_or(&Value::Null), &pb)?;
                 let n = a.nrows();
+                self.dimension(&pa, "states", n, MAX_STATES)?;
                 self.shape(&a, &pa, n, n)?;
+                self.dimension(&pb, "inputs", b.ncols(), MAX_INPUTS)?;
                 if b.nrows() != n {
                     return Err(self.err(
                         &pb,
@@ -640,6 +800,21 @@ impl Cx<'_> {
                 }
             }
         }
+        // Rows of G: every bounded input at k = 0 … N-1, every bounded state
+        // at k = 1 … N.
+        let bounded = |v: &Bounds| v.iter().filter(|b| b.is_some()).count();
+        let per_step = bounded(&u_min) + bounded(&u_max) + bounded(&x_min) + bounded(&x_max);
+        let entries = condensed_entries(horizon, n, m, horizon.saturating_mul(per_step));
+        if entries > MAX_CONDENSED_ENTRIES {
+            return Err(self.err(
+                "horizon",
+                format!(
+                    "the condensed problem would hold {entries} matrix entries, more than \
+                     {MAX_CONDENSED_ENTRIES} (1 GiB): shorten the horizon, or use fewer states, \
+                     inputs or bounds"
+                ),
+            ));
+        }
         Ok(MpcSpec {
             model,
             horizon,
@@ -662,6 +837,7 @@ impl Cx<'_> {
         };
         let h = self.matrix(get("h")?, "mpqp.h")?;
         let nz = h.nrows();
+        self.dimension("mpqp.h", "variables", nz, MAX_MPQP_VARIABLES)?;
         self.shape(&h, "mpqp.h", nz, nz)?;
         self.symmetric(&h, "mpqp.h")?;
         self.pd(&h, "mpqp.h")?;
@@ -670,6 +846,7 @@ impl Cx<'_> {
             return Err(self.err("mpqp.f", format!("must have {nz} rows like H")));
         }
         let nt = f.ncols();
+        self.dimension("mpqp.f", "parameters", nt, MAX_STATES)?;
         let c = match o.get("c") {
             None => DVector::zeros(nz),
             Some(v) => {
@@ -685,6 +862,7 @@ impl Cx<'_> {
             return Err(self.err("mpqp.g", format!("must have {nz} columns like H")));
         }
         let mc = g.nrows();
+        self.dimension("mpqp.g", "constraints", mc, MAX_MPQP_CONSTRAINTS)?;
         let w = self.vector(get("w")?, "mpqp.w")?;
         if w.len() != mc {
             return Err(self.err("mpqp.w", format!("must have {mc} entries like G's rows")));
@@ -721,6 +899,16 @@ impl Cx<'_> {
             if x.len() != n {
                 return Err(self.err(&p, format!("must have {n} entries (got {})", x.len())));
             }
+            let bound = crate::ir::MAX_BOX_MAGNITUDE;
+            if let Some(i) = x.iter().position(|v| v.abs() > bound) {
+                return Err(self.err(
+                    &format!("{p}[{i}]"),
+                    format!(
+                        "{:e} is too large for the region box (magnitude at most {bound:e})",
+                        x[i]
+                    ),
+                ));
+            }
             out.push(x);
         }
         let hi = out.pop().unwrap_or_default();
@@ -730,6 +918,17 @@ impl Cx<'_> {
                 return Err(self.err(
                     &format!("region.x_min[{i}]"),
                     format!("must be below region.x_max[{i}] ({} >= {})", lo[i], hi[i]),
+                ));
+            }
+            if !crate::ir::box_side_ok(lo[i], hi[i]) {
+                return Err(self.err(
+                    &format!("region.x_min[{i}]"),
+                    format!(
+                        "the side [{}, {}] is too narrow (at least {:e} of its magnitude)",
+                        lo[i],
+                        hi[i],
+                        crate::ir::MIN_BOX_WIDTH_REL
+                    ),
                 ));
             }
         }

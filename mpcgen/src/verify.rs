@@ -10,6 +10,7 @@ use crate::ir::{Evaluation, ExplicitLaw};
 use crate::mpqp::Mpqp;
 use crate::partition::Partition;
 use crate::pipeline::Problem;
+use crate::qp::active_set::{self, QpActiveSet};
 use crate::qp::{QpBackend, QpStatus};
 
 /// Largest allowed error of the law, absolute, as a fraction of the input
@@ -23,7 +24,10 @@ pub const LAW_TOL_REL: f64 = 1e-6;
 /// disagreements there are not counted.
 pub const BOUNDARY_MARGIN: f64 = 1e-6;
 
-/// The online MPC: one QP solve per parameter.
+/// The online MPC: one QP solve per parameter, by Clarabel (an interior
+/// point method, independent of the explorer's exact active-set seeds),
+/// polished on its active set; where Clarabel stops short or its polish
+/// fails, the exact active-set solve of the same QP decides.
 pub struct OnlineSolver<'a> {
     mp: &'a Mpqp,
     backend: crate::qp::clarabel::ClarabelBackend,
@@ -55,13 +59,29 @@ impl<'a> OnlineSolver<'a> {
         for (i, r) in rhs.iter_mut().enumerate() {
             *r -= margin * self.mp.g.row(i).norm();
         }
-        let sol = self
-            .backend
-            .solve(Some(&self.mp.h), &lin, &self.mp.g, &rhs)?;
+        let sol = match self.backend.solve(Some(&self.mp.h), &lin, &self.mp.g, &rhs) {
+            Ok(sol) => sol,
+            // Clarabel stopped short (InsufficientProgress on badly scaled
+            // data): the exact active-set solve decides instead.
+            Err(e) => {
+                return match active_set::solve_qp(&self.mp.h, &lin, &self.mp.g, &rhs) {
+                    Some(QpActiveSet::Optimal { x, .. }) => Ok(Some(x[..self.mp.n_out].to_vec())),
+                    Some(QpActiveSet::Infeasible) => Ok(None),
+                    None => Err(e),
+                };
+            }
+        };
         if sol.status != QpStatus::Optimal {
             return Ok(None);
         }
-        let z = polish(self.mp, &lin, &rhs, &sol.x, &sol.duals).unwrap_or(sol.x);
+        let z = polish(self.mp, &lin, &rhs, &sol.x, &sol.duals)
+            .or_else(
+                || match active_set::solve_qp(&self.mp.h, &lin, &self.mp.g, &rhs) {
+                    Some(QpActiveSet::Optimal { x, .. }) => Some(x),
+                    _ => None,
+                },
+            )
+            .unwrap_or(sol.x);
         Ok(Some(z[..self.mp.n_out].to_vec()))
     }
 }

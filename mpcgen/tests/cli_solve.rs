@@ -46,6 +46,25 @@ fn bad_flag_value_is_exit_2() {
 }
 
 #[test]
+fn threads_above_the_maximum_are_exit_2() {
+    // 100000 threads were spawned until the kernel killed the process.
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["solve", "--quiet", "--threads", "257"])
+        .arg(spec("double_integrator"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(res.status.code(), Some(2), "{err}");
+    assert!(err.contains("--threads: 257 is more than the 256"), "{err}");
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["solve", "--quiet", "--threads", "256"])
+        .arg(spec("double_integrator"))
+        .output()
+        .unwrap();
+    assert_eq!(res.status.code(), Some(0));
+}
+
+#[test]
 fn eval_prints_interface_format_and_matches_online_solve() {
     let dir = tmp_dir("eval");
     let pts = dir.join("points.json");
@@ -96,8 +115,102 @@ fn eval_prints_interface_format_and_matches_online_solve() {
                 assert!(o["u"].is_null() && o["region"].is_null());
             }
         }
+        // Why there is no value; an f64 law has no separate f32 answer.
+        let reason = match (inside, o["feasible"].as_bool().unwrap()) {
+            (_, true) => serde_json::Value::Null,
+            (true, false) => "infeasible".into(),
+            (false, false) => "outside_box".into(),
+        };
+        assert_eq!(o["reason"], reason, "{p:?}: {o}");
+        assert!(o.get("f32").is_none(), "{o}");
     }
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn eval_of_an_f32_law_also_prints_the_f32_module_answer() {
+    let dir = tmp_dir("eval32");
+    let pts = dir.join("points.json");
+    let law_file =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/src/unicycle_paper.law.json");
+    let law = mpcgen::inspect::read_law(&law_file).unwrap();
+    // Inside, outside the box, and one coordinate just outside the box in
+    // f64 that rounds onto its edge in f32.
+    let edge = law.x_max[0] + 1e-12;
+    let points = vec![
+        vec![0.1, -0.2, 0.3],
+        vec![2.0, 0.0, 0.0],
+        vec![edge, 0.0, 0.0],
+    ];
+    std::fs::write(&pts, serde_json::to_string(&points).unwrap()).unwrap();
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["eval", "--quiet"])
+        .arg(spec("unicycle_paper"))
+        .arg("--points")
+        .arg(&pts)
+        .arg("--law")
+        .arg(&law_file)
+        .output()
+        .unwrap();
+    assert_eq!(
+        res.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let out: Vec<serde_json::Value> = serde_json::from_slice(&res.stdout).unwrap();
+    for (p, o) in points.iter().zip(&out) {
+        let e = law.evaluate_emitted(p);
+        let f = &o["f32"];
+        assert_eq!(f["feasible"].as_bool(), Some(e.feasible), "{p:?}: {o}");
+        assert_eq!(f["region"].as_u64().map(|r| r as usize), e.region, "{o}");
+        let u: Option<Vec<f64>> = serde_json::from_value(f["u"].clone()).unwrap();
+        assert_eq!(u, e.u, "{o}");
+    }
+    assert_eq!(out[1]["reason"], "outside_box");
+    assert_eq!(out[1]["f32"]["reason"], "outside_box");
+    // The f64 reference refuses the point beyond the edge; the f32 module
+    // sees it on the edge.
+    assert_eq!(out[2]["reason"], "outside_box");
+    assert_eq!(out[2]["f32"]["feasible"], true, "{}", out[2]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn build_writes_the_committed_bytes_and_prints_the_timings() {
+    // The README's claim: a build reproduces the committed files byte for
+    // byte (the law's wall-clock time and LP count are printed, not written).
+    let out = tmp_dir("repro");
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["build", "--quiet", "--out-dir"])
+        .arg(&out)
+        .arg(spec("double_integrator"))
+        .arg(spec("unicycle_dlqr"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    assert_eq!(
+        res.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    assert!(
+        stdout.starts_with("double_integrator: ") && stdout.contains(" s ("),
+        "{stdout}"
+    );
+    let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/src");
+    for name in ["double_integrator", "unicycle_dlqr"] {
+        for ext in ["rs", "law.json"] {
+            let file = format!("{name}.{ext}");
+            assert!(
+                std::fs::read(out.join(&file)).unwrap()
+                    == std::fs::read(committed.join(&file)).unwrap(),
+                "{file} differs from the committed one"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&out).unwrap();
 }
 
 #[test]

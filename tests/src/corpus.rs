@@ -85,8 +85,12 @@ pub fn random_mpqp(seed: u64) -> CorpusProblem {
     let mut rng = ChaCha8Rng::seed_from_u64(0xc0_72_05 ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15));
     let nt = rng.random_range(1..=8usize);
     let nz = rng.random_range(1..=8usize);
-    // Core rows beyond the ±1e7 bounds: 8-70 rows in all.
-    let core = rng.random_range(6..=(54 - 2 * nz).max(8));
+    // Core rows beyond the ±1e7 bounds (8-70 rows in all): fewer when
+    // there are many parameters and variables, whose combinations of
+    // active rows grow fastest, so that the partitions stay of the size
+    // explicit MPC is used for (hundreds to a few thousand regions).
+    let most = (6 + 120 / (nt + nz)).min(54 - 2 * nz).max(7);
+    let core = rng.random_range(6..=most);
     let kind = match seed % 17 {
         5 => Kind::Infeasible,
         11 if seed % 34 == 11 => Kind::Constant,
@@ -157,11 +161,14 @@ pub fn random_mpqp(seed: u64) -> CorpusProblem {
             .collect();
         let gz: f64 = gi.iter().zip(&z0).map(|(a, b)| a * b).sum();
         let st: f64 = si.iter().zip(&theta0).map(|(a, b)| a * b).sum();
-        // A tenth of the rows tight at the centre (weakly active there).
+        // A tenth of the rows tight at the centre (weakly active there);
+        // the others with room in proportion to how far their right-hand
+        // side moves over the box, so that a fair part of it is feasible.
+        let reach: f64 = si.iter().map(|v| v.abs()).sum::<f64>() * box_half;
         let slack = if rng.random_range(0..10) == 0 {
             0.0
         } else {
-            rng.random_range(0.05..1.5) * s_scale.sqrt()
+            rng.random_range(0.1..1.0) * (1.0 + 0.5 * reach)
         };
         g.push(gi);
         w.push(gz - st + slack);
