@@ -56,8 +56,11 @@ pub fn apply_error_input(error: &ErrorState, feedforward: Twist, u: [f64; 2]) ->
 }
 
 /// Time headway of the tuned platoons, s: one sampling period of the
-/// shipped controllers (`ts` = 0.1 s in `specs/unicycle_*.json`).
-pub const TUNED_TIME_HEADWAY: f64 = 0.1;
+/// shipped controllers (the generated module's `TS`, the spec's `ts`).
+pub const TUNED_TIME_HEADWAY: f64 = generated::unicycle_paper::TS;
+
+// Both shipped controllers sample at the same period.
+const _: () = assert!(generated::unicycle_paper::TS == generated::unicycle_dlqr::TS);
 
 /// The local controllers that the generated modules provide.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -173,10 +176,11 @@ impl LocalController for LinearFeedback {
     }
 }
 
-/// Input limits |u_v| ≤ 0.3 m/s, |u_ω| ≤ 1 rad/s of the explicit MPC: the
-/// `constraints` of `specs/unicycle_paper.json` (which the law already
-/// respects; the runtime applies them to its fallback too).
-pub const EMPC_INPUT_LIMITS: [f32; 2] = [0.3, 1.0];
+/// Input limits of the explicit MPC, |u_v| ≤ 0.3 m/s, |u_ω| ≤ 1 rad/s: the
+/// generated module's `U_MAX` (the symmetric `constraints` of
+/// `specs/unicycle_paper.json`). [`RuntimeController`] reads the bounds of
+/// its law itself; this names them for reports and tests.
+pub const EMPC_INPUT_LIMITS: [f32; 2] = generated::unicycle_paper::U_MAX;
 
 /// A generated explicit law (MPC or DLQR) behind the runtime's
 /// [`runtime::UnicycleController`]: the law evaluates in its own scalar type
@@ -188,7 +192,7 @@ where
     L: runtime::ExplicitLaw<3, 2, Real = f32>,
 {
     inner: runtime::UnicycleController<L>,
-    input: [f32; 2],
+    input: runtime::Bounds<f32, 2>,
 }
 
 /// Relative distance to an input bound within which an input of the law
@@ -200,13 +204,13 @@ impl<L> RuntimeController<L>
 where
     L: runtime::ExplicitLaw<3, 2, Real = f32>,
 {
-    /// Wraps `law` with input limits `input` (`|u_v| ≤ input[0]`,
-    /// `|u_ω| ≤ input[1]`; infinite for none), `fallback`, and the robot's
-    /// twist limits. A step counts as saturated when the runtime clamped the
-    /// input or the command, or the law's input is at one of these bounds.
+    /// Wraps `law` with its own input limits (the module's `U_MIN` and
+    /// `U_MAX`: the spec's, infinite where it has none), `fallback`, and the
+    /// robot's twist limits. A step counts as saturated when the runtime
+    /// clamped the input or the command, or the law's input is at one of
+    /// its bounds.
     pub fn new(
         law: L,
-        input: [f32; 2],
         fallback: runtime::Fallback<f32, 3, 2>,
         robot: &RobotParams,
     ) -> Result<Self, crate::FormationError> {
@@ -214,11 +218,11 @@ where
         let bad = |e: runtime::BoundsError| {
             crate::FormationError::Config(format!("controller limits: {e}"))
         };
-        let input_bounds = runtime::Bounds::symmetric(input).map_err(bad)?;
+        let input = runtime::input_bounds::<L, 3, 2>().map_err(bad)?;
         let robot =
             runtime::Bounds::symmetric([limits.v as f32, limits.omega as f32]).map_err(bad)?;
         Ok(Self {
-            inner: runtime::UnicycleController::new(law, input_bounds, fallback, robot),
+            inner: runtime::UnicycleController::new(law, input, fallback, robot),
             input,
         })
     }
@@ -236,7 +240,9 @@ where
         };
         let out = self.inner.step_error(&e, &ff);
         let source = match out.source {
-            runtime::Source::Law => CommandSource::Law,
+            // The law at the state projected onto its box (the state had
+            // left the box by rounding): the law's own input.
+            runtime::Source::Law | runtime::Source::Projected => CommandSource::Law,
             runtime::Source::Stop => CommandSource::Stop,
             _ => CommandSource::Fallback,
         };
@@ -251,8 +257,11 @@ where
                 || out
                     .u
                     .iter()
-                    .zip(self.input)
-                    .any(|(u, limit)| u.abs() >= limit * (1.0 - AT_BOUND)),
+                    .zip(self.input.min().iter().zip(self.input.max()))
+                    .any(|(u, (lo, hi))| {
+                        (lo.is_finite() && *u <= lo + AT_BOUND * lo.abs())
+                            || (hi.is_finite() && *u >= hi - AT_BOUND * hi.abs())
+                    }),
             source,
         }
     }
@@ -282,13 +291,11 @@ impl GeneratedController {
         Ok(match kind {
             ControllerKind::Empc => GeneratedController::Empc(RuntimeController::new(
                 generated::unicycle_paper::Law,
-                EMPC_INPUT_LIMITS,
                 fallback,
                 robot,
             )?),
             ControllerKind::Dlqr => GeneratedController::Dlqr(RuntimeController::new(
                 generated::unicycle_dlqr::Law,
-                [f32::INFINITY; 2],
                 fallback,
                 robot,
             )?),

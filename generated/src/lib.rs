@@ -6,6 +6,7 @@
 #![forbid(unsafe_code)]
 pub mod coupled_masses;
 pub mod double_integrator;
+pub mod three_masses;
 pub mod unicycle_dlqr;
 pub mod unicycle_paper;
 /// Invokes the macro `$m` once for every generated module, with the
@@ -16,6 +17,6 @@ pub mod unicycle_paper;
 macro_rules! for_each_module {
     ($($m:ident)::+) => {
         $($m)::+ ! (coupled_masses); $($m)::+ ! (double_integrator); $($m)::+ !
-        (unicycle_dlqr); $($m)::+ ! (unicycle_paper);
+        (three_masses); $($m)::+ ! (unicycle_dlqr); $($m)::+ ! (unicycle_paper);
     };
 }

@@ -20,6 +20,30 @@ pub const DEPTH: usize = 0;
 pub const X_MIN: [Real; N_X] = [-1.0, -1.0, -1.5707964];
 /// Upper corner of the region box.
 pub const X_MAX: [Real; N_X] = [1.0, 1.0, 1.5707964];
+/// A static bound on the floating-point operations (multiplies,
+/// adds, subtracts, comparisons) of one `control()` call: box test,
+/// grid cell, the longest walk, the most guards of a leaf, the law
+/// and its clamp (`mpcgen inspect` shows the terms).
+pub const WORST_CASE_OPS: u32 = 22;
+/// Lower input bounds of the spec (`-INFINITY`: unbounded); `control()`
+/// never returns less (its arithmetic is clamped to them).
+pub const U_MIN: [Real; N_U] = [Real::NEG_INFINITY, Real::NEG_INFINITY];
+/// Upper input bounds of the spec (`INFINITY`: unbounded); `control()`
+/// never returns more.
+pub const U_MAX: [Real; N_U] = [Real::INFINITY, Real::INFINITY];
+/// Sampling time of the spec's model in seconds (`f64` whatever
+/// `Real` is: the spec's value exactly).
+pub const TS: f64 = 0.1;
+/// The spec's discretised model `x⁺ = A_D x + B_D u` (rounded
+/// to `Real`): the dynamics the law was computed for.
+pub const A_D: [[Real; N_X]; N_X] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.03], [0.0, 0.0, 1.0]];
+/// Input matrix of the discretised model (see `A_D`).
+pub const B_D: [[Real; N_U]; N_X] = [[0.1, 0.0], [0.0, 0.0015], [0.0, 0.1]];
+/// The DLQR gain K of `u = -K x` (rounded to `Real`).
+pub const GAIN: [[Real; N_X]; N_U] = [
+    [0.95124924, 0.0, 0.0],
+    [0.0, 2.9012423, 1.3210248],
+];
 /// This module as a value, for trait implementations (`runtime`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Law;
@@ -37,14 +61,17 @@ static LAW_F: [[[Real; N_X]; N_U]; N_LAWS] = [
     [[-0.95124924, 0.0, 0.0], [0.0, -2.9012423, -1.3210248]],
 ];
 static LAW_G: [[Real; N_U]; N_LAWS] = [[0.0, 0.0]];
-/// First optimal input u_0*(x); None outside the feasible set,
-/// outside the region box, or when x has a non-finite entry.
+/// First optimal input u_0*(x), within `[U_MIN, U_MAX]`; None
+/// outside the feasible set, outside the region box, or when x
+/// has a non-finite entry.
 pub fn control(x: &[Real; N_X]) -> Option<[Real; N_U]> {
     let (law, _) = leaf(x)?;
     let f = LAW_F.get(law)?;
     let mut u = *LAW_G.get(law)?;
-    for (ui, fi) in u.iter_mut().zip(f.iter()) {
-        *ui += dot(fi, x);
+    let bounds = U_MIN.iter().zip(U_MAX.iter());
+    for ((ui, fi), (lo, hi)) in u.iter_mut().zip(f.iter()).zip(bounds) {
+        let v = *ui + dot(fi, x);
+        *ui = if v < *lo { *lo } else if v > *hi { *hi } else { v };
     }
     Some(u)
 }

@@ -23,7 +23,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::error::Error;
+use crate::error::{Error, SolveError};
 use crate::explore::kkt::LeastDistance;
 use crate::ir::{Evaluation, ExplicitLaw};
 use crate::partition::Partition;
@@ -59,15 +59,37 @@ pub fn check_law(
     partition: &Partition,
     law: &ExplicitLaw,
 ) -> Result<CheckReport, Error> {
+    check_law_within(problem, partition, law, None)
+}
+
+/// [`check_law`] held to a deadline: `Some((instant, limit))` stops with
+/// [`SolveError::TimeLimit`] (`limit` seconds, for the message) once the
+/// instant has passed, read at every point.
+pub fn check_law_within(
+    problem: &Problem,
+    partition: &Partition,
+    law: &ExplicitLaw,
+    deadline: Option<(std::time::Instant, f64)>,
+) -> Result<CheckReport, Error> {
+    let out_of_time = || -> Result<(), Error> {
+        match deadline {
+            Some((at, limit)) if std::time::Instant::now() > at => Err(Error::Solve {
+                file: problem.spec.file.clone(),
+                source: SolveError::TimeLimit {
+                    seconds: limit,
+                    regions: partition.regions.len(),
+                },
+            }),
+            _ => Ok(()),
+        }
+    };
     let name = &law.provenance.name;
     let scale = verify::input_scale(problem);
     let bound = law.roundoff_bound();
-    let emitted_tol: Vec<f64> = scale
-        .iter()
-        .zip(&bound.output)
-        .map(|(s, b)| LAW_TOL_REL * s + b)
-        .collect();
-    let exact_tol: Vec<f64> = scale.iter().map(|s| LAW_TOL_REL * s).collect();
+    // Per output, at a reference value: the verification tolerance, plus
+    // the emitted round-off bound for the emitted layer.
+    let exact_tol = |i: usize, u: f64| LAW_TOL_REL * scale.at(i, u);
+    let emitted_tol = |i: usize, u: f64| exact_tol(i, u) + bound.output[i];
     let fail = |x: &[f64], what: String| {
         Error::Verification(format!(
             "{name}: the built law disagrees with its partition at x = {x:?}: {what}; nothing was written"
@@ -77,7 +99,8 @@ pub fn check_law(
     let oracle = Oracle::new(problem);
     let near_boundary = |x: &[f64]| -> bool { oracle.near_boundary(x) };
 
-    let compare = |x: &[f64], expected: &[f64], e: &Evaluation, tol: &[f64], layer: &str| {
+    type Tol<'t> = &'t dyn Fn(usize, f64) -> f64;
+    let compare = |x: &[f64], expected: &[f64], e: &Evaluation, tol: Tol<'_>, layer: &str| {
         match &e.u {
             None => Err(format!(
                 "the {layer} says infeasible, the partition gives u = {expected:?}"
@@ -86,8 +109,8 @@ pub fn check_law(
                 let worst = u
                     .iter()
                     .zip(expected)
-                    .zip(tol)
-                    .map(|((a, b), t)| (a - b).abs() / t)
+                    .enumerate()
+                    .map(|(i, (a, b))| (a - b).abs() / tol(i, *b))
                     .fold(0.0, f64::max);
                 if worst <= 1.0 {
                     Ok(())
@@ -103,6 +126,7 @@ pub fn check_law(
     };
 
     for (k, r) in partition.regions.iter().enumerate() {
+        out_of_time()?;
         let x = &r.interior_point;
         if !partition.in_box(x) {
             continue;
@@ -123,6 +147,7 @@ pub fn check_law(
 
     let mut rng = ChaCha8Rng::seed_from_u64(CHECK_SEED);
     for _ in 0..CHECK_SAMPLES {
+        out_of_time()?;
         let x: Vec<f64> = partition
             .theta_min
             .iter()
@@ -246,5 +271,72 @@ impl Oracle {
 
     fn near_boundary(&self, x: &[f64]) -> bool {
         self.within(x, BOUNDARY_MARGIN)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline;
+
+    fn problem(name: &str) -> Problem {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../specs")
+            .join(format!("{name}.json"));
+        pipeline::load_problem(&path).expect("shipped spec")
+    }
+
+    /// A law whose tree gives one leaf another law, and one whose leaf
+    /// drops its guards, are both refused, with the point named; the law
+    /// as built passes.
+    #[test]
+    fn a_wrong_tree_is_refused_and_the_built_one_passes() {
+        let p = problem("coupled_masses");
+        let partition = pipeline::solve(&p, &Default::default(), None).expect("solves");
+        let law = ExplicitLaw::from_partition(
+            pipeline::provenance(&p.spec),
+            p.spec.controller,
+            p.spec.float,
+            &partition,
+        )
+        .expect("tree");
+        let rep = check_law(&p, &partition, &law).expect("the built law passes");
+        assert_eq!(rep.interior_points, partition.regions.len());
+        assert_eq!(rep.samples, CHECK_SAMPLES);
+        // A passed deadline stops the check for time (exit 3), not as a
+        // disagreement.
+        let past = Some((std::time::Instant::now(), 7.0));
+        match check_law_within(&p, &partition, &law, past) {
+            Err(Error::Solve {
+                source: SolveError::TimeLimit { seconds, .. },
+                ..
+            }) => assert_eq!(seconds, 7.0),
+            other => panic!("expected a time limit, got {other:?}"),
+        }
+
+        // Another law in the leaf that holds the most regions.
+        let mut wrong = law.clone();
+        let k = (0..wrong.tree.leaves.len())
+            .filter(|&k| wrong.tree.leaves[k].law.is_some())
+            .max_by_key(|&k| wrong.tree.leaves[k].regions.len())
+            .expect("a leaf with a law");
+        let l = wrong.tree.leaves[k].law.expect("law");
+        wrong.tree.leaves[k].law = Some((l + 1) % wrong.laws.len());
+        match check_law(&p, &partition, &wrong) {
+            Err(Error::Verification(m)) => assert!(m.contains("disagrees"), "{m}"),
+            other => panic!("expected a refusal, got {other:?}"),
+        }
+
+        // Every leaf without its guards: infeasible points get a law.
+        let mut unguarded = law.clone();
+        unguarded
+            .tree
+            .leaves
+            .iter_mut()
+            .for_each(|l| l.guards.clear());
+        assert!(matches!(
+            check_law(&p, &partition, &unguarded),
+            Err(Error::Verification(_))
+        ));
     }
 }

@@ -91,6 +91,11 @@ pub enum Command {
         /// Output directory.
         #[arg(long, default_value = "generated/src")]
         out_dir: PathBuf,
+        /// Also write DIR/NAME.h: the C declaration of the module's
+        /// `extern "C"` entry point (defined by the `firmware` crate's
+        /// static library).
+        #[arg(long)]
+        c_header: bool,
         /// Solver limits.
         #[command(flatten)]
         solve: SolveArgs,
@@ -199,9 +204,12 @@ fn solve_with_progress(
     problem: &pipeline::Problem,
     args: &SolveArgs,
 ) -> Result<ExplicitLaw, Error> {
-    with_progress(args, |opts, report| {
+    let mut law = with_progress(args, |opts, report| {
         pipeline::law_of(problem, opts, Some(report))
-    })
+    })?;
+    // The spec's input bounds, model and gain, which `regen` records too.
+    law.spec_facts = Some(crate::ir::SpecFacts::of(problem));
+    Ok(law)
 }
 
 /// The partition alone, with the progress display.
@@ -301,6 +309,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
         Command::Build {
             specs,
             out_dir,
+            c_header,
             solve,
         } => {
             solve.options()?;
@@ -313,7 +322,8 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                     format!("{}.rs", spec.name),
                     format!("{}.law.json", spec.name),
                 );
-                crate::fsio::remove_stale_temps(out_dir, &[&rs, &law]);
+                let h = format!("{}.h", spec.name);
+                crate::fsio::remove_stale_temps(out_dir, &[&rs, &law, &h]);
             }
             // Solve and emit everything first, then write: a bad spec later
             // in the list leaves no file of an earlier one half-updated.
@@ -334,6 +344,11 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 let [rs, law_file] = output_paths(out_dir, &law.provenance.name);
                 files.push((rs, module.into_bytes()));
                 files.push((law_file, json.into_bytes()));
+                if *c_header {
+                    let header = crate::emit::emit_c_header(&law, &plan);
+                    let path = out_dir.join(format!("{}.h", law.provenance.name));
+                    files.push((path, header.into_bytes()));
+                }
             }
             crate::fsio::create_out_dir(out_dir)?;
             let batch: Vec<(PathBuf, &[u8])> = files

@@ -44,6 +44,30 @@ pub enum SolveError {
         /// Regions of the partition.
         regions: usize,
     },
+    /// The vertex search tree passed its work budget
+    /// ([`crate::tree::TreeBudget::max_side_tests`]).
+    #[error("the vertex search tree of {regions} regions passed its budget of {tests} side tests")]
+    TreeWork {
+        /// Side tests computed when it stopped.
+        tests: usize,
+        /// Regions of the partition.
+        regions: usize,
+    },
+    /// The condensed problem is too large to factor within the time limit
+    /// (its dense least-distance form alone would take longer).
+    #[error(
+        "the condensed problem has {variables} decision variables and {constraints} constraints: \
+         factoring it would take about {seconds:.0} s, more than --time-limit; an explicit law \
+         of this size is out of reach (shorten the horizon or use fewer inputs)"
+    )]
+    TooLarge {
+        /// Decision variables.
+        variables: usize,
+        /// Constraint rows.
+        constraints: usize,
+        /// The estimated seconds.
+        seconds: f64,
+    },
     /// The problem is infeasible on the whole region box.
     #[error("the problem is infeasible everywhere in the region box")]
     InfeasibleEverywhere,

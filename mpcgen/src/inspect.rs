@@ -56,6 +56,11 @@ pub struct LawReport {
     pub table_bytes: TableBytes,
     /// Worst case of one `control()` call of the emitted module.
     pub control_worst_case: OpCount,
+    /// The emitted `WORST_CASE_OPS`: a bound on the floating-point
+    /// operations that the emitted code executes in one `control()` call,
+    /// its two-level walk's extra child tests and the input clamp included
+    /// ([`crate::ir::TableStats::worst_case_ops`]).
+    pub worst_case_ops: usize,
     /// Wall-clock seconds of the solve; `None` when the file records none
     /// (`mpcgen build` and `mpcgen regen` write 0 so that the same spec
     /// gives the same bytes; `build` prints the time instead).
@@ -152,8 +157,9 @@ pub fn control_worst_case(law: &ExplicitLaw) -> OpCount {
                 let Some(leaf) = tree.leaves.get(l) else {
                     continue;
                 };
-                let guards = leaf.guards.len();
-                let (macs, adds) = if leaf.law.is_some() {
+                // A scan leaf also tests its regions' facets.
+                let guards = leaf.guards.len() + tree.scanned_facets(leaf);
+                let (macs, adds) = if leaf.law.is_some() || leaf.scan {
                     (m * n, m)
                 } else {
                     (0, 0)
@@ -257,6 +263,7 @@ pub fn report(law: &ExplicitLaw) -> LawReport {
             emitted: stats.table_bytes,
         },
         control_worst_case: control_worst_case(law),
+        worst_case_ops: stats.worst_case_ops,
         // `mpcgen regen` writes 0 for byte-reproducible files, and a DLQR
         // law has no solve: neither is a measured time.
         build_seconds: (law.solve.seconds > 0.0).then_some(law.solve.seconds),
@@ -318,6 +325,14 @@ pub fn render_table(r: &LawReport) -> String {
                 r.control_worst_case.comparisons,
                 r.control_worst_case.multiply_adds,
                 r.control_worst_case.additions
+            ),
+        ),
+        (
+            "WORST_CASE_OPS",
+            format!(
+                "{} float operations as emitted (box, grid cell, two-level walk, \
+                 guards, law and clamp)",
+                r.worst_case_ops
             ),
         ),
         (

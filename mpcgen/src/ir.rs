@@ -13,12 +13,14 @@ use crate::tree::{build_tree, RegionInput, SearchTree, TreeBudget, TreeStop};
 
 mod bound;
 mod check;
+mod facts;
 mod grid;
 mod stats;
 mod walk;
 
 pub use bound::RoundoffBound;
 pub use check::{LawError, LawProblem, MAX_LAW_OUTPUTS, MAX_LAW_STATES};
+pub use facts::SpecFacts;
 pub use grid::Grid;
 pub use stats::{EmitPlan, PlaneLayout, TableStats};
 
@@ -156,6 +158,12 @@ pub struct ExplicitLaw {
     pub solve: SolveStats,
     /// The point-location tree that the emitted code walks.
     pub tree: SearchTree,
+    /// What the module carries from its spec (input bounds, sampling time,
+    /// model, DLQR gain); absent for a law built from a partition alone.
+    /// The outputs of [`ExplicitLaw::evaluate`] and
+    /// [`ExplicitLaw::evaluate_emitted`] are clamped to its input bounds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spec_facts: Option<SpecFacts>,
 }
 
 /// The regions as the tree construction reads them.
@@ -173,10 +181,13 @@ pub(crate) fn tree_inputs(regions: &[RegionEntry]) -> Vec<RegionInput<'_>> {
         .collect()
 }
 
-/// Two laws closer than this (max-abs over F and g, relative to the larger
-/// magnitude, floor 1) are the same law: the solver computes each region's
-/// law from its own KKT system, so equal laws differ by round-off (~1e-12);
-/// distinct laws of a well-scaled problem differ by far more.
+/// Two laws are the same law when, for every output, the largest
+/// difference of their values over the region box
+/// (`|Δg_i| + Σ_j |ΔF_ij| max(|x_min_j|, |x_max_j|)`) is at most this times
+/// `max(1, |g_i|)`: the solver computes each region's law from its own KKT
+/// system, so equal laws differ by round-off (~1e-12), and a merge moves
+/// the output by at most this, far inside the verification tolerance
+/// ([`crate::verify::LAW_TOL_REL`]) however steep the gains.
 pub const LAW_DEDUP_TOL: f64 = 1e-9;
 
 impl ExplicitLaw {
@@ -209,8 +220,14 @@ impl ExplicitLaw {
     ) -> Result<Self, SolveError> {
         let mut laws: Vec<AffineLaw> = Vec::new();
         let mut regions = Vec::with_capacity(partition.regions.len());
+        let reach: Vec<f64> = partition
+            .theta_min
+            .iter()
+            .zip(&partition.theta_max)
+            .map(|(l, h)| l.abs().max(h.abs()))
+            .collect();
         for r in &partition.regions {
-            let idx = match laws.iter().position(|l| laws_equal(l, &r.law)) {
+            let idx = match laws.iter().position(|l| laws_equal(l, &r.law, &reach)) {
                 Some(i) => i,
                 None => {
                     laws.push(r.law.clone());
@@ -247,6 +264,10 @@ impl ExplicitLaw {
                 bytes,
                 regions: partition.regions.len(),
             },
+            TreeStop::Work(tests) => SolveError::TreeWork {
+                tests,
+                regions: partition.regions.len(),
+            },
             TreeStop::Time => SolveError::TimeLimit {
                 seconds: partition.stats.seconds + tree_start.elapsed().as_secs_f64(),
                 regions: partition.regions.len(),
@@ -266,6 +287,7 @@ impl ExplicitLaw {
             boundary: partition.boundary.clone(),
             solve: partition.stats.clone(),
             tree,
+            spec_facts: None,
         })
     }
 
@@ -357,12 +379,20 @@ impl ExplicitLaw {
     }
 }
 
-fn laws_equal(p: &AffineLaw, q: &AffineLaw) -> bool {
+fn laws_equal(p: &AffineLaw, q: &AffineLaw, reach: &[f64]) -> bool {
+    let n = reach.len();
     p.f.len() == q.f.len()
         && p.g.len() == q.g.len()
-        && p.f
-            .iter()
-            .chain(&p.g)
-            .zip(q.f.iter().chain(&q.g))
-            .all(|(a, b)| (a - b).abs() <= LAW_DEDUP_TOL * a.abs().max(b.abs()).max(1.0))
+        && p.f.len() == p.g.len() * n
+        && (0..p.g.len()).all(|i| {
+            let row = i * n..(i + 1) * n;
+            let df: f64 = p.f[row.clone()]
+                .iter()
+                .zip(&q.f[row])
+                .zip(reach)
+                .map(|((a, b), r)| (a - b).abs() * r)
+                .sum();
+            let d = (p.g[i] - q.g[i]).abs() + df;
+            d <= LAW_DEDUP_TOL * p.g[i].abs().max(q.g[i].abs()).max(1.0)
+        })
 }

@@ -287,18 +287,46 @@ pub fn law_of(
             .and_then(|d| std::time::Instant::now().checked_add(d)),
         ..Default::default()
     };
-    let law = ExplicitLaw::from_partition_within(
-        provenance(&problem.spec),
-        problem.spec.controller,
-        problem.spec.float,
-        &partition,
-        &budget,
-    )
-    .map_err(|source| Error::Solve {
-        file: problem.spec.file.clone(),
-        source,
-    })?;
+    let build = |method| {
+        ExplicitLaw::from_partition_within(
+            provenance(&problem.spec),
+            problem.spec.controller,
+            problem.spec.float,
+            &partition,
+            &crate::tree::TreeBudget { method, ..budget },
+        )
+        .map_err(|source| Error::Solve {
+            file: problem.spec.file.clone(),
+            source,
+        })
+    };
+    let law = build(crate::tree::TreeMethod::Auto)?;
     // No law leaves here unchecked against the partition it came from.
-    crate::check::check_law(problem, &partition, &law)?;
+    // Where thin regions defeat one tree construction the other may hold
+    // them: a law the check refuses gets the other construction once.
+    let within = budget.deadline.map(|d| (d, opts.time_limit));
+    let law = match crate::check::check_law_within(problem, &partition, &law, within) {
+        Ok(_) => law,
+        Err(first @ Error::Verification(_)) => {
+            let other = if law.tree.stats.classified {
+                crate::tree::TreeMethod::Vertex
+            } else {
+                crate::tree::TreeMethod::Classified
+            };
+            if other == crate::tree::TreeMethod::Vertex
+                && law.n_x > crate::tree::VERTEX_TREE_MAX_DIM
+            {
+                return Err(first);
+            }
+            let retry = build(other)?;
+            match crate::check::check_law_within(problem, &partition, &retry, within) {
+                Ok(_) => {}
+                Err(stop @ Error::Solve { .. }) => return Err(stop),
+                Err(_) => return Err(first),
+            }
+            retry
+        }
+        Err(e) => return Err(e),
+    };
     Ok(law)
 }

@@ -157,7 +157,9 @@ pub fn regen(
     let mut expected: BTreeMap<String, String> = BTreeMap::new();
     let mut modules = Vec::new();
     for spec in spec_files(specs_dir)? {
-        let mut law = pipeline::build_law(&spec, opts)?;
+        let problem = pipeline::load_problem(&spec)?;
+        let mut law = pipeline::law_of(&problem, opts, None)?;
+        law.spec_facts = Some(crate::ir::SpecFacts::of(&problem));
         law.provenance.spec_file = canonical_spec_file(&spec);
         // (The spec's validation has checked that the name can be a module.)
         let name = law.provenance.name.clone();

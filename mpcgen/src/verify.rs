@@ -26,8 +26,11 @@ pub const BOUNDARY_MARGIN: f64 = 1e-6;
 
 /// The online MPC: one QP solve per parameter, by Clarabel (an interior
 /// point method, independent of the explorer's exact active-set seeds),
-/// polished on its active set; where Clarabel stops short or its polish
-/// fails, the exact active-set solve of the same QP decides.
+/// polished on its active set. Where Clarabel stops short, reports
+/// infeasibility, or its polish fails, the exact active-set solve of the
+/// same QP decides, its optimum accepted only if this module's own KKT
+/// check (primal and dual feasibility of the exact point of its active
+/// set) passes.
 pub struct OnlineSolver<'a> {
     mp: &'a Mpqp,
     backend: crate::qp::clarabel::ClarabelBackend,
@@ -59,30 +62,35 @@ impl<'a> OnlineSolver<'a> {
         for (i, r) in rhs.iter_mut().enumerate() {
             *r -= margin * self.mp.g.row(i).norm();
         }
-        let sol = match self.backend.solve(Some(&self.mp.h), &lin, &self.mp.g, &rhs) {
-            Ok(sol) => sol,
-            // Clarabel stopped short (InsufficientProgress on badly scaled
-            // data): the exact active-set solve decides instead.
-            Err(e) => {
-                return match active_set::solve_qp(&self.mp.h, &lin, &self.mp.g, &rhs) {
-                    Some(QpActiveSet::Optimal { x, .. }) => Ok(Some(x[..self.mp.n_out].to_vec())),
-                    Some(QpActiveSet::Infeasible) => Ok(None),
-                    None => Err(e),
-                };
+        let mp = self.mp;
+        // The exact active-set solve, its optimum certified by this file's
+        // own KKT check: Some(Some(z)) an optimum, Some(None) infeasible,
+        // None undecided.
+        let exact = || -> Option<Option<Vec<f64>>> {
+            match active_set::solve_qp(&mp.h, &lin, &mp.g, &rhs)? {
+                QpActiveSet::Optimal { active, .. } => kkt_point(mp, &lin, &rhs, &active).map(Some),
+                QpActiveSet::Infeasible => Some(None),
             }
         };
+        let out = |z: Vec<f64>| z[..mp.n_out].to_vec();
+        let sol = match self.backend.solve(Some(&mp.h), &lin, &mp.g, &rhs) {
+            Ok(sol) => sol,
+            // Clarabel stopped short (InsufficientProgress on badly scaled
+            // data): the exact solve decides instead.
+            Err(e) => return exact().map(|z| z.map(out)).ok_or(e),
+        };
         if sol.status != QpStatus::Optimal {
-            return Ok(None);
+            // Clarabel's infeasibility is judged relative to |b|, which
+            // bounds of 1e7 make coarse: a certified optimum overrules it.
+            return Ok(match exact() {
+                Some(Some(z)) => Some(out(z)),
+                _ => None,
+            });
         }
-        let z = polish(self.mp, &lin, &rhs, &sol.x, &sol.duals)
-            .or_else(
-                || match active_set::solve_qp(&self.mp.h, &lin, &self.mp.g, &rhs) {
-                    Some(QpActiveSet::Optimal { x, .. }) => Some(x),
-                    _ => None,
-                },
-            )
+        let z = polish(mp, &lin, &rhs, &sol.x, &sol.duals)
+            .or_else(|| exact().flatten())
             .unwrap_or(sol.x);
-        Ok(Some(z[..self.mp.n_out].to_vec()))
+        Ok(Some(out(z)))
     }
 }
 
@@ -136,9 +144,17 @@ fn kkt_point(mp: &Mpqp, q: &[f64], b: &[f64], active: &[usize]) -> Option<Vec<f6
     }
     let sol = k.lu().solve(&rhs)?;
     let z: Vec<f64> = sol.rows(0, nz).iter().cloned().collect();
-    let lambda_ok = (0..na).all(|r| sol[nz + r] >= -POLISH_TOL);
-    let gz = &mp.g * DVector::from_column_slice(&z);
-    let primal_ok = (0..b.len()).all(|i| gz[i] <= b[i] + POLISH_TOL * b[i].abs().max(1.0));
+    // Relative to the sizes involved: multipliers to the largest one, each
+    // row to its right-hand side and to |G_i|·|z| (the round-off of G_i z).
+    let lambda_scale = (0..na).map(|r| sol[nz + r].abs()).fold(1.0, f64::max);
+    let lambda_ok = (0..na).all(|r| sol[nz + r] >= -POLISH_TOL * lambda_scale);
+    let zv = DVector::from_column_slice(&z);
+    let gz = &mp.g * &zv;
+    let z_norm = zv.norm();
+    let primal_ok = (0..b.len()).all(|i| {
+        let scale = b[i].abs().max(1.0).max(mp.g.row(i).norm() * z_norm);
+        gz[i] <= b[i] + POLISH_TOL * scale
+    });
     (lambda_ok && primal_ok && z.iter().all(|v| v.is_finite())).then_some(z)
 }
 
@@ -189,18 +205,40 @@ impl VerifyReport {
     }
 }
 
-/// Input scale per output: the input range where bounded, else 1.
-pub fn input_scale(problem: &Problem) -> Vec<f64> {
+/// What an output's error is measured against: its input range where the
+/// spec bounds it, else the reference value's magnitude (at least 1), so
+/// that an unbounded output of 1e5 is held to 1e-6 relative, not absolute.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ErrorScale(pub Vec<Option<f64>>);
+
+impl ErrorScale {
+    /// The scale of output `i` at a reference value.
+    pub fn at(&self, i: usize, reference: f64) -> f64 {
+        self.0
+            .get(i)
+            .copied()
+            .flatten()
+            .unwrap_or_else(|| reference.abs().max(1.0))
+    }
+
+    /// The scale of output `i` without a reference value (1 if unbounded).
+    pub fn range(&self, i: usize) -> f64 {
+        self.0.get(i).copied().flatten().unwrap_or(1.0)
+    }
+}
+
+/// The error scale of each output ([`ErrorScale`]).
+pub fn input_scale(problem: &Problem) -> ErrorScale {
     let n = problem.mpqp.n_out;
-    match &problem.spec.problem {
+    ErrorScale(match &problem.spec.problem {
         crate::spec::Problem::Mpc(m) => (0..n)
             .map(|i| match (m.u_min[i], m.u_max[i]) {
-                (Some(l), Some(h)) if h > l => h - l,
-                _ => 1.0,
+                (Some(l), Some(h)) if h > l => Some(h - l),
+                _ => None,
             })
             .collect(),
-        crate::spec::Problem::Mpqp(_) => vec![1.0; n],
-    }
+        crate::spec::Problem::Mpqp(_) => vec![None; n],
+    })
 }
 
 fn update(
@@ -208,15 +246,15 @@ fn update(
     eval: &Evaluation,
     online: &Option<Vec<f64>>,
     near: bool,
-    scale: &[f64],
+    scale: &ErrorScale,
 ) {
     match (online, &eval.u) {
         (Some(u), Some(v)) => {
             let e = u
                 .iter()
                 .zip(v)
-                .zip(scale)
-                .map(|((a, b), s)| (a - b).abs() / s)
+                .enumerate()
+                .map(|(i, (a, b))| (a - b).abs() / scale.at(i, *a))
                 .fold(0.0, f64::max);
             layer.max_error = layer.max_error.max(e);
         }
@@ -245,8 +283,8 @@ pub fn verify(
             .roundoff_bound()
             .output
             .iter()
-            .zip(&scale)
-            .map(|(b, s)| b / s)
+            .enumerate()
+            .map(|(i, b)| b / scale.range(i))
             .fold(0.0, f64::max);
     sample(
         problem,
@@ -294,7 +332,7 @@ fn sample(
     problem: &Problem,
     samples: usize,
     seed: u64,
-    scale: &[f64],
+    scale: &ErrorScale,
     emitted_tolerance: f64,
     partition_only: bool,
     mut layers: impl FnMut(&[f64]) -> [Evaluation; 3],

@@ -230,3 +230,39 @@ fn verify_command_passes_on_coupled_masses() {
     assert_eq!(rep["samples"], 2000);
     assert!(rep["partition"]["max_error"].as_f64().unwrap() <= 1e-6);
 }
+
+/// A condensed problem too large to factor within the time limit (50
+/// inputs over a horizon of 40: 2000 variables, some 4 s of factoring
+/// against a limit of 1 s) is refused at once with exit 3 and the
+/// estimate, instead of running past the limit.
+#[test]
+fn a_problem_too_large_for_the_time_limit_is_refused_at_once() {
+    let dir = tmp_dir("too-large");
+    let b = |v: f64| format!("[{}]", vec![v.to_string(); 50].join(","));
+    let text = format!(
+        r#"{{"format":1,"name":"too_large","model":{{"discrete":{{"a":[[1,0.1],[0,1]],"b":[{},{}]}}}},
+        "horizon":40,"weights":{{"q":[1,1],"r":{},"terminal":"q"}},
+        "region":{{"x_min":[-1,-1],"x_max":[1,1]}},"codegen":{{"float":"f64"}}}}"#,
+        b(0.005),
+        b(0.1),
+        b(1.0)
+    );
+    let path = dir.join("too_large.json");
+    std::fs::write(&path, text).unwrap();
+    let start = std::time::Instant::now();
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["build", "--quiet", "--time-limit", "1", "--out-dir"])
+        .arg(&dir)
+        .arg(&path)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(res.status.code(), Some(3), "{err}");
+    assert!(err.contains("2000 decision variables"), "{err}");
+    assert!(
+        start.elapsed().as_secs_f64() < 30.0,
+        "took {:?}",
+        start.elapsed()
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

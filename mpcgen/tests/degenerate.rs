@@ -298,3 +298,25 @@ fn facet_to_facet_checker_accepts_a_grid() {
     let (_, _, part) = solve("licq_corner", LICQ_CORNER);
     assert_eq!(non_facet_to_facet(&part), 0);
 }
+
+/// Constraints with no decision variable that hold everywhere (`0·z ≤ 1`):
+/// the problem is feasible on the whole box, and its law is the
+/// unconstrained minimiser z = −H⁻¹Fθ = −θ.
+const ZERO_ROWS: &str = r#"{
+  "format": 1, "name": "zero_rows",
+  "mpqp": { "h": [[1]], "f": [[1]], "g": [[0], [0]], "w": [1, 1], "s": [[0], [0]] },
+  "region": { "x_min": [-1], "x_max": [1] },
+  "codegen": { "float": "f64" }
+}"#;
+
+#[test]
+fn constraints_without_variables_that_always_hold_leave_the_box_feasible() {
+    let (_, law, part) = solve("zero_rows", ZERO_ROWS);
+    assert_eq!(part.regions.len(), 1);
+    for x in [-1.0, -0.3, 0.0, 0.7, 1.0] {
+        let e = law.evaluate(&[x]);
+        assert!(e.feasible, "infeasible at {x}");
+        let u = e.u.expect("a value")[0];
+        assert!((u + x).abs() < 1e-12, "u({x}) = {u}");
+    }
+}

@@ -151,13 +151,14 @@ fn voronoi_2d_with_cut_and_shared_laws() {
     assert_eq!(st.laws, 7);
     assert!(law.tree.stats.feasible_set_facets >= 1);
     assert_eq!(law.tree.stats.resolved_overlaps, 0);
-    // Every leaf holds one law; guards only on leaves the cut crosses.
+    // Every leaf holds one law (or scans its regions' laws); guards only
+    // on leaves the cut crosses.
     assert!(law.tree.leaves.iter().any(|l| !l.guards.is_empty()));
     assert!(law
         .tree
         .leaves
         .iter()
-        .any(|l| l.law.is_some() && l.guards.is_empty()));
+        .any(|l| (l.law.is_some() || l.scan) && l.guards.is_empty()));
     println!("2-D: {st:?}");
 }
 
@@ -237,7 +238,10 @@ fn overlapping_regions_resolve_to_the_first_and_are_counted() {
         stats: SolveStats::default(),
     };
     let law = law_of(&p);
-    assert_eq!(law.tree.stats.resolved_overlaps, 1);
+    // Resolved by priority in a leaf, or held by a scan leaf (which picks
+    // the first region on ties): either way counted.
+    let stats = &law.tree.stats;
+    assert_eq!(stats.resolved_overlaps + stats.scan_leaves, 1, "{stats:?}");
     assert_eq!(law.evaluate(&[0.25]).u, Some(vec![1.0]));
     assert_eq!(law.evaluate(&[0.25]).region, Some(0));
     assert_eq!(law.evaluate(&[0.75]).u, Some(vec![2.0]));

@@ -284,6 +284,8 @@ fn inconsistent_laws_are_rejected_with_the_key() {
 struct Emitted {
     consts: BTreeMap<String, usize>,
     table_bytes: usize,
+    /// Whether the module has scan leaves (a `REGION_LAW` table).
+    scan: bool,
 }
 
 fn eval(expr: &syn::Expr, consts: &BTreeMap<String, usize>) -> usize {
@@ -358,9 +360,14 @@ fn parse_emitted(source: &str) -> Emitted {
             _ => None,
         })
         .sum();
+    let scan = file
+        .items
+        .iter()
+        .any(|item| matches!(item, syn::Item::Static(s) if s.ident == "REGION_LAW"));
     Emitted {
         consts,
         table_bytes,
+        scan,
     }
 }
 
@@ -376,8 +383,14 @@ fn assert_matches_module(r: &LawReport, module: &Emitted, float: FloatKind, what
     };
     assert_eq!(module.table_bytes, bytes, "{what}: static table bytes");
     // The worst case walks at most DEPTH tests after the 2·N_X box
-    // comparisons, then at most N_GUARDS guards.
-    let guards = c.get("N_GUARDS").copied().unwrap_or(0);
+    // comparisons, then at most N_GUARDS guards (and a scan leaf's facets,
+    // at most N_FACETS).
+    let guards = c.get("N_GUARDS").copied().unwrap_or(0)
+        + if module.scan {
+            c.get("N_FACETS").copied().unwrap_or(0)
+        } else {
+            0
+        };
     let w = r.control_worst_case;
     assert!(w.comparisons >= 2 * c["N_X"] + c["DEPTH"], "{what}");
     assert!(

@@ -59,6 +59,19 @@ fn coupled_masses_matches_online_mpc() {
     check("coupled_masses");
 }
 
+/// Six states: the LP-classified tree with scan leaves (checked to be
+/// there, so that this covers their law choice).
+#[test]
+fn three_masses_matches_online_mpc() {
+    check("three_masses");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../specs/three_masses.json");
+    let problem = pipeline::load_problem(&path).expect("spec loads");
+    let law = pipeline::law_of(&problem, &SolveOptions::default(), None).expect("solves");
+    assert!(law.tree.stats.classified);
+    assert!(law.tree.stats.scan_leaves > 1, "{:?}", law.tree.stats);
+    assert!(!law.tree.nodes.is_empty());
+}
+
 #[test]
 fn partition_is_the_same_for_one_and_two_threads() {
     // Deterministic output: same spec, same partition in the same order,

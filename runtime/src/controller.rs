@@ -4,14 +4,29 @@
 //! Each [`Controller::step`]:
 //! 1. evaluates the law at x; if it returns a finite input, that input is
 //!    used ([`Source::Law`]);
-//! 2. otherwise (x outside the law's box or feasible set, or not finite)
+//! 2. otherwise, when x is finite and outside the law's box by at most the
+//!    edge tolerance on every axis ([`EDGE_TOLERANCE`] of the side's width
+//!    by default, [`Controller::with_edge_tolerance`]), the law at x
+//!    projected onto the box (each coordinate clamped to its side) is used
+//!    ([`Source::Projected`]): a closed loop that runs along a state bound
+//!    which is also the box's edge leaves the box by rounding steps, and
+//!    the law's input at the nearest state of the box is what it means;
+//! 3. otherwise (x outside the law's box or feasible set, or not finite)
 //!    the configured [`Fallback`] supplies the input;
-//! 3. the input is clamped to the [`Bounds`], and remembered as the last
+//! 4. the input is clamped to the [`Bounds`], and remembered as the last
 //!    applied input (for [`Fallback::HoldLast`]).
 
 use crate::law::ExplicitLaw;
 use crate::saturation::Bounds;
 use crate::scalar::Scalar;
+
+/// How far outside the law's box, as a fraction of the side's width, a
+/// state is still projected onto the box (step 2 of the module docs):
+/// 1e-5 of the width is about 80 rounding steps of an `f32` coordinate
+/// at the edge of a box `[-1, 1]` (ulp 1.2e-7), so states that drifted
+/// out by round-off are kept, while a state measurably outside the box
+/// (where the law was not computed) goes to the fallback.
+pub const EDGE_TOLERANCE: f64 = 1e-5;
 
 /// What to apply when the law gives no input (x outside its box or
 /// feasible set, or x not finite).
@@ -44,6 +59,9 @@ pub enum Source {
     Zero,
     /// [`Fallback::Linear`]: u = sat(−K x).
     Linear,
+    /// The law at x projected onto its box: x was outside the box by at
+    /// most the edge tolerance ([`EDGE_TOLERANCE`]).
+    Projected,
     /// The unicycle controller's pose or feedforward was not finite, so
     /// the robot was commanded to stop (see [`crate::UnicycleController`]).
     Stop,
@@ -70,6 +88,8 @@ where
     bounds: Bounds<L::Real, NU>,
     fallback: Fallback<L::Real, NX, NU>,
     last: Option<[L::Real; NU]>,
+    /// Per axis, how far outside the box a state is projected onto it.
+    edge: [L::Real; NX],
 }
 
 impl<L, R, const NX: usize, const NU: usize> Controller<L, NX, NU>
@@ -79,20 +99,35 @@ where
 {
     /// A controller applying `law`, clamped to `bounds`, with `fallback`
     /// outside the law's feasible set.
+    /// States outside the law's box by at most [`EDGE_TOLERANCE`] of a
+    /// side's width are projected onto it (module docs).
     pub fn new(law: L, bounds: Bounds<R, NU>, fallback: Fallback<R, NX, NU>) -> Self {
         Controller {
             law,
             bounds,
             fallback,
             last: None,
+            edge: edge_margins::<L, R, NX, NU>(EDGE_TOLERANCE),
         }
+    }
+
+    /// The same controller projecting states outside the box by at most
+    /// `relative` of a side's width (0: never; a negative or NaN value
+    /// counts as 0).
+    pub fn with_edge_tolerance(mut self, relative: f64) -> Self {
+        self.edge = edge_margins::<L, R, NX, NU>(relative);
+        self
     }
 
     /// The input for state `x` (module docs for the order of rules).
     pub fn step(&mut self, x: &[R; NX]) -> Output<R, NU> {
-        let (mut u, source) = match self.law.control(x) {
-            Some(u) if all_finite(&u) => (u, Source::Law),
-            _ => self.fallback_input(x),
+        let law = match self.law.control(x) {
+            Some(u) if all_finite(&u) => Some((u, Source::Law)),
+            _ => self.projected(x).map(|u| (u, Source::Projected)),
+        };
+        let (mut u, source) = match law {
+            Some(found) => found,
+            None => self.fallback_input(x),
         };
         let saturated = self.bounds.clamp(&mut u);
         self.last = Some(u);
@@ -101,6 +136,40 @@ where
             source,
             saturated,
         }
+    }
+
+    /// The law's input at `x` projected onto the box, when `x` is finite,
+    /// outside the box, and within the edge margins of it on every axis.
+    fn projected(&self, x: &[R; NX]) -> Option<[R; NU]> {
+        let mut p = *x;
+        let mut moved = false;
+        for (((v, lo), hi), edge) in p
+            .iter_mut()
+            .zip(L::X_MIN.iter())
+            .zip(L::X_MAX.iter())
+            .zip(self.edge.iter())
+        {
+            if !v.is_finite() {
+                return None;
+            }
+            if *v < *lo {
+                if *lo - *v > *edge {
+                    return None;
+                }
+                *v = *lo;
+                moved = true;
+            } else if *v > *hi {
+                if *v - *hi > *edge {
+                    return None;
+                }
+                *v = *hi;
+                moved = true;
+            }
+        }
+        if !moved {
+            return None;
+        }
+        self.law.control(&p).filter(all_finite)
     }
 
     /// The fallback's input at `x`, before saturation.
@@ -155,6 +224,21 @@ where
     pub fn fallback(&self) -> &Fallback<R, NX, NU> {
         &self.fallback
     }
+}
+
+/// Per axis, `relative` of the box side's width (0 for a negative or NaN
+/// `relative`).
+fn edge_margins<L, R, const NX: usize, const NU: usize>(relative: f64) -> [R; NX]
+where
+    L: ExplicitLaw<NX, NU, Real = R>,
+    R: Scalar,
+{
+    let relative = if relative > 0.0 { relative } else { 0.0 };
+    let mut edge = [R::ZERO; NX];
+    for ((e, lo), hi) in edge.iter_mut().zip(L::X_MIN.iter()).zip(L::X_MAX.iter()) {
+        *e = R::from_f64(relative * (hi.to_f64() - lo.to_f64()));
+    }
+    edge
 }
 
 /// Every entry finite.

@@ -6,6 +6,7 @@
 //! invokes it through `generated::for_each_module!`, so no module list is
 //! written by hand.
 
+use crate::saturation::{Bounds, BoundsError};
 use crate::scalar::Scalar;
 
 /// An explicit control law u = κ(x) over an `NX`-dimensional state with
@@ -25,6 +26,13 @@ pub trait ExplicitLaw<const NX: usize, const NU: usize> {
     const X_MIN: [Self::Real; NX];
     /// Upper corner of the region box.
     const X_MAX: [Self::Real; NX];
+    /// Lower input bounds that [`ExplicitLaw::control`] never passes (the
+    /// spec's `constraints.u_min`, `-∞` where unbounded; the default is
+    /// unbounded, for laws written by hand).
+    const U_MIN: [Self::Real; NU] = [<Self::Real as Scalar>::NEG_INFINITY; NU];
+    /// Upper input bounds that [`ExplicitLaw::control`] never passes (the
+    /// spec's `constraints.u_max`, `∞` where unbounded).
+    const U_MAX: [Self::Real; NU] = [<Self::Real as Scalar>::INFINITY; NU];
 
     /// First optimal input u₀*(x); `None` outside the feasible set, outside
     /// the region box, or when `x` has a non-finite entry.
@@ -53,6 +61,8 @@ macro_rules! impl_explicit_law {
             const DEPTH: usize = $root::$name::DEPTH;
             const X_MIN: [Self::Real; $root::$name::N_X] = $root::$name::X_MIN;
             const X_MAX: [Self::Real; $root::$name::N_X] = $root::$name::X_MAX;
+            const U_MIN: [Self::Real; $root::$name::N_U] = $root::$name::U_MIN;
+            const U_MAX: [Self::Real; $root::$name::N_U] = $root::$name::U_MAX;
 
             #[inline]
             fn control(
@@ -68,6 +78,18 @@ macro_rules! impl_explicit_law {
             }
         }
     };
+}
+
+/// The input bounds of law `L` ([`ExplicitLaw::U_MIN`], [`ExplicitLaw::U_MAX`])
+/// as [`Bounds`], for [`crate::Controller::new`]: the generated module's
+/// own limits instead of a hand copy of the spec's. An error only for a
+/// hand-written law with NaN or crossed bounds.
+pub fn input_bounds<L, const NX: usize, const NU: usize>(
+) -> Result<Bounds<L::Real, NU>, BoundsError>
+where
+    L: ExplicitLaw<NX, NU>,
+{
+    Bounds::new(L::U_MIN, L::U_MAX)
 }
 
 /// Relative size of the offset u(0) that [`linear_gain`] accepts, against

@@ -51,8 +51,8 @@ mod scalar;
 mod unicycle;
 
 pub use angle::{sin_cos, wrap_angle};
-pub use controller::{Controller, Fallback, Output, Source};
-pub use law::{linear_gain, ExplicitLaw};
+pub use controller::{Controller, Fallback, Output, Source, EDGE_TOLERANCE};
+pub use law::{input_bounds, linear_gain, ExplicitLaw};
 pub use saturation::{Bounds, BoundsError};
 pub use scalar::Scalar;
 pub use unicycle::{tracking_error, Pose, UnicycleController, UnicycleOutput, Velocity};

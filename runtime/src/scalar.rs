@@ -34,6 +34,10 @@ pub trait Scalar:
     const HALF: Self;
     /// Not a number.
     const NAN: Self;
+    /// +∞ (an unbounded input's upper bound).
+    const INFINITY: Self;
+    /// −∞ (an unbounded input's lower bound).
+    const NEG_INFINITY: Self;
     /// π rounded to this type.
     const PI: Self;
     /// 2/π rounded to this type.
@@ -92,6 +96,8 @@ impl Scalar for f64 {
     const ONE: Self = 1.0;
     const HALF: Self = 0.5;
     const NAN: Self = f64::NAN;
+    const INFINITY: Self = f64::INFINITY;
+    const NEG_INFINITY: Self = f64::NEG_INFINITY;
     const PI: Self = core::f64::consts::PI;
     const FRAC_2_PI: Self = core::f64::consts::FRAC_2_PI;
     // fdlibm's pio2_1 (33 bits), pio2_2 (33 bits) and pio2_2t.
@@ -130,6 +136,8 @@ impl Scalar for f32 {
     const ONE: Self = 1.0;
     const HALF: Self = 0.5;
     const NAN: Self = f32::NAN;
+    const INFINITY: Self = f32::INFINITY;
+    const NEG_INFINITY: Self = f32::NEG_INFINITY;
     const PI: Self = core::f32::consts::PI;
     const FRAC_2_PI: Self = core::f32::consts::FRAC_2_PI;
     // 1.5703125 = 201/128 (8 bits), then the next 12 bits of π/2, then the

@@ -18,6 +18,8 @@ pub(crate) mod fake {
     pub const DEPTH: usize = 0;
     pub const X_MIN: [Real; N_X] = [-1.0, -1.0, -1.0];
     pub const X_MAX: [Real; N_X] = [1.0, 1.0, 1.0];
+    pub const U_MIN: [Real; N_U] = [Real::NEG_INFINITY; N_U];
+    pub const U_MAX: [Real; N_U] = [Real::INFINITY; N_U];
     pub const K: [[Real; N_X]; N_U] = [[2.0, 0.0, 0.0], [0.0, 3.0, 0.5]];
     pub struct Law;
     fn inside(x: &[Real; N_X]) -> bool {
@@ -110,6 +112,30 @@ fn fallback_linear_is_saturated_and_guards_nan() {
     );
     let out = c.step(&[f32::INFINITY, 0.0, 0.0]);
     assert_eq!((out.u, out.source), ([0.0, 0.0], Source::Zero));
+}
+
+/// A state a few rounding steps outside the box gets the law at its
+/// projection onto the box; one beyond the edge tolerance, a non-finite
+/// one, or any state with the projection switched off gets the fallback.
+#[test]
+fn states_just_outside_the_box_are_projected_onto_it() {
+    let mut c = controller(Fallback::Zero);
+    // Four f32 rounding steps above the box's upper side 1 on axis 0 and
+    // below its lower side -1 on axis 2.
+    let above = f32::from_bits(1.0f32.to_bits() + 4);
+    let below = -above;
+    let x = [above, 0.25, below];
+    assert_eq!(fake::control(&x), None, "the law itself has no input there");
+    let inside = controller(Fallback::Zero).step(&[1.0, 0.25, -1.0]);
+    assert_eq!(inside.source, Source::Law);
+    let out = c.step(&x);
+    assert_eq!((out.u, out.source), (inside.u, Source::Projected));
+    // Beyond the tolerance (1e-5 of the width 2 on axis 0): the fallback.
+    let far = 1.0 + 3.0 * (crate::EDGE_TOLERANCE as f32) * 2.0;
+    assert_eq!(c.step(&[far, 0.25, 0.0]).source, Source::Zero);
+    assert_eq!(c.step(&[f32::NAN, 0.25, 0.0]).source, Source::Zero);
+    let mut off = controller(Fallback::Zero).with_edge_tolerance(0.0);
+    assert_eq!(off.step(&x).source, Source::Zero);
 }
 
 #[test]

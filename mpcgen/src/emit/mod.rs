@@ -10,8 +10,11 @@
 //! `module`), and the texts joined in order. The same law
 //! always gives the same bytes: no timestamp, deterministic table order.
 
+mod c_header;
 mod literal;
 mod module;
+
+pub use c_header::emit_c_header;
 
 use std::path::Path;
 

@@ -51,7 +51,7 @@ use syn::{Expr, Item};
 use super::literal::{array, float, index, index_expr, Memo};
 use crate::error::Error;
 use crate::ir::{EmitPlan, ExplicitLaw, FloatKind};
-use crate::tree::{Child, FacetRef};
+use crate::tree::{Child, FacetRef, Leaf};
 
 /// The formatted text of the module's items (without the header comment),
 /// laid out by `plan` (the law's [`ExplicitLaw::emit_plan`]).
@@ -127,6 +127,9 @@ fn pieces(c: &Ctx) -> Vec<(Piece, usize)> {
         (law_g, laws),
         (shared_fns, code),
     ];
+    if law.tree.has_scan_leaves() {
+        p.extend([(scan_const as Piece, 0), (region_law, law.regions.len())]);
+    }
     if plan.single_leaf {
         p.push((single_leaf_fns, code));
     } else {
@@ -168,6 +171,16 @@ fn pieces(c: &Ctx) -> Vec<(Piece, usize)> {
     p
 }
 
+/// A leaf's law code in `LEAVES`: its law, `N_LAWS` outside the feasible
+/// set, `N_LAWS + 1` (`SCAN_LEAF`) for a scan leaf.
+fn law_code(leaf: &Leaf, law: &ExplicitLaw) -> usize {
+    match (leaf.scan, leaf.law) {
+        (true, _) => law.laws.len() + 1,
+        (false, Some(l)) => l,
+        (false, None) => law.laws.len(),
+    }
+}
+
 /// What the pieces read: the law, its plan, and the index tables.
 struct Ctx<'a> {
     /// The law.
@@ -196,8 +209,7 @@ impl<'a> Ctx<'a> {
         for leaf in &tree.leaves {
             leaf_regions.extend(leaf.regions.iter().copied());
             guards.extend(leaf.guards.iter().map(facet_code));
-            let l = leaf.law.unwrap_or(law.laws.len());
-            leaves.push([l, leaf_regions.len(), guards.len()]);
+            leaves.push([law_code(leaf, law), leaf_regions.len(), guards.len()]);
         }
         let (mut region_facets, mut facets) = (Vec::new(), Vec::new());
         for rf in &tree.region_facets {
@@ -351,6 +363,13 @@ fn header(c: &Ctx) -> Result<syn::File, Error> {
     let n_nodes = index(plan.nodes.len());
     let n_guards = index(stats.guards);
     let n_laws = index(stats.laws);
+    let worst_case_ops = u32::try_from(stats.worst_case_ops).map_err(|_| {
+        Error::Emit(format!(
+            "{}: worst-case operations overflow u32",
+            law.provenance.name
+        ))
+    })?;
+    let worst_case_ops = proc_macro2::Literal::u32_unsuffixed(worst_case_ops);
     let module_doc = format!(
         " Explicit controller `{}`: {} regions, {} unique laws, tree depth {}, {} table bytes.",
         law.provenance.name,
@@ -359,6 +378,7 @@ fn header(c: &Ctx) -> Result<syn::File, Error> {
         law.tree.depth,
         stats.table_bytes
     );
+    let facts = spec_facts(c)?;
     c.code_file(quote! {
         #![doc = #module_doc]
         #![allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal)]
@@ -378,6 +398,13 @@ fn header(c: &Ctx) -> Result<syn::File, Error> {
         /// Upper corner of the region box.
         pub const X_MAX: [Real; N_X] = [#(#x_max),*];
 
+        /// A static bound on the floating-point operations (multiplies,
+        /// adds, subtracts, comparisons) of one `control()` call: box test,
+        /// grid cell, the longest walk, the most guards of a leaf, the law
+        /// and its clamp (`mpcgen inspect` shows the terms).
+        pub const WORST_CASE_OPS: u32 = #worst_case_ops;
+        #facts
+
         /// This module as a value, for trait implementations (`runtime`).
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
         pub struct Law;
@@ -388,6 +415,76 @@ fn header(c: &Ctx) -> Result<syn::File, Error> {
         const N_GUARDS: usize = #n_guards;
         const N_LAWS: usize = #n_laws;
     })
+}
+
+/// `U_MIN`, `U_MAX` (always: infinite where the spec bounds no input) and,
+/// where the spec has them, `TS`, `A_D`, `B_D` and `GAIN`.
+fn spec_facts(c: &Ctx) -> Result<TokenStream, Error> {
+    let law = c.law;
+    let (n, m) = (law.n_x, law.n_u);
+    let bound = |v: f64, what: &str| -> Result<TokenStream, Error> {
+        Ok(if v == f64::INFINITY {
+            quote! { Real::INFINITY }
+        } else if v == f64::NEG_INFINITY {
+            quote! { Real::NEG_INFINITY }
+        } else {
+            let e = float(v, law.float, what)?;
+            quote! { #e }
+        })
+    };
+    let (mut lo, mut hi) = (Vec::with_capacity(m), Vec::with_capacity(m));
+    for i in 0..m {
+        let (l, h) = match &law.spec_facts {
+            Some(f) => f.input_bounds(i),
+            None => (f64::NEG_INFINITY, f64::INFINITY),
+        };
+        lo.push(bound(l, "constraints.u_min")?);
+        hi.push(bound(h, "constraints.u_max")?);
+    }
+    let mut out = quote! {
+        /// Lower input bounds of the spec (`-INFINITY`: unbounded); `control()`
+        /// never returns less (its arithmetic is clamped to them).
+        pub const U_MIN: [Real; N_U] = [#(#lo),*];
+        /// Upper input bounds of the spec (`INFINITY`: unbounded); `control()`
+        /// never returns more.
+        pub const U_MAX: [Real; N_U] = [#(#hi),*];
+    };
+    let Some(facts) = &law.spec_facts else {
+        return Ok(out);
+    };
+    let matrix = |v: &[f64], cols: usize, what: &str| -> Result<Expr, Error> {
+        let rows = v
+            .chunks(cols.max(1))
+            .map(|row| Ok(array(c.floats(row, what)?)))
+            .collect::<Result<Vec<_>, Error>>()?;
+        Ok(array(rows))
+    };
+    if let Some(ts) = facts.ts {
+        let ts = float(ts, FloatKind::F64, "model.ts")?;
+        out.extend(quote! {
+            /// Sampling time of the spec's model in seconds (`f64` whatever
+            /// `Real` is: the spec's value exactly).
+            pub const TS: f64 = #ts;
+        });
+    }
+    if let (Some(a), Some(b)) = (&facts.a_d, &facts.b_d) {
+        let (a, b) = (matrix(a, n, "model A_d")?, matrix(b, m, "model B_d")?);
+        out.extend(quote! {
+            /// The spec's discretised model `x⁺ = A_D x + B_D u` (rounded
+            /// to `Real`): the dynamics the law was computed for.
+            pub const A_D: [[Real; N_X]; N_X] = #a;
+            /// Input matrix of the discretised model (see `A_D`).
+            pub const B_D: [[Real; N_U]; N_X] = #b;
+        });
+    }
+    if let Some(k) = &facts.gain {
+        let k = matrix(k, n, "DLQR gain")?;
+        out.extend(quote! {
+            /// The DLQR gain K of `u = -K x` (rounded to `Real`).
+            pub const GAIN: [[Real; N_X]; N_U] = #k;
+        });
+    }
+    Ok(out)
 }
 
 // Hyperplane storage: each node holds its hyperplane inline (one load less
@@ -461,15 +558,35 @@ fn law_g(c: &Ctx) -> Result<syn::File, Error> {
 /// `control()`, `dot()` and `facet_slack()`.
 fn shared_fns(c: &Ctx) -> Result<syn::File, Error> {
     let dot_expr = pairwise_dot(0, c.law.n_x);
+    let law_of_leaf = if c.law.tree.has_scan_leaves() {
+        quote! {
+            let (mut law, l) = leaf(x)?;
+            if law == SCAN_LEAF {
+                law = *REGION_LAW.get(leaf_region(l, x)?)? as usize;
+            }
+        }
+    } else {
+        quote! { let (law, _) = leaf(x)?; }
+    };
     c.code_file(quote! {
-        /// First optimal input u_0*(x); None outside the feasible set,
-        /// outside the region box, or when x has a non-finite entry.
+        /// First optimal input u_0*(x), within `[U_MIN, U_MAX]`; None
+        /// outside the feasible set, outside the region box, or when x
+        /// has a non-finite entry.
         pub fn control(x: &[Real; N_X]) -> Option<[Real; N_U]> {
-            let (law, _) = leaf(x)?;
+            #law_of_leaf
             let f = LAW_F.get(law)?;
             let mut u = *LAW_G.get(law)?;
-            for (ui, fi) in u.iter_mut().zip(f.iter()) {
-                *ui += dot(fi, x);
+            let bounds = U_MIN.iter().zip(U_MAX.iter());
+            for ((ui, fi), (lo, hi)) in u.iter_mut().zip(f.iter()).zip(bounds) {
+                // A law at a bound can pass it by a rounding step: clamped.
+                let v = *ui + dot(fi, x);
+                *ui = if v < *lo {
+                    *lo
+                } else if v > *hi {
+                    *hi
+                } else {
+                    v
+                };
             }
             Some(u)
         }
@@ -494,10 +611,27 @@ fn shared_fns(c: &Ctx) -> Result<syn::File, Error> {
     })
 }
 
+/// `SCAN_LEAF`: the law code of a scan leaf.
+fn scan_const(c: &Ctx) -> Result<syn::File, Error> {
+    c.code_file(quote! {
+        /// The law code of a scan leaf: x takes the law of its region
+        /// among the leaf's regions.
+        const SCAN_LEAF: usize = N_LAWS + 1;
+    })
+}
+
+/// `REGION_LAW`: each region's law (a scan leaf's law is that of x's
+/// region).
+fn region_law(c: &Ctx) -> Result<syn::File, Error> {
+    let mut ints = Memo::default();
+    let rows = c.law.regions.iter().map(|r| ints.index(r.law));
+    c.table("REGION_LAW", quote! { [Idx; N_REGIONS] }, rows)
+}
+
 /// One leaf: the box test, its guards, its law.
 fn single_leaf_fns(c: &Ctx) -> Result<syn::File, Error> {
     let leaf0 = c.law.tree.leaves.first();
-    let leaf_law = index(leaf0.and_then(|l| l.law).unwrap_or(c.law.laws.len()));
+    let leaf_law = index(leaf0.map_or(c.law.laws.len(), |l| law_code(l, c.law)));
     let box_test = box_test();
     let single_guards = guard_test(quote! { GUARDS });
     c.code_file(quote! {
@@ -738,16 +872,16 @@ fn facets(c: &Ctx) -> Result<syn::File, Error> {
     c.table("FACETS", quote! { [Idx; N_FACETS] }, rows)
 }
 
-/// `region()` and `region_slack()`, for leaves that meet several regions.
+/// `region()`, `leaf_region()` and `region_slack()`, for leaves that meet
+/// several regions.
 fn slack_region_fns(c: &Ctx) -> Result<syn::File, Error> {
     let leaf_range = if c.plan.single_leaf {
         quote! {
-            leaf(x)?;
+            let _ = l;
             let (first, end) = (0, N_LEAF_REGIONS);
         }
     } else {
         quote! {
-            let (_, l) = leaf(x)?;
             let first = match l.checked_sub(1) {
                 Some(p) => LEAVES.get(p)?[1] as usize,
                 None => 0,
@@ -760,6 +894,13 @@ fn slack_region_fns(c: &Ctx) -> Result<syn::File, Error> {
         /// rules: of the regions that meet x's leaf, the one whose
         /// smallest slack at x is largest.
         pub fn region(x: &[Real; N_X]) -> Option<usize> {
+            let (_, l) = leaf(x)?;
+            leaf_region(l, x)
+        }
+
+        /// Of the regions that meet leaf l, the one whose smallest slack
+        /// at x is largest (the first on ties).
+        fn leaf_region(l: usize, x: &[Real; N_X]) -> Option<usize> {
             #leaf_range
             let candidates = LEAF_REGIONS.get(first..end)?;
             let mut best: Option<(usize, Real)> = None;

@@ -35,6 +35,14 @@ pub const DEPENDENCY_TOL: f64 = 1e-9;
 /// multipliers at a facet point carry the facet computation's round-off.
 pub const RATIO_TIE_TOL: f64 = 1e-7;
 
+/// A region row `(M_j V − D_j)θ ≤ d_j − M_j v₀` whose normal is below this
+/// times `|M_j V| + |D_j|` is round-off of two nearly equal parts (the
+/// constraint holds with equality on the whole region): double precision
+/// leaves ~1e-16 of the parts, and this keeps three orders of margin
+/// while any genuine facet, even of a region as thin as the solver keeps,
+/// is far larger relative to its parts.
+pub const CANCELLATION_REL: f64 = 1e-13;
+
 /// A constraint row of G shorter than this (relative to the largest row)
 /// has no decision variable in it and becomes a parameter-only row.
 pub const ZERO_ROW_REL: f64 = 1e-12;
@@ -198,12 +206,20 @@ impl LeastDistance {
         let (v_lin, v_off, mut rows) = if set.is_empty() {
             (DMatrix::zeros(nz, nt), DVector::zeros(nz), Vec::new())
         } else {
-            let chol = self.gram_factor(set)?;
-            let ma = self.m.select_rows(set);
+            // M_Aᵀ = QR, so K = M_A M_Aᵀ = RᵀR, K⁻¹X = R⁻¹R⁻ᵀX and
+            // M_AᵀK⁻¹X = QR⁻ᵀX: v(θ) comes through R once, with the
+            // conditioning of M_A rather than of K (its square), and K is
+            // never formed. LICQ: R's diagonal is the Cholesky factor's.
+            self.gram_factor(set)?;
+            let qr = self.m.select_rows(set).transpose().qr();
+            let (q, r) = (qr.q(), qr.r());
+            let rt = r.transpose();
             let da = self.dm.select_rows(set);
             let dv = DVector::from_iterator(set.len(), set.iter().map(|&j| self.d[j]));
-            let kinv_dm = chol.solve(&da);
-            let kinv_d = chol.solve(&dv);
+            let y_dm = rt.solve_lower_triangular(&da)?;
+            let y_d = rt.solve_lower_triangular(&dv)?;
+            let kinv_dm = r.solve_upper_triangular(&y_dm)?;
+            let kinv_d = r.solve_upper_triangular(&y_d)?;
             let mut rows = Vec::with_capacity(self.m.nrows());
             for (i, &j) in set.iter().enumerate() {
                 // λ_i ≥ 0  ⇔  (K⁻¹D_A)_i θ ≤ −(K⁻¹d_A)_i
@@ -213,7 +229,7 @@ impl LeastDistance {
                     Label::Dual(j),
                 ));
             }
-            (ma.transpose() * kinv_dm, ma.transpose() * kinv_d, rows)
+            (&q * y_dm, &q * y_d, rows)
         };
         let in_set = |j: usize| set.binary_search(&j).is_ok();
         for j in 0..self.m.nrows() {
@@ -231,10 +247,24 @@ impl LeastDistance {
             }
             // M_j v(θ) ≤ d_j + D_j θ  ⇔  (M_j V − D_j) θ ≤ d_j − M_j v₀
             let mj = self.m.row(j);
-            let a: Vec<f64> = (0..nt)
-                .map(|k| mj.dot(&v_lin.column(k).transpose()) - self.dm[(j, k)])
+            let mv: Vec<f64> = (0..nt)
+                .map(|k| mj.dot(&v_lin.column(k).transpose()))
                 .collect();
-            let b = self.d[j] - mj.dot(&v_off.transpose());
+            let mut a: Vec<f64> = (0..nt).map(|k| mv[k] - self.dm[(j, k)]).collect();
+            let mv0 = mj.dot(&v_off.transpose());
+            let mut b = self.d[j] - mv0;
+            // Both parts large and nearly equal: what is left is round-off
+            // (the constraint is tight on the whole region, a weakly active
+            // one), not a hyperplane: a constant row, zero where the
+            // offset is round-off too.
+            let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let size = norm(&mv) + self.dm.row(j).norm();
+            if norm(&a) <= CANCELLATION_REL * size {
+                a.iter_mut().for_each(|x| *x = 0.0);
+                if b.abs() <= CANCELLATION_REL * (self.d[j].abs() + mv0.abs()) {
+                    b = 0.0;
+                }
+            }
             rows.push((a, b, Label::Primal(j)));
         }
         let f = &self.t_out * &v_lin - &self.hinv_f_out;

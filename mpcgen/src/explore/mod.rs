@@ -73,6 +73,12 @@ pub const OUTER_MARGIN: f64 = 1e-9;
 /// round-off of their KKT and certificate solves (~1e-12).
 pub const CERTIFICATE_MATCH: f64 = 1e-8;
 
+/// Dense floating-point operations per second assumed when estimating the
+/// least-distance transformation's time (Cholesky, inverse and products of
+/// n_z-sized matrices): a conservative single core, so that the estimate
+/// errs towards trying.
+pub const DENSE_FLOPS_PER_SECOND: f64 = 2e9;
+
 /// Cutting planes tried for the deep point before its fallback LP: each
 /// cut is a facet-like inequality of K near the optimum, and K has at most
 /// a few dozen there in the problems explicit MPC is used for.
@@ -219,6 +225,17 @@ pub fn explore(
     opts: &ExploreOptions,
     progress: Option<ProgressFn<'_>>,
 ) -> Result<Partition, SolveError> {
+    // The dense transformation costs about n_z²(n_z + m) operations and
+    // cannot be interrupted: refuse up front what would overrun the limit.
+    let (nz, m) = (mp.n_z() as f64, mp.n_constraints() as f64);
+    let seconds = nz * nz * (nz + m) / DENSE_FLOPS_PER_SECOND;
+    if seconds > opts.time_limit {
+        return Err(SolveError::TooLarge {
+            variables: mp.n_z(),
+            constraints: mp.n_constraints(),
+            seconds,
+        });
+    }
     let (scaled, scaling) = precondition(mp);
     let part = if opts.threads == 0 {
         explore_in_pool(&scaled, make_backend, opts, progress)?
@@ -720,6 +737,30 @@ impl Explorer<'_> {
                     let mut t = active.clone();
                     t.remove(k);
                     tries.push(t);
+                }
+                // Rows the solver holds satisfied within its tolerance
+                // (relative to |b|, so coarse beside bounds of 1e7) that the
+                // set's own region says are violated at θ: the region
+                // containing θ may have them active too.
+                if let Some(data) = self.cx.ld.region(&active) {
+                    for (a, b, label) in &data.rows {
+                        let Label::Primal(j) = label else { continue };
+                        if b - geometry::dot(a, theta) >= 0.0 {
+                            continue;
+                        }
+                        let mut grown = active.clone();
+                        grown.push(*j);
+                        grown.sort_unstable();
+                        for drop in std::iter::once(None).chain(active.iter().map(Some)) {
+                            let mut t = grown.clone();
+                            if let Some(i) = drop {
+                                t.retain(|x| x != i);
+                            }
+                            if self.cx.ld.licq(&t) && !tries.contains(&t) {
+                                tries.push(t);
+                            }
+                        }
+                    }
                 }
                 tries
             }

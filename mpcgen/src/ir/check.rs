@@ -117,6 +117,9 @@ pub enum LawProblem {
         /// The longest path.
         actual: usize,
     },
+    /// A scan leaf states a law (its law is that of x's region).
+    #[error("a scan leaf takes the law of x's region and states none")]
+    ScanLaw,
     /// A leaf lists a region whose law is not the leaf's.
     #[error("region {region} has law {region_law}, the leaf has {leaf_law:?}")]
     LeafRegion {
@@ -130,6 +133,9 @@ pub enum LawProblem {
     /// Solver seconds that are negative.
     #[error("{0} is negative")]
     Negative(f64),
+    /// A sampling time that is not positive.
+    #[error("{0} is not positive")]
+    NotPositive(f64),
 }
 
 fn fail<T>(path: impl Into<String>, problem: LawProblem) -> Result<T, LawError> {
@@ -244,6 +250,9 @@ pub(super) fn validate(law: &ExplicitLaw) -> Result<(), LawError> {
     if *s < 0.0 {
         return fail("solve.seconds", LawProblem::Negative(*s));
     }
+    if let Some(facts) = &law.spec_facts {
+        facts.validate(n, m)?;
+    }
     validate_tree(law)
 }
 
@@ -288,12 +297,15 @@ fn validate_tree(law: &ExplicitLaw) -> Result<(), LawError> {
         let p = format!("tree.leaves[{k}]");
         if let Some(l) = leaf.law {
             index(format!("{p}.law"), l, law.laws.len(), "laws")?;
+            if leaf.scan {
+                return fail(format!("{p}.law"), LawProblem::ScanLaw);
+            }
         }
         for (i, &r) in leaf.regions.iter().enumerate() {
             let rp = format!("{p}.regions[{i}]");
             index(rp.clone(), r, law.regions.len(), "regions")?;
             let region_law = law.regions[r].law;
-            if Some(region_law) != leaf.law {
+            if !leaf.scan && Some(region_law) != leaf.law {
                 return fail(
                     rp,
                     LawProblem::LeafRegion {

@@ -393,7 +393,7 @@ impl<'a> Ctx<'a> {
         let c = self.deepest(cell)?;
         let (guarded, mut outside) = self.guard_status(self.guards_below(c), cell);
         if let Child::Leaf(l) = c {
-            outside |= tree.leaves.get(l).is_some_and(|l| l.law.is_none());
+            outside |= tree.leaves.get(l).is_some_and(|l| l.is_outside());
         }
         Some((c, guarded, outside))
     }
@@ -533,7 +533,7 @@ impl Default for LeafFlags {
 impl LeafFlags {
     /// Folds in one more leaf reached on `cell`.
     fn add(&mut self, ctx: &Ctx<'_>, leaf: &Leaf, cell: &mut Cell) {
-        self.outside &= leaf.law.is_none();
+        self.outside &= leaf.is_outside();
         let (g, v) = ctx.guard_status(&leaf.guards, cell);
         self.guarded |= g;
         self.violated |= v;

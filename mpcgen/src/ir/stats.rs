@@ -48,6 +48,16 @@ pub struct TableStats {
     pub grid_entry_bytes: usize,
     /// Bytes of all emitted `static` tables (the grid included).
     pub table_bytes: usize,
+    /// A static bound on the floating-point operations of one `control()`
+    /// call (each multiply, add, subtract and comparison counts one): the
+    /// box test (2 per axis), the grid cell (3 per axis), the walk (the
+    /// emitted walk takes ⌈h/2⌉ steps of three hyperplane tests, `h` the
+    /// grid height or the depth, a test 2 per axis), the most guards and
+    /// scanned region facets of any leaf (2 per axis + 1 each, and one
+    /// comparison per scanned region), and the law with its clamp (2 per
+    /// axis + 2 per input). Integer work (indices, loads) is not counted;
+    /// on a target it scales with the same terms.
+    pub worst_case_ops: usize,
     /// Bytes of the reference region table (the goal's upper bound): every
     /// region's halfspaces `[a, b]` stored once in `Real`, the unique law
     /// table, and a law index per region in the smallest unsigned type that
@@ -226,6 +236,8 @@ impl ExplicitLaw {
         let extra_planes = layout.extra.len();
         let single_leaf = matches!(tree.root, Child::Leaf(_));
         let needs_slack = tree.leaves.iter().any(|l| l.regions.len() > 1);
+        // Scan leaves: the law code `N_LAWS + 1` and one law per region.
+        let scan = tree.has_scan_leaves();
         let largest_index = [
             n_nodes + leaves,
             2 * (n_nodes + extra_planes) + 1,
@@ -233,7 +245,7 @@ impl ExplicitLaw {
             facets,
             guards,
             self.regions.len(),
-            self.laws.len(),
+            self.laws.len() + usize::from(scan),
         ]
         .into_iter()
         .max()
@@ -250,6 +262,7 @@ impl ExplicitLaw {
             (false, false) => leaf_regions,
             (true, false) => 0,
         };
+        let region_indices = region_indices + if scan { self.regions.len() } else { 0 };
         let leaf_indices = if single_leaf { 0 } else { 3 * leaves };
         let grid_cells = grid.map_or(0, Grid::len);
         let grid_entry_bytes = if grid.is_some() { entry_bytes } else { 0 };
@@ -257,6 +270,28 @@ impl ExplicitLaw {
             + law_bytes
             + index_bytes * (2 * n_nodes + leaf_indices + guards + region_indices)
             + grid_cells * grid_entry_bytes;
+        let height = grid.map_or(tree.depth, |g| g.height);
+        // A leaf's guards, and a scan leaf's region facets (one slack each)
+        // and the comparison of its regions' smallest slacks.
+        let leaf_ops = tree
+            .leaves
+            .iter()
+            .map(|l| {
+                let regions = if l.scan { l.regions.len() } else { 0 };
+                (l.guards.len() + tree.scanned_facets(l)) * (2 * n + 1) + regions
+            })
+            .max();
+        let test_ops = 2 * n;
+        let walk_ops = if single_leaf {
+            0
+        } else {
+            3 * height.div_ceil(2) * test_ops
+        };
+        let worst_case_ops = 2 * n
+            + grid.map_or(0, |_| 3 * n)
+            + walk_ops
+            + leaf_ops.unwrap_or(0)
+            + self.n_u * (2 * n + 2);
         TableStats {
             regions: self.regions.len(),
             laws: self.laws.len(),
@@ -276,6 +311,7 @@ impl ExplicitLaw {
             index_bytes,
             grid_entry_bytes,
             table_bytes,
+            worst_case_ops,
             region_table_bytes: 0,
         }
     }

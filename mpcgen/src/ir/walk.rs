@@ -3,11 +3,13 @@
 //!
 //! The emitted code computes every dot product as the pairwise sum of its
 //! products (no fused multiply-add: Rust never contracts), tests a node as
-//! `a·x <= b`, applies a law as `g + f·x`, and picks a leaf's region by
-//! the largest smallest slack `b - a·x` (`a·x - b` for flipped facets),
-//! first region on ties; a leaf's guards (facets of the feasible set) pass
-//! when their slack is not negative. Running this with `R = f32` on tables rounded to
-//! `f32` reproduces the emitted `f32` module bit for bit.
+//! `a·x <= b`, applies a law as `g + f·x` clamped to the spec's input
+//! bounds (when the law carries them), and picks a leaf's region by the
+//! largest smallest slack `b - a·x` (`a·x - b` for flipped facets), first
+//! region on ties (a scan leaf applies that region's law); a leaf's guards
+//! (facets of the feasible set) pass when their slack is not negative.
+//! Running this with `R = f32` on tables rounded to `f32` reproduces the
+//! emitted `f32` module bit for bit.
 //!
 //! This walk starts at the root. An emitted module with a grid starts at
 //! its cell's pruned subtree instead and reaches the same leaf (`ir::grid`
@@ -134,19 +136,6 @@ pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
             None => return NONE,
         }
     }
-    let Some(affine) = leaf.law.and_then(|l| law.laws.get(l)) else {
-        return NONE;
-    };
-    let n = law.n_x;
-    let u: Option<Vec<f64>> = affine
-        .g
-        .iter()
-        .enumerate()
-        .map(|(i, g)| {
-            let f = affine.f.get(i * n..(i + 1) * n)?;
-            Some((R::from_f64(*g) + dot(f, &x)).to_f64())
-        })
-        .collect();
     let mut best: Option<(usize, R)> = None;
     for &r in &leaf.regions {
         let Some(slack) = region_slack(law, r, &x) else {
@@ -156,6 +145,25 @@ pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
             best = Some((r, slack));
         }
     }
+    // A scan leaf applies the law of x's region.
+    let law_index = match (leaf.scan, best) {
+        (true, Some((r, _))) => law.regions.get(r).map(|e| e.law),
+        _ => leaf.law,
+    };
+    let Some(affine) = law_index.and_then(|l| law.laws.get(l)) else {
+        return NONE;
+    };
+    let n = law.n_x;
+    let u: Option<Vec<f64>> = affine
+        .g
+        .iter()
+        .enumerate()
+        .map(|(i, g)| {
+            let f = affine.f.get(i * n..(i + 1) * n)?;
+            let v = R::from_f64(*g) + dot(f, &x);
+            Some(clamp_input(law, i, v).to_f64())
+        })
+        .collect();
     match (u, best) {
         (Some(u), Some((r, _))) => Evaluation {
             feasible: true,
@@ -163,6 +171,24 @@ pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
             region: Some(r),
         },
         _ => NONE,
+    }
+}
+
+/// Input `i` clamped to the spec's bounds rounded to `R`, as the emitted
+/// `control()` clamps it (`v < lo` gives lo, `v > hi` gives hi); unchanged
+/// when the law carries no bounds.
+fn clamp_input<R: Real>(law: &ExplicitLaw, i: usize, v: R) -> R {
+    let Some(facts) = &law.spec_facts else {
+        return v;
+    };
+    let (lo, hi) = facts.input_bounds(i);
+    let (lo, hi) = (R::from_f64(lo), R::from_f64(hi));
+    if v < lo {
+        lo
+    } else if v > hi {
+        hi
+    } else {
+        v
     }
 }
 

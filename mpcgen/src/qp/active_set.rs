@@ -26,7 +26,7 @@
 //! spoil the accuracy, unlike an interior-point method whose tolerances are
 //! relative to |b|.
 
-use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+use nalgebra::{Cholesky, DMatrix, DVector};
 
 /// A row is violated when `M_j v − b_j` exceeds this times `max(1, |b_j|)`
 /// (unit rows): far above the round-off of an exact solve on the working
@@ -34,31 +34,22 @@ use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 pub const PRIMAL_TOL: f64 = 1e-10;
 
 /// A stationary multiplier is taken as non-negative when it exceeds
-/// `-DUAL_TOL · max(1, |λ*|_max)`: the Cholesky solve of a well-conditioned
-/// working set (pivots above [`PIVOT_TOL`]) is accurate far beyond this.
+/// `-DUAL_TOL · max(1, |λ*|_max)`: the QR solve of a working set whose
+/// rows pass [`DEPENDENT_RESIDUAL`] is accurate far beyond this where the
+/// multipliers are O(1), and relative to their size where they are large.
 pub const DUAL_TOL: f64 = 1e-11;
-
-/// Rows of the working set are linearly independent when every squared
-/// pivot of the Cholesky factor of their Gram matrix (unit rows) is at
-/// least this: the LICQ test of the explorer (`explore::kkt::LICQ_PIVOT`).
-pub const PIVOT_TOL: f64 = 1e-10;
 
 /// A coefficient of a dependent row's expansion takes part in the ratio
 /// test when it exceeds this (unit rows; the expansion is exact to ~1e-14).
 const DEPENDENCY_COEF: f64 = 1e-9;
 
-/// A joining row depends on the working set when the residual of its
-/// expansion in the set's rows is below this (unit rows): exact
-/// dependencies (duplicated or combined rows) leave round-off ~1e-15.
-/// Rows between this and [`PIVOT_TOL`] are nearly but not exactly
-/// dependent: they join with a Gram factor whose squared pivots are only
-/// required to exceed [`ILL_PIVOT`], and the answer is then checked.
+/// A row depends on the rows before it in the working set when its
+/// distance from their span (the diagonal of the QR factor of `M_Wᵀ`, unit
+/// rows) is at most this: exact dependencies (duplicated or combined rows)
+/// leave round-off ~1e-15. Nearly dependent rows above it join: the QR
+/// factor keeps its accuracy where the Gram matrix would square the
+/// condition number, and the answer is checked before it is returned.
 const DEPENDENT_RESIDUAL: f64 = 1e-11;
-
-/// Smallest squared pivot accepted for a nearly dependent working set
-/// (see [`DEPENDENT_RESIDUAL`]); the optimum found with it is kept only if
-/// its active rows hold with equality to [`COMPLEMENTARITY_TOL`].
-const ILL_PIVOT: f64 = 1e-22;
 
 /// At an optimum the working set's rows hold with equality to this times
 /// `max(1, |b_i|)` (unit rows), and a Farkas certificate has
@@ -107,7 +98,10 @@ pub enum Ldp {
 /// The least-distance data, rows scaled to unit length once.
 #[derive(Debug, Clone)]
 pub struct LeastDistanceRows {
-    m: DMatrix<f64>,
+    /// Columns (variables).
+    nz: usize,
+    /// The rows scaled to unit length (zero rows left zero), row-major.
+    unit: Vec<f64>,
     norms: Vec<f64>,
     zero: Vec<bool>,
 }
@@ -117,11 +111,22 @@ impl LeastDistanceRows {
     pub fn new(m: DMatrix<f64>) -> Self {
         let norms: Vec<f64> = (0..m.nrows()).map(|i| m.row(i).norm()).collect();
         let longest = norms.iter().cloned().fold(0.0, f64::max);
-        let zero = norms
+        let zero: Vec<bool> = norms
             .iter()
             .map(|n| *n <= ZERO_ROW_REL * longest || *n == 0.0)
             .collect();
-        LeastDistanceRows { m, norms, zero }
+        let nz = m.ncols();
+        let mut unit = Vec::with_capacity(m.nrows() * nz);
+        for i in 0..m.nrows() {
+            let s = if zero[i] { 0.0 } else { 1.0 / norms[i] };
+            unit.extend(m.row(i).iter().map(|v| v * s));
+        }
+        LeastDistanceRows {
+            nz,
+            unit,
+            norms,
+            zero,
+        }
     }
 
     /// Solves `min ½|v|² s.t. M v ≤ b`, starting from the working set
@@ -141,6 +146,12 @@ struct Solver<'r> {
     lambda: Vec<f64>,
 }
 
+/// The thin QR factor of the working set's rows, transposed.
+struct Factor {
+    q: DMatrix<f64>,
+    r: DMatrix<f64>,
+}
+
 impl<'r> Solver<'r> {
     fn new(rows: &'r LeastDistanceRows, b: &[f64]) -> Self {
         let b = b
@@ -158,38 +169,42 @@ impl<'r> Solver<'r> {
     }
 
     /// Row i of M, unit length.
-    fn row(&self, i: usize) -> DVector<f64> {
-        self.rows.m.row(i).transpose() / self.rows.norms[i]
+    fn row(&self, i: usize) -> &[f64] {
+        &self.rows.unit[i * self.rows.nz..(i + 1) * self.rows.nz]
     }
 
-    fn gram(&self, set: &[usize]) -> Option<Cholesky<f64, Dyn>> {
-        self.gram_with(set, PIVOT_TOL)
+    /// Row i of M (unit length) dotted with v.
+    fn dot(&self, i: usize, v: &DVector<f64>) -> f64 {
+        self.row(i).iter().zip(v.iter()).map(|(a, b)| a * b).sum()
     }
 
-    fn gram_with(&self, set: &[usize], pivot: f64) -> Option<Cholesky<f64, Dyn>> {
-        let k = set.len();
-        let nz = self.rows.m.ncols();
-        if k > nz {
+    /// The thin QR factor of `M_Wᵀ` over `set` (so that `M_W M_Wᵀ = RᵀR`),
+    /// or None when some row depends on those before it
+    /// ([`DEPENDENT_RESIDUAL`]) or the set has more rows than columns.
+    fn factor(&self, set: &[usize]) -> Option<Factor> {
+        if set.len() > self.rows.nz {
             return None;
         }
-        let mut ma = DMatrix::zeros(k, nz);
-        for (r, &i) in set.iter().enumerate() {
-            ma.row_mut(r).copy_from(&self.row(i).transpose());
-        }
-        let chol = Cholesky::new(&ma * ma.transpose())?;
-        let l = chol.l_dirty();
-        (0..k)
-            .all(|i| l[(i, i)] * l[(i, i)] >= pivot)
-            .then_some(chol)
+        let f = self.qr(set);
+        (0..set.len())
+            .all(|i| f.r[(i, i)].abs() > DEPENDENT_RESIDUAL)
+            .then_some(f)
     }
 
-    /// v = −M_Wᵀλ.
-    fn primal(&self, set: &[usize], lambda: &[f64]) -> DVector<f64> {
-        let mut v = DVector::zeros(self.rows.m.ncols());
-        for (&i, l) in set.iter().zip(lambda) {
-            v -= self.row(i) * *l;
+    /// The thin QR factor of `M_Wᵀ` over `set` (at most `nz` rows), unchecked.
+    fn qr(&self, set: &[usize]) -> Factor {
+        let nz = self.rows.nz;
+        if set.is_empty() {
+            return Factor {
+                q: DMatrix::zeros(nz, 0),
+                r: DMatrix::zeros(0, 0),
+            };
         }
-        v
+        let qr = DMatrix::from_fn(nz, set.len(), |r, c| self.row(set[c])[r]).qr();
+        Factor {
+            q: qr.q(),
+            r: qr.r(),
+        }
     }
 
     fn run(mut self, warm: &[usize]) -> Ldp {
@@ -207,35 +222,40 @@ impl<'r> Solver<'r> {
             if j < self.b.len() && !self.rows.zero[j] && !self.w.contains(&j) {
                 let mut trial = self.w.clone();
                 trial.push(j);
-                if self.gram(&trial).is_some() {
+                if self.factor(&trial).is_some() {
                     self.w = trial;
                     self.lambda.push(0.0);
                 }
             }
         }
-        let nz = self.rows.m.ncols();
+        let nz = self.rows.nz;
         let cap = ITERATIONS_PER_ROW * (self.b.len() + nz + 1);
         for _ in 0..cap {
-            let chol = match self.gram(&self.w) {
-                Some(c) => c,
-                None if self.last_depends() => {
-                    // The last row added depends on the others.
-                    match self.exchange_dependent() {
-                        Some(()) => continue,
-                        None => return self.infeasible(),
-                    }
+            let Some(f) = self.factor(&self.w) else {
+                // The last row added depends on the others (the rest of
+                // the working set was independent when it joined).
+                let alpha = self.last_expansion();
+                match alpha.as_ref().and_then(|a| self.exchange_dependent(a)) {
+                    Some(()) => continue,
+                    None => return self.infeasible(alpha.as_ref()),
                 }
-                None => match self.gram_with(&self.w, ILL_PIVOT) {
-                    Some(c) => c,
-                    None => return Ldp::Stalled,
-                },
             };
-            let bw = DVector::from_iterator(self.w.len(), self.w.iter().map(|&i| self.b[i]));
-            let star = -chol.solve(&bw);
+            // Stationarity on W (v = −M_Wᵀλ, M_W v = b_W): λ* = −R⁻¹ t
+            // with Rᵀ t = b_W, and v* = Q t, which holds M_W v* = Rᵀ t = b_W
+            // to the accuracy of Q rather than of the Gram matrix.
+            let k = self.w.len();
+            let bw = DVector::from_iterator(k, self.w.iter().map(|&i| self.b[i]));
+            let Some(t) = f.r.tr_solve_upper_triangular(&bw) else {
+                return Ldp::Stalled;
+            };
+            let Some(star) = f.r.solve_upper_triangular(&t).map(|l| -l) else {
+                return Ldp::Stalled;
+            };
+            debug_assert_eq!(star.len(), k);
             let scale = star.amax().max(1.0);
             if star.iter().all(|l| *l >= -DUAL_TOL * scale) {
                 self.lambda = star.iter().map(|l| l.max(0.0)).collect();
-                let v = self.primal(&self.w, &self.lambda);
+                let v = &f.q * &t;
                 match self.most_violated(&v) {
                     None => return self.optimal(v),
                     Some(j) => {
@@ -277,11 +297,9 @@ impl<'r> Solver<'r> {
     /// The row j (last in W) depends on the others: M_j = Σ α_i M_i. Grow
     /// λ_j by t and lower λ_i by t α_i (v unchanged) until a λ_i with
     /// α_i > 0 reaches zero; that row leaves. None when no α_i is positive
-    /// (the growth is unbounded: infeasible).
-    fn exchange_dependent(&mut self) -> Option<()> {
-        let j = *self.w.last()?;
-        let others: Vec<usize> = self.w[..self.w.len() - 1].to_vec();
-        let (alpha, _) = self.expansion(&others, j)?;
+    /// (the growth is unbounded: infeasible). `alpha` is the row's
+    /// expansion ([`Solver::last_expansion`]).
+    fn exchange_dependent(&mut self, alpha: &DVector<f64>) -> Option<()> {
         let mut best: Option<(f64, usize)> = None;
         for (k, a) in alpha.iter().enumerate() {
             if *a > DEPENDENCY_COEF {
@@ -302,65 +320,42 @@ impl<'r> Solver<'r> {
         Some(())
     }
 
-    /// Whether the last row of W lies in the span of the others (to
-    /// [`DEPENDENT_RESIDUAL`]); always when W has more rows than columns.
-    fn last_depends(&self) -> bool {
-        let Some(&j) = self.w.last() else {
-            return false;
-        };
-        if self.w.len() > self.rows.m.ncols() {
-            return true;
-        }
-        let others = &self.w[..self.w.len() - 1];
-        self.expansion(others, j)
-            .is_some_and(|(_, residual)| residual <= DEPENDENT_RESIDUAL)
-    }
-
-    /// α with M_j ≈ Σ α_i M_i over `set` (least squares by a QR factor of
-    /// the set's rows, so that an ill-conditioned set keeps its accuracy),
-    /// and the residual |M_j − Σ α_i M_i|. None when the set's rows are
-    /// numerically dependent themselves.
-    fn expansion(&self, set: &[usize], j: usize) -> Option<(DVector<f64>, f64)> {
-        let mj = self.row(j);
-        if set.is_empty() {
-            return Some((DVector::zeros(0), mj.norm()));
-        }
-        let nz = self.rows.m.ncols();
-        let mut cols = DMatrix::zeros(nz, set.len());
-        for (c, &i) in set.iter().enumerate() {
-            cols.column_mut(c).copy_from(&self.row(i));
-        }
-        let qr = cols.qr();
-        let (q, r) = (qr.q(), qr.r());
-        let qt_mj = q.transpose() * &mj;
-        let residual = (&mj - &q * &qt_mj).norm();
-        let alpha = r.solve_upper_triangular(&qt_mj)?;
-        alpha
-            .iter()
-            .all(|a| a.is_finite())
-            .then_some((alpha, residual))
+    /// α with M_j ≈ Σ α_i M_i for the last row j of W over the others
+    /// (least squares by a QR factor of their rows, so that an
+    /// ill-conditioned set keeps its accuracy). None when W is empty or the
+    /// solve is not finite.
+    fn last_expansion(&self) -> Option<DVector<f64>> {
+        let (&j, others) = self.w.split_last()?;
+        let mj = DVector::from_column_slice(self.row(j));
+        let f = self.qr(others);
+        let alpha = f.r.solve_upper_triangular(&(f.q.transpose() * &mj))?;
+        alpha.iter().all(|a| a.is_finite()).then_some(alpha)
     }
 
     /// The Farkas certificate of a dependent row j with no positive
-    /// coefficient: y_j = 1, y_i = −α_i ≥ 0 on the others; checked
-    /// ([`COMPLEMENTARITY_TOL`]) before it is returned, else stalled.
-    fn infeasible(&self) -> Ldp {
+    /// coefficient: y_j = 1, y_i = −α_i ≥ 0 on the others (`alpha`, its
+    /// expansion); checked ([`COMPLEMENTARITY_TOL`]) before it is
+    /// returned, else stalled.
+    fn infeasible(&self, alpha: Option<&DVector<f64>>) -> Ldp {
         let n_rows = self.b.len();
         let mut y = vec![0.0; n_rows];
-        let j = self.w[self.w.len() - 1];
-        let others = &self.w[..self.w.len() - 1];
-        if let Some((alpha, _)) = self.expansion(others, j) {
+        let Some((&j, others)) = self.w.split_last() else {
+            return Ldp::Stalled;
+        };
+        if let Some(alpha) = alpha {
             for (&i, a) in others.iter().zip(alpha.iter()) {
                 y[i] = (-a).max(0.0);
             }
         }
         y[j] = 1.0;
         // Check on the unit rows: yᵀM̃ = 0 and yᵀb̃ < 0.
-        let mut ym = DVector::zeros(self.rows.m.ncols());
+        let mut ym: DVector<f64> = DVector::zeros(self.rows.nz);
         let (mut yb, mut weight, mut b_weight) = (0.0, 0.0, 0.0);
         for (i, yi) in y.iter().enumerate() {
             if *yi > 0.0 {
-                ym += self.row(i) * *yi;
+                for (m, a) in ym.iter_mut().zip(self.row(i)) {
+                    *m += a * yi;
+                }
                 yb += yi * self.b[i];
                 weight += yi;
                 b_weight += yi * self.b[i].abs();
@@ -384,7 +379,7 @@ impl<'r> Solver<'r> {
             if self.rows.zero[j] || self.w.contains(&j) {
                 continue;
             }
-            let r = self.row(j).dot(v) - self.b[j];
+            let r = self.dot(j, v) - self.b[j];
             if r > PRIMAL_TOL * self.b[j].abs().max(1.0) && best.is_none_or(|(br, _)| r > br) {
                 best = Some((r, j));
             }
@@ -394,8 +389,7 @@ impl<'r> Solver<'r> {
 
     fn optimal(self, v: DVector<f64>) -> Ldp {
         let tight = self.w.iter().all(|&i| {
-            (self.row(i).dot(&v) - self.b[i]).abs()
-                <= COMPLEMENTARITY_TOL * self.b[i].abs().max(1.0)
+            (self.dot(i, &v) - self.b[i]).abs() <= COMPLEMENTARITY_TOL * self.b[i].abs().max(1.0)
         });
         if !tight {
             return Ldp::Stalled;

@@ -69,7 +69,52 @@ fn csc(m: &DMatrix<f64>, upper: bool) -> CscMatrix<f64> {
     CscMatrix::new(rows, cols, colptr, rowval, nzval)
 }
 
+/// Tolerance of the retry when Clarabel stops short at its own tolerance
+/// (InsufficientProgress, iteration or step limits on badly conditioned
+/// data): two orders looser, still far below anything the solver decides
+/// with it (facets and radii are polished or certified independently).
+pub const CLARABEL_RETRY_EPS: f64 = 1e-7;
+
+/// Iterations of the retry: Clarabel's default is 200; a stalled solve that
+/// recovers does so within a few hundred more.
+const RETRY_MAX_ITER: u32 = 600;
+
+impl ClarabelBackend {
+    /// One solve with `settings`: the status, or the unsolved status.
+    fn attempt(
+        settings: &DefaultSettings<f64>,
+        pm: &CscMatrix<f64>,
+        q: &[f64],
+        am: &CscMatrix<f64>,
+        b: &[f64],
+    ) -> Result<Result<QpSolution, SolverStatus>, SolveError> {
+        let cones = [SupportedConeT::NonnegativeConeT(b.len())];
+        let mut solver = DefaultSolver::new(pm, q, am, b, &cones, settings.clone())
+            .map_err(|e| SolveError::Numerical(format!("clarabel setup: {e}")))?;
+        solver.solve();
+        let s = &solver.solution;
+        let status = match s.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => QpStatus::Optimal,
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                QpStatus::Infeasible
+            }
+            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+                QpStatus::Unbounded
+            }
+            other => return Ok(Err(other)),
+        };
+        Ok(Ok(QpSolution {
+            status,
+            x: s.x.clone(),
+            duals: s.z.clone(),
+            objective: s.obj_val,
+        }))
+    }
+}
+
 impl QpBackend for ClarabelBackend {
+    /// Solves with the backend's settings; when Clarabel stops short, once
+    /// more with [`CLARABEL_RETRY_EPS`], more iterations and presolve on.
     fn solve(
         &mut self,
         p: Option<&DMatrix<f64>>,
@@ -83,30 +128,20 @@ impl QpBackend for ClarabelBackend {
             None => CscMatrix::new(n, n, vec![0; n + 1], vec![], vec![]),
         };
         let am = csc(a, false);
-        let cones = [SupportedConeT::NonnegativeConeT(b.len())];
-        let mut solver = DefaultSolver::new(&pm, q, &am, b, &cones, self.settings.clone())
-            .map_err(|e| SolveError::Numerical(format!("clarabel setup: {e}")))?;
-        solver.solve();
-        let s = &solver.solution;
-        let status = match s.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => QpStatus::Optimal,
-            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-                QpStatus::Infeasible
-            }
-            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
-                QpStatus::Unbounded
-            }
-            other => {
-                return Err(SolveError::Numerical(format!(
-                    "clarabel stopped with status {other:?}"
-                )))
-            }
-        };
-        Ok(QpSolution {
-            status,
-            x: s.x.clone(),
-            duals: s.z.clone(),
-            objective: s.obj_val,
-        })
+        if let Ok(sol) = Self::attempt(&self.settings, &pm, q, &am, b)? {
+            return Ok(sol);
+        }
+        let mut retry = self.settings.clone();
+        retry.tol_gap_abs = CLARABEL_RETRY_EPS;
+        retry.tol_gap_rel = CLARABEL_RETRY_EPS;
+        retry.tol_feas = CLARABEL_RETRY_EPS;
+        retry.max_iter = RETRY_MAX_ITER;
+        retry.presolve_enable = true;
+        match Self::attempt(&retry, &pm, q, &am, b)? {
+            Ok(sol) => Ok(sol),
+            Err(status) => Err(SolveError::Numerical(format!(
+                "clarabel stopped with status {status:?} (also after a retry at tolerance {CLARABEL_RETRY_EPS:e})"
+            ))),
+        }
     }
 }

@@ -10,7 +10,9 @@ use super::planes::{FacetRef, PlaneTable};
 use super::polytope::{Polytope, Side, SIDE_TOL};
 use super::search::{ceil_log2, Found, Piece, Search, RANK_ALL_PLANES};
 use super::store::PolyStore;
-use super::{Child, Leaf, Node, SearchTree, TreeBudget, TreeStats, TreeStop, MAX_DEPTH};
+use super::{
+    Child, Leaf, Node, SearchTree, TreeBudget, TreeMethod, TreeStats, TreeStop, MAX_DEPTH,
+};
 use crate::partition::Halfspace;
 
 /// One region's halfspaces `a_i·x <= b_i` (unit rows, box excluded).
@@ -33,7 +35,7 @@ pub struct RegionInput<'a> {
 /// The vertex-polytope tree (exact clipping, deep search for shallow
 /// trees) is used up to this dimension: its polytopes have at most a few
 /// dozen vertices there; above, vertex counts grow combinatorially and the
-/// LP-classified tree ([`super::classify`]) takes over.
+/// LP-classified tree (module `classify`) takes over.
 pub const VERTEX_TREE_MAX_DIM: usize = 4;
 
 /// ... and up to this many regions: the shipped four-dimensional partitions
@@ -41,6 +43,20 @@ pub const VERTEX_TREE_MAX_DIM: usize = 4;
 /// thousand; beyond this the exact clipping's pieces take more time and
 /// memory than the classification needs.
 pub const VERTEX_TREE_MAX_REGIONS: usize = 10_000;
+
+/// ... and within this many side tests (a polytope against a plane, the
+/// unit of its work, ~0.1-0.5 µs): the shipped specs' trees need at most
+/// 80,000; random four-dimensional partitions whose facets cut through
+/// many regions pass 20 million (tens of seconds) where the classified
+/// tree builds in under a second.
+pub const VERTEX_TREE_MAX_SIDE_TESTS: usize = 2_000_000;
+
+/// Regions with an inscribed radius below this (times the vertex tree's
+/// tolerance scale, the box's largest coordinate and at least 1) make the
+/// partition go to the LP-classified tree: ten times the vertex clipping's
+/// side tolerance ([`SIDE_TOL`]), below which a thin region's pieces are
+/// lost between its neighbours'.
+pub const VERTEX_TREE_MIN_RADIUS: f64 = 10.0 * SIDE_TOL;
 
 /// The deep search's budget, over all depths tried, as a multiple of the
 /// greedy tree's work (pieces ranked and split): the search then costs a
@@ -97,12 +113,37 @@ pub fn build_tree(
     budget: &TreeBudget,
 ) -> Result<SearchTree, TreeStop> {
     let n = x_min.len();
-    if n <= VERTEX_TREE_MAX_DIM && regions.len() <= VERTEX_TREE_MAX_REGIONS {
-        match build_tree_ranked(x_min, x_max, regions, boundary, n_laws, None, budget) {
-            // Pieces that could not be separated: the clipping's tolerance
-            // lost a region; classification by LP resolves it.
-            Ok(t) if t.stats.resolved_overlaps == 0 => return Ok(t),
-            Ok(_) | Err(TreeStop::Memory(_)) => {}
+    // The vertex tree's side tolerance is SIDE_TOL times this scale: a
+    // region not ten times wider cannot be told from its neighbours there.
+    let scale = x_min
+        .iter()
+        .chain(x_max)
+        .fold(1.0_f64, |m, v| m.max(v.abs()));
+    let thin = regions
+        .iter()
+        .any(|r| r.interior.len() == n && r.radius < VERTEX_TREE_MIN_RADIUS * scale);
+    let vertex = match budget.method {
+        TreeMethod::Auto => {
+            n <= VERTEX_TREE_MAX_DIM && regions.len() <= VERTEX_TREE_MAX_REGIONS && !thin
+        }
+        TreeMethod::Vertex => n <= VERTEX_TREE_MAX_DIM,
+        TreeMethod::Classified => false,
+    };
+    if vertex {
+        // Chosen, not asked for: held to a work budget, past which the
+        // classified tree (far cheaper to build) takes over.
+        let capped = TreeBudget {
+            max_side_tests: match budget.method {
+                TreeMethod::Auto => Some(VERTEX_TREE_MAX_SIDE_TESTS),
+                _ => budget.max_side_tests,
+            },
+            ..*budget
+        };
+        match build_tree_ranked(x_min, x_max, regions, boundary, n_laws, None, &capped) {
+            // Pieces that could not be separated, or a region thinner than
+            // the clipping's tolerance: classification resolves both.
+            Ok(t) if t.stats.resolved_overlaps == 0 && t.stats.empty_regions == 0 => return Ok(t),
+            Ok(_) | Err(TreeStop::Memory(_)) | Err(TreeStop::Work(_)) => {}
             Err(stop) => return Err(stop),
         }
     }
@@ -395,6 +436,7 @@ impl Builder<'_> {
             law: label,
             regions,
             guards,
+            scan: false,
         };
         let next = self.leaves.len();
         Child::Leaf(*self.leaves.entry(leaf).or_insert(next))
@@ -453,6 +495,35 @@ mod tests {
         assert!(feasible > 1000, "only {feasible} feasible points");
     }
 
+    /// A work budget below what the vertex tree needs (coupled_masses:
+    /// ~42,000 side tests) stops it with the count, deterministically, and
+    /// `build_tree` then builds the classified tree; the default cap leaves
+    /// the shipped tree as it is.
+    #[test]
+    fn the_work_budget_gives_way_to_the_classified_tree() {
+        let law = coupled();
+        let inputs = crate::ir::tree_inputs(&law.regions);
+        let (lo, hi, bd, nl) = (&law.x_min, &law.x_max, &law.boundary, law.laws.len());
+        let capped = TreeBudget {
+            method: TreeMethod::Vertex,
+            max_side_tests: Some(1000),
+            ..TreeBudget::default()
+        };
+        let stops: Vec<_> = (0..2)
+            .map(|_| build_tree_ranked(lo, hi, &inputs, bd, nl, None, &capped).err())
+            .collect();
+        match stops[0] {
+            Some(TreeStop::Work(tests)) => assert!(tests > 1000),
+            other => panic!("expected a work stop, got {other:?}"),
+        }
+        assert_eq!(stops[0], stops[1]);
+        let fallback = build_tree(lo, hi, &inputs, bd, nl, &capped).expect("classified");
+        assert!(fallback.stats.classified);
+        let tree = build_tree(lo, hi, &inputs, bd, nl, &TreeBudget::default()).expect("auto");
+        assert!(!tree.stats.classified);
+        assert_eq!(tree, law.tree);
+    }
+
     /// The shipped coupled_masses law and its regions as tree input.
     fn coupled() -> ExplicitLaw {
         let path = concat!(
@@ -474,7 +545,7 @@ mod tests {
         let inputs = crate::ir::tree_inputs(&law.regions);
         let small = TreeBudget {
             max_bytes: 100_000,
-            deadline: None,
+            ..TreeBudget::default()
         };
         let (lo, hi, bd, nl) = (&law.x_min, &law.x_max, &law.boundary, law.laws.len());
         match build_tree_ranked(lo, hi, &inputs, bd, nl, None, &small) {
@@ -485,6 +556,7 @@ mod tests {
         let late = TreeBudget {
             max_bytes: usize::MAX,
             deadline: Some(std::time::Instant::now()),
+            ..TreeBudget::default()
         };
         assert_eq!(
             build_tree(lo, hi, &inputs, bd, nl, &late).err(),
@@ -514,5 +586,53 @@ mod tests {
             }
         }
         assert!(feasible > 1000, "only {feasible} feasible points");
+    }
+}
+
+#[cfg(test)]
+mod high_dim_tests {
+    use super::*;
+
+    /// A thirty-dimensional box split by one hyperplane into two regions of
+    /// two laws: the vertex tree would need 2^30 box corners; the
+    /// classified tree builds at once, a scan leaf of both regions (two
+    /// facets: cheaper than any test), without guards.
+    #[test]
+    fn a_thirty_dimensional_partition_builds_without_vertices() {
+        let n = 30;
+        let (lo, hi) = (vec![-1.0; n], vec![1.0; n]);
+        let a: Vec<f64> = (0..n).map(|j| if j == 0 { 1.0 } else { 0.0 }).collect();
+        let neg: Vec<f64> = a.iter().map(|v| -v).collect();
+        let (left, right) = (vec![-0.5; n], vec![0.5; n]);
+        let regions = [
+            RegionInput {
+                a: &a,
+                b: &[0.0],
+                law: 0,
+                interior: &left,
+                radius: 0.5,
+                bounds: None,
+            },
+            RegionInput {
+                a: &neg,
+                b: &[0.0],
+                law: 1,
+                interior: &right,
+                radius: 0.5,
+                bounds: None,
+            },
+        ];
+        let tree = build_tree(&lo, &hi, &regions, &[], 2, &TreeBudget::default()).expect("builds");
+        assert!(tree.stats.classified);
+        assert_eq!(
+            (tree.depth, tree.nodes.len(), tree.stats.scan_leaves),
+            (0, 0, 1)
+        );
+        let Child::Leaf(root) = tree.root else {
+            panic!("a node at the root")
+        };
+        let leaf = &tree.leaves[root];
+        assert!(leaf.scan && leaf.law.is_none() && leaf.guards.is_empty());
+        assert_eq!(leaf.regions, [0, 1]);
     }
 }

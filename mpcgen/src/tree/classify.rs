@@ -36,6 +36,22 @@ use super::{Child, Leaf, Node, TreeBudget, TreeStats, TreeStop, MAX_DEPTH};
 /// from the region's by at most the law's slope times this width.
 pub const CLASSIFY_TOL: f64 = 1e-9;
 
+/// Two planes of the table count as one hyperplane for a region's side when
+/// they agree to this (relative to the box scale, as the table's own
+/// tolerance): a facet shared by two regions is computed from two KKT
+/// systems, and where those are ill-conditioned the copies differ by more
+/// than the table's 1e-8, so that each region would seem to cross the
+/// other's copy; the region is then taken to lie on its own side, which
+/// misplaces at most a sliver of this width.
+pub const SAME_HYPERPLANE: f64 = 1e-6;
+
+/// A region is placed on its side of a plane by a copy of one of its
+/// facets (to [`SAME_HYPERPLANE`]) only when its inscribed radius is at
+/// least this many times that width, so that what is misplaced is a
+/// sliver of it; a thinner region (whose law may be steep across it) is
+/// classified exactly.
+const THICK_FOR_CLUSTER: f64 = 100.0;
+
 /// Regions whose facets are proposed as split candidates at a node: a
 /// sample spread over the node's regions (all of them below this count).
 const CANDIDATE_REGIONS: usize = 24;
@@ -53,6 +69,27 @@ const EXACT_BUDGET: usize = 512;
 
 /// Candidates compared exactly at a node, however many regions it has.
 const EXACT_MIN: usize = 2;
+
+/// At most this many candidates are compared exactly at a small node: past
+/// the estimate's best dozen the exact split rarely improves, while small
+/// nodes are most of a tree's nodes.
+const EXACT_MAX: usize = 6;
+
+/// A node whose regions have at most this many facets in all becomes a
+/// scan leaf (its regions' facets tested at x, the law of x's region
+/// applied) rather than a subtree: in many dimensions a facet of one region
+/// cuts through its neighbours, so that the subtree below a handful of
+/// regions has hundreds of nodes, while the scan costs this many dot
+/// products at most.
+pub const SCAN_LEAF_FACETS: usize = 256;
+
+/// A split is poor when a child keeps at least this share of the node's
+/// regions (in many dimensions most facets cut through most neighbours).
+const POOR_SPLIT: f64 = 0.7;
+
+/// A node whose best split is poor becomes a scan leaf when its regions
+/// have at most this many facets in all.
+pub const SCAN_LEAF_POOR_FACETS: usize = 1024;
 
 /// Nodes whose regions are classified in parallel: below this the rayon
 /// hand-over costs more than the LPs.
@@ -101,6 +138,8 @@ struct Builder<'a> {
     lo: &'a [f64],
     hi: &'a [f64],
     tol: f64,
+    /// The box's largest coordinate: the unit of the reach problems.
+    scale: f64,
     deadline: Option<Instant>,
     stopped: bool,
     nodes: Vec<Node>,
@@ -110,6 +149,9 @@ struct Builder<'a> {
     /// Per plane: whether regions of different laws have it as a facet (a
     /// law boundary); planes between regions of one law split nothing.
     boundary: Vec<bool>,
+    /// Per plane: its hyperplane to [`SAME_HYPERPLANE`] (an index and the
+    /// orientation relative to it).
+    cluster: Vec<FacetRef>,
 }
 
 /// The built tree's parts: nodes, leaves, root, depth and counters.
@@ -142,7 +184,8 @@ pub(crate) fn build(
         regions,
         lo,
         hi,
-        tol: CLASSIFY_TOL * lo.iter().chain(hi).fold(0.0_f64, |m, v| m.max(v.abs())),
+        tol: CLASSIFY_TOL * box_scale(lo, hi),
+        scale: box_scale(lo, hi),
         deadline: budget.deadline,
         stopped: false,
         nodes: Vec::new(),
@@ -150,9 +193,11 @@ pub(crate) fn build(
         depth: 0,
         stats: TreeStats {
             feasible_set_facets: guards.len(),
+            classified: true,
             ..TreeStats::default()
         },
         boundary: law_boundaries(planes.len(), regions),
+        cluster: clusters(planes),
     };
     let items: Vec<Item> = regions
         .iter()
@@ -194,6 +239,22 @@ fn score(below: &mut Vec<usize>, above: &mut Vec<usize>) -> [usize; 3] {
     ]
 }
 
+/// The box's largest coordinate magnitude (positive).
+fn box_scale(lo: &[f64], hi: &[f64]) -> f64 {
+    lo.iter()
+        .chain(hi)
+        .fold(0.0_f64, |m, v| m.max(v.abs()))
+        .max(f64::MIN_POSITIVE)
+}
+
+/// Each plane's hyperplane up to [`SAME_HYPERPLANE`].
+fn clusters(planes: &PlaneTable) -> Vec<FacetRef> {
+    let mut table = PlaneTable::with_tolerance(planes.n, planes.scale(), SAME_HYPERPLANE);
+    (0..planes.len())
+        .map(|k| table.intern(planes.normal(k), planes.b[k]))
+        .collect()
+}
+
 /// Per plane of the table, whether it is a facet of regions of at least
 /// two laws.
 fn law_boundaries(planes: usize, regions: &[Region<'_>]) -> Vec<bool> {
@@ -220,6 +281,28 @@ enum Side {
 }
 
 impl Builder<'_> {
+    /// The side of a plane a region lies on when the plane is (to
+    /// [`SAME_HYPERPLANE`]) one of its own facets.
+    fn own_side(&self, reg: &Region<'_>, plane: usize) -> Option<Side> {
+        let c = self.cluster[plane];
+        // A region not much wider than the clusters' width could lie
+        // wholly beyond a copy of its facet: only the facet itself counts.
+        let clustered = reg.radius >= THICK_FOR_CLUSTER * SAME_HYPERPLANE * self.scale;
+        reg.facets.iter().find_map(|f| {
+            if !clustered && f.plane != plane {
+                return None;
+            }
+            let g = self.cluster[f.plane];
+            // The region lies on its facet's `flip` side of the facet's
+            // plane; relative to `plane` through their shared hyperplane.
+            (g.plane == c.plane).then_some(if f.flip ^ g.flip ^ c.flip {
+                Side::Above
+            } else {
+                Side::Below
+            })
+        })
+    }
+
     /// The side of a plane the region's box lies on (beyond the tolerance),
     /// if it lies on one.
     fn box_side(&self, reg: &Region<'_>, plane: usize) -> Option<Side> {
@@ -261,6 +344,13 @@ impl Builder<'_> {
         if self.labels(&items) <= 1 {
             return self.leaf(&items, guards, false);
         }
+        let facets: usize = items
+            .iter()
+            .map(|i| self.regions[i.region].facets.len())
+            .sum();
+        if facets <= SCAN_LEAF_FACETS {
+            return self.scan_leaf(&items, guards);
+        }
         if depth >= MAX_DEPTH {
             self.stats.resolved_overlaps += 1;
             return self.leaf(&items, guards, true);
@@ -268,7 +358,7 @@ impl Builder<'_> {
         // The best of the estimate's first candidates by the score of
         // their exact split; a split must leave some region out of a child.
         let mut split: Option<Split> = None;
-        let exact = (EXACT_BUDGET / items.len().max(1)).max(EXACT_MIN);
+        let exact = (EXACT_BUDGET / items.len().max(1)).clamp(EXACT_MIN, EXACT_MAX);
         for (k, plane) in self.candidates(&items, path).into_iter().enumerate() {
             if k >= exact && split.is_some() {
                 break;
@@ -283,6 +373,15 @@ impl Builder<'_> {
             let sc = score(&mut laws(&below), &mut laws(&above));
             if split.as_ref().is_none_or(|s| sc < s.0) {
                 split = Some((sc, plane, below, above));
+            }
+        }
+        // A split that leaves nearly every region on both sides makes
+        // little progress: below SCAN_LEAF_POOR_FACETS a scan costs less.
+        if let Some((_, _, b, a)) = &split {
+            if facets <= SCAN_LEAF_POOR_FACETS
+                && b.len().max(a.len()) as f64 >= POOR_SPLIT * items.len() as f64
+            {
+                return self.scan_leaf(&items, guards);
             }
         }
         let split = split.map(|(_, p, b, a)| (p, b, a));
@@ -388,9 +487,8 @@ impl Builder<'_> {
         let mut above: Vec<usize> = Vec::new();
         for it in sample {
             let reg = &self.regions[it.region];
-            let side = match reg.facets.iter().find(|f| f.plane == plane) {
-                Some(f) if f.flip => Side::Above,
-                Some(_) => Side::Below,
+            let side = match self.own_side(reg, plane) {
+                Some(side) => side,
                 None => match self.box_side(reg, plane) {
                     Some(side) => side,
                     None if reg.bounded_by(self.lo, self.hi) => Side::Both,
@@ -454,12 +552,10 @@ impl Builder<'_> {
         plane: usize,
     ) -> (Option<Vec<f64>>, Option<Vec<f64>>) {
         let reg = &self.regions[it.region];
-        if let Some(f) = reg.facets.iter().find(|f| f.plane == plane) {
-            return if f.flip {
-                (None, Some(it.point.clone()))
-            } else {
-                (Some(it.point.clone()), None)
-            };
+        match self.own_side(reg, plane) {
+            Some(Side::Above) => return (None, Some(it.point.clone())),
+            Some(_) => return (Some(it.point.clone()), None),
+            None => {}
         }
         match self.box_side(reg, plane) {
             Some(Side::Below) => return (Some(it.point.clone()), None),
@@ -477,12 +573,14 @@ impl Builder<'_> {
         let below = if v < -tol {
             Some(it.point.clone())
         } else {
-            reach(&rows, &it.point, &neg, -(b - tol)).unwrap_or_else(|()| Some(it.point.clone()))
+            reach(&rows, &it.point, &neg, -(b - tol), self.scale)
+                .unwrap_or_else(|()| Some(it.point.clone()))
         };
         let above = if v > tol {
             Some(it.point.clone())
         } else {
-            reach(&rows, &it.point, a, b + tol).unwrap_or_else(|()| Some(it.point.clone()))
+            reach(&rows, &it.point, a, b + tol, self.scale)
+                .unwrap_or_else(|()| Some(it.point.clone()))
         };
         // Neither: region ∩ cell lies within the tolerance of the plane (a
         // sliver without volume at this width), and no child gets it.
@@ -505,9 +603,9 @@ impl Builder<'_> {
                 let b = self.planes.b[g.plane];
                 let found = if g.flip {
                     let neg: Vec<f64> = a.iter().map(|x| -x).collect();
-                    reach(&rows, &start, &neg, -(b - self.tol))
+                    reach(&rows, &start, &neg, -(b - self.tol), self.scale)
                 } else {
-                    reach(&rows, &start, a, b + self.tol)
+                    reach(&rows, &start, a, b + self.tol, self.scale)
                 };
                 // Undecided: kept (a guard too many only costs a test).
                 found.map_or(true, |x| x.is_some())
@@ -537,8 +635,32 @@ impl Builder<'_> {
             law: label,
             regions,
             guards: if label.is_some() { guards } else { Vec::new() },
+            scan: false,
         };
+        Child::Leaf(self.intern(leaf).0)
+    }
+
+    /// The index of `leaf` among the built leaves (equal leaves share
+    /// one), and whether it is new.
+    fn intern(&mut self, leaf: Leaf) -> (usize, bool) {
         let next = self.leaves.len();
-        Child::Leaf(*self.leaves.entry(leaf).or_insert(next))
+        let id = *self.leaves.entry(leaf).or_insert(next);
+        (id, id == next)
+    }
+
+    /// A scan leaf of the items' regions (of several laws).
+    fn scan_leaf(&mut self, items: &[Item], guards: Vec<FacetRef>) -> Child {
+        let mut regions: Vec<usize> = items.iter().map(|i| i.region).collect();
+        regions.sort_unstable();
+        regions.dedup();
+        let leaf = Leaf {
+            law: None,
+            regions,
+            guards,
+            scan: true,
+        };
+        let (id, new) = self.intern(leaf);
+        self.stats.scan_leaves += usize::from(new);
+        Child::Leaf(id)
     }
 }

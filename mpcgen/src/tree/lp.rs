@@ -74,8 +74,16 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// Whether the polytope reaches `h·x ≥ beta`: `Ok(Some(x))` with such a
 /// point x of it, `Ok(None)` when it does not (a checked certificate, or
 /// Clarabel's maximum below the level), `Err(())` when neither solver
-/// could tell. `p` is any point (the problem is posed relative to it).
-pub(crate) fn reach(rows: &Rows, p: &[f64], h: &[f64], beta: f64) -> Result<Option<Vec<f64>>, ()> {
+/// could tell. `p` is any point and `scale` the size of the polytope's
+/// box: the problem is posed in `u = (x − p)/scale`, so that the solver's
+/// tolerances (relative to O(1) data) are that small relative to the box.
+pub(crate) fn reach(
+    rows: &Rows,
+    p: &[f64],
+    h: &[f64],
+    beta: f64,
+    scale: f64,
+) -> Result<Option<Vec<f64>>, ()> {
     let n = rows.n;
     let m = rows.len();
     let mut mat = DMatrix::zeros(m + 1, n);
@@ -84,14 +92,14 @@ pub(crate) fn reach(rows: &Rows, p: &[f64], h: &[f64], beta: f64) -> Result<Opti
         for (j, v) in rows.row(i).iter().enumerate() {
             mat[(i, j)] = *v;
         }
-        rhs.push(rows.b[i] - dot(rows.row(i), p));
+        rhs.push((rows.b[i] - dot(rows.row(i), p)) / scale);
     }
     for (j, v) in h.iter().enumerate() {
         mat[(m, j)] = -v;
     }
-    rhs.push(dot(h, p) - beta);
+    rhs.push((dot(h, p) - beta) / scale);
     match LeastDistanceRows::new(mat).solve(&rhs, &[]) {
-        Ldp::Optimal { v, .. } => Ok(Some(p.iter().zip(&v).map(|(p, v)| p + v).collect())),
+        Ldp::Optimal { v, .. } => Ok(Some(p.iter().zip(&v).map(|(p, v)| p + scale * v).collect())),
         Ldp::Infeasible { .. } => Ok(None),
         Ldp::Stalled => {
             // Clarabel's maximiser of h·x over the polytope.
@@ -147,7 +155,7 @@ mod tests {
             assert_eq!(sol.status, QpStatus::Optimal);
             let top = dot(&h, &sol.x);
             for (k, beta) in [top - 1e-6, top + 1e-6].into_iter().enumerate() {
-                let found = reach(&rows, &p, &h, beta).expect("decided");
+                let found = reach(&rows, &p, &h, beta, 1.0).expect("decided");
                 assert_eq!(found.is_some(), k == 0, "trial {trial}, level {k}");
                 if let Some(x) = found {
                     assert!(dot(&h, &x) >= beta - 1e-9);

@@ -2,7 +2,15 @@
 //! Johansen and Bemporad, "Evaluation of piecewise affine control via binary
 //! search tree", Automatica 2003), with a feasibility-exact twist.
 //!
-//! # Design
+//! Two constructions share the output format: up to
+//! [`VERTEX_TREE_MAX_DIM`] dimensions and [`VERTEX_TREE_MAX_REGIONS`]
+//! regions, the one described below (exact clipping of vertex polytopes,
+//! a deep search for shallow trees); beyond, or when its clipping cannot
+//! separate two thin regions, the LP-classified tree of module `classify`
+//! (regions classified against each split by exact least-distance
+//! problems, no polytopes stored).
+//!
+//! # Design (vertex tree)
 //!
 //! * **Hyperplanes**: every region facet, deduplicated up to orientation
 //!   ([`planes::HYPERPLANE_DEDUP_TOL`]), so neighbours that share a facet
@@ -11,13 +19,14 @@
 //!   polytope (module `polytope`); a node's pieces are its regions clipped to its
 //!   cell, exactly, so a child holds exactly the regions that meet it.
 //! * **Feasibility guards**: `K` is convex (an mpQP's feasible set is a
-//!   projection of a polyhedron) and its facets are exactly the region
-//!   facets whose hyperplane no other region uses with the opposite
-//!   orientation. Each leaf keeps the facets of `K` that cut its cell (the
-//!   cell is tracked as a polytope too), so `control()` tests only those,
-//!   typically none or a few, and returns `None` outside `K`. (Outer leaves
-//!   built from pieces of `box ∖ K` were tried first: they tripled the node
-//!   count of the 4-state spec and added three levels.)
+//!   projection of a polyhedron), and the solver proves valid inequalities
+//!   of it (Farkas certificates, parameter-only constraints:
+//!   [`crate::partition::Partition::boundary`]). Those, and only those,
+//!   are the guards: each leaf keeps the ones that cut its cell, so
+//!   `control()` tests only those, typically none or a few, and returns
+//!   `None` outside `K`. (A facet that no other region shares is not a
+//!   proof: in a partition that is not facet-to-facet it may lie inside
+//!   `K`.)
 //! * **Labels**: a piece's label is its (deduplicated) law. A node whose
 //!   pieces carry one label is a leaf; its region list (the regions whose
 //!   pieces reach it) lets `region()` pick the region by the largest
@@ -65,11 +74,10 @@ pub use classify::CLASSIFY_TOL;
 pub use planes::{FacetRef, HYPERPLANE_DEDUP_TOL};
 pub use polytope::SIDE_TOL;
 
-/// Memory the construction's stored polytopes may take before it stops
-/// (with [`crate::error::SolveError::TreeMemory`], exit code 3) instead of
-/// running the machine out of memory: the shipped specs need a few MB, the
-/// 1165-region six-state test problem's build peaks at 1.6 GB resident; a
-/// 14301-region six-state partition would need tens of GB.
+/// Memory the vertex tree's stored polytopes may take before it stops
+/// (the LP-classified tree, which stores none, is built instead) rather
+/// than running the machine out of memory: the shipped specs need a few
+/// MB; vertex polytopes of large four-dimensional partitions need GBs.
 pub const TREE_MAX_BYTES: usize = 6 << 30;
 
 /// What the tree construction may use: memory for its polytopes and a
@@ -78,9 +86,31 @@ pub const TREE_MAX_BYTES: usize = 6 << 30;
 pub struct TreeBudget {
     /// Bytes of stored polytopes (and their side rows) at most.
     pub max_bytes: usize,
-    /// Stop when this instant has passed (checked every few hundred
-    /// polytopes).
+    /// Stop when this instant has passed (read at every node of the
+    /// classified tree, and every 256 polytopes or 1024 side tests of the
+    /// vertex tree: every few milliseconds).
     pub deadline: Option<std::time::Instant>,
+    /// Which construction to use.
+    pub method: TreeMethod,
+    /// Side tests (polytope against plane) the vertex tree may compute;
+    /// `None`: no limit. A count rather than a clock, so that the tree
+    /// chosen is the same on any machine.
+    pub max_side_tests: Option<usize>,
+}
+
+/// The tree construction to use.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum TreeMethod {
+    /// The vertex tree where it applies ([`VERTEX_TREE_MAX_DIM`],
+    /// [`VERTEX_TREE_MAX_REGIONS`], [`VERTEX_TREE_MIN_RADIUS`]), else the
+    /// LP-classified one.
+    #[default]
+    Auto,
+    /// The vertex tree (up to [`VERTEX_TREE_MAX_DIM`] dimensions), whatever
+    /// the regions' widths.
+    Vertex,
+    /// The LP-classified tree.
+    Classified,
 }
 
 impl Default for TreeBudget {
@@ -88,6 +118,8 @@ impl Default for TreeBudget {
         TreeBudget {
             max_bytes: TREE_MAX_BYTES,
             deadline: None,
+            method: TreeMethod::Auto,
+            max_side_tests: None,
         }
     }
 }
@@ -99,6 +131,9 @@ pub enum TreeStop {
     Memory(usize),
     /// The deadline passed.
     Time,
+    /// The vertex tree computed [`TreeBudget::max_side_tests`] side tests
+    /// (this many).
+    Work(usize),
 }
 
 /// Longest path the construction will build before resolving a leaf by
@@ -128,16 +163,32 @@ pub struct Node {
 }
 
 /// A leaf: one law (or outside the feasible set), the regions that meet its
-/// cell, and the feasible-set facets that cut the cell.
+/// cell, and the feasible-set facets that cut the cell. A scan leaf holds
+/// regions of several laws: x takes the law of its region there (the
+/// leaf's region with the largest smallest slack at x, as `region()`
+/// picks it).
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct Leaf {
-    /// Index into the law table; `None` outside the feasible set.
+    /// Index into the law table; `None` outside the feasible set, and for a
+    /// scan leaf.
     pub law: Option<usize>,
-    /// Regions (all with this law) whose pieces meet the cell, sorted.
+    /// Regions whose pieces meet the cell, sorted: all of the leaf's law,
+    /// or of several laws in a scan leaf.
     pub regions: Vec<usize>,
     /// Facets of the feasible set `K` that cut the cell: x reaching the leaf
     /// is feasible iff it satisfies all of them.
     pub guards: Vec<FacetRef>,
+    /// A scan leaf: the law is that of x's region among `regions`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub scan: bool,
+}
+
+impl Leaf {
+    /// Whether x reaching this leaf is outside the feasible set (once its
+    /// guards hold): a leaf with neither a law nor regions to scan.
+    pub fn is_outside(&self) -> bool {
+        self.law.is_none() && !self.scan
+    }
 }
 
 /// Counters of the construction.
@@ -150,6 +201,17 @@ pub struct TreeStats {
     pub empty_regions: usize,
     /// Leaves whose label had to be resolved by priority (overlap).
     pub resolved_overlaps: usize,
+    /// Built by LP classification (module `classify`) rather than by
+    /// vertex clipping.
+    #[serde(default)]
+    pub classified: bool,
+    /// Scan leaves built (see [`Leaf::scan`]; classified trees only).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub scan_leaves: usize,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
 }
 
 /// The point-location tree of one law: a flat arena, as emitted.
@@ -185,5 +247,23 @@ impl SearchTree {
         used.sort_unstable();
         used.dedup();
         used.len()
+    }
+
+    /// Whether some leaf is a scan leaf ([`Leaf::scan`]).
+    pub fn has_scan_leaves(&self) -> bool {
+        self.leaves.iter().any(|l| l.scan)
+    }
+
+    /// The region facets a leaf's scan tests (0 for a leaf that is not a
+    /// scan leaf).
+    pub fn scanned_facets(&self, leaf: &Leaf) -> usize {
+        if !leaf.scan {
+            return 0;
+        }
+        leaf.regions
+            .iter()
+            .filter_map(|r| self.region_facets.get(*r))
+            .map(Vec::len)
+            .sum()
     }
 }

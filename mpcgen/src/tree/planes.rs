@@ -40,19 +40,21 @@ pub(crate) struct PlaneTable {
     /// offset/scale, quantised), oriented with their first non-zero
     /// coordinate positive so a plane and its negation share a cell.
     cells: [rustc_hash::FxHashMap<Vec<i64>, Vec<usize>>; 2],
+    /// Two planes are one when they agree to this ([`HYPERPLANE_DEDUP_TOL`]
+    /// unless made otherwise).
+    tol: f64,
+    /// The hash cell: 100 times the tolerance.
+    cell: f64,
 }
 
 /// The hash cell of a plane in grid `g` (0 plain, 1 shifted by half).
-fn cell_key(a: &[f64], b: f64, scale: f64, g: usize) -> Vec<i64> {
-    let sign = a
-        .iter()
-        .find(|v| v.abs() > HYPERPLANE_DEDUP_TOL)
-        .map_or(1.0, |v| v.signum());
+fn cell_key(a: &[f64], b: f64, scale: f64, tol: f64, cell: f64, g: usize) -> Vec<i64> {
+    let sign = a.iter().find(|v| v.abs() > tol).map_or(1.0, |v| v.signum());
     let shift = 0.5 * g as f64;
     a.iter()
         .copied()
         .chain(std::iter::once(b / scale))
-        .map(|v| (sign * v / HASH_CELL + shift).floor() as i64)
+        .map(|v| (sign * v / cell + shift).floor() as i64)
         .collect()
 }
 
@@ -64,6 +66,17 @@ impl PlaneTable {
             b: Vec::new(),
             scale,
             cells: Default::default(),
+            tol: HYPERPLANE_DEDUP_TOL,
+            cell: HASH_CELL,
+        }
+    }
+
+    /// A table whose planes are one when they agree to `tol`.
+    pub fn with_tolerance(n: usize, scale: f64, tol: f64) -> Self {
+        PlaneTable {
+            tol,
+            cell: 100.0 * tol,
+            ..Self::new(n, scale)
         }
     }
 
@@ -93,8 +106,8 @@ impl PlaneTable {
     /// Index of `a·x <= b` in the table (inserting it if new), and whether the
     /// stored row has the opposite orientation.
     pub fn intern(&mut self, a: &[f64], b: f64) -> FacetRef {
-        let tol = HYPERPLANE_DEDUP_TOL;
-        let keys = [0, 1].map(|g| cell_key(a, b, self.scale, g));
+        let tol = self.tol;
+        let keys = [0, 1].map(|g| cell_key(a, b, self.scale, tol, self.cell, g));
         for (g, key) in keys.iter().enumerate() {
             let Some(list) = self.cells[g].get(key) else {
                 continue;

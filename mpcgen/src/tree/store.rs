@@ -71,10 +71,18 @@ pub(crate) struct PolyStore {
     budget: TreeBudget,
     bytes: usize,
     stop: Option<TreeStop>,
+    /// Side tests computed since the clock was last read, and in all.
+    since_clock: usize,
+    side_tests: usize,
 }
 
 /// Polytopes stored between two looks at the clock.
 const CLOCK_EVERY: usize = 256;
+
+/// Side tests computed between two looks at the clock: each costs a pass
+/// over a polytope's vertices (microseconds on large pieces), so the clock
+/// is read every few milliseconds even when the ranking stores nothing.
+const CLOCK_EVERY_SIDES: usize = 1024;
 
 impl PolyStore {
     /// An empty store over `planes`, whose first `n_facet` rows are region
@@ -84,6 +92,8 @@ impl PolyStore {
             budget,
             bytes: 0,
             stop: None,
+            since_clock: 0,
+            side_tests: 0,
             planes,
             n_facet,
             stride: n_facet.div_ceil(4),
@@ -122,6 +132,7 @@ impl PolyStore {
     pub fn full_row(&mut self, p: PolyId) -> &[u8] {
         let at = p as usize * self.stride;
         let poly = &self.polys[p as usize];
+        let mut computed = 0;
         for (q, byte) in self.sides[at..at + self.stride].iter_mut().enumerate() {
             // A pair with neither bit set is unknown.
             let mut unknown = !(*byte | *byte >> 1) & 0x55;
@@ -130,8 +141,10 @@ impl PolyStore {
                 let side = poly.side(&self.planes, 4 * q + j / 2, self.tol);
                 *byte |= encode(side) << j;
                 unknown &= unknown - 1;
+                computed += 1;
             }
         }
+        self.count_side_tests(computed);
         &self.sides[at..at + self.stride]
     }
 
@@ -177,7 +190,32 @@ impl PolyStore {
         }
         let code = encode(self.polys[p as usize].side(&self.planes, k, self.tol));
         self.sides[at] |= code << shift;
+        self.count_side_tests(1);
         code
+    }
+
+    /// Counts `k` side tests just computed against the work budget, and
+    /// reads the clock every [`CLOCK_EVERY_SIDES`].
+    fn count_side_tests(&mut self, k: usize) {
+        self.since_clock += k;
+        self.side_tests += k;
+        if self
+            .budget
+            .max_side_tests
+            .is_some_and(|cap| self.side_tests > cap)
+        {
+            self.stop.get_or_insert(TreeStop::Work(self.side_tests));
+        }
+        if self.since_clock >= CLOCK_EVERY_SIDES {
+            self.since_clock = 0;
+            if self
+                .budget
+                .deadline
+                .is_some_and(|d| std::time::Instant::now() > d)
+            {
+                self.stop.get_or_insert(TreeStop::Time);
+            }
+        }
     }
 
     /// Side of `p` with respect to region-facet plane `k`.

@@ -20,6 +20,17 @@ pub const DEPTH: usize = 2;
 pub const X_MIN: [Real; N_X] = [-1.0, -1.0];
 /// Upper corner of the region box.
 pub const X_MAX: [Real; N_X] = [1.0, 1.0];
+/// A static bound on the floating-point operations (multiplies,
+/// adds, subtracts, comparisons) of one `control()` call: box test,
+/// grid cell, the longest walk, the most guards of a leaf, the law
+/// and its clamp (`mpcgen inspect` shows the terms).
+pub const WORST_CASE_OPS: u32 = 33;
+/// Lower input bounds of the spec (`-INFINITY`: unbounded); `control()`
+/// never returns less (its arithmetic is clamped to them).
+pub const U_MIN: [Real; N_U] = [Real::NEG_INFINITY];
+/// Upper input bounds of the spec (`INFINITY`: unbounded); `control()`
+/// never returns more.
+pub const U_MAX: [Real; N_U] = [Real::INFINITY];
 /// This module as a value, for trait implementations (`runtime`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Law;
@@ -47,14 +58,17 @@ static LAW_F: [[[Real; N_X]; N_U]; N_LAWS] = [
     [[0.0, 0.0]],
 ];
 static LAW_G: [[Real; N_U]; N_LAWS] = [[0.0], [-0.5], [0.5]];
-/// First optimal input u_0*(x); None outside the feasible set,
-/// outside the region box, or when x has a non-finite entry.
+/// First optimal input u_0*(x), within `[U_MIN, U_MAX]`; None
+/// outside the feasible set, outside the region box, or when x
+/// has a non-finite entry.
 pub fn control(x: &[Real; N_X]) -> Option<[Real; N_U]> {
     let (law, _) = leaf(x)?;
     let f = LAW_F.get(law)?;
     let mut u = *LAW_G.get(law)?;
-    for (ui, fi) in u.iter_mut().zip(f.iter()) {
-        *ui += dot(fi, x);
+    let bounds = U_MIN.iter().zip(U_MAX.iter());
+    for ((ui, fi), (lo, hi)) in u.iter_mut().zip(f.iter()).zip(bounds) {
+        let v = *ui + dot(fi, x);
+        *ui = if v < *lo { *lo } else if v > *hi { *hi } else { v };
     }
     Some(u)
 }
@@ -184,6 +198,11 @@ static FACETS: [Idx; N_FACETS] = [2, 0, 6, 3, 8, 6, 3, 9, 6, 1, 6];
 /// smallest slack at x is largest.
 pub fn region(x: &[Real; N_X]) -> Option<usize> {
     let (_, l) = leaf(x)?;
+    leaf_region(l, x)
+}
+/// Of the regions that meet leaf l, the one whose smallest slack
+/// at x is largest (the first on ties).
+fn leaf_region(l: usize, x: &[Real; N_X]) -> Option<usize> {
     let first = match l.checked_sub(1) {
         Some(p) => LEAVES.get(p)?[1] as usize,
         None => 0,

@@ -1,0 +1,7 @@
+/* ARM MPS2 AN386 (Cortex-M4F) as QEMU models it: 4 MiB SSRAM1 at 0 for
+   code, 4 MiB SSRAM2/3 at 0x20000000 for data and the stack. */
+MEMORY
+{
+  FLASH : ORIGIN = 0x00000000, LENGTH = 4M
+  RAM   : ORIGIN = 0x20000000, LENGTH = 4M
+}

@@ -1,0 +1,107 @@
+//! The seeded corpus (`conformance::corpus`): 100 random mpQPs of the kind
+//! published sets hold and two unstable plants, built as `mpcgen build`
+//! builds them (the law checked against its partition before it is
+//! returned) and verified against the online QP at 500 seeded points.
+//!
+//! The trust property is asserted for every problem: a law that builds
+//! agrees with the online solve, a problem built infeasible everywhere is
+//! refused as such (a spec error, exit 2), and nothing else ends without a
+//! typed error. How many build is asserted too, at the count measured when
+//! the corpus was last changed (BENCHMARKS.md, "Foreign problems"), so that
+//! a regression shows.
+
+use conformance::corpus::{random_corpus, unstable_plants, CorpusProblem, Kind};
+use mpcgen::error::Error;
+use mpcgen::pipeline::{self, SolveOptions};
+use mpcgen::verify;
+
+/// Seeded points of the verification, per problem (the issue's 500).
+const SAMPLES: usize = 500;
+
+/// Seconds a build may take here (half the corpus's 20 s promise, as the
+/// test build is less optimised than the release build and CI has a
+/// budget): slower builds count as refused, and [`MIN_BUILT`] allows for
+/// them.
+const TIME_LIMIT: f64 = 10.0;
+
+/// Problems that must build and verify, of the 102: of the others, 7 are
+/// refused (infeasible for every parameter, or without interior) and the
+/// rest are trees in five to eight dimensions past the time limit (86 built
+/// on this machine's release-profile tests; BENCHMARKS.md, "Foreign
+/// problems"); the margin absorbs a slower machine's time limits.
+const MIN_BUILT: usize = 76;
+
+/// What happened to one problem.
+#[derive(Debug)]
+enum Outcome {
+    Verified { regions: usize },
+    Infeasible,
+    NoInterior,
+    Refused(String),
+}
+
+fn run(p: &CorpusProblem) -> Outcome {
+    let text = serde_json::to_vec(&p.spec).expect("spec serialises");
+    let spec = match mpcgen::spec::parse(&p.name, &text) {
+        Ok(s) => s,
+        Err(e) => panic!("{}: generated spec refused: {e}", p.name),
+    };
+    let problem = match pipeline::problem_of(spec) {
+        Ok(pr) => pr,
+        Err(e) => panic!("{}: {e}", p.name),
+    };
+    let opts = SolveOptions {
+        time_limit: TIME_LIMIT,
+        ..SolveOptions::default()
+    };
+    match pipeline::law_of(&problem, &opts, None) {
+        Ok(law) => {
+            let rep = verify::verify(&problem, &law, SAMPLES, 7)
+                .unwrap_or_else(|e| panic!("{}: online solve: {e}", p.name));
+            assert!(rep.passed(), "{}: a built law disagrees: {rep:?}", p.name);
+            Outcome::Verified {
+                regions: law.regions.len(),
+            }
+        }
+        Err(Error::Spec(e)) if e.message.contains("infeasible for every") => Outcome::Infeasible,
+        Err(Error::Spec(e)) if e.message.contains("without interior") => Outcome::NoInterior,
+        Err(e @ (Error::Solve { .. } | Error::Verification(_))) => Outcome::Refused(e.to_string()),
+        Err(e) => panic!("{}: unexpected error {e}", p.name),
+    }
+}
+
+#[test]
+fn every_corpus_problem_builds_and_verifies_or_is_refused() {
+    let problems: Vec<CorpusProblem> = random_corpus(100)
+        .into_iter()
+        .chain(unstable_plants())
+        .collect();
+    let mut built = 0;
+    let mut regions_built = 0;
+    let mut refused = Vec::new();
+    for p in &problems {
+        let outcome = run(p);
+        eprintln!("{}: {outcome:?}", p.name);
+        match (p.kind, &outcome) {
+            (Kind::Infeasible, Outcome::Infeasible) => {}
+            (Kind::Infeasible, other) => panic!("{}: built infeasible, got {other:?}", p.name),
+            (_, Outcome::Verified { regions }) => {
+                built += 1;
+                regions_built += regions;
+            }
+            // A feasible centre was built in, but all of it may be one
+            // point (rows tight at the centre).
+            (_, Outcome::NoInterior) => {}
+            (_, Outcome::Infeasible) => panic!("{}: feasible at its centre", p.name),
+            (_, Outcome::Refused(why)) => refused.push(format!("{}: {why}", p.name)),
+        }
+    }
+    eprintln!(
+        "{built} of {} built and verified; refused: {refused:#?}",
+        problems.len()
+    );
+    assert!(
+        built >= MIN_BUILT,
+        "only {built} built; refused: {refused:#?}"
+    );
+}
