@@ -34,8 +34,9 @@ pub struct SolveArgs {
     /// Stop with exit code 3 beyond this many critical regions.
     #[arg(long, default_value_t = 200_000)]
     pub max_regions: usize,
-    /// Stop with exit code 3 after this many seconds of solving (the search
-    /// tree included, for commands that build one).
+    /// Stop with exit code 3 after this many seconds of the command's work
+    /// (solve, search tree, check, grid and emission; for `verify` the
+    /// sampling too).
     #[arg(long, default_value_t = 3600.0)]
     pub time_limit: f64,
     /// Skip the seeded coverage pass after exploration.
@@ -329,7 +330,11 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             // in the list leaves no file of an earlier one half-updated.
             let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
             let mut lines = Vec::new();
+            let limit = solve.options()?.time_limit;
             for spec in loaded {
+                // Each spec's build (condensing, solve, tree, check, grid,
+                // emission) is held to the time limit.
+                let deadline = pipeline::deadline_after(limit);
                 let problem = pipeline::problem_of(spec)?;
                 let mut law = solve_with_progress(&problem, solve)?;
                 // As `regen` writes it, so that the files are the same
@@ -337,8 +342,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 // the summary line.
                 law.provenance.spec_file =
                     crate::regen::canonical_spec_file(Path::new(&problem.spec.file));
-                let plan = law.emit_plan();
-                let module = crate::emit::emit_module_with(&law, &plan)?;
+                let (plan, module) = pipeline::emit_within(&problem, &law, deadline, limit)?;
                 let json = crate::regen::committed_law_json(&law)?;
                 lines.push(summary(&law, &plan.stats));
                 let [rs, law_file] = output_paths(out_dir, &law.provenance.name);
@@ -400,7 +404,9 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             partition_only,
             solve,
         } => {
-            solve.options()?;
+            // The whole command (solve, tree, sampling) is held to the limit.
+            let limit = solve.options()?.time_limit;
+            let deadline = pipeline::deadline_after(limit).map(|d| (d, limit));
             let problem = pipeline::load_problem(spec)?;
             let solve_error = |e| Error::Solve {
                 file: spec.display().to_string(),
@@ -408,16 +414,18 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             };
             let (name, rep) = if *partition_only {
                 let partition = solve_partition_with_progress(&problem, solve)?;
-                let rep = crate::verify::verify_partition(&problem, &partition, *samples, *seed)
-                    .map_err(solve_error)?;
+                let rep = crate::verify::verify_partition_within(
+                    &problem, &partition, *samples, *seed, deadline,
+                )
+                .map_err(solve_error)?;
                 (problem.spec.name.clone(), rep)
             } else {
                 let law = match law {
                     Some(l) => read_law_for(l, &problem.spec)?,
                     None => solve_with_progress(&problem, solve)?,
                 };
-                let rep =
-                    crate::verify::verify(&problem, &law, *samples, *seed).map_err(solve_error)?;
+                let rep = crate::verify::verify_within(&problem, &law, *samples, *seed, deadline)
+                    .map_err(solve_error)?;
                 (law.provenance.name.clone(), rep)
             };
             let mut text = String::new();

@@ -21,7 +21,7 @@ mod walk;
 pub use bound::RoundoffBound;
 pub use check::{LawError, LawProblem, MAX_LAW_OUTPUTS, MAX_LAW_STATES};
 pub use facts::SpecFacts;
-pub use grid::Grid;
+pub use grid::{Grid, GridLate};
 pub use stats::{EmitPlan, PlaneLayout, TableStats};
 
 /// Version of the law JSON layout.

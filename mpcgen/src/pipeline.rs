@@ -281,10 +281,7 @@ pub fn law_of(
     // The tree gets what is left of the time limit, and its memory budget.
     let left = (opts.time_limit - partition.stats.seconds).max(0.0);
     let budget = crate::tree::TreeBudget {
-        // (No deadline when it does not fit an instant: effectively none.)
-        deadline: std::time::Duration::try_from_secs_f64(left)
-            .ok()
-            .and_then(|d| std::time::Instant::now().checked_add(d)),
+        deadline: deadline_after(left),
         ..Default::default()
     };
     let build = |method| {
@@ -329,4 +326,38 @@ pub fn law_of(
         Err(e) => return Err(e),
     };
     Ok(law)
+}
+
+/// The instant by which a build that starts now must end under a time
+/// limit of `limit` seconds (`None` when it does not fit an instant: no
+/// deadline in effect).
+pub fn deadline_after(limit: f64) -> Option<std::time::Instant> {
+    std::time::Duration::try_from_secs_f64(limit.max(0.0))
+        .ok()
+        .and_then(|d| std::time::Instant::now().checked_add(d))
+}
+
+/// The emission plan and the module of `law`, held to the build's
+/// `deadline` (from [`deadline_after`] of `limit` seconds): the grid search
+/// reads the clock as it goes, the emission is read after it, and a passed
+/// deadline is [`SolveError::TimeLimit`] with nothing emitted.
+pub fn emit_within(
+    problem: &Problem,
+    law: &ExplicitLaw,
+    deadline: Option<std::time::Instant>,
+    limit: f64,
+) -> Result<(crate::ir::EmitPlan, String), Error> {
+    let late = || Error::Solve {
+        file: problem.spec.file.clone(),
+        source: SolveError::TimeLimit {
+            seconds: limit,
+            regions: law.regions.len(),
+        },
+    };
+    let plan = law.emit_plan_within(deadline).map_err(|_| late())?;
+    let module = crate::emit::emit_module_with(law, &plan)?;
+    if deadline.is_some_and(|d| std::time::Instant::now() > d) {
+        return Err(late());
+    }
+    Ok((plan, module))
 }

@@ -15,7 +15,7 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use crate::emit::{emit_lib, emit_module_with};
+use crate::emit::emit_lib;
 use crate::error::Error;
 use crate::ir::{ExplicitLaw, TableStats};
 use crate::pipeline::{self, SolveOptions};
@@ -157,6 +157,7 @@ pub fn regen(
     let mut expected: BTreeMap<String, String> = BTreeMap::new();
     let mut modules = Vec::new();
     for spec in spec_files(specs_dir)? {
+        let deadline = pipeline::deadline_after(opts.time_limit);
         let problem = pipeline::load_problem(&spec)?;
         let mut law = pipeline::law_of(&problem, opts, None)?;
         law.spec_facts = Some(crate::ir::SpecFacts::of(&problem));
@@ -172,8 +173,8 @@ pub fn regen(
                 ),
             ));
         }
-        let plan = law.emit_plan();
-        expected.insert(format!("{name}.rs"), emit_module_with(&law, &plan)?);
+        let (plan, module) = pipeline::emit_within(&problem, &law, deadline, opts.time_limit)?;
+        expected.insert(format!("{name}.rs"), module);
         expected.insert(format!("{name}.law.json"), committed_law_json(&law)?);
         modules.push(RegenModule {
             name,

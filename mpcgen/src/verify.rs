@@ -274,6 +274,22 @@ pub fn verify(
     samples: usize,
     seed: u64,
 ) -> Result<VerifyReport, SolveError> {
+    verify_within(problem, law, samples, seed, None)
+}
+
+/// A time limit on the sampling: the instant it ends, and the limit in
+/// seconds (for the message of [`SolveError::TimeLimit`]).
+pub type Deadline = Option<(std::time::Instant, f64)>;
+
+/// [`verify`] held to `deadline`, read before every sample: once it has
+/// passed, [`SolveError::TimeLimit`] and no report.
+pub fn verify_within(
+    problem: &Problem,
+    law: &ExplicitLaw,
+    samples: usize,
+    seed: u64,
+    deadline: Deadline,
+) -> Result<VerifyReport, SolveError> {
     let scale = input_scale(problem);
     // The emitted layer may differ from the exact law by the a priori
     // round-off bound of its float type (`ir::bound`), on top of the law's
@@ -286,21 +302,21 @@ pub fn verify(
             .enumerate()
             .map(|(i, b)| b / scale.range(i))
             .fold(0.0, f64::max);
-    sample(
-        problem,
+    let run = Run {
         samples,
         seed,
-        &scale,
         emitted_tolerance,
-        false,
-        |x| {
-            [
-                law.evaluate_scan(x),
-                law.evaluate(x),
-                law.evaluate_emitted(x),
-            ]
-        },
-    )
+        partition_only: false,
+        deadline,
+        regions: law.regions.len(),
+    };
+    sample(problem, &run, &scale, |x| {
+        [
+            law.evaluate_scan(x),
+            law.evaluate(x),
+            law.evaluate_emitted(x),
+        ]
+    })
 }
 
 /// Compares the partition alone (its regions scanned in order, first
@@ -313,8 +329,27 @@ pub fn verify_partition(
     samples: usize,
     seed: u64,
 ) -> Result<VerifyReport, SolveError> {
+    verify_partition_within(problem, partition, samples, seed, None)
+}
+
+/// [`verify_partition`] held to `deadline` (as [`verify_within`]).
+pub fn verify_partition_within(
+    problem: &Problem,
+    partition: &Partition,
+    samples: usize,
+    seed: u64,
+    deadline: Deadline,
+) -> Result<VerifyReport, SolveError> {
     let scale = input_scale(problem);
-    sample(problem, samples, seed, &scale, LAW_TOL_REL, true, |x| {
+    let run = Run {
+        samples,
+        seed,
+        emitted_tolerance: LAW_TOL_REL,
+        partition_only: true,
+        deadline,
+        regions: partition.regions.len(),
+    };
+    sample(problem, &run, &scale, |x| {
         let region = partition.locate(x, crate::tol::POINT_IN_REGION);
         let e = Evaluation {
             feasible: region.is_some(),
@@ -325,18 +360,39 @@ pub fn verify_partition(
     })
 }
 
+/// What one comparison run samples and how.
+struct Run {
+    /// Seeded points.
+    samples: usize,
+    /// Their seed.
+    seed: u64,
+    /// The emitted layer's relative tolerance.
+    emitted_tolerance: f64,
+    /// Only the partition layer is compared.
+    partition_only: bool,
+    /// When the run must stop.
+    deadline: Deadline,
+    /// Regions of the law (for the time-limit message).
+    regions: usize,
+}
+
 /// The seeded comparison behind [`verify`] and [`verify_partition`]:
 /// `layers(x)` evaluates the partition, tree and emitted layers at x;
 /// errors are scaled by `scale` ([`input_scale`]).
 fn sample(
     problem: &Problem,
-    samples: usize,
-    seed: u64,
+    run: &Run,
     scale: &ErrorScale,
-    emitted_tolerance: f64,
-    partition_only: bool,
     mut layers: impl FnMut(&[f64]) -> [Evaluation; 3],
 ) -> Result<VerifyReport, SolveError> {
+    let &Run {
+        samples,
+        seed,
+        emitted_tolerance,
+        partition_only,
+        deadline,
+        regions,
+    } = run;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut online = OnlineSolver::new(&problem.mpqp);
     let lo = &problem.spec.region_min;
@@ -349,6 +405,11 @@ fn sample(
         ..Default::default()
     };
     for _ in 0..samples {
+        if let Some((at, seconds)) = deadline {
+            if std::time::Instant::now() > at {
+                return Err(SolveError::TimeLimit { seconds, regions });
+            }
+        }
         let x: Vec<f64> = lo
             .iter()
             .zip(hi)

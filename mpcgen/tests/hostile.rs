@@ -333,6 +333,32 @@ fn every_command_refuses_hostile_input_cleanly() {
             os(&[&"solve", &"--threads", &"100000", &di_spec]),
         ),
         (
+            // Hours of online solves: the time limit ends the sampling.
+            "verify --samples 1e9 --time-limit 1",
+            os(&[
+                &"verify",
+                &"--quiet",
+                &"--samples",
+                &"1000000000",
+                &"--time-limit",
+                &"1",
+                &di_spec,
+            ]),
+        ),
+        (
+            "verify --partition-only --samples 1e9 --time-limit 1",
+            os(&[
+                &"verify",
+                &"--quiet",
+                &"--partition-only",
+                &"--samples",
+                &"1000000000",
+                &"--time-limit",
+                &"1",
+                &di_spec,
+            ]),
+        ),
+        (
             "--threads 257 (build)",
             os(&[
                 &"build",

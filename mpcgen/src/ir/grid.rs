@@ -41,6 +41,8 @@
 //! the whole cell.
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
 
 use rayon::prelude::*;
 
@@ -53,6 +55,16 @@ use crate::tree::{Child, FacetRef, Leaf, Node, SearchTree};
 /// bound of the cell's extreme values by as much again, both below
 /// `(n + 2) ε Σ|a_j| |x_j|`; twice that covers both with room to spare.
 const ROUNDOFF_MARGIN: f64 = 2.0;
+
+/// Cells between two reads of the clock while a grid is built: a cell
+/// costs microseconds, so the deadline is read every few milliseconds at
+/// most, and the clock (tens of nanoseconds) stays out of the profile.
+const CELLS_PER_CLOCK_READ: usize = 256;
+
+/// The grid search passed its deadline (the build's time limit): no grid
+/// is chosen, the caller stops for time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GridLate;
 
 /// Largest number of cells per axis the search considers (a finer axis
 /// would cost more bytes than any law here can spare).
@@ -255,10 +267,14 @@ struct Ctx<'a> {
     height: Vec<usize>,
     /// Per node: the guards of the leaves below it (sorted, unique).
     node_guards: Vec<Vec<FacetRef>>,
+    /// The instant the search must stop by, if any.
+    deadline: Option<Instant>,
+    /// The deadline has been seen passed (by any thread).
+    late: AtomicBool,
 }
 
 impl<'a> Ctx<'a> {
-    fn new<R: Real>(law: &'a ExplicitLaw) -> Self {
+    fn new<R: Real>(law: &'a ExplicitLaw, deadline: Option<Instant>) -> Self {
         let tree = &law.tree;
         let n = law.n_x;
         let mut rows = Vec::with_capacity(tree.plane_count() * (n + 1));
@@ -318,7 +334,22 @@ impl<'a> Ctx<'a> {
             unit: R::UNIT,
             height,
             node_guards,
+            deadline,
+            late: AtomicBool::new(false),
         }
+    }
+
+    /// Whether the deadline has passed (then every later call says so too,
+    /// and the search unwinds without a grid).
+    fn out_of_time(&self) -> bool {
+        if self.late.load(Ordering::Relaxed) {
+            return true;
+        }
+        let late = self.deadline.is_some_and(|d| Instant::now() > d);
+        if late {
+            self.late.store(true, Ordering::Relaxed);
+        }
+        late
     }
 
     fn height_of(&self, c: Child) -> usize {
@@ -691,6 +722,9 @@ fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option
     let mut cell = Cell::new(ctx.law.tree.plane_count(), ctx.law.tree.leaves.len());
     let mut leaves = Vec::new();
     for i in 0..total {
+        if i % CELLS_PER_CLOCK_READ == 0 && ctx.out_of_time() {
+            return None;
+        }
         cell.load(i, &axes);
         let (c, g, outside) = ctx.locate(&mut cell)?;
         let c = match c {
@@ -710,7 +744,10 @@ fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option
         weight.push(w);
     }
     gains.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-    for (_, i) in gains {
+    for (k, (_, i)) in gains.into_iter().enumerate() {
+        if k % CELLS_PER_CLOCK_READ == 0 && ctx.out_of_time() {
+            return None;
+        }
         cell.load(i, &axes);
         let before = forest.nodes.len();
         let pruned = ctx.prune(start[i], &mut cell, &mut forest)?;
@@ -823,6 +860,9 @@ fn sampled_cost(ctx: &Ctx<'_>, cells: &[usize], limit: f64, cache: &AxisCache) -
     let Some(axes) = axes else {
         return Sampled::Invalid;
     };
+    if ctx.out_of_time() {
+        return Sampled::Invalid;
+    }
     let total: usize = cells.iter().product();
     let samples = total.min(COST_SAMPLES);
     let (mut sum, mut weight) = (0.0, 0.0);
@@ -844,14 +884,18 @@ fn sampled_cost(ctx: &Ctx<'_>, cells: &[usize], limit: f64, cache: &AxisCache) -
 }
 
 impl ExplicitLaw {
-    /// The grid of the emitted module in float type `R`, at most
-    /// `max_cells` cells; `None` when the tree is a single leaf or no grid
-    /// lowers the expected cost.
-    pub(crate) fn grid_within<R: Real>(&self, budget: GridBudget) -> Option<Grid> {
+    /// The grid of the emitted module in float type `R` within `budget`;
+    /// `None` when the tree is a single leaf or no grid lowers the expected
+    /// cost, [`GridLate`] when `deadline` passes first.
+    pub(crate) fn grid_within<R: Real>(
+        &self,
+        budget: GridBudget,
+        deadline: Option<Instant>,
+    ) -> Result<Option<Grid>, GridLate> {
         if matches!(self.tree.root, Child::Leaf(_)) || budget.entry_bytes == 0 {
-            return None;
+            return Ok(None);
         }
-        let ctx = Ctx::new::<R>(self);
+        let ctx = Ctx::new::<R>(self, deadline);
         let tree_cost = ctx.height_of(self.tree.root) as f64 + 1.0;
         // The grid's share of the budget (the rest pays for pruned
         // subtrees): the better of two splits.
@@ -886,7 +930,12 @@ impl ExplicitLaw {
                 best = Some((value, grid));
             }
         }
-        best.map(|(_, g)| g)
+        // A search cut short by the clock may have missed the best grid:
+        // no grid at all rather than one that depends on the machine.
+        if ctx.out_of_time() {
+            return Err(GridLate);
+        }
+        Ok(best.map(|(_, g)| g))
     }
 
     /// Cells per axis of the grid of at most `max_cells` cells with the
@@ -1143,7 +1192,7 @@ mod tests {
     fn sampled_cell_cost_is_the_cost_of_the_stored_pruned_subtree() {
         for name in ["unicycle_paper", "coupled_masses", "double_integrator"] {
             let law = shipped(name);
-            let ctx = Ctx::new::<f64>(&law);
+            let ctx = Ctx::new::<f64>(&law, None);
             let mut cell = Cell::new(law.tree.plane_count(), law.tree.leaves.len());
             for per_axis in [1, 2, 3, 5, 8] {
                 let cells = vec![per_axis; law.n_x];
@@ -1169,6 +1218,24 @@ mod tests {
                     assert_eq!(fast, (cost, weight), "{name}, grid {cells:?}, cell {i}");
                 }
             }
+        }
+    }
+
+    /// A deadline that has passed stops the grid search with `GridLate`
+    /// (no grid chosen by a search cut short); one far ahead, or none,
+    /// gives the same plan as the plain search.
+    #[test]
+    fn the_grid_search_holds_its_deadline() {
+        for name in ["unicycle_paper", "coupled_masses", "double_integrator"] {
+            let law = shipped(name);
+            let plain = law.emit_plan();
+            assert!(plain.grid.is_some(), "{name}: the shipped law has a grid");
+            let past = Instant::now();
+            std::thread::sleep(std::time::Duration::from_millis(2));
+            assert_eq!(law.emit_plan_within(Some(past)), Err(GridLate), "{name}");
+            let ahead = Instant::now() + std::time::Duration::from_secs(3600);
+            assert_eq!(law.emit_plan_within(Some(ahead)).ok(), Some(plain.clone()));
+            assert_eq!(law.emit_plan_within(None).ok(), Some(plain));
         }
     }
 }

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::grid::{Grid, GridBudget};
+use super::grid::{Grid, GridBudget, GridLate};
 use super::{ExplicitLaw, FloatKind};
 use crate::tree::{Child, Node};
 
@@ -101,6 +101,18 @@ pub struct EmitPlan {
     pub stats: TableStats,
 }
 
+/// The sizes and the grid budget that a plan starts from.
+struct PlanParts {
+    /// The sizes of the tree alone.
+    plain: TableStats,
+    /// Bytes of the reference region table.
+    region_table_bytes: usize,
+    /// Grid entries carry a "test the guards" bit.
+    guard_flag: bool,
+    /// What a grid may cost.
+    budget: GridBudget,
+}
+
 /// The smallest of 1, 2 and 4 bytes that holds `v`.
 fn bytes_for(v: usize) -> usize {
     if v <= usize::from(u8::MAX) {
@@ -151,13 +163,40 @@ impl ExplicitLaw {
 
     /// The layout of the emitted module and its sizes.
     pub fn emit_plan(&self) -> EmitPlan {
+        match self.emit_plan_within(None) {
+            Ok(plan) => plan,
+            // Without a deadline the grid search is never late; the arm
+            // keeps the function total.
+            Err(GridLate) => self.plan_with_grid(None, &self.plan_parts()),
+        }
+    }
+
+    /// [`Self::emit_plan`] held to a deadline (the build's time limit):
+    /// [`GridLate`] once it passes during the grid search.
+    pub fn emit_plan_within(
+        &self,
+        deadline: Option<std::time::Instant>,
+    ) -> Result<EmitPlan, GridLate> {
+        let parts = self.plan_parts();
+        let grid = if matches!(self.tree.root, Child::Leaf(_)) {
+            None
+        } else {
+            match self.float {
+                FloatKind::F32 => self.grid_within::<f32>(parts.budget, deadline)?,
+                FloatKind::F64 => self.grid_within::<f64>(parts.budget, deadline)?,
+            }
+        };
+        Ok(self.plan_with_grid(grid, &parts))
+    }
+
+    /// What the plan is made of before the grid is chosen.
+    fn plan_parts(&self) -> PlanParts {
         let tree = &self.tree;
         let n = self.n_x;
         let real_bytes = match self.float {
             FloatKind::F32 => 4,
             FloatKind::F64 => 8,
         };
-        let single_leaf = matches!(tree.root, Child::Leaf(_));
         let leaves = tree.leaves.len();
         let guards: usize = tree.leaves.iter().map(|l| l.guards.len()).sum();
         let law_bytes = real_bytes * self.laws.len() * self.n_u * (n + 1);
@@ -192,28 +231,34 @@ impl ExplicitLaw {
                 .min((entry_max >> flag).saturating_sub(leaves)),
             node_bytes_left: 0,
         };
-        let grid = if single_leaf {
-            None
-        } else {
-            match self.float {
-                FloatKind::F32 => self.grid_within::<f32>(budget),
-                FloatKind::F64 => self.grid_within::<f64>(budget),
-            }
-        };
+        PlanParts {
+            plain,
+            region_table_bytes,
+            guard_flag,
+            budget,
+        }
+    }
+
+    /// The plan of the module with `grid` in front of the tree (or none).
+    fn plan_with_grid(&self, grid: Option<Grid>, parts: &PlanParts) -> EmitPlan {
+        let tree = &self.tree;
         let (nodes, mut stats) = match &grid {
-            Some(g) => (g.nodes.clone(), self.sizes(&g.nodes, Some(g), entry_bytes)),
-            None => (tree.nodes.clone(), plain),
+            Some(g) => (
+                g.nodes.clone(),
+                self.sizes(&g.nodes, Some(g), parts.budget.entry_bytes),
+            ),
+            None => (tree.nodes.clone(), parts.plain),
         };
-        stats.region_table_bytes = region_table_bytes;
+        stats.region_table_bytes = parts.region_table_bytes;
         EmitPlan {
             layout: self.plane_layout_of(&nodes),
             nodes,
             index_bytes: stats.index_bytes,
-            single_leaf,
+            single_leaf: matches!(tree.root, Child::Leaf(_)),
             needs_slack: tree.leaves.iter().any(|l| l.regions.len() > 1),
             grid_entry_bytes: stats.grid_entry_bytes,
             grid,
-            guard_flag,
+            guard_flag: parts.guard_flag,
             stats,
         }
     }
