@@ -43,14 +43,21 @@ pub struct Scaling {
 }
 
 /// Two scaled rows (unit length in y, offsets and θ parts scaled alike)
-/// are one constraint when every entry agrees to this: copies of one row
-/// written with different positive scales agree to round-off (~1e-15).
-pub const DUPLICATE_ROW_TOL: f64 = 1e-12;
+/// are one constraint when every entry agrees to this, relative to the
+/// row's largest entry (at least 1): a row written again at another scale
+/// and exported with 12 significant digits (a common precision of files
+/// written by other tools) agrees with the first to ~1e-12 relative, and
+/// two constraints that differ by less than 1e-10 of their size are one
+/// to every tolerance below (`LAW_TOL_REL` is 1e-6). Kept apart, such a
+/// pair leaves a wedge between its two regions (both copies active) too
+/// thin to be found.
+pub const DUPLICATE_ROW_TOL: f64 = 1e-10;
 
-/// Rows are hashed by their entries times this, rounded: a grid of 1e-9,
-/// so copies (equal to 1e-15) share a bucket unless an entry sits within
-/// round-off of a grid line (then the copy is merely kept, as before).
-const DUPLICATE_HASH_SCALE: f64 = 1e9;
+/// Rows are hashed by their entries, relative to the row's largest entry,
+/// times this, rounded: a grid of 1e-6, so near-copies (1e-10 apart at
+/// most) share a bucket unless an entry sits that close to a grid line
+/// (then the copy is merely kept, as without merging).
+const DUPLICATE_HASH_SCALE: f64 = 1e6;
 
 /// Half-widths below this (absolute) are treated as this: a box side of
 /// zero width would make D singular; a spec's box is validated to be
@@ -102,19 +109,26 @@ pub fn precondition(mp: &Mpqp) -> (Mpqp, Scaling) {
         }
     }
     // Drop rows that repeat an earlier one (after scaling, copies are
-    // equal): hashed by their entries rounded to a grid far coarser than
-    // the round-off, compared exactly within the bucket.
+    // equal to round-off): hashed by their entries rounded to a grid far
+    // coarser than that, compared within the bucket.
+    let size: Vec<f64> = (0..g.nrows())
+        .map(|i| {
+            g.row(i)
+                .iter()
+                .chain(s.row(i).iter())
+                .chain(std::iter::once(&w[i]))
+                .fold(1.0_f64, |m, v| m.max(v.abs()))
+        })
+        .collect();
     let mut kept: Vec<usize> = Vec::new();
     let same = |i: usize, k: usize| {
-        (w[i] - w[k]).abs() <= DUPLICATE_ROW_TOL * w[i].abs().max(1.0)
+        let tol = DUPLICATE_ROW_TOL * size[i].max(size[k]);
+        (w[i] - w[k]).abs() <= tol
             && g.row(i)
                 .iter()
                 .zip(g.row(k).iter())
-                .all(|(a, b)| (a - b).abs() <= DUPLICATE_ROW_TOL)
-            && s.row(i)
-                .iter()
-                .zip(s.row(k).iter())
-                .all(|(a, b)| (a - b).abs() <= DUPLICATE_ROW_TOL)
+                .chain(s.row(i).iter().zip(s.row(k).iter()))
+                .all(|(a, b)| (a - b).abs() <= tol)
     };
     let mut buckets: rustc_hash::FxHashMap<Vec<i64>, Vec<usize>> = Default::default();
     for i in 0..g.nrows() {
@@ -123,7 +137,7 @@ pub fn precondition(mp: &Mpqp) -> (Mpqp, Scaling) {
             .iter()
             .chain(s.row(i).iter())
             .chain(std::iter::once(&w[i]))
-            .map(|v| (v * DUPLICATE_HASH_SCALE).round() as i64)
+            .map(|v| (v / size[i] * DUPLICATE_HASH_SCALE).round() as i64)
             .collect();
         let bucket = buckets.entry(key).or_default();
         if !bucket.iter().any(|&k| same(i, k)) {

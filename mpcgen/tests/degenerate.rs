@@ -320,3 +320,75 @@ fn constraints_without_variables_that_always_hold_leave_the_box_feasible() {
         assert!((u + x).abs() < 1e-12, "u({x}) = {u}");
     }
 }
+
+/// `v` written with 12 significant digits, as a spec exported from
+/// another tool often is.
+fn twelve_digits(v: f64) -> f64 {
+    format!("{v:.11e}").parse().expect("a number")
+}
+
+/// A seeded random mpQP with large S (up to 100 per unit row), and the same
+/// problem with one row repeated at a positive scale, the copy written with
+/// 12 significant digits: a near-copy, parallel to 1e-12 relative, not
+/// equal. Merged, its two regions' facets coincide; kept, the constraint
+/// written twice leaves a wedge between them whose region (both copies
+/// active) is too thin to be found (seen on `rand_mpqp_9` of the corpus).
+fn near_copy_pair(seed: u64) -> (String, String) {
+    let mut spec: serde_json::Value = serde_json::from_str(&random_mpqp(seed)).expect("json");
+    for row in spec["mpqp"]["s"].as_array_mut().expect("s") {
+        for v in row.as_array_mut().expect("row") {
+            *v = serde_json::json!(v.as_f64().expect("number") * 100.0);
+        }
+    }
+    let single = spec.to_string();
+    let mp = &mut spec["mpqp"];
+    let k = (seed % 5) as usize;
+    let scale = 2.016_893_880_719_867_3;
+    let copy = |key: &str| -> serde_json::Value {
+        let row = mp[key][k].as_array().expect("row");
+        serde_json::json!(row
+            .iter()
+            .map(|v| twelve_digits(v.as_f64().expect("number") * scale))
+            .collect::<Vec<_>>())
+    };
+    let (g, s) = (copy("g"), copy("s"));
+    let w = twelve_digits(mp["w"][k].as_f64().expect("w") * scale);
+    mp["g"].as_array_mut().expect("g").push(g);
+    mp["s"].as_array_mut().expect("s").push(s);
+    mp["w"]
+        .as_array_mut()
+        .expect("w")
+        .push(serde_json::json!(w));
+    (single, spec.to_string())
+}
+
+#[test]
+fn a_row_repeated_to_twelve_digits_is_one_constraint() {
+    let mut compared = 0;
+    for seed in 1..13 {
+        let (single, doubled) = near_copy_pair(seed);
+        let (_, _, once) = solve("once", &single);
+        let (problem, _, twice) = solve("twice", &doubled);
+        if once.regions.len() < 3 {
+            continue;
+        }
+        compared += 1;
+        // The copy (the last row) never stands in an active set on its own.
+        let copy = problem.mpqp.g.nrows() - 1;
+        assert!(
+            twice.regions.iter().all(|r| !r.active_set.contains(&copy)),
+            "seed {seed}: the copy is active"
+        );
+        assert_eq!(twice.regions.len(), once.regions.len(), "seed {seed}");
+        let rep = verify::verify_partition(&problem, &twice, SAMPLES, seed).expect("online");
+        assert_eq!(rep.partition.points_in_no_region, 0, "seed {seed}: hole");
+        assert!(
+            rep.partition.max_error <= verify::LAW_TOL_REL,
+            "seed {seed}"
+        );
+    }
+    assert!(
+        compared >= 6,
+        "only {compared} seeds with a partition to compare"
+    );
+}
