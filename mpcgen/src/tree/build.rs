@@ -474,25 +474,7 @@ mod tests {
         drop(inputs);
         law.tree = tree;
         law.validate().expect("consistent tables");
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let mut feasible = 0;
-        for _ in 0..5000 {
-            let x: Vec<f64> = law
-                .x_min
-                .iter()
-                .zip(&law.x_max)
-                .map(|(lo, hi)| rng.random_range(*lo..*hi))
-                .collect();
-            let (tree, scan) = (law.evaluate(&x), law.evaluate_scan(&x));
-            assert_eq!(tree.feasible, scan.feasible, "at {x:?}");
-            if let (Some(u), Some(v)) = (&tree.u, &scan.u) {
-                feasible += 1;
-                for (a, b) in u.iter().zip(v) {
-                    assert!((a - b).abs() < 1e-9, "at {x:?}: {u:?} vs {v:?}");
-                }
-            }
-        }
-        assert!(feasible > 1000, "only {feasible} feasible points");
+        assert_answers_as_scan(&law, 3);
     }
 
     /// A work budget below what the vertex tree needs (coupled_masses:
@@ -522,6 +504,63 @@ mod tests {
         let tree = build_tree(lo, hi, &inputs, bd, nl, &TreeBudget::default()).expect("auto");
         assert!(!tree.stats.classified);
         assert_eq!(tree, law.tree);
+    }
+
+    /// A reach budget far below what the classified tree spends on the
+    /// shipped coupled_masses law turns the nodes still to be built into
+    /// scan leaves, deterministically, and the tree still answers as the
+    /// region scan at every sampled point; the default budget is not
+    /// binding there.
+    #[test]
+    fn a_spent_reach_budget_leaves_an_exact_tree() {
+        let mut law = coupled();
+        let inputs = crate::ir::tree_inputs(&law.regions);
+        let (lo, hi, bd, nl) = (&law.x_min, &law.x_max, &law.boundary, law.laws.len());
+        let full = TreeBudget {
+            method: TreeMethod::Classified,
+            ..TreeBudget::default()
+        };
+        let free = build_tree(lo, hi, &inputs, bd, nl, &full).expect("classified");
+        assert_eq!(free.stats.budget_leaves, 0);
+        assert!(free.stats.reaches > 100, "{} reaches", free.stats.reaches);
+        let tight = TreeBudget {
+            max_reaches: Some(free.stats.reaches / 10),
+            ..full
+        };
+        let cut: Vec<_> = (0..2)
+            .map(|_| build_tree(lo, hi, &inputs, bd, nl, &tight).expect("budgeted"))
+            .collect();
+        assert_eq!(cut[0], cut[1]);
+        assert!(cut[0].stats.budget_leaves > 0);
+        assert_ne!(cut[0], free);
+        drop(inputs);
+        law.tree = cut[0].clone();
+        law.validate().expect("consistent tables");
+        assert_answers_as_scan(&law, 5);
+    }
+
+    /// The law's tree answers as its region scan (feasibility, and u to
+    /// 1e-9) at 5,000 seeded points of the box, over 1,000 of them feasible.
+    fn assert_answers_as_scan(law: &ExplicitLaw, seed: u64) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut feasible = 0;
+        for _ in 0..5000 {
+            let x: Vec<f64> = law
+                .x_min
+                .iter()
+                .zip(&law.x_max)
+                .map(|(lo, hi)| rng.random_range(*lo..*hi))
+                .collect();
+            let (tree, scan) = (law.evaluate(&x), law.evaluate_scan(&x));
+            assert_eq!(tree.feasible, scan.feasible, "at {x:?}");
+            if let (Some(u), Some(v)) = (&tree.u, &scan.u) {
+                feasible += 1;
+                for (a, b) in u.iter().zip(v) {
+                    assert!((a - b).abs() < 1e-9, "at {x:?}: {u:?} vs {v:?}");
+                }
+            }
+        }
+        assert!(feasible > 1000, "only {feasible} feasible points");
     }
 
     /// The shipped coupled_masses law and its regions as tree input.
@@ -567,25 +606,7 @@ mod tests {
         drop(inputs);
         law.tree = classified;
         law.validate().expect("consistent tables");
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-        let mut feasible = 0;
-        for _ in 0..5000 {
-            let x: Vec<f64> = law
-                .x_min
-                .iter()
-                .zip(&law.x_max)
-                .map(|(lo, hi)| rng.random_range(*lo..*hi))
-                .collect();
-            let (tree, scan) = (law.evaluate(&x), law.evaluate_scan(&x));
-            assert_eq!(tree.feasible, scan.feasible, "at {x:?}");
-            if let (Some(u), Some(v)) = (&tree.u, &scan.u) {
-                feasible += 1;
-                for (a, b) in u.iter().zip(v) {
-                    assert!((a - b).abs() < 1e-9, "at {x:?}: {u:?} vs {v:?}");
-                }
-            }
-        }
-        assert!(feasible > 1000, "only {feasible} feasible points");
+        assert_answers_as_scan(&law, 9);
     }
 }
 

@@ -20,6 +20,7 @@
 //! regions runs in parallel.
 
 use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -51,6 +52,18 @@ pub const SAME_HYPERPLANE: f64 = 1e-6;
 /// sliver of it; a thinner region (whose law may be steep across it) is
 /// classified exactly.
 const THICK_FOR_CLUSTER: f64 = 100.0;
+
+/// The work budget of one tree: this many reach problems per region of
+/// the partition (plus [`REACHES_BASE`]). A count rather than a clock, so
+/// that the tree is the same on any machine. A node is split only while
+/// the budget left pays for an exact split of its regions; once it does
+/// not, the nodes still to be built become scan leaves (exact, slower to
+/// evaluate), so the construction's work is bounded whatever the
+/// partition. Trees of the shipped specs spend a fifth of it or less.
+pub const REACHES_PER_REGION: usize = 200;
+
+/// Reach problems every tree may spend, however few its regions.
+pub const REACHES_BASE: usize = 100_000;
 
 /// Regions whose facets are proposed as split candidates at a node: a
 /// sample spread over the node's regions (all of them below this count).
@@ -152,6 +165,10 @@ struct Builder<'a> {
     /// Per plane: its hyperplane to [`SAME_HYPERPLANE`] (an index and the
     /// orientation relative to it).
     cluster: Vec<FacetRef>,
+    /// Reach problems solved so far (classification runs in parallel).
+    reaches: AtomicUsize,
+    /// Reach problems the whole tree may spend.
+    work: usize,
 }
 
 /// The built tree's parts: nodes, leaves, root, depth and counters.
@@ -198,6 +215,12 @@ pub(crate) fn build(
         },
         boundary: law_boundaries(planes.len(), regions),
         cluster: clusters(planes),
+        reaches: AtomicUsize::new(0),
+        work: budget.max_reaches.unwrap_or_else(|| {
+            REACHES_PER_REGION
+                .saturating_mul(regions.len())
+                .saturating_add(REACHES_BASE)
+        }),
     };
     let items: Vec<Item> = regions
         .iter()
@@ -211,6 +234,7 @@ pub(crate) fn build(
     if b.stopped {
         return Err(TreeStop::Time);
     }
+    b.stats.reaches = b.reaches.load(Ordering::Relaxed);
     let mut leaves: Vec<(usize, Leaf)> = b.leaves.into_iter().map(|(l, i)| (i, l)).collect();
     leaves.sort_by_key(|(i, _)| *i);
     Ok(Built {
@@ -329,6 +353,7 @@ impl Builder<'_> {
         self.stopped
     }
 
+    /// A leaf for the node, or its split with the children built.
     fn node(
         &mut self,
         items: Vec<Item>,
@@ -354,6 +379,15 @@ impl Builder<'_> {
         if depth >= MAX_DEPTH {
             self.stats.resolved_overlaps += 1;
             return self.leaf(&items, guards, true);
+        }
+        // Too little of the budget left for an exact split of these regions
+        // (two reach problems each at most): a scan leaf.
+        let left = self
+            .work
+            .saturating_sub(self.reaches.load(Ordering::Relaxed));
+        if left < 2 * items.len() {
+            self.stats.budget_leaves += 1;
+            return self.scan_leaf(&items, guards);
         }
         // The best of the estimate's first candidates by the score of
         // their exact split; a split must leave some region out of a child.
@@ -573,12 +607,14 @@ impl Builder<'_> {
         let below = if v < -tol {
             Some(it.point.clone())
         } else {
+            self.reaches.fetch_add(1, Ordering::Relaxed);
             reach(&rows, &it.point, &neg, -(b - tol), self.scale)
                 .unwrap_or_else(|()| Some(it.point.clone()))
         };
         let above = if v > tol {
             Some(it.point.clone())
         } else {
+            self.reaches.fetch_add(1, Ordering::Relaxed);
             reach(&rows, &it.point, a, b + tol, self.scale)
                 .unwrap_or_else(|()| Some(it.point.clone()))
         };
@@ -601,6 +637,7 @@ impl Builder<'_> {
                 // it is live when the cell passes beyond it.
                 let a = self.planes.normal(g.plane);
                 let b = self.planes.b[g.plane];
+                self.reaches.fetch_add(1, Ordering::Relaxed);
                 let found = if g.flip {
                     let neg: Vec<f64> = a.iter().map(|x| -x).collect();
                     reach(&rows, &start, &neg, -(b - self.tol), self.scale)

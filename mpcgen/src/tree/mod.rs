@@ -70,7 +70,7 @@ mod store;
 use serde::{Deserialize, Serialize};
 
 pub use build::{build_tree, RegionInput, VERTEX_TREE_MAX_DIM, VERTEX_TREE_MAX_REGIONS};
-pub use classify::CLASSIFY_TOL;
+pub use classify::{CLASSIFY_TOL, REACHES_BASE, REACHES_PER_REGION};
 pub use planes::{FacetRef, HYPERPLANE_DEDUP_TOL};
 pub use polytope::SIDE_TOL;
 
@@ -96,6 +96,9 @@ pub struct TreeBudget {
     /// `None`: no limit. A count rather than a clock, so that the tree
     /// chosen is the same on any machine.
     pub max_side_tests: Option<usize>,
+    /// Reach problems the classified tree may solve; `None`: the default,
+    /// [`REACHES_PER_REGION`] per region plus [`REACHES_BASE`].
+    pub max_reaches: Option<usize>,
 }
 
 /// The tree construction to use.
@@ -120,6 +123,7 @@ impl Default for TreeBudget {
             deadline: None,
             method: TreeMethod::Auto,
             max_side_tests: None,
+            max_reaches: None,
         }
     }
 }
@@ -208,6 +212,15 @@ pub struct TreeStats {
     /// Scan leaves built (see [`Leaf::scan`]; classified trees only).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub scan_leaves: usize,
+    /// Reach problems (small LPs) solved by the classified construction;
+    /// not recorded in law files.
+    #[serde(skip)]
+    pub reaches: usize,
+    /// Nodes made scan leaves because the construction's work budget
+    /// ([`REACHES_PER_REGION`]) was spent; not recorded in law
+    /// files.
+    #[serde(skip)]
+    pub budget_leaves: usize,
 }
 
 fn is_zero(v: &usize) -> bool {
