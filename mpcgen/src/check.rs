@@ -22,6 +22,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use crate::error::{Error, SolveError};
 use crate::explore::kkt::LeastDistance;
@@ -125,24 +126,34 @@ pub fn check_law_within(
         .map_err(|m| fail(x, m))
     };
 
-    for (k, r) in partition.regions.iter().enumerate() {
-        out_of_time()?;
-        let x = &r.interior_point;
-        if !partition.in_box(x) {
-            continue;
-        }
-        let expected = r.law.apply(x);
-        compare(x, &expected, &law.evaluate(x), &exact_tol, "tree")
+    // The interior points are independent: compared in parallel, the
+    // first failure in region order reported (the same on any machine).
+    let interior: Vec<Result<bool, Error>> = partition
+        .regions
+        .par_iter()
+        .enumerate()
+        .map(|(k, r)| {
+            out_of_time()?;
+            let x = &r.interior_point;
+            if !partition.in_box(x) {
+                return Ok(false);
+            }
+            let expected = r.law.apply(x);
+            compare(x, &expected, &law.evaluate(x), &exact_tol, "tree")
+                .map_err(|e| with_region(e, k))?;
+            compare(
+                x,
+                &expected,
+                &law.evaluate_emitted(x),
+                &emitted_tol,
+                "emitted code",
+            )
             .map_err(|e| with_region(e, k))?;
-        compare(
-            x,
-            &expected,
-            &law.evaluate_emitted(x),
-            &emitted_tol,
-            "emitted code",
-        )
-        .map_err(|e| with_region(e, k))?;
-        rep.interior_points += 1;
+            Ok(true)
+        })
+        .collect();
+    for compared in interior {
+        rep.interior_points += usize::from(compared?);
     }
 
     let mut rng = ChaCha8Rng::seed_from_u64(CHECK_SEED);
