@@ -131,6 +131,12 @@ pub struct OpCount {
 /// the worst comparisons and the worst multiply-adds may come from
 /// different leaves.
 pub fn control_worst_case(law: &ExplicitLaw) -> OpCount {
+    control_worst_case_with(law, &law.table_stats())
+}
+
+/// [`control_worst_case`] with the law's table sizes already computed
+/// (its [`crate::ir::EmitPlan`]'s: the plan runs the grid search).
+pub fn control_worst_case_with(law: &ExplicitLaw, stats: &crate::ir::TableStats) -> OpCount {
     let tree = &law.tree;
     let (n, m) = (law.n_x, law.n_u);
     let mut worst = OpCount {
@@ -140,11 +146,7 @@ pub fn control_worst_case(law: &ExplicitLaw) -> OpCount {
     };
     // (child, tests on the path to it); iterative to bound stack use.
     let mut stack = vec![(tree.root, 0usize)];
-    let grid = if law.table_stats().grid_cells > 0 {
-        n
-    } else {
-        0
-    };
+    let grid = if stats.grid_cells > 0 { n } else { 0 };
     while let Some((child, tests)) = stack.pop() {
         match child {
             Child::Node(k) => {
@@ -173,10 +175,11 @@ pub fn control_worst_case(law: &ExplicitLaw) -> OpCount {
     worst
 }
 
-/// Table bytes of `law` emitted with scalar type `float`.
-fn table_bytes_as(law: &ExplicitLaw, float: FloatKind) -> usize {
+/// Table bytes of `law` emitted with scalar type `float` (`own`: the
+/// law's sizes in its own type, so only the other type is planned anew).
+fn table_bytes_as(law: &ExplicitLaw, float: FloatKind, own: &crate::ir::TableStats) -> usize {
     if law.float == float {
-        return law.table_stats().table_bytes;
+        return own.table_bytes;
     }
     let mut other = law.clone();
     other.float = float;
@@ -234,6 +237,7 @@ pub fn read_law_for(path: &Path, spec: &crate::spec::Spec) -> Result<ExplicitLaw
 
 /// The figures of `law`.
 pub fn report(law: &ExplicitLaw) -> LawReport {
+    // One plan (one grid search) for every figure of the law's own type.
     let stats = law.table_stats();
     LawReport {
         name: law.provenance.name.clone(),
@@ -258,11 +262,11 @@ pub fn report(law: &ExplicitLaw) -> LawReport {
             walk_height: stats.grid_height,
         },
         table_bytes: TableBytes {
-            f32: table_bytes_as(law, FloatKind::F32),
-            f64: table_bytes_as(law, FloatKind::F64),
+            f32: table_bytes_as(law, FloatKind::F32, &stats),
+            f64: table_bytes_as(law, FloatKind::F64, &stats),
             emitted: stats.table_bytes,
         },
-        control_worst_case: control_worst_case(law),
+        control_worst_case: control_worst_case_with(law, &stats),
         worst_case_ops: stats.worst_case_ops,
         // `mpcgen regen` writes 0 for byte-reproducible files, and a DLQR
         // law has no solve: neither is a measured time.

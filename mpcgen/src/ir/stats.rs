@@ -125,7 +125,9 @@ fn bytes_for(v: usize) -> usize {
 }
 
 impl ExplicitLaw {
-    /// The hyperplane layout of the emitted tables.
+    /// The hyperplane layout of the emitted tables. Runs the whole
+    /// [`Self::emit_plan`] (the grid search): where the plan is at hand,
+    /// read its `layout`.
     pub fn plane_layout(&self) -> PlaneLayout {
         self.emit_plan().layout
     }
@@ -151,12 +153,16 @@ impl ExplicitLaw {
         PlaneLayout { slot, extra }
     }
 
-    /// Sizes of the tables that [`crate::emit::emit_module`] writes.
+    /// Sizes of the tables that [`crate::emit::emit_module`] writes. Runs
+    /// the whole [`Self::emit_plan`] (the grid search): where the plan is
+    /// at hand, read its `stats`.
     pub fn table_stats(&self) -> TableStats {
         self.emit_plan().stats
     }
 
     /// The grid that the emitted module puts in front of its tree, if any.
+    /// Runs the whole [`Self::emit_plan`]: where the plan is at hand, read
+    /// its `grid`.
     pub fn grid(&self) -> Option<Grid> {
         self.emit_plan().grid
     }
