@@ -238,7 +238,7 @@ fn with_progress<T>(
 
 /// One summary line of a built law with table sizes `t` (its
 /// [`ExplicitLaw::table_stats`]).
-pub fn summary(law: &ExplicitLaw, t: &crate::ir::TableStats) -> String {
+pub fn summary(law: &ExplicitLaw, t: &crate::emit::TableStats) -> String {
     let regions = law.regions.len().max(1);
     format!(
         "{}: {} regions, {} unique laws, tree depth {}, {} table bytes, {:.3} s ({} LPs, {:.3} LPs/region, {} QPs)",

@@ -59,7 +59,7 @@ pub struct LawReport {
     /// The emitted `WORST_CASE_OPS`: a bound on the floating-point
     /// operations that the emitted code executes in one `control()` call,
     /// its two-level walk's extra child tests and the input clamp included
-    /// ([`crate::ir::TableStats::worst_case_ops`]).
+    /// ([`crate::emit::TableStats::worst_case_ops`]).
     pub worst_case_ops: usize,
     /// Wall-clock seconds of the solve; `None` when the file records none
     /// (`mpcgen build` and `mpcgen regen` write 0 so that the same spec
@@ -135,8 +135,8 @@ pub fn control_worst_case(law: &ExplicitLaw) -> OpCount {
 }
 
 /// [`control_worst_case`] with the law's table sizes already computed
-/// (its [`crate::ir::EmitPlan`]'s: the plan runs the grid search).
-pub fn control_worst_case_with(law: &ExplicitLaw, stats: &crate::ir::TableStats) -> OpCount {
+/// (its [`crate::emit::EmitPlan`]'s: the plan runs the grid search).
+pub fn control_worst_case_with(law: &ExplicitLaw, stats: &crate::emit::TableStats) -> OpCount {
     let tree = &law.tree;
     let (n, m) = (law.n_x, law.n_u);
     let mut worst = OpCount {
@@ -177,7 +177,7 @@ pub fn control_worst_case_with(law: &ExplicitLaw, stats: &crate::ir::TableStats)
 
 /// Table bytes of `law` emitted with scalar type `float` (`own`: the
 /// law's sizes in its own type, so only the other type is planned anew).
-fn table_bytes_as(law: &ExplicitLaw, float: FloatKind, own: &crate::ir::TableStats) -> usize {
+fn table_bytes_as(law: &ExplicitLaw, float: FloatKind, own: &crate::emit::TableStats) -> usize {
     if law.float == float {
         return own.table_bytes;
     }

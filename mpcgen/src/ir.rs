@@ -14,15 +14,11 @@ use crate::tree::{build_tree, RegionInput, SearchTree, TreeBudget, TreeStop};
 mod bound;
 mod check;
 mod facts;
-mod grid;
-mod stats;
-mod walk;
+pub(crate) mod walk;
 
 pub use bound::RoundoffBound;
 pub use check::{LawError, LawProblem, MAX_LAW_OUTPUTS, MAX_LAW_STATES};
 pub use facts::SpecFacts;
-pub use grid::{Grid, GridLate};
-pub use stats::{EmitPlan, PlaneLayout, TableStats};
 
 /// Version of the law JSON layout.
 pub const LAW_FORMAT: u32 = 1;

@@ -346,7 +346,7 @@ pub fn emit_within(
     law: &ExplicitLaw,
     deadline: Option<std::time::Instant>,
     limit: f64,
-) -> Result<(crate::ir::EmitPlan, String), Error> {
+) -> Result<(crate::emit::EmitPlan, String), Error> {
     let late = || Error::Solve {
         file: problem.spec.file.clone(),
         source: SolveError::TimeLimit {

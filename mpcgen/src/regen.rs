@@ -16,8 +16,9 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use crate::emit::emit_lib;
+use crate::emit::TableStats;
 use crate::error::Error;
-use crate::ir::{ExplicitLaw, TableStats};
+use crate::ir::ExplicitLaw;
 use crate::pipeline::{self, SolveOptions};
 
 /// One module of a regeneration.

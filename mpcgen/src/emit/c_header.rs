@@ -13,7 +13,8 @@
 //! Float constants are printed shortest round-trip in the module's type
 //! (`f` suffix for `float`), so a C compiler reads back the Rust values.
 
-use crate::ir::{EmitPlan, ExplicitLaw, FloatKind};
+use super::EmitPlan;
+use crate::ir::{ExplicitLaw, FloatKind};
 
 /// The C literal of `v` in `float`: `INFINITY` for ±∞ (the header
 /// includes `<math.h>`).

@@ -11,17 +11,21 @@
 //! always gives the same bytes: no timestamp, deterministic table order.
 
 mod c_header;
+mod grid;
 mod literal;
 mod module;
+mod plan;
 
 pub use c_header::emit_c_header;
+pub use grid::{Grid, GridLate};
+pub use plan::{EmitPlan, PlaneLayout, TableStats};
 
 use std::path::Path;
 
 use quote::{format_ident, quote};
 
 use crate::error::Error;
-use crate::ir::{EmitPlan, ExplicitLaw};
+use crate::ir::ExplicitLaw;
 
 /// The `mpcgen` version written into every header.
 pub const TOOL_VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -16,7 +16,7 @@
 //!   x is feasible iff none has negative slack.
 //! * `REGION_FACETS[r]`: the end of region `r`'s slice of `FACETS`.
 //! * `LAW_F[l][i]`, `LAW_G[l][i]`: `u_i = g_i + f_i·x`.
-//! * `GRID[c]` (when a grid pays, see `ir::grid`): the code where the walk
+//! * `GRID[c]` (when a grid pays, see `emit::grid`): the code where the walk
 //!   of a state in cell `c` starts (the deepest node that every state of
 //!   the cell reaches), shifted left by one when the law has guards, the
 //!   low bit then saying whether the leaf's guards must be tested (clear:
@@ -49,8 +49,9 @@ use quote::{format_ident, quote};
 use syn::{Expr, Item};
 
 use super::literal::{array, float, index, index_expr, Memo};
+use super::EmitPlan;
 use crate::error::Error;
-use crate::ir::{EmitPlan, ExplicitLaw, FloatKind};
+use crate::ir::{ExplicitLaw, FloatKind};
 use crate::tree::{Child, FacetRef, Leaf};
 
 /// The formatted text of the module's items (without the header comment),
@@ -302,7 +303,7 @@ impl<'a> Ctx<'a> {
     }
 
     /// The grid; an error when the plan has none (a bug of [`pieces`]).
-    fn grid(&self) -> Result<&'a crate::ir::Grid, Error> {
+    fn grid(&self) -> Result<&'a super::Grid, Error> {
         self.plan
             .grid
             .as_ref()

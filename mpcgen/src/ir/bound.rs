@@ -29,7 +29,7 @@
 //! lower-dimensional face, a set of measure `O(δ²)`), and `x` already in the
 //! emitted type (rounding a caller's `f64` state adds `L_i ε |x|`).
 //!
-//! The grid in front of the tree (`ir::grid`) changes none of this: its
+//! The grid in front of the tree (`emit::grid`) changes none of this: its
 //! cell index only chooses where the walk starts, every test it skips is
 //! decided on the whole cell with a margin beyond the test's round-off, and
 //! the tests that remain are the root walk's, in the same arithmetic, so the

@@ -12,7 +12,7 @@
 //! emitted `f32` module bit for bit.
 //!
 //! This walk starts at the root. An emitted module with a grid starts at
-//! its cell's pruned subtree instead and reaches the same leaf (`ir::grid`
+//! its cell's pruned subtree instead and reaches the same leaf (`emit::grid`
 //! proves the skipped tests decided; the compiled-module tests compare the
 //! two), so this is the independent reference for the grid too.
 

@@ -1,10 +1,12 @@
-//! Sizes of the emitted tables and of the tree (`mpcgen inspect`, `build`),
-//! and the layout decisions that both the sizes and the emitter follow.
+//! The emission plan: what the emitted module holds (the grid in front of
+//! the tree, the hyperplane layout, the index widths) and the table sizes
+//! that follow, decided once and passed to the emitter, `inspect`, `build`
+//! and `regen`.
 
 use serde::{Deserialize, Serialize};
 
 use super::grid::{Grid, GridBudget, GridLate};
-use super::{ExplicitLaw, FloatKind};
+use crate::ir::{ExplicitLaw, FloatKind};
 use crate::tree::{Child, Node};
 
 /// Sizes of a law's emitted tables and tree.

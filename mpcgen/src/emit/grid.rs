@@ -46,8 +46,8 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::walk::Real;
-use super::ExplicitLaw;
+use crate::ir::walk::Real;
+use crate::ir::ExplicitLaw;
 use crate::tree::{Child, FacetRef, Leaf, Node, SearchTree};
 
 /// Safety factor on the round-off of a test over a cell: the emitted dot
