@@ -346,6 +346,12 @@ impl Builder<'_> {
         }
     }
 
+    /// [`reach`] in the box's unit, counted against the work budget.
+    fn reach(&self, rows: &Rows, p: &[f64], h: &[f64], beta: f64) -> Result<Option<Vec<f64>>, ()> {
+        self.reaches.fetch_add(1, Ordering::Relaxed);
+        reach(rows, p, h, beta, self.scale)
+    }
+
     fn out_of_time(&mut self) -> bool {
         if !self.stopped {
             self.stopped = self.deadline.is_some_and(|d| Instant::now() > d);
@@ -607,15 +613,13 @@ impl Builder<'_> {
         let below = if v < -tol {
             Some(it.point.clone())
         } else {
-            self.reaches.fetch_add(1, Ordering::Relaxed);
-            reach(&rows, &it.point, &neg, -(b - tol), self.scale)
+            self.reach(&rows, &it.point, &neg, -(b - tol))
                 .unwrap_or_else(|()| Some(it.point.clone()))
         };
         let above = if v > tol {
             Some(it.point.clone())
         } else {
-            self.reaches.fetch_add(1, Ordering::Relaxed);
-            reach(&rows, &it.point, a, b + tol, self.scale)
+            self.reach(&rows, &it.point, a, b + tol)
                 .unwrap_or_else(|()| Some(it.point.clone()))
         };
         // Neither: region ∩ cell lies within the tolerance of the plane (a
@@ -637,12 +641,11 @@ impl Builder<'_> {
                 // it is live when the cell passes beyond it.
                 let a = self.planes.normal(g.plane);
                 let b = self.planes.b[g.plane];
-                self.reaches.fetch_add(1, Ordering::Relaxed);
                 let found = if g.flip {
                     let neg: Vec<f64> = a.iter().map(|x| -x).collect();
-                    reach(&rows, &start, &neg, -(b - self.tol), self.scale)
+                    self.reach(&rows, &start, &neg, -(b - self.tol))
                 } else {
-                    reach(&rows, &start, a, b + self.tol, self.scale)
+                    self.reach(&rows, &start, a, b + self.tol)
                 };
                 // Undecided: kept (a guard too many only costs a test).
                 found.map_or(true, |x| x.is_some())
