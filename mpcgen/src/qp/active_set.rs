@@ -109,17 +109,29 @@ pub struct LeastDistanceRows {
 impl LeastDistanceRows {
     /// Takes `M` (any row lengths; zero rows allowed).
     pub fn new(m: DMatrix<f64>) -> Self {
-        let norms: Vec<f64> = (0..m.nrows()).map(|i| m.row(i).norm()).collect();
+        let row_major: Vec<f64> = (0..m.nrows())
+            .flat_map(|i| m.row(i).iter().cloned().collect::<Vec<_>>())
+            .collect();
+        Self::from_rows(m.ncols(), &row_major)
+    }
+
+    /// Takes `M` as rows of `nz` entries, row-major (any row lengths; zero
+    /// rows allowed).
+    pub fn from_rows(nz: usize, m: &[f64]) -> Self {
+        let n_rows = m.len().checked_div(nz).unwrap_or(0);
+        let row = |i: usize| &m[i * nz..(i + 1) * nz];
+        let norms: Vec<f64> = (0..n_rows)
+            .map(|i| row(i).iter().map(|v| v * v).sum::<f64>().sqrt())
+            .collect();
         let longest = norms.iter().cloned().fold(0.0, f64::max);
         let zero: Vec<bool> = norms
             .iter()
             .map(|n| *n <= ZERO_ROW_REL * longest || *n == 0.0)
             .collect();
-        let nz = m.ncols();
-        let mut unit = Vec::with_capacity(m.nrows() * nz);
-        for i in 0..m.nrows() {
+        let mut unit = Vec::with_capacity(n_rows * nz);
+        for i in 0..n_rows {
             let s = if zero[i] { 0.0 } else { 1.0 / norms[i] };
-            unit.extend(m.row(i).iter().map(|v| v * s));
+            unit.extend(row(i).iter().map(|v| v * s));
         }
         LeastDistanceRows {
             nz,
@@ -144,17 +156,131 @@ struct Solver<'r> {
     /// Working set and its multipliers (same order).
     w: Vec<usize>,
     lambda: Vec<f64>,
+    /// Per row: whether it is in the working set.
+    in_w: Vec<bool>,
+    /// The QR factor of the last set factored.
+    f: Factor,
+    /// Scratch of the stationary solve: b_W, t, λ*.
+    bw: Vec<f64>,
+    t: Vec<f64>,
+    star: Vec<f64>,
 }
 
-/// The thin QR factor of the working set's rows, transposed.
+/// The thin QR factor `M_Sᵀ = Q R` of a set S of at most `nz` unit rows:
+/// `q` holds the columns of Q (column c at `c·nz`), `r` the upper
+/// triangle of R (`R_ij` at `i·nz + j`), `k` the set's size. Buffers of
+/// `nz²` entries, reused by every factorisation of a solve.
 struct Factor {
-    q: DMatrix<f64>,
-    r: DMatrix<f64>,
+    nz: usize,
+    k: usize,
+    q: Vec<f64>,
+    r: Vec<f64>,
+}
+
+impl Factor {
+    fn new(nz: usize) -> Self {
+        Factor {
+            nz,
+            k: 0,
+            q: vec![0.0; nz * nz],
+            r: vec![0.0; nz * nz],
+        }
+    }
+
+    fn r(&self, i: usize, j: usize) -> f64 {
+        self.r[i * self.nz + j]
+    }
+
+    fn q_col(&self, c: usize) -> &[f64] {
+        &self.q[c * self.nz..(c + 1) * self.nz]
+    }
+
+    /// Factors the rows `set` of `rows` (at most `nz` of them) by modified
+    /// Gram-Schmidt with one reorthogonalisation ("twice is enough":
+    /// orthogonal to round-off like Householder QR): `R_cc` is the
+    /// distance of row c from the span of those before it.
+    fn factor(&mut self, rows: &LeastDistanceRows, set: &[usize]) {
+        let nz = self.nz;
+        self.k = set.len();
+        self.r[..].fill(0.0);
+        for (c, &i) in set.iter().enumerate() {
+            let (done, rest) = self.q.split_at_mut(c * nz);
+            let v = &mut rest[..nz];
+            v.copy_from_slice(&rows.unit[i * nz..(i + 1) * nz]);
+            for _ in 0..2 {
+                for j in 0..c {
+                    let qj = &done[j * nz..(j + 1) * nz];
+                    let d: f64 = qj.iter().zip(v.iter()).map(|(a, b)| a * b).sum();
+                    self.r[j * nz + c] += d;
+                    for (x, y) in v.iter_mut().zip(qj) {
+                        *x -= d * y;
+                    }
+                }
+            }
+            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            self.r[c * nz + c] = norm;
+            let s = if norm > 0.0 { 1.0 / norm } else { 0.0 };
+            v.iter_mut().for_each(|x| *x *= s);
+        }
+    }
+
+    /// t with `Rᵀ t = b` (forward substitution) into `t`; false on a zero
+    /// diagonal.
+    fn tr_solve(&self, b: &[f64], t: &mut Vec<f64>) -> bool {
+        t.clear();
+        for (i, bi) in b.iter().enumerate().take(self.k) {
+            let d = self.r(i, i);
+            if d == 0.0 {
+                return false;
+            }
+            let s: f64 = (0..i).map(|j| self.r(j, i) * t[j]).sum();
+            t.push((bi - s) / d);
+        }
+        true
+    }
+
+    /// x with `R x = t` (back substitution) into `x`; false on a zero
+    /// diagonal.
+    fn solve(&self, t: &[f64], x: &mut Vec<f64>) -> bool {
+        x.clear();
+        x.resize(self.k, 0.0);
+        for i in (0..self.k).rev() {
+            let d = self.r(i, i);
+            if d == 0.0 {
+                return false;
+            }
+            let s: f64 = (i + 1..self.k).map(|j| self.r(i, j) * x[j]).sum();
+            x[i] = (t[i] - s) / d;
+        }
+        true
+    }
+
+    /// `Q t` into `v`.
+    fn q_times(&self, t: &[f64], v: &mut Vec<f64>) {
+        v.clear();
+        v.resize(self.nz, 0.0);
+        for (c, tc) in t.iter().enumerate() {
+            for (x, q) in v.iter_mut().zip(self.q_col(c)) {
+                *x += tc * q;
+            }
+        }
+    }
+
+    /// `Qᵀ m`.
+    fn qt_times(&self, m: &[f64]) -> Vec<f64> {
+        (0..self.k)
+            .map(|c| self.q_col(c).iter().zip(m).map(|(a, b)| a * b).sum())
+            .collect()
+    }
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
 }
 
 impl<'r> Solver<'r> {
     fn new(rows: &'r LeastDistanceRows, b: &[f64]) -> Self {
-        let b = b
+        let b: Vec<f64> = b
             .iter()
             .zip(&rows.norms)
             .zip(&rows.zero)
@@ -162,9 +288,14 @@ impl<'r> Solver<'r> {
             .collect();
         Solver {
             rows,
+            in_w: vec![false; b.len()],
             b,
             w: Vec::new(),
             lambda: Vec::new(),
+            f: Factor::new(rows.nz),
+            bw: Vec::with_capacity(rows.nz),
+            t: Vec::with_capacity(rows.nz),
+            star: Vec::with_capacity(rows.nz),
         }
     }
 
@@ -174,37 +305,31 @@ impl<'r> Solver<'r> {
     }
 
     /// Row i of M (unit length) dotted with v.
-    fn dot(&self, i: usize, v: &DVector<f64>) -> f64 {
+    fn dot(&self, i: usize, v: &[f64]) -> f64 {
         self.row(i).iter().zip(v.iter()).map(|(a, b)| a * b).sum()
     }
 
-    /// The thin QR factor of `M_Wᵀ` over `set` (so that `M_W M_Wᵀ = RᵀR`),
-    /// or None when some row depends on those before it
-    /// ([`DEPENDENT_RESIDUAL`]) or the set has more rows than columns.
-    fn factor(&self, set: &[usize]) -> Option<Factor> {
+    /// Factors `set` into `self.f` (so that `M_S M_Sᵀ = RᵀR`); false when
+    /// some row depends on those before it ([`DEPENDENT_RESIDUAL`]) or the
+    /// set has more rows than columns.
+    fn factor(&mut self, set: &[usize]) -> bool {
         if set.len() > self.rows.nz {
-            return None;
+            return false;
         }
-        let f = self.qr(set);
-        (0..set.len())
-            .all(|i| f.r[(i, i)].abs() > DEPENDENT_RESIDUAL)
-            .then_some(f)
+        self.f.factor(self.rows, set);
+        (0..set.len()).all(|i| self.f.r(i, i).abs() > DEPENDENT_RESIDUAL)
     }
 
-    /// The thin QR factor of `M_Wᵀ` over `set` (at most `nz` rows), unchecked.
-    fn qr(&self, set: &[usize]) -> Factor {
-        let nz = self.rows.nz;
-        if set.is_empty() {
-            return Factor {
-                q: DMatrix::zeros(nz, 0),
-                r: DMatrix::zeros(0, 0),
-            };
-        }
-        let qr = DMatrix::from_fn(nz, set.len(), |r, c| self.row(set[c])[r]).qr();
-        Factor {
-            q: qr.q(),
-            r: qr.r(),
-        }
+    fn push(&mut self, j: usize) {
+        self.w.push(j);
+        self.lambda.push(0.0);
+        self.in_w[j] = true;
+    }
+
+    fn remove(&mut self, k: usize) {
+        let j = self.w.remove(k);
+        self.lambda.remove(k);
+        self.in_w[j] = false;
     }
 
     fn run(mut self, warm: &[usize]) -> Ldp {
@@ -219,49 +344,47 @@ impl<'r> Solver<'r> {
         // A warm start: the largest independent prefix of `warm`, λ = 0
         // (dual feasible; the first stationary solve moves it).
         for &j in warm {
-            if j < self.b.len() && !self.rows.zero[j] && !self.w.contains(&j) {
+            if j < self.b.len() && !self.rows.zero[j] && !self.in_w[j] {
                 let mut trial = self.w.clone();
                 trial.push(j);
-                if self.factor(&trial).is_some() {
-                    self.w = trial;
-                    self.lambda.push(0.0);
+                if self.factor(&trial) {
+                    self.push(j);
                 }
             }
         }
         let nz = self.rows.nz;
         let cap = ITERATIONS_PER_ROW * (self.b.len() + nz + 1);
+        let mut set = Vec::with_capacity(nz + 1);
         for _ in 0..cap {
-            let Some(f) = self.factor(&self.w) else {
+            set.clone_from(&self.w);
+            if !self.factor(&set) {
                 // The last row added depends on the others (the rest of
                 // the working set was independent when it joined).
                 let alpha = self.last_expansion();
                 match alpha.as_ref().and_then(|a| self.exchange_dependent(a)) {
                     Some(()) => continue,
-                    None => return self.infeasible(alpha.as_ref()),
+                    None => return self.infeasible(alpha.as_deref()),
                 }
-            };
+            }
             // Stationarity on W (v = −M_Wᵀλ, M_W v = b_W): λ* = −R⁻¹ t
             // with Rᵀ t = b_W, and v* = Q t, which holds M_W v* = Rᵀ t = b_W
             // to the accuracy of Q rather than of the Gram matrix.
-            let k = self.w.len();
-            let bw = DVector::from_iterator(k, self.w.iter().map(|&i| self.b[i]));
-            let Some(t) = f.r.tr_solve_upper_triangular(&bw) else {
+            self.bw.clear();
+            self.bw.extend(self.w.iter().map(|&i| self.b[i]));
+            let (mut t, mut star) = (std::mem::take(&mut self.t), std::mem::take(&mut self.star));
+            if !self.f.tr_solve(&self.bw, &mut t) || !self.f.solve(&t, &mut star) {
                 return Ldp::Stalled;
-            };
-            let Some(star) = f.r.solve_upper_triangular(&t).map(|l| -l) else {
-                return Ldp::Stalled;
-            };
-            debug_assert_eq!(star.len(), k);
-            let scale = star.amax().max(1.0);
+            }
+            star.iter_mut().for_each(|l| *l = -*l);
+            let scale = max_abs(&star).max(1.0);
             if star.iter().all(|l| *l >= -DUAL_TOL * scale) {
-                self.lambda = star.iter().map(|l| l.max(0.0)).collect();
-                let v = &f.q * &t;
+                self.lambda.clear();
+                self.lambda.extend(star.iter().map(|l| l.max(0.0)));
+                let mut v = Vec::new();
+                self.f.q_times(&t, &mut v);
                 match self.most_violated(&v) {
                     None => return self.optimal(v),
-                    Some(j) => {
-                        self.w.push(j);
-                        self.lambda.push(0.0);
-                    }
+                    Some(j) => self.push(j),
                 }
             } else {
                 // Move towards λ* until the first entry that turns
@@ -287,9 +410,9 @@ impl<'r> Solver<'r> {
                 for (l, s) in self.lambda.iter_mut().zip(star.iter()) {
                     *l += step * (s - *l);
                 }
-                self.w.remove(leave);
-                self.lambda.remove(leave);
+                self.remove(leave);
             }
+            (self.t, self.star) = (t, star);
         }
         Ldp::Stalled
     }
@@ -299,7 +422,7 @@ impl<'r> Solver<'r> {
     /// α_i > 0 reaches zero; that row leaves. None when no α_i is positive
     /// (the growth is unbounded: infeasible). `alpha` is the row's
     /// expansion ([`Solver::last_expansion`]).
-    fn exchange_dependent(&mut self, alpha: &DVector<f64>) -> Option<()> {
+    fn exchange_dependent(&mut self, alpha: &[f64]) -> Option<()> {
         let mut best: Option<(f64, usize)> = None;
         for (k, a) in alpha.iter().enumerate() {
             if *a > DEPENDENCY_COEF {
@@ -315,8 +438,7 @@ impl<'r> Solver<'r> {
             self.lambda[k] = (self.lambda[k] - t * a).max(0.0);
         }
         self.lambda[last] += t;
-        self.w.remove(leave);
-        self.lambda.remove(leave);
+        self.remove(leave);
         Some(())
     }
 
@@ -324,11 +446,18 @@ impl<'r> Solver<'r> {
     /// (least squares by a QR factor of their rows, so that an
     /// ill-conditioned set keeps its accuracy). None when W is empty or the
     /// solve is not finite.
-    fn last_expansion(&self) -> Option<DVector<f64>> {
+    fn last_expansion(&mut self) -> Option<Vec<f64>> {
         let (&j, others) = self.w.split_last()?;
-        let mj = DVector::from_column_slice(self.row(j));
-        let f = self.qr(others);
-        let alpha = f.r.solve_upper_triangular(&(f.q.transpose() * &mj))?;
+        let others = others.to_vec();
+        if others.len() > self.rows.nz {
+            return None;
+        }
+        self.f.factor(self.rows, &others);
+        let mj = self.row(j).to_vec();
+        let mut alpha = Vec::new();
+        if !self.f.solve(&self.f.qt_times(&mj), &mut alpha) {
+            return None;
+        }
         alpha.iter().all(|a| a.is_finite()).then_some(alpha)
     }
 
@@ -336,7 +465,7 @@ impl<'r> Solver<'r> {
     /// coefficient: y_j = 1, y_i = −α_i ≥ 0 on the others (`alpha`, its
     /// expansion); checked ([`COMPLEMENTARITY_TOL`]) before it is
     /// returned, else stalled.
-    fn infeasible(&self, alpha: Option<&DVector<f64>>) -> Ldp {
+    fn infeasible(&self, alpha: Option<&[f64]>) -> Ldp {
         let n_rows = self.b.len();
         let mut y = vec![0.0; n_rows];
         let Some((&j, others)) = self.w.split_last() else {
@@ -349,7 +478,7 @@ impl<'r> Solver<'r> {
         }
         y[j] = 1.0;
         // Check on the unit rows: yᵀM̃ = 0 and yᵀb̃ < 0.
-        let mut ym: DVector<f64> = DVector::zeros(self.rows.nz);
+        let mut ym = vec![0.0; self.rows.nz];
         let (mut yb, mut weight, mut b_weight) = (0.0, 0.0, 0.0);
         for (i, yi) in y.iter().enumerate() {
             if *yi > 0.0 {
@@ -361,7 +490,8 @@ impl<'r> Solver<'r> {
                 b_weight += yi * self.b[i].abs();
             }
         }
-        if ym.norm() > COMPLEMENTARITY_TOL * weight || yb >= -CERTIFICATE_GAP * b_weight {
+        let ym_norm = ym.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if ym_norm > COMPLEMENTARITY_TOL * weight || yb >= -CERTIFICATE_GAP * b_weight {
             return Ldp::Stalled;
         }
         // Back to the caller's row scale: ỹ_i M̃_i = (ỹ_i / |M_i|) M_i.
@@ -373,10 +503,10 @@ impl<'r> Solver<'r> {
         Ldp::Infeasible { certificate: y }
     }
 
-    fn most_violated(&self, v: &DVector<f64>) -> Option<usize> {
+    fn most_violated(&self, v: &[f64]) -> Option<usize> {
         let mut best: Option<(f64, usize)> = None;
         for j in 0..self.b.len() {
-            if self.rows.zero[j] || self.w.contains(&j) {
+            if self.rows.zero[j] || self.in_w[j] {
                 continue;
             }
             let r = self.dot(j, v) - self.b[j];
@@ -387,7 +517,7 @@ impl<'r> Solver<'r> {
         best.map(|(_, j)| j)
     }
 
-    fn optimal(self, v: DVector<f64>) -> Ldp {
+    fn optimal(self, v: Vec<f64>) -> Ldp {
         let tight = self.w.iter().all(|&i| {
             (self.dot(i, &v) - self.b[i]).abs() <= COMPLEMENTARITY_TOL * self.b[i].abs().max(1.0)
         });
@@ -402,7 +532,7 @@ impl<'r> Solver<'r> {
             .collect();
         pairs.sort_by_key(|p| p.0);
         Ldp::Optimal {
-            v: v.iter().cloned().collect(),
+            v,
             active: pairs.iter().map(|p| p.0).collect(),
             lambda: pairs.iter().map(|p| p.1).collect(),
         }

@@ -21,6 +21,7 @@
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::OnceLock;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -165,6 +166,8 @@ struct Builder<'a> {
     /// Per plane: its hyperplane to [`SAME_HYPERPLANE`] (an index and the
     /// orientation relative to it).
     cluster: Vec<FacetRef>,
+    /// Per region, the sides of its own facets ([`own_sides`]).
+    own: Vec<OwnSides>,
     /// Reach problems solved so far (classification runs in parallel).
     reaches: AtomicUsize,
     /// Reach problems the whole tree may spend.
@@ -214,6 +217,7 @@ pub(crate) fn build(
             ..TreeStats::default()
         },
         boundary: law_boundaries(planes.len(), regions),
+        own: Vec::new(),
         cluster: clusters(planes),
         reaches: AtomicUsize::new(0),
         work: budget.max_reaches.unwrap_or_else(|| {
@@ -222,6 +226,10 @@ pub(crate) fn build(
                 .saturating_add(REACHES_BASE)
         }),
     };
+    b.own = regions
+        .iter()
+        .map(|r| own_sides(r, &b.cluster, b.scale))
+        .collect();
     let items: Vec<Item> = regions
         .iter()
         .enumerate()
@@ -279,6 +287,38 @@ fn clusters(planes: &PlaneTable) -> Vec<FacetRef> {
         .collect()
 }
 
+/// A region's own facets as sides: whether they are matched by cluster
+/// (the region is thick enough, [`THICK_FOR_CLUSTER`]), and sorted by key
+/// (the cluster's plane, else the facet's own plane) whether the region
+/// lies above the key's plane (the first facet of each key, in facet
+/// order).
+type OwnSides = (bool, Vec<(usize, bool)>);
+
+/// The [`OwnSides`] of a region: a region not much wider than the
+/// clusters' width could lie wholly beyond a copy of its facet, so there
+/// only the facet itself counts.
+fn own_sides(reg: &Region<'_>, cluster: &[FacetRef], scale: f64) -> OwnSides {
+    let clustered = reg.radius >= THICK_FOR_CLUSTER * SAME_HYPERPLANE * scale;
+    let mut sides: Vec<(usize, bool)> = reg
+        .facets
+        .iter()
+        .map(|f| {
+            if clustered {
+                // The region lies on its facet's `flip` side of the
+                // facet's plane, so on `flip ^ g.flip` of the cluster's.
+                let g = cluster[f.plane];
+                (g.plane, f.flip ^ g.flip)
+            } else {
+                (f.plane, f.flip)
+            }
+        })
+        .collect();
+    // Stable: the first facet of each key stays first.
+    sides.sort_by_key(|s| s.0);
+    sides.dedup_by_key(|s| s.0);
+    (clustered, sides)
+}
+
 /// Per plane of the table, whether it is a facet of regions of at least
 /// two laws.
 fn law_boundaries(planes: usize, regions: &[Region<'_>]) -> Vec<bool> {
@@ -305,26 +345,16 @@ enum Side {
 }
 
 impl Builder<'_> {
-    /// The side of a plane a region lies on when the plane is (to
+    /// The side of a plane region `r` lies on when the plane is (to
     /// [`SAME_HYPERPLANE`]) one of its own facets.
-    fn own_side(&self, reg: &Region<'_>, plane: usize) -> Option<Side> {
+    fn own_side(&self, r: usize, plane: usize) -> Option<Side> {
         let c = self.cluster[plane];
-        // A region not much wider than the clusters' width could lie
-        // wholly beyond a copy of its facet: only the facet itself counts.
-        let clustered = reg.radius >= THICK_FOR_CLUSTER * SAME_HYPERPLANE * self.scale;
-        reg.facets.iter().find_map(|f| {
-            if !clustered && f.plane != plane {
-                return None;
-            }
-            let g = self.cluster[f.plane];
-            // The region lies on its facet's `flip` side of the facet's
-            // plane; relative to `plane` through their shared hyperplane.
-            (g.plane == c.plane).then_some(if f.flip ^ g.flip ^ c.flip {
-                Side::Above
-            } else {
-                Side::Below
-            })
-        })
+        let (clustered, sides) = &self.own[r];
+        let key = if *clustered { c.plane } else { plane };
+        let k = sides.binary_search_by_key(&key, |s| s.0).ok()?;
+        // Relative to `plane` through their shared hyperplane.
+        let above = sides[k].1 ^ (*clustered && c.flip);
+        Some(if above { Side::Above } else { Side::Below })
     }
 
     /// The side of a plane the region's box lies on (beyond the tolerance),
@@ -399,11 +429,13 @@ impl Builder<'_> {
         // their exact split; a split must leave some region out of a child.
         let mut split: Option<Split> = None;
         let exact = (EXACT_BUDGET / items.len().max(1)).clamp(EXACT_MIN, EXACT_MAX);
+        // Each item's rows of region ∩ cell, built once for all candidates.
+        let cached: Vec<OnceLock<Rows>> = items.iter().map(|_| OnceLock::new()).collect();
         for (k, plane) in self.candidates(&items, path).into_iter().enumerate() {
             if k >= exact && split.is_some() {
                 break;
             }
-            let (below, above) = self.split(&items, path, plane);
+            let (below, above) = self.split(&items, &cached, path, plane);
             if below.is_empty() || above.is_empty() {
                 continue;
             }
@@ -462,7 +494,8 @@ impl Builder<'_> {
     /// degenerate problem).
     fn rows(&self, region: Option<usize>, path: &[Cut]) -> Rows {
         let n = self.planes.n;
-        let mut rows = Rows::new(n);
+        let own_rows = region.map_or(0, |r| self.regions[r].b.len());
+        let mut rows = Rows::with_capacity(n, own_rows + path.len() + 2 * n + 1);
         let own: &[FacetRef] = match region {
             Some(r) => {
                 let reg = &self.regions[r];
@@ -527,7 +560,7 @@ impl Builder<'_> {
         let mut above: Vec<usize> = Vec::new();
         for it in sample {
             let reg = &self.regions[it.region];
-            let side = match self.own_side(reg, plane) {
+            let side = match self.own_side(it.region, plane) {
                 Some(side) => side,
                 None => match self.box_side(reg, plane) {
                     Some(side) => side,
@@ -555,12 +588,18 @@ impl Builder<'_> {
     /// The items of each child: a region goes below (above) when region ∩
     /// cell passes below (above) the plane by more than the tolerance, with
     /// the LP optimum as its point there.
-    fn split(&self, items: &[Item], path: &[Cut], plane: usize) -> (Vec<Item>, Vec<Item>) {
-        let classify = |it: &Item| self.classify(it, path, plane);
+    fn split(
+        &self,
+        items: &[Item],
+        rows: &[OnceLock<Rows>],
+        path: &[Cut],
+        plane: usize,
+    ) -> (Vec<Item>, Vec<Item>) {
+        let classify = |(it, rows): (&Item, &OnceLock<Rows>)| self.classify(it, rows, path, plane);
         let sides: Vec<Sides> = if items.len() >= PARALLEL_ITEMS {
-            items.par_iter().map(classify).collect()
+            items.par_iter().zip(rows).map(classify).collect()
         } else {
-            items.iter().map(classify).collect()
+            items.iter().zip(rows).map(classify).collect()
         };
         let mut below = Vec::new();
         let mut above = Vec::new();
@@ -584,15 +623,17 @@ impl Builder<'_> {
     /// A region's points below and above a plane within the cell (None on
     /// a side it does not reach by more than the tolerance). The side of
     /// the item's own point needs no LP when the point is clear of the
-    /// plane; the other side is the LP optimum towards it.
+    /// plane; the other side is the LP optimum towards it. `rows` holds
+    /// (or receives) the rows of region ∩ cell.
     fn classify(
         &self,
         it: &Item,
+        rows: &OnceLock<Rows>,
         path: &[Cut],
         plane: usize,
     ) -> (Option<Vec<f64>>, Option<Vec<f64>>) {
         let reg = &self.regions[it.region];
-        match self.own_side(reg, plane) {
+        match self.own_side(it.region, plane) {
             Some(Side::Above) => return (None, Some(it.point.clone())),
             Some(_) => return (Some(it.point.clone()), None),
             None => {}
@@ -606,20 +647,20 @@ impl Builder<'_> {
         let b = self.planes.b[plane];
         let neg: Vec<f64> = a.iter().map(|x| -x).collect();
         let v = self.planes.value(plane, &it.point);
-        let rows = self.rows(Some(it.region), path);
+        let rows = rows.get_or_init(|| self.rows(Some(it.region), path));
         let tol = self.tol;
         // Below: a point with −a·x ≥ −(b − tol); above: a·x ≥ b + tol.
         // Undecided (both solvers failed): kept there, with its point.
         let below = if v < -tol {
             Some(it.point.clone())
         } else {
-            self.reach(&rows, &it.point, &neg, -(b - tol))
+            self.reach(rows, &it.point, &neg, -(b - tol))
                 .unwrap_or_else(|()| Some(it.point.clone()))
         };
         let above = if v > tol {
             Some(it.point.clone())
         } else {
-            self.reach(&rows, &it.point, a, b + tol)
+            self.reach(rows, &it.point, a, b + tol)
                 .unwrap_or_else(|()| Some(it.point.clone()))
         };
         // Neither: region ∩ cell lies within the tolerance of the plane (a

@@ -26,11 +26,12 @@ pub(crate) struct Rows {
 }
 
 impl Rows {
-    pub fn new(n: usize) -> Self {
+    /// No rows yet, room for `rows` of them.
+    pub fn with_capacity(n: usize, rows: usize) -> Self {
         Rows {
             n,
-            a: Vec::new(),
-            b: Vec::new(),
+            a: Vec::with_capacity(rows * n),
+            b: Vec::with_capacity(rows),
         }
     }
 
@@ -53,12 +54,13 @@ impl Rows {
     /// Adds the faces of the box `lo ≤ x ≤ hi`.
     pub fn push_box(&mut self, lo: &[f64], hi: &[f64]) {
         let n = self.n;
+        self.a.reserve(2 * n * n);
         for j in 0..n {
-            let mut e = vec![0.0; n];
-            e[j] = 1.0;
-            self.push(&e, hi[j]);
-            e[j] = -1.0;
-            self.push(&e, -lo[j]);
+            for (sign, bound) in [(1.0, hi[j]), (-1.0, -lo[j])] {
+                self.a
+                    .extend((0..n).map(|k| if k == j { sign } else { 0.0 }));
+                self.b.push(bound);
+            }
         }
     }
 
@@ -86,19 +88,15 @@ pub(crate) fn reach(
 ) -> Result<Option<Vec<f64>>, ()> {
     let n = rows.n;
     let m = rows.len();
-    let mut mat = DMatrix::zeros(m + 1, n);
+    let mut mat = Vec::with_capacity((m + 1) * n);
     let mut rhs = Vec::with_capacity(m + 1);
     for i in 0..m {
-        for (j, v) in rows.row(i).iter().enumerate() {
-            mat[(i, j)] = *v;
-        }
+        mat.extend_from_slice(rows.row(i));
         rhs.push((rows.b[i] - dot(rows.row(i), p)) / scale);
     }
-    for (j, v) in h.iter().enumerate() {
-        mat[(m, j)] = -v;
-    }
+    mat.extend(h.iter().map(|v| -v));
     rhs.push((dot(h, p) - beta) / scale);
-    match LeastDistanceRows::new(mat).solve(&rhs, &[]) {
+    match LeastDistanceRows::from_rows(n, &mat).solve(&rhs, &[]) {
         Ldp::Optimal { v, .. } => Ok(Some(p.iter().zip(&v).map(|(p, v)| p + scale * v).collect())),
         Ldp::Infeasible { .. } => Ok(None),
         Ldp::Stalled => {
@@ -135,7 +133,7 @@ mod tests {
         let mut both = [0usize; 2];
         for trial in 0..400 {
             let n = rng.random_range(1..=8usize);
-            let mut rows = Rows::new(n);
+            let mut rows = Rows::with_capacity(n, 0);
             let p: Vec<f64> = (0..n).map(|_| rng.random_range(-0.5..0.5)).collect();
             for _ in 0..rng.random_range(0..30) {
                 let a: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
