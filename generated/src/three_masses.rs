@@ -9588,7 +9588,7 @@ fn leaf_region(l: usize, x: &[Real; N_X]) -> Option<usize> {
     let mut best: Option<(usize, Real)> = None;
     for r in candidates.iter() {
         let r = *r as usize;
-        let slack = region_slack(r, x)?;
+        let slack = region_slack(r, x, best.map(|(_, s)| s))?;
         let better = match best {
             Some((_, s)) => s < slack,
             None => true,
@@ -9599,8 +9599,10 @@ fn leaf_region(l: usize, x: &[Real; N_X]) -> Option<usize> {
     }
     best.map(|(r, _)| r)
 }
-/// The smallest slack of x over region r's facets.
-fn region_slack(r: usize, x: &[Real; N_X]) -> Option<Real> {
+/// The smallest slack of x over region r's facets, or a partial
+/// minimum once it is at most `floor` (the best region's so far:
+/// r cannot win then, and the rest of its facets are skipped).
+fn region_slack(r: usize, x: &[Real; N_X], floor: Option<Real>) -> Option<Real> {
     let first = match r.checked_sub(1) {
         Some(p) => *REGION_FACETS.get(p)? as usize,
         None => 0,
@@ -9611,6 +9613,11 @@ fn region_slack(r: usize, x: &[Real; N_X]) -> Option<Real> {
         let s = facet_slack(*f, x)?;
         if s < worst {
             worst = s;
+            if let Some(b) = floor {
+                if worst <= b {
+                    break;
+                }
+            }
         }
     }
     Some(worst)

@@ -907,7 +907,7 @@ fn slack_region_fns(c: &Ctx) -> Result<syn::File, Error> {
             let mut best: Option<(usize, Real)> = None;
             for r in candidates.iter() {
                 let r = *r as usize;
-                let slack = region_slack(r, x)?;
+                let slack = region_slack(r, x, best.map(|(_, s)| s))?;
                 let better = match best {
                     Some((_, s)) => s < slack,
                     None => true,
@@ -919,8 +919,10 @@ fn slack_region_fns(c: &Ctx) -> Result<syn::File, Error> {
             best.map(|(r, _)| r)
         }
 
-        /// The smallest slack of x over region r's facets.
-        fn region_slack(r: usize, x: &[Real; N_X]) -> Option<Real> {
+        /// The smallest slack of x over region r's facets, or a partial
+        /// minimum once it is at most `floor` (the best region's so far:
+        /// r cannot win then, and the rest of its facets are skipped).
+        fn region_slack(r: usize, x: &[Real; N_X], floor: Option<Real>) -> Option<Real> {
             let first = match r.checked_sub(1) {
                 Some(p) => *REGION_FACETS.get(p)? as usize,
                 None => 0,
@@ -931,6 +933,11 @@ fn slack_region_fns(c: &Ctx) -> Result<syn::File, Error> {
                 let s = facet_slack(*f, x)?;
                 if s < worst {
                     worst = s;
+                    if let Some(b) = floor {
+                        if worst <= b {
+                            break;
+                        }
+                    }
                 }
             }
             Some(worst)

@@ -88,16 +88,23 @@ impl Real for f64 {
 
 /// `a·x` as the emitted `dot`: the pairwise sum of the products, first
 /// half (rounded down) plus second half.
+#[inline]
 pub(crate) fn dot<R: Real>(a: &[f64], x: &[R]) -> R {
     let n = a.len().min(x.len());
-    if n <= 1 {
-        return match (a.first(), x.first()) {
-            (Some(a), Some(x)) => R::from_f64(*a) * *x,
-            _ => R::ZERO,
-        };
+    let p = |i: usize| R::from_f64(a[i]) * x[i];
+    // The short sums spelled out (the same order as the halving below):
+    // most tables have a few columns, and this runs per facet.
+    match n {
+        0 => R::ZERO,
+        1 => p(0),
+        2 => p(0) + p(1),
+        3 => p(0) + (p(1) + p(2)),
+        4 => (p(0) + p(1)) + (p(2) + p(3)),
+        _ => {
+            let mid = n / 2;
+            dot(&a[..mid], &x[..mid]) + dot(&a[mid..n], &x[mid..n])
+        }
     }
-    let mid = n / 2;
-    dot(&a[..mid], &x[..mid]) + dot(&a[mid..n], &x[mid..n])
 }
 
 const NONE: Evaluation = Evaluation {
@@ -138,7 +145,7 @@ pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
     }
     let mut best: Option<(usize, R)> = None;
     for &r in &leaf.regions {
-        let Some(slack) = region_slack(law, r, &x) else {
+        let Some(slack) = region_slack(law, r, &x, best.map(|(_, s)| s)) else {
             return NONE;
         };
         if best.is_none_or(|(_, s)| s < slack) {
@@ -225,13 +232,19 @@ fn facet_slack<R: Real>(law: &ExplicitLaw, f: &FacetRef, x: &[R]) -> Option<R> {
 }
 
 /// Smallest slack of `x` over region `r`'s facets (`None` for a bad index;
-/// a region without facets is the whole box: the largest value).
-fn region_slack<R: Real>(law: &ExplicitLaw, r: usize, x: &[R]) -> Option<R> {
+/// a region without facets is the whole box: the largest value). Once it
+/// is at most `floor` (the best region's so far) the region cannot win,
+/// and that partial minimum is returned: the choice is the same as with
+/// every facet read.
+fn region_slack<R: Real>(law: &ExplicitLaw, r: usize, x: &[R], floor: Option<R>) -> Option<R> {
     let mut worst = R::MAX;
     for f in law.tree.region_facets.get(r)? {
         let s = facet_slack(law, f, x)?;
         if s < worst {
             worst = s;
+            if floor.is_some_and(|b| worst <= b) {
+                break;
+            }
         }
     }
     Some(worst)
