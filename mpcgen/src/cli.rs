@@ -470,7 +470,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
         } => {
             let opts = solve.options()?;
             let report = crate::regen::regen(specs, out_dir, *check, &opts)?;
-            print_stdout(&report.to_string())?;
+            print_stdout(&format!("{report}\n"))?;
             Ok(0)
         }
         Command::Solve { spec, solve } => {
