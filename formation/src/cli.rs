@@ -7,12 +7,18 @@ use clap::Args;
 
 use crate::controller::ControllerKind;
 use crate::error::FormationError;
+use crate::estimate::{EstimatorKind, MeasurementModel, ProcessNoise};
 use crate::log::RunLog;
 use crate::platoon::{PlatoonParams, SpeedFeedforward};
 use crate::report::{format_tables, write_outputs};
 use crate::robot::RobotParams;
 use crate::scenario::Scenario;
-use crate::sim::{simulate_with, NoiseParams, PlacementError, SimConfig};
+use crate::sim::{simulate_with, PlacementError, SimConfig};
+
+/// σ of the measured heading, rad, when `--noise` is on and
+/// `--heading-noise` is not given: 0.02 rad (1.1°), what a ceiling camera
+/// resolves of a marker's orientation when it resolves its position to 1 cm.
+pub const DEFAULT_HEADING_NOISE: f64 = 0.02;
 
 /// The platoon, its controller and its scenario (shared by every run command).
 #[derive(Debug, Clone, Args)]
@@ -23,7 +29,8 @@ pub struct PlatoonArgs {
     /// Robots in the platoon, leader included (2 or more).
     #[arg(long, default_value_t = 3)]
     pub robots: usize,
-    /// Leader scenario: straight, circle, figure_eight, sinusoid, stop_and_go.
+    /// Leader scenario: straight, circle, figure-eight, sinusoid, stop-and-go
+    /// (figure_eight and stop_and_go also accepted).
     #[arg(long, value_parser = parse_scenario, default_value = "straight")]
     pub scenario: Scenario,
     /// Spacing d between robots, m.
@@ -50,22 +57,47 @@ pub struct PlatoonArgs {
     /// Number of steps (default: the scenario's full manoeuvre).
     #[arg(long)]
     pub steps: Option<usize>,
-    /// σ of the measured positions, m (pose-measurement noise).
+    /// σ of the measured positions, m (pose-measurement noise; with any
+    /// imperfect measurement the robots run a Kalman filter, see
+    /// --raw-measurements).
     #[arg(long, default_value_t = 0.0)]
     pub noise: f64,
-    /// σ of the measured headings, rad (default: the value of --noise, read as rad).
+    /// σ of the measured headings, rad [default: 0.02 when --noise is above
+    /// 0, else 0].
     #[arg(long)]
     pub heading_noise: Option<f64>,
+    /// Camera frame rate, Hz (at most one frame per sampling step is used)
+    /// [default: one frame per step].
+    #[arg(long)]
+    pub camera_rate: Option<f64>,
+    /// Camera latency, s: a frame arrives this long after it was taken
+    /// (rounded to whole steps).
+    #[arg(long, default_value_t = 0.0)]
+    pub camera_latency: f64,
+    /// Probability that one robot's measurement in a frame is an outlier
+    /// (a position error up to --outlier-size, any heading).
+    #[arg(long, default_value_t = 0.0)]
+    pub outliers: f64,
+    /// Half-width of an outlier's position error, m.
+    #[arg(long, default_value_t = 0.5)]
+    pub outlier_size: f64,
+    /// Use the raw measurements instead of the Kalman filter's estimate.
+    #[arg(long)]
+    pub raw_measurements: bool,
+    /// The Kalman filter's process noise: σ of the position change per
+    /// step that its model does not predict, m.
+    #[arg(long, default_value_t = ProcessNoise::DEFAULT.position)]
+    pub process_noise: f64,
+    /// The Kalman filter's process noise: σ of the heading change per step
+    /// that its model does not predict, rad.
+    #[arg(long, default_value_t = ProcessNoise::DEFAULT.heading)]
+    pub process_heading_noise: f64,
     /// Half-width of the initial position errors of the pursuers, m.
     #[arg(long, default_value_t = PlacementError::default().position)]
     pub placement: f64,
     /// Half-width of the initial heading errors of the pursuers, rad.
     #[arg(long, default_value_t = PlacementError::default().heading)]
     pub placement_heading: f64,
-    /// Smooth the measured poses with a predictor-corrector of this gain in
-    /// (0, 1] (default: raw measurements).
-    #[arg(long)]
-    pub pose_filter: Option<f64>,
     /// Initial spacing of the robots, m (default: --spacing).
     #[arg(long)]
     pub initial_gap: Option<f64>,
@@ -88,6 +120,33 @@ impl PlatoonArgs {
         }
     }
 
+    /// The measurement model of `--noise`, `--heading-noise`,
+    /// `--camera-rate`, `--camera-latency`, `--outliers`, `--outlier-size`.
+    pub fn measurement_model(&self) -> Result<MeasurementModel, FormationError> {
+        let heading = self.heading_noise.unwrap_or(if self.noise > 0.0 {
+            DEFAULT_HEADING_NOISE
+        } else {
+            0.0
+        });
+        let frame_period = match self.camera_rate {
+            None => 0.0,
+            Some(r) if r.is_finite() && r > 0.0 => 1.0 / r,
+            Some(r) => {
+                return Err(FormationError::Config(format!(
+                    "--camera-rate: must be finite and positive, got {r}"
+                )))
+            }
+        };
+        Ok(MeasurementModel {
+            position: self.noise,
+            heading,
+            frame_period,
+            latency: self.camera_latency,
+            outlier_probability: self.outliers,
+            outlier_size: self.outlier_size,
+        })
+    }
+
     /// The simulation configuration these arguments describe (validated).
     pub fn sim_config(&self) -> Result<SimConfig, FormationError> {
         let config = SimConfig {
@@ -97,17 +156,22 @@ impl PlatoonArgs {
             steps: self.steps,
             platoon: self.platoon_params(),
             robot: RobotParams::default(),
-            noise: NoiseParams {
-                position: self.noise,
-                heading: self.heading_noise.unwrap_or(self.noise),
-            },
+            noise: self.measurement_model()?,
             placement: PlacementError {
                 position: self.placement,
                 heading: self.placement_heading,
                 gap: self.initial_gap,
             },
             seed: self.seed,
-            pose_filter: self.pose_filter,
+            estimator: if self.raw_measurements {
+                EstimatorKind::Raw
+            } else {
+                EstimatorKind::Kalman
+            },
+            process_noise: ProcessNoise {
+                position: self.process_noise,
+                heading: self.process_heading_noise,
+            },
         };
         config.validate()?;
         Ok(config)
@@ -176,20 +240,34 @@ fn parse_scenario(s: &str) -> Result<Scenario, String> {
 }
 
 /// `formation paper`: the paper's layout (leader + 2 pursuers, d = 1 m) for
-/// both controllers, as Markdown tables next to the paper's Tables 1-6.
+/// both controllers, as Markdown tables next to the paper's Tables 1-6; with
+/// `--experiment`, the explicit MPC under the measurement model of
+/// [`crate::paper::experiment_config`] next to Tables 7-9.
 #[derive(Debug, Clone, Args)]
 pub struct PaperArgs {
-    /// Scenarios to run (repeatable; default: all).
+    /// Scenarios to run (repeatable; default: all, or with --experiment the
+    /// experiment's paths: straight, circle, figure-eight, sinusoid).
     #[arg(long, value_parser = parse_scenario)]
     pub scenario: Vec<Scenario>,
-    /// Seed of the placement errors.
+    /// Seed of the placement errors (and of the measurement noise).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// The experiment (section 6.3, Tables 7-9): explicit MPC, camera
+    /// noise 1 cm / 0.02 rad at 10 Hz with 0.1 s latency and 1 % outliers,
+    /// each robot's Kalman filter, hand placement within ±3 cm / ±0.03 rad.
+    #[arg(long)]
+    pub experiment: bool,
+    /// With --experiment: use the raw measurements instead of the filter.
+    #[arg(long, requires = "experiment")]
+    pub raw_measurements: bool,
 }
 
 impl PaperArgs {
     /// Runs each controller on each scenario and prints the comparison.
     pub fn execute(&self) -> Result<(), FormationError> {
+        if self.experiment {
+            return self.experiment();
+        }
         let scenarios = if self.scenario.is_empty() {
             Scenario::ALL.to_vec()
         } else {
@@ -212,6 +290,44 @@ impl PaperArgs {
                 }
             }
         }
+        Ok(())
+    }
+
+    fn experiment(&self) -> Result<(), FormationError> {
+        use crate::paper::{comparison_markdown_in, count_beaten_in, EXPERIMENT_TABLES};
+        let scenarios = if self.scenario.is_empty() {
+            crate::paper::EXPERIMENT_SCENARIOS.to_vec()
+        } else {
+            self.scenario.clone()
+        };
+        let kind = ControllerKind::Empc;
+        let (mut won_all, mut total_all) = (0, 0);
+        for &scenario in &scenarios {
+            let mut config = crate::paper::experiment_config(scenario, self.seed);
+            if self.raw_measurements {
+                config.estimator = EstimatorKind::Raw;
+            }
+            let log = simulate_with(&config, kind)?;
+            let m = crate::Metrics::from_log(&log);
+            print!("{}", comparison_markdown_in(&EXPERIMENT_TABLES, kind, &m));
+            let crossings: Vec<String> = m
+                .pursuers
+                .iter()
+                .map(|p| p.heading_crossings.to_string())
+                .collect();
+            println!(
+                "\nsaturated share {:.1} %, heading-error crossings of ±{} rad per pursuer: {}",
+                100.0 * m.saturated_share,
+                crate::metrics::HEADING_CROSSING_BAND,
+                crossings.join(", ")
+            );
+            if let Some((won, total)) = count_beaten_in(&EXPERIMENT_TABLES, &m) {
+                won_all += won;
+                total_all += total;
+                println!("{kind}/{scenario}: {won} of {total} figures beat Tables 7-9.");
+            }
+        }
+        println!("\nall paths: {won_all} of {total_all} figures beat Tables 7-9.");
         Ok(())
     }
 }

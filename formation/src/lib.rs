@@ -10,7 +10,8 @@
 //! * [`controller`]: local controllers (DLQR eq. 28-29, explicit MPC eq.
 //!   30-31, both generated) through the `runtime` crate.
 //! * [`scenario`]: the leader's paths.
-//! * [`estimate`]: smoothing of noisy pose measurements.
+//! * [`estimate`]: the camera-like pose measurement and the Kalman filter
+//!   that estimates each robot's pose from it and the applied inputs.
 //! * [`sim`]: the simulated closed loop.
 //! * [`paper`]: the paper's Tables 1-6 and the comparison with ours.
 //! * [`log`], [`metrics`], [`report`], [`plots`]: the record of a run, its
@@ -39,6 +40,7 @@ pub use controller::{
     LocalController,
 };
 pub use error::FormationError;
+pub use estimate::{EstimatorKind, MeasurementModel, PoseEstimator, ProcessNoise};
 pub use log::{MessageStats, RobotSample, RunLog, RunMeta};
 pub use metrics::{ErrorStats, Metrics, PursuerMetrics, StringStability};
 pub use platoon::{
@@ -48,5 +50,5 @@ pub use platoon::{
 pub use report::{format_csv, format_tables, metrics_json, write_outputs, WrittenOutputs};
 pub use robot::{integrate, Pose, RobotParams, Twist, WheelSpeeds};
 pub use scenario::Scenario;
-pub use sim::{simulate, simulate_with, NoiseParams, PlacementError, PlatoonObserver, SimConfig};
+pub use sim::{simulate, simulate_with, PlacementError, PlatoonObserver, SimConfig};
 pub use tracking::{tracking_error, ErrorState};

@@ -14,6 +14,11 @@ use crate::tracking::ErrorState;
 pub struct RobotSample {
     /// True pose at the start of the step.
     pub pose: Pose,
+    /// The pose the robot's controller and its neighbours used: the
+    /// estimate, or the measurement (the true pose when it is perfect).
+    pub estimate: Pose,
+    /// The measurement that arrived at this step, if a frame did.
+    pub measured: Option<Pose>,
     /// The twist applied over the step (after every limit).
     pub command: Twist,
     /// The error-model input u = (u_v, u_ω) (zero for the leader).
@@ -21,6 +26,9 @@ pub struct RobotSample {
     /// The neighbour-referenced error (eq. 18-27) from the true poses (zero
     /// for the leader).
     pub error: ErrorState,
+    /// The error the robot's controller saw (from the estimates; equal to
+    /// `error` with a perfect measurement; zero for the leader).
+    pub seen: ErrorState,
     /// The keep-distance error (eq. 19: gap to the robot in front along its
     /// path, minus d) from the true poses, m; 0 for the leader. With K1 > 0
     /// the controller's x_e mixes it with the keep-in-the-middle term, so
@@ -46,6 +54,12 @@ pub struct MessageStats {
     pub rejected: u64,
     /// Datagrams discarded as older than what the agent already had.
     pub stale: u64,
+    /// Datagrams still in flight when the run ended: transmitted for a step
+    /// that never came (the last step's, which no step follows to read) or
+    /// still held back by the fault layer. Without faults, sent = received
+    /// + in flight (one per link and direction).
+    #[serde(default)]
+    pub in_flight: u64,
     /// Mean age of the neighbour data the agents used, s (networked runs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mean_age: Option<f64>,

@@ -19,7 +19,7 @@ struct Cli {
 enum Command {
     /// Simulate the platoon's closed loop; print the error tables and write
     /// the CSV log, SVG plots and metrics JSON.
-    Simulate(SimulateArgs),
+    Simulate(Box<SimulateArgs>),
     /// The paper's layout (leader + 2 pursuers, d = 1 m) with both
     /// controllers, as Markdown tables next to the paper's Tables 1-6.
     Paper(PaperArgs),

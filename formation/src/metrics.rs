@@ -59,6 +59,70 @@ pub struct PursuerMetrics {
     /// Keep-distance error (eq. 19: gap along the path minus d), m; equal
     /// to the longitudinal error when K1 = 0.
     pub spacing: ErrorStats,
+    /// Share of this pursuer's steps with the input at a bound or a limit
+    /// changing the command.
+    #[serde(default)]
+    pub saturated_share: f64,
+    /// Sign changes of the orientation error θ_e over the run.
+    #[serde(default)]
+    pub heading_zero_crossings: usize,
+    /// Crossings of the orientation error from below −[`HEADING_CROSSING_BAND`]
+    /// to above +[`HEADING_CROSSING_BAND`] or back: swings larger than the
+    /// camera's heading noise (a chattering heading gives one every few
+    /// steps, a smooth one a handful per manoeuvre).
+    #[serde(default)]
+    pub heading_crossings: usize,
+    /// RMS of the orientation error θ_e after the first [`START_UP`]
+    /// seconds (the whole run if it is shorter), rad: the heading's wobble
+    /// once the placement errors are gone, to compare with the camera's σ.
+    #[serde(default)]
+    pub orientation_steady_rms: f64,
+    /// RMS distance of the pose the robot used (its estimate, or the
+    /// measurement) from its true position, m.
+    #[serde(default)]
+    pub estimate_position_rms: f64,
+    /// RMS of the heading the robot used minus its true heading, rad.
+    #[serde(default)]
+    pub estimate_heading_rms: f64,
+}
+
+/// Half-width of the hysteresis band of
+/// [`PursuerMetrics::heading_crossings`], rad: twice the camera's heading
+/// σ of 0.02 rad (the CLI's default). Measurement noise alone leaves a
+/// Gaussian value outside ±2σ on under 5 % of the samples, so a crossing
+/// of the whole band is a swing beyond the noise.
+pub const HEADING_CROSSING_BAND: f64 = 0.04;
+
+/// Start-up excluded from [`PursuerMetrics::orientation_steady_rms`], s:
+/// the explicit MPC removes the initial placement errors within about 5 s
+/// (README); 10 s leaves margin.
+pub const START_UP: f64 = 10.0;
+
+/// Sign changes of `values` (a zero keeps the previous sign).
+pub fn zero_crossings(values: impl Iterator<Item = f64>) -> usize {
+    band_crossings(values, 0.0)
+}
+
+/// Crossings of `values` from below −`band` to above +`band` or back (a
+/// value inside the band keeps the side last left); `band` = 0 counts
+/// sign changes.
+pub fn band_crossings(values: impl Iterator<Item = f64>, band: f64) -> usize {
+    let mut side = 0i8;
+    let mut count = 0;
+    for v in values {
+        let now = if v > band {
+            1
+        } else if v < -band {
+            -1
+        } else {
+            continue;
+        };
+        if side != 0 && now != side {
+            count += 1;
+        }
+        side = now;
+    }
+    count
 }
 
 /// Does the error grow from robot to robot along the platoon?
@@ -118,6 +182,27 @@ impl Metrics {
                 transversal: ErrorStats::of(log.robot(j).map(|s| s.error.y)),
                 orientation: ErrorStats::of(log.robot(j).map(|s| s.error.theta)),
                 spacing: ErrorStats::of(log.robot(j).map(|s| s.spacing_error)),
+                saturated_share: log.robot(j).filter(|s| s.saturated).count() as f64
+                    / steps.max(1) as f64,
+                heading_zero_crossings: zero_crossings(log.robot(j).map(|s| s.error.theta)),
+                heading_crossings: band_crossings(
+                    log.robot(j).map(|s| s.error.theta),
+                    HEADING_CROSSING_BAND,
+                ),
+                orientation_steady_rms: {
+                    let skip = (START_UP / log.meta.dt).round() as usize;
+                    let skip = if skip < steps { skip } else { 0 };
+                    ErrorStats::of(log.robot(j).skip(skip).map(|s| s.error.theta)).rms()
+                },
+                estimate_position_rms: ErrorStats::of(
+                    log.robot(j).map(|s| s.estimate.distance(&s.pose)),
+                )
+                .rms(),
+                estimate_heading_rms: ErrorStats::of(
+                    log.robot(j)
+                        .map(|s| crate::robot::wrap_angle(s.estimate.theta - s.pose.theta)),
+                )
+                .rms(),
             })
             .collect();
 

@@ -1,5 +1,7 @@
-//! The published simulation results of the paper (Tables 1-6: a leader and
-//! two pursuers, d = 1 m), and their comparison with a run of ours.
+//! The published results of the paper, simulation (Tables 1-6) and
+//! experiment (Tables 7-9: the real robots with the explicit MPC,
+//! neighbour-referenced), each for a leader and two pursuers at d = 1 m,
+//! and their comparison with a run of ours.
 //!
 //! The paper's tables all carry the header "Longitudinal error (m)"; the
 //! captions say which error each one holds (Tables 1-3: DLQR longitudinal,
@@ -9,7 +11,10 @@
 use std::fmt::Write as _;
 
 use crate::controller::ControllerKind;
+use crate::estimate::{EstimatorKind, MeasurementModel};
 use crate::metrics::{ErrorStats, Metrics, PursuerMetrics};
+use crate::scenario::Scenario;
+use crate::sim::{PlacementError, SimConfig};
 
 /// One published table: (average, maximum absolute, mean square) for the
 /// first and the second pursuer.
@@ -100,7 +105,91 @@ pub const EMPC_TABLES: [PaperTable; 3] = [
     },
 ];
 
-/// The paper's tables for a controller.
+/// Tables 7-9 (the experiment of section 6.3: the explicit MPC on the real
+/// robots, neighbour-referenced).
+pub const EXPERIMENT_TABLES: [PaperTable; 3] = [
+    PaperTable {
+        number: 7,
+        quantity: Quantity::Longitudinal,
+        first: [-0.0087, 0.1212, 4.3913e-4],
+        second: [0.0059, 0.1227, 9.3130e-4],
+    },
+    PaperTable {
+        number: 8,
+        quantity: Quantity::Transversal,
+        first: [-0.0011, 0.0737, 2.9314e-4],
+        second: [0.0055, 0.1107, 7.6481e-4],
+    },
+    PaperTable {
+        number: 9,
+        quantity: Quantity::Orientation,
+        first: [-0.1069, 0.3308, 0.0172],
+        second: [-0.2507, 0.4220, 0.0655],
+    },
+];
+
+/// The paths the experiment is rebuilt on (the paper does not say which it
+/// drove): every scenario but stop-and-go.
+pub const EXPERIMENT_SCENARIOS: [Scenario; 4] = [
+    Scenario::Straight,
+    Scenario::Circle,
+    Scenario::FigureEight,
+    Scenario::Sinusoid,
+];
+
+/// σ of the experiment's measured positions, m: 1 cm, a ceiling camera's
+/// marker localisation over a few metres.
+pub const EXPERIMENT_POSITION_NOISE: f64 = 0.01;
+/// σ of the experiment's measured headings, rad (the CLI's default
+/// [`crate::cli::DEFAULT_HEADING_NOISE`]).
+pub const EXPERIMENT_HEADING_NOISE: f64 = crate::cli::DEFAULT_HEADING_NOISE;
+/// The experiment camera's frame period, s: 10 Hz, one frame per control
+/// step (the controllers' 0.1 s sampling time).
+pub const EXPERIMENT_FRAME_PERIOD: f64 = 0.1;
+/// The experiment camera's latency, s: one frame (exposure, transfer and
+/// marker detection of a 10 Hz camera).
+pub const EXPERIMENT_LATENCY: f64 = 0.1;
+/// Share of the experiment's measurements that are outliers: 1 %, a marker
+/// misread now and then.
+pub const EXPERIMENT_OUTLIER_PROBABILITY: f64 = 0.01;
+/// Half-width of an outlier's position error, m: up to half a metre, a
+/// marker confused with another or with clutter.
+pub const EXPERIMENT_OUTLIER_SIZE: f64 = 0.5;
+/// Half-width of the experiment's initial placement errors: robots placed
+/// by hand on marks 1 m apart, within ±3 cm and ±0.03 rad (1.7°). The
+/// paper does not give them; its experiment's largest errors (7-12 cm,
+/// 0.33-0.42 rad) bound them: the explicit MPC turns hard to remove a
+/// lateral offset, and ±5 cm already gives a heading error of 0.41 rad at
+/// the start (seed 1).
+pub const EXPERIMENT_PLACEMENT: PlacementError = PlacementError {
+    position: 0.03,
+    heading: 0.03,
+    gap: None,
+};
+
+/// The experiment as this crate reads it (README, "Against the paper's
+/// Tables 7-9"): leader and two pursuers, d = 1 m, the explicit MPC,
+/// neighbour-referenced, the camera of [`EXPERIMENT_POSITION_NOISE`] …
+/// [`EXPERIMENT_OUTLIER_SIZE`], each robot's Kalman filter, the placement
+/// [`EXPERIMENT_PLACEMENT`] drawn with `seed` (which also seeds the noise).
+pub fn experiment_config(scenario: Scenario, seed: u64) -> SimConfig {
+    SimConfig {
+        noise: MeasurementModel {
+            position: EXPERIMENT_POSITION_NOISE,
+            heading: EXPERIMENT_HEADING_NOISE,
+            frame_period: EXPERIMENT_FRAME_PERIOD,
+            latency: EXPERIMENT_LATENCY,
+            outlier_probability: EXPERIMENT_OUTLIER_PROBABILITY,
+            outlier_size: EXPERIMENT_OUTLIER_SIZE,
+        },
+        placement: EXPERIMENT_PLACEMENT,
+        seed,
+        estimator: EstimatorKind::Kalman,
+        ..SimConfig::tuned(ControllerKind::Empc, 3, scenario)
+    }
+}
+
+/// The paper's simulation tables for a controller.
 pub fn tables(kind: ControllerKind) -> &'static [PaperTable; 3] {
     match kind {
         ControllerKind::Dlqr => &DLQR_TABLES,
@@ -118,15 +207,22 @@ pub fn beats(ours: f64, paper: f64, row: usize) -> bool {
     }
 }
 
-/// Figures of the paper's tables that a 3-robot run beats, out of the 18
-/// (3 tables × 3 rows × 2 pursuers); `None` if the run is not 3 robots.
+/// Figures of the paper's simulation tables for `kind` that a 3-robot run
+/// beats, out of the 18 (3 tables × 3 rows × 2 pursuers); `None` if the run
+/// is not 3 robots.
 pub fn count_beaten(kind: ControllerKind, m: &Metrics) -> Option<(usize, usize)> {
+    count_beaten_in(tables(kind), m)
+}
+
+/// Figures of `published` that a 3-robot run beats, out of the 18; `None`
+/// if the run is not 3 robots.
+pub fn count_beaten_in(published: &[PaperTable; 3], m: &Metrics) -> Option<(usize, usize)> {
     if m.pursuers.len() != 2 {
         return None;
     }
     let mut won = 0;
     let mut total = 0;
-    for t in tables(kind) {
+    for t in published {
         for (p, published) in m.pursuers.iter().zip([t.first, t.second]) {
             let s = t.quantity.of(p);
             for (row, (ours, paper)) in [s.mean, s.max_abs, s.mse]
@@ -154,11 +250,21 @@ fn figure(v: f64) -> String {
     }
 }
 
-/// Markdown tables of a 3-robot run next to the paper's (ours | paper per
-/// pursuer; a figure of ours that beats the paper's is marked ✓).
+/// Markdown tables of a 3-robot run next to the paper's simulation tables
+/// for `kind` (ours | paper per pursuer; a figure of ours that beats the
+/// paper's is marked ✓).
 pub fn comparison_markdown(kind: ControllerKind, m: &Metrics) -> String {
+    comparison_markdown_in(tables(kind), kind, m)
+}
+
+/// [`comparison_markdown`] against the tables `published`.
+pub fn comparison_markdown_in(
+    published: &[PaperTable; 3],
+    kind: ControllerKind,
+    m: &Metrics,
+) -> String {
     let mut out = String::new();
-    for t in tables(kind) {
+    for t in published {
         let (name, unit) = t.quantity.label();
         let _ = writeln!(
             out,

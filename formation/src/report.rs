@@ -39,6 +39,8 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), FormationError> 
 type PickStats = fn(&PursuerMetrics) -> ErrorStats;
 /// Picks one statistic.
 type PickValue = fn(&ErrorStats) -> f64;
+/// Formats one per-pursuer figure.
+type FormatFigure = fn(&PursuerMetrics) -> String;
 
 /// The three tables of the paper (longitudinal, transversal, orientation
 /// error; rows average, maximum absolute, mean square; one column per
@@ -76,6 +78,33 @@ pub fn format_tables(m: &Metrics) -> String {
             let _ = writeln!(out);
         }
     }
+    let _ = writeln!(out, "\nPer pursuer (chatter and estimate)");
+    let band = format!(
+        "θ_e crossings ±{} rad",
+        crate::metrics::HEADING_CROSSING_BAND
+    );
+    let steady = format!("θ_e RMS after {} s", crate::metrics::START_UP);
+    let per: [(&str, FormatFigure); 6] = [
+        ("saturated share", |p| format!("{:.4}", p.saturated_share)),
+        ("θ_e zero crossings", |p| {
+            p.heading_zero_crossings.to_string()
+        }),
+        (&band, |p| p.heading_crossings.to_string()),
+        (&steady, |p| format!("{:.4}", p.orientation_steady_rms)),
+        ("estimate RMS, m", |p| {
+            format!("{:.4}", p.estimate_position_rms)
+        }),
+        ("estimate RMS, rad", |p| {
+            format!("{:.4}", p.estimate_heading_rms)
+        }),
+    ];
+    for (name, value) in per {
+        let _ = write!(out, "{name:<24}");
+        for p in &m.pursuers {
+            let _ = write!(out, "{:>12}", value(p));
+        }
+        let _ = writeln!(out);
+    }
     let s = &m.string_stability;
     let _ = writeln!(
         out,
@@ -91,8 +120,9 @@ pub fn format_tables(m: &Metrics) -> String {
     if msg.sent > 0 || msg.received > 0 {
         let _ = writeln!(
             out,
-            "messages: sent {}, received {}, dropped {}, rejected {}, stale {}",
-            msg.sent, msg.received, msg.dropped, msg.rejected, msg.stale
+            "messages: sent {}, received {}, dropped {}, rejected {}, stale {}, \
+             in flight at the end {}",
+            msg.sent, msg.received, msg.dropped, msg.rejected, msg.stale, msg.in_flight
         );
     }
     out
@@ -102,14 +132,15 @@ pub fn format_tables(m: &Metrics) -> String {
 /// input, errors, saturation and the command's source.
 pub fn format_csv(log: &RunLog) -> String {
     let mut out = String::from(
-        "step,t,robot,x,y,theta,v,omega,u_v,u_omega,x_e,y_e,theta_e,spacing_error,saturated,source\n",
+        "step,t,robot,x,y,theta,v,omega,u_v,u_omega,x_e,y_e,theta_e,spacing_error,saturated,source,\
+         est_x,est_y,est_theta,meas_x,meas_y,meas_theta,seen_x_e,seen_y_e,seen_theta_e\n",
     );
     for k in 0..log.steps() {
         let t = log.times()[k];
         for (j, s) in log.step(k).iter().enumerate() {
             let _ = writeln!(
                 out,
-                "{k},{t},{j},{},{},{},{},{},{},{},{},{},{},{},{},{:?}",
+                "{k},{t},{j},{},{},{},{},{},{},{},{},{},{},{},{},{:?},{},{},{},{},{},{},{}",
                 s.pose.x,
                 s.pose.y,
                 s.pose.theta,
@@ -122,7 +153,16 @@ pub fn format_csv(log: &RunLog) -> String {
                 s.error.theta,
                 s.spacing_error,
                 u8::from(s.saturated),
-                s.source
+                s.source,
+                s.estimate.x,
+                s.estimate.y,
+                s.estimate.theta,
+                s.measured
+                    .map(|m| format!("{},{},{}", m.x, m.y, m.theta))
+                    .unwrap_or_else(|| ",,".into()),
+                s.seen.x,
+                s.seen.y,
+                s.seen.theta,
             );
         }
     }

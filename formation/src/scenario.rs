@@ -57,10 +57,15 @@ impl Scenario {
         match self {
             Scenario::Straight => "straight",
             Scenario::Circle => "circle",
-            Scenario::FigureEight => "figure_eight",
+            Scenario::FigureEight => "figure-eight",
             Scenario::Sinusoid => "sinusoid",
-            Scenario::StopAndGo => "stop_and_go",
+            Scenario::StopAndGo => "stop-and-go",
         }
+    }
+
+    /// The name with underscores for hyphens, also accepted on input.
+    pub fn snake_case_name(self) -> String {
+        self.name().replace('-', "_")
     }
 
     /// Default length of a run, s: one full manoeuvre (a lap, both lobes,
@@ -141,7 +146,7 @@ impl FromStr for Scenario {
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         Scenario::ALL
             .into_iter()
-            .find(|sc| sc.name() == s)
+            .find(|sc| sc.name() == s || sc.snake_case_name() == s)
             .ok_or_else(|| {
                 let names: Vec<_> = Scenario::ALL.iter().map(|s| s.name()).collect();
                 format!(

@@ -1,9 +1,13 @@
 //! The closed loop of a simulated platoon.
 //!
 //! Each sampling step k (period `dt`):
-//! 1. every robot's pose is measured, with optional Gaussian noise (the
-//!    paper's robots measure poses by vision); every robot sees the same
-//!    measurement of a given robot;
+//! 1. with a perfect measurement every robot's true pose is used; otherwise
+//!    the camera of [`MeasurementModel`] may deliver a frame (noise, frame
+//!    rate, latency, outliers: [`crate::estimate`]), and each robot's
+//!    [`PoseEstimator`] (the Kalman filter, unless
+//!    [`SimConfig::estimator`] is [`EstimatorKind::Raw`]) turns it and the
+//!    twist the robot applied over the last step into its pose estimate;
+//!    every robot sees the same estimate of a given robot;
 //! 2. the leader takes its scenario twist; each pursuer j computes its
 //!    neighbour-referenced errors (eq. 18-27) from the measured poses of
 //!    j−1, j, j+1 and the twists j−1 and j+1 sent at step k−1 (the
@@ -12,14 +16,16 @@
 //! 3. the wheel limits are applied and every robot moves by the exact
 //!    unicycle solution over `dt` ([`crate::robot::integrate`]).
 //!
-//! The log holds the true poses and the errors computed from them.
+//! The log holds the true poses and the errors computed from them, and
+//! what each robot's controller used (the estimate, the arrived measurement).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::controller::{CommandSource, ControllerKind, GeneratedController, LocalController};
 use crate::error::FormationError;
-use crate::estimate::PoseFilter;
+pub use crate::estimate::MeasurementModel;
+use crate::estimate::{Camera, EstimatorKind, PoseEstimator, ProcessNoise};
 use crate::log::{RobotSample, RunLog, RunMeta};
 use crate::platoon::{NeighbourErrors, NeighbourState, PlatoonParams, Referencing};
 use crate::robot::{integrate, Pose, RobotParams, Twist};
@@ -27,15 +33,6 @@ use crate::scenario::Scenario;
 
 /// Largest platoon accepted (memory of the log grows with robots × steps).
 pub const MAX_ROBOTS: usize = 1000;
-
-/// Standard deviations of the pose-measurement noise.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct NoiseParams {
-    /// σ of the measured x and y, m.
-    pub position: f64,
-    /// σ of the measured heading, rad.
-    pub heading: f64,
-}
 
 /// The initial placement: pursuer j starts `gap`·j behind the leader on the
 /// leader's initial line (`gap` = d unless given), displaced uniformly within
@@ -76,15 +73,18 @@ pub struct SimConfig {
     pub platoon: PlatoonParams,
     /// Robot geometry and limits.
     pub robot: RobotParams,
-    /// Pose-measurement noise.
-    pub noise: NoiseParams,
+    /// The pose measurement (noise, frame rate, latency, outliers).
+    pub noise: MeasurementModel,
     /// Initial placement errors.
     pub placement: PlacementError,
     /// Seed of the placement and noise generator.
     pub seed: u64,
-    /// Gain of a [`PoseFilter`] applied to every measured pose (predicting
-    /// with the twist the robot reported); `None`: raw measurements.
-    pub pose_filter: Option<f64>,
+    /// What each robot makes of an imperfect measurement
+    /// ([`MeasurementModel::is_imperfect`]): the Kalman filter (default) or
+    /// the raw measurement. A perfect measurement is used as it is.
+    pub estimator: EstimatorKind,
+    /// The Kalman filter's process noise.
+    pub process_noise: ProcessNoise,
 }
 
 impl Default for SimConfig {
@@ -96,10 +96,11 @@ impl Default for SimConfig {
             steps: None,
             platoon: PlatoonParams::default(),
             robot: RobotParams::default(),
-            noise: NoiseParams::default(),
+            noise: MeasurementModel::default(),
             placement: PlacementError::default(),
             seed: 1,
-            pose_filter: None,
+            estimator: EstimatorKind::Kalman,
+            process_noise: ProcessNoise::DEFAULT,
         }
     }
 }
@@ -131,9 +132,10 @@ impl SimConfig {
         if self.steps == Some(0) {
             return bad("steps: must be at least 1".into());
         }
+        self.noise.validate().map_err(FormationError::Config)?;
         for (name, v) in [
-            ("noise.position", self.noise.position),
-            ("noise.heading", self.noise.heading),
+            ("process_noise.position", self.process_noise.position),
+            ("process_noise.heading", self.process_noise.heading),
             ("placement.position", self.placement.position),
             ("placement.heading", self.placement.heading),
         ] {
@@ -146,11 +148,6 @@ impl SimConfig {
                 return bad(format!(
                     "placement.gap: must be finite and positive, got {g}"
                 ));
-            }
-        }
-        if let Some(g) = self.pose_filter {
-            if !(g > 0.0 && g <= 1.0) {
-                return bad(format!("pose_filter: the gain must lie in (0, 1], got {g}"));
             }
         }
         self.platoon.validate().map_err(FormationError::Config)?;
@@ -276,30 +273,31 @@ where
     let mut row: Vec<RobotSample> = Vec::with_capacity(n);
     let mut refs = vec![Referencing::new(); n - 1];
     let mut truth = PlatoonObserver::new(n);
-    let noisy = config.noise.position > 0.0 || config.noise.heading > 0.0;
-    let mut filters: Vec<PoseFilter> = match config.pose_filter {
-        Some(g) => vec![
-            PoseFilter::new(g).ok_or_else(|| {
-                FormationError::Config(format!("pose_filter: the gain must lie in (0, 1], got {g}"))
-            })?;
-            n
-        ],
-        None => Vec::new(),
-    };
+    let noisy = config.noise.is_imperfect(dt);
+    let mut camera = Camera::new(config.noise, dt);
+    let mut estimators: Vec<PoseEstimator> = (0..n)
+        .map(|_| PoseEstimator::new(config.estimator, &config.noise, config.process_noise, dt))
+        .collect();
+    let mut arrived: Vec<Option<Pose>> = vec![None; n];
 
     for k in 0..config.step_count() {
         let t = k as f64 * dt;
         if noisy {
-            for (m, p) in measured.iter_mut().zip(&poses) {
-                m.x = p.x + config.noise.position * standard_normal(&mut rng);
-                m.y = p.y + config.noise.position * standard_normal(&mut rng);
-                m.theta = p.theta + config.noise.heading * standard_normal(&mut rng);
+            let frame = camera.step(k as u64, &poses, &mut rng);
+            for j in 0..n {
+                let m = frame.as_ref().map(|f| f[j]);
+                arrived[j] = m.map(|m| m.pose);
+                // The frame of step 0 always arrives at once ([`Camera`]),
+                // so every estimator has an estimate from step 0 on.
+                if let Some(e) = estimators[j].step(k as u64, sent[j], m) {
+                    measured[j] = e;
+                }
             }
         } else {
             measured.copy_from_slice(&poses);
-        }
-        for ((m, f), twist) in measured.iter_mut().zip(filters.iter_mut()).zip(&sent) {
-            *m = f.update(*m, *twist, dt);
+            for (a, p) in arrived.iter_mut().zip(&poses) {
+                *a = Some(*p);
+            }
         }
 
         let true_errors = if noisy {
@@ -311,9 +309,12 @@ where
         let (lead, lead_sat) = config.robot.saturate(config.scenario.leader_twist(t));
         row.push(RobotSample {
             pose: poses[0],
+            estimate: measured[0],
+            measured: arrived[0],
             command: lead,
             u: [0.0; 2],
             error: Default::default(),
+            seen: Default::default(),
             spacing_error: 0.0,
             saturated: lead_sat,
             source: CommandSource::Law,
@@ -333,9 +334,12 @@ where
             let truth = if noisy { true_errors[j] } else { seen };
             row.push(RobotSample {
                 pose: poses[j],
+                estimate: measured[j],
+                measured: arrived[j],
                 command,
                 u: out.u,
                 error: truth.error,
+                seen: seen.error,
                 spacing_error: truth.front.x,
                 saturated: out.saturated || wheel_sat,
                 source: out.source,

@@ -121,8 +121,10 @@ fn fault_free_runs_reproduce_the_simulation_exactly() {
             let m = r.log.messages;
             // 4 links each way, 301 send phases (hello + 300 steps).
             assert_eq!(m.sent, 8 * 301);
-            // The last step's messages are never read.
+            // The last step's messages are never read: in flight at the end.
             assert_eq!(m.received, 8 * 300);
+            assert_eq!(m.in_flight, 8);
+            assert_eq!(m.sent, m.received + m.in_flight);
             assert_eq!((m.dropped, m.rejected, m.stale), (0, 0, 0));
             assert_eq!(m.max_age, Some(0.1));
         }
@@ -382,4 +384,30 @@ fn free_running_over_udp_with_20_percent_loss() {
         "dropped share {share}"
     );
     assert_within_paper_bounds(&Metrics::from_log(&r.log), "free running, 20 % loss");
+}
+
+#[test]
+fn five_robots_over_udp_with_camera_noise_and_latency() {
+    // Each agent runs its own Kalman filter on the frames the plant's camera
+    // hands it (1 cm / 0.02 rad, 0.1 s late) and sends its estimate.
+    let kind = ControllerKind::Empc;
+    let scenario = Scenario::Sinusoid;
+    let mut cfg = sim(kind, 5, scenario, full(scenario));
+    cfg.noise = formation::MeasurementModel {
+        position: 0.01,
+        heading: 0.02,
+        latency: 0.1,
+        ..Default::default()
+    };
+    let r = run(kind, &RunConfig::new(cfg, TransportKind::Udp));
+    let m = Metrics::from_log(&r.log);
+    assert_within_paper_bounds(&m, "udp, camera noise");
+    // The limit on the saturated share.
+    const SATURATED_LIMIT: f64 = 0.2;
+    assert!(m.saturated_share < SATURATED_LIMIT, "{}", m.saturated_share);
+    // The agents used their estimates, not the true poses.
+    let p1 = &m.pursuers[0];
+    assert!(p1.estimate_position_rms > 0.0 && p1.estimate_position_rms < 0.01);
+    let msg = r.log.messages;
+    assert_eq!(msg.sent, msg.received + msg.in_flight);
 }

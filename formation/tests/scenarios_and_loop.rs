@@ -8,8 +8,8 @@ use formation::scenario::{
     CIRCLE_RADIUS, CRUISE_SPEED, EIGHT_RADIUS, SINE_HEADING_AMPLITUDE, SINE_PERIOD,
 };
 use formation::{
-    simulate, simulate_with, ControllerKind, LinearFeedback, NoiseParams, PlatoonObserver, RunLog,
-    Scenario, SimConfig, Twist,
+    simulate, simulate_with, ControllerKind, LinearFeedback, MeasurementModel, PlatoonObserver,
+    RunLog, Scenario, SimConfig, Twist,
 };
 
 /// Round-off of the exact arc steps accumulated over a run (~10³ steps).
@@ -101,9 +101,10 @@ fn sinusoid_heading_and_stop_and_go_distance() {
 fn the_log_holds_exact_steps_and_errors_from_the_true_poses() {
     let kind = ControllerKind::Empc;
     let config = SimConfig {
-        noise: NoiseParams {
+        noise: MeasurementModel {
             position: 0.01,
             heading: 0.01,
+            ..Default::default()
         },
         steps: Some(300),
         ..SimConfig::tuned(kind, 5, Scenario::Sinusoid)

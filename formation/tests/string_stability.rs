@@ -2,7 +2,9 @@
 //! position error excited by the leader's manoeuvres (sinusoid, stop-and-go)
 //! does not grow from robot to robot. Runs last until the last robot has driven the whole manoeuvre.
 
-use formation::{simulate_with, ControllerKind, Metrics, PlacementError, Scenario, SimConfig};
+use formation::{
+    simulate_with, ControllerKind, EstimatorKind, Metrics, PlacementError, Scenario, SimConfig,
+};
 
 /// Robots in the platoon.
 const ROBOTS: usize = 50;
@@ -105,24 +107,25 @@ fn fifty_robots_with_initial_errors_without_collision() {
 
 #[test]
 fn fifty_robots_under_measurement_noise_without_collision() {
-    // 1 cm / 0.01 rad pose noise: the DLQR on raw measurements; the explicit
-    // MPC, whose near bang-bang law reacts to every centimetre, with the pose
-    // filter (README: on raw measurements its wiggles grow along the platoon
-    // until robots touch).
-    let noise = formation::NoiseParams {
+    // 1 cm / 0.02 rad pose noise: the DLQR on raw measurements; the explicit
+    // MPC, whose near bang-bang law reacts to every centimetre, with the
+    // Kalman filter (README: on raw measurements its wiggles grow along the
+    // platoon until robots touch).
+    let noise = formation::MeasurementModel {
         position: 0.01,
-        heading: 0.01,
+        heading: 0.02,
+        ..Default::default()
     };
-    for (kind, filter) in [
-        (ControllerKind::Dlqr, None),
-        (ControllerKind::Empc, Some(0.15)),
+    for (kind, estimator) in [
+        (ControllerKind::Dlqr, EstimatorKind::Raw),
+        (ControllerKind::Empc, EstimatorKind::Kalman),
     ] {
         let scenario = Scenario::Sinusoid;
         let lag = (ROBOTS - 1) as f64 / formation::scenario::CRUISE_SPEED;
         let config = SimConfig {
             steps: Some(((scenario.default_duration() + lag) / 0.1).round() as usize),
             noise,
-            pose_filter: filter,
+            estimator,
             ..SimConfig::tuned(kind, ROBOTS, scenario)
         };
         let m = Metrics::from_log(&simulate_with(&config, kind).unwrap());

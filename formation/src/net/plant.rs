@@ -1,7 +1,8 @@
 //! The plant: the robots' true motion, simulated apart from the agents.
 //!
-//! It holds the true poses, hands each agent a measurement of its own pose
-//! (with the optional vision noise of [`crate::sim::NoiseParams`]), applies the twists
+//! It holds the true poses, hands each agent the measurement of its own pose
+//! that arrives at a step (the camera of [`crate::estimate::MeasurementModel`],
+//! drawing the same noise as [`crate::simulate`]), applies the twists
 //! the agents command by the exact unicycle solution
 //! ([`crate::robot::integrate`]) and logs every step in the form of
 //! [`crate::simulate`]: true poses and the neighbour-referenced errors
@@ -12,9 +13,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::controller::CommandSource;
+use crate::estimate::{Camera, Measurement};
 use crate::log::RobotSample;
 use crate::robot::{integrate, Pose, Twist};
-use crate::sim::{standard_normal, PlatoonObserver, SimConfig};
+use crate::sim::{PlatoonObserver, SimConfig};
 
 /// One agent's command for a step, as the plant receives it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,6 +29,10 @@ pub struct Actuation {
     pub saturated: bool,
     /// Which rule produced it.
     pub source: CommandSource,
+    /// The pose the agent used (its estimate, or the measurement).
+    pub estimate: Pose,
+    /// The error the agent's controller saw (zero without front data).
+    pub seen: crate::tracking::ErrorState,
 }
 
 /// True state of the platoon.
@@ -40,6 +46,9 @@ pub struct Plant {
     last: Vec<Twist>,
     /// The errors from the true poses, as `simulate` logs them.
     observer: PlatoonObserver,
+    camera: Camera,
+    /// The frame that arrived at the current step, per robot.
+    arrived: Vec<Option<Pose>>,
 }
 
 impl Plant {
@@ -54,6 +63,8 @@ impl Plant {
             rng,
             last: vec![start; poses.len()],
             observer: PlatoonObserver::new(poses.len()),
+            camera: Camera::new(config.noise, config.dt),
+            arrived: vec![None; poses.len()],
             poses,
         }
     }
@@ -68,21 +79,30 @@ impl Plant {
         &self.last
     }
 
-    /// Each robot's measurement of its own pose.
-    pub fn measure(&mut self) -> Vec<Pose> {
-        let n = self.config.noise;
-        if n.position == 0.0 && n.heading == 0.0 {
-            return self.poses.clone();
-        }
-        let poses = self.poses.clone();
-        poses
-            .into_iter()
-            .map(|p| Pose {
-                x: p.x + n.position * standard_normal(&mut self.rng),
-                y: p.y + n.position * standard_normal(&mut self.rng),
-                theta: p.theta + n.heading * standard_normal(&mut self.rng),
-            })
-            .collect()
+    /// Whether the measurement is imperfect
+    /// ([`crate::estimate::MeasurementModel::is_imperfect`]): then the agents
+    /// estimate their poses.
+    pub fn imperfect(&self) -> bool {
+        self.config.noise.is_imperfect(self.config.dt)
+    }
+
+    /// Each robot's measurement of its own pose that arrives at step `k`
+    /// (call once per step, in order): the true pose if the measurement is
+    /// perfect, else the camera's frame if one arrives.
+    pub fn measure(&mut self, k: u64) -> Vec<Option<Measurement>> {
+        let out: Vec<Option<Measurement>> = if self.imperfect() {
+            match self.camera.step(k, &self.poses, &mut self.rng) {
+                Some(frame) => frame.into_iter().map(Some).collect(),
+                None => vec![None; self.poses.len()],
+            }
+        } else {
+            self.poses
+                .iter()
+                .map(|&pose| Some(Measurement { pose, taken: k }))
+                .collect()
+        };
+        self.arrived = out.iter().map(|m| m.map(|m| m.pose)).collect();
+        out
     }
 
     /// The log row for this step with the agents' `commands` (leader
@@ -101,9 +121,12 @@ impl Plant {
             .enumerate()
             .map(|(j, ((pose, a), e))| RobotSample {
                 pose: *pose,
+                estimate: a.estimate,
+                measured: self.arrived.get(j).copied().flatten(),
                 command: a.twist,
                 u: a.u,
                 error: if j == 0 { Default::default() } else { e.error },
+                seen: a.seen,
                 spacing_error: if j == 0 { 0.0 } else { e.front.x },
                 saturated: a.saturated,
                 source: a.source,

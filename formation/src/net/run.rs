@@ -37,6 +37,7 @@ use std::time::{Duration, Instant};
 
 use crate::controller::LocalController;
 use crate::error::FormationError;
+use crate::estimate::{Measurement, PoseEstimator};
 use crate::log::{MessageStats, RunLog, RunMeta};
 use crate::robot::{Pose, Twist};
 use crate::sim::SimConfig;
@@ -207,7 +208,7 @@ enum ToAgent {
     },
     Step {
         tick: u64,
-        pose: Pose,
+        measurement: Option<Measurement>,
         expect: BTreeMap<RobotId, u32>,
     },
 }
@@ -224,6 +225,8 @@ struct AgentOutcome {
     stats: AgentStats,
     faults: FaultStats,
     late: u64,
+    /// Datagrams held back in the fault layer at the end (never sent).
+    unread: u64,
 }
 
 /// One agent with its endpoint.
@@ -237,6 +240,13 @@ struct Node {
     deadline: Duration,
     /// Free running: take neighbour datagrams as they come, wait for none.
     free: bool,
+    /// The agent's pose estimator (`None`: the measurement is perfect and
+    /// used as it is).
+    estimator: Option<PoseEstimator>,
+    /// The pose used at the last step (held when no measurement arrives).
+    pose: Pose,
+    /// The twist applied over the last step.
+    applied: Twist,
 }
 
 impl Node {
@@ -320,16 +330,35 @@ impl Node {
         while let Ok(msg) = rx.recv() {
             let result = match msg {
                 ToAgent::Hello { pose, start } => {
+                    if let Some(e) = &mut self.estimator {
+                        let _ = e.step(0, start, Some(Measurement { pose, taken: 0 }));
+                    }
+                    self.pose = pose;
+                    self.applied = start;
                     let m = self.agent.hello(pose, start);
                     self.send(0, &m).map(|sent| (None, Mode::Fresh, sent))
                 }
-                ToAgent::Step { tick, pose, expect } => self.gather(expect).and_then(|()| {
-                    let out = self.agent.step(tick, pose);
+                ToAgent::Step {
+                    tick,
+                    measurement,
+                    expect,
+                } => self.gather(expect).and_then(|()| {
+                    let seen = match &mut self.estimator {
+                        Some(e) => e.step(tick, self.applied, measurement),
+                        None => measurement.map(|m| m.pose),
+                    };
+                    if let Some(p) = seen {
+                        self.pose = p;
+                    }
+                    let out = self.agent.step(tick, self.pose);
+                    self.applied = out.twist;
                     let a = Actuation {
                         twist: out.twist,
                         u: out.u,
                         saturated: out.saturated,
                         source: out.source,
+                        estimate: self.pose,
+                        seen: out.errors.map(|e| e.error).unwrap_or_default(),
                     };
                     self.send(tick + 1, &out.message)
                         .map(|sent| (Some(a), out.mode, sent))
@@ -359,6 +388,9 @@ impl Node {
             stats: *self.agent.stats(),
             faults: self.link.stats(),
             late: self.late,
+            // Early datagrams were announced for a later step: the plant
+            // counts them among the unread.
+            unread: self.link.pending() as u64,
         }
     }
 }
@@ -519,6 +551,16 @@ where
             late: 0,
             deadline: config.recv_deadline,
             free: matches!(config.pace, Pace::RealTime { .. }),
+            estimator: config.sim.noise.is_imperfect(config.sim.dt).then(|| {
+                PoseEstimator::new(
+                    config.sim.estimator,
+                    &config.sim.noise,
+                    config.sim.process_noise,
+                    config.sim.dt,
+                )
+            }),
+            pose: Pose::default(),
+            applied: Twist::default(),
         });
     }
 
@@ -564,67 +606,85 @@ where
         let sim_pace = config.pace;
         let plant = std::thread::Builder::new()
             .name("plant".into())
-            .spawn_scoped(scope, move || -> Result<(RunLog, Vec<Mode>), RunError> {
-                let mut plant = Plant::new(&sim);
-                let mut modes = Vec::with_capacity(steps * n);
-                let mut expect: Vec<BTreeMap<RobotId, u32>> = vec![BTreeMap::new(); n];
-                let announce = |expect: &mut Vec<BTreeMap<RobotId, u32>>, r: &FromAgent| {
-                    for (&to, &c) in &r.sent {
-                        expect[usize::from(to)].insert(r.id, c);
-                    }
-                };
-                let first = plant.measure();
-                let start = sim.scenario.leader_twist(0.0);
-                for (tx, pose) in to_agents.iter().zip(&first) {
-                    let _ = tx.send(ToAgent::Hello { pose: *pose, start });
-                }
-                for r in collect(&report_rx, n)?.into_iter().flatten() {
-                    announce(&mut expect, &r);
-                }
-                let mut measured = first;
-                let started = Instant::now();
-                for k in 0..steps {
-                    if let Pace::RealTime { speedup } = sim_pace {
-                        let due = started + Duration::from_secs_f64(k as f64 * sim.dt / speedup);
-                        let now = Instant::now();
-                        if due > now {
-                            std::thread::sleep(due - now);
+            .spawn_scoped(
+                scope,
+                move || -> Result<(RunLog, Vec<Mode>, u64), RunError> {
+                    let mut plant = Plant::new(&sim);
+                    let mut modes = Vec::with_capacity(steps * n);
+                    let mut expect: Vec<BTreeMap<RobotId, u32>> = vec![BTreeMap::new(); n];
+                    let announce = |expect: &mut Vec<BTreeMap<RobotId, u32>>, r: &FromAgent| {
+                        for (&to, &c) in &r.sent {
+                            expect[usize::from(to)].insert(r.id, c);
                         }
+                    };
+                    // The frame of step 0 arrives at once; it makes the hello.
+                    let first = plant.measure(0);
+                    let start = sim.scenario.leader_twist(0.0);
+                    for (tx, (m, pose)) in to_agents.iter().zip(first.iter().zip(plant.poses())) {
+                        let pose = m.map_or(*pose, |m| m.pose);
+                        let _ = tx.send(ToAgent::Hello { pose, start });
                     }
-                    if k > 0 {
-                        measured = plant.measure();
-                    }
-                    for (j, tx) in to_agents.iter().enumerate() {
-                        let _ = tx.send(ToAgent::Step {
-                            tick: k as u64,
-                            pose: measured[j],
-                            expect: std::mem::take(&mut expect[j]),
-                        });
-                    }
-                    let reports = collect(&report_rx, n)?;
-                    let mut acts = Vec::with_capacity(n);
-                    for (j, r) in reports.into_iter().enumerate() {
-                        let r = r.ok_or(RunError::AgentStalled(j as RobotId))?;
+                    // An estimator has used the first frame in the hello; a
+                    // perfect measurement is handed over again at step 0.
+                    let mut measured = if plant.imperfect() {
+                        vec![None; n]
+                    } else {
+                        first
+                    };
+                    for r in collect(&report_rx, n)?.into_iter().flatten() {
                         announce(&mut expect, &r);
-                        modes.push(r.mode);
-                        acts.push(r.actuation.ok_or(RunError::AgentStalled(j as RobotId))?);
                     }
-                    log.push_step(k as f64 * sim.dt, &plant.samples(&acts))?;
-                    plant.advance(&acts);
-                    // The flood of a step runs alongside the next step's traffic;
-                    // waiting for the previous one keeps it paced at `per_step`
-                    // per step, so it cannot overrun the socket's receive
-                    // buffer (a flood that does makes the kernel drop
-                    // datagrams: that is loss, counted as dropped).
-                    if let Some((go, done)) = &flood_tx {
-                        if k > 0 {
-                            let _ = done.recv_timeout(AGENT_REPORT_DEADLINE);
+                    let started = Instant::now();
+                    for k in 0..steps {
+                        if let Pace::RealTime { speedup } = sim_pace {
+                            let due =
+                                started + Duration::from_secs_f64(k as f64 * sim.dt / speedup);
+                            let now = Instant::now();
+                            if due > now {
+                                std::thread::sleep(due - now);
+                            }
                         }
-                        let _ = go.send(());
+                        if k > 0 {
+                            measured = plant.measure(k as u64);
+                        }
+                        for (j, tx) in to_agents.iter().enumerate() {
+                            let _ = tx.send(ToAgent::Step {
+                                tick: k as u64,
+                                measurement: measured[j],
+                                expect: std::mem::take(&mut expect[j]),
+                            });
+                        }
+                        let reports = collect(&report_rx, n)?;
+                        let mut acts = Vec::with_capacity(n);
+                        for (j, r) in reports.into_iter().enumerate() {
+                            let r = r.ok_or(RunError::AgentStalled(j as RobotId))?;
+                            announce(&mut expect, &r);
+                            modes.push(r.mode);
+                            acts.push(r.actuation.ok_or(RunError::AgentStalled(j as RobotId))?);
+                        }
+                        log.push_step(k as f64 * sim.dt, &plant.samples(&acts))?;
+                        plant.advance(&acts);
+                        // The flood of a step runs alongside the next step's traffic;
+                        // waiting for the previous one keeps it paced at `per_step`
+                        // per step, so it cannot overrun the socket's receive
+                        // buffer (a flood that does makes the kernel drop
+                        // datagrams: that is loss, counted as dropped).
+                        if let Some((go, done)) = &flood_tx {
+                            if k > 0 {
+                                let _ = done.recv_timeout(AGENT_REPORT_DEADLINE);
+                            }
+                            let _ = go.send(());
+                        }
                     }
-                }
-                Ok((log, modes))
-            })
+                    // Announced for a step that never came: sent, never read.
+                    let unread: u64 = expect
+                        .iter()
+                        .flat_map(|e| e.values())
+                        .map(|&c| u64::from(c))
+                        .sum();
+                    Ok((log, modes, unread))
+                },
+            )
             .map_err(|e| RunError::Config(format!("cannot start plant thread: {e}")))?;
 
         // The plant owns the senders: when it ends, agents and flood end too.
@@ -634,17 +694,20 @@ where
         let mut agents = Vec::with_capacity(n);
         let mut faults = FaultStats::default();
         let mut late = 0;
+        let mut held = 0;
         for (j, h) in handles.into_iter().enumerate() {
             let o = h.join().map_err(|_| RunError::AgentStalled(j as RobotId))?;
             faults.merge(&o.faults);
             late += o.late;
+            held += o.unread;
             agents.push(o.stats);
         }
         if let Some(h) = flood_handle {
             let _ = h.join();
         }
-        let (mut log, modes) = planted?;
+        let (mut log, modes, unread) = planted?;
         log.messages = message_stats(&agents, &faults, late);
+        log.messages.in_flight = unread + held;
         Ok(RunReport {
             log,
             agents,
@@ -668,6 +731,7 @@ pub fn message_stats(agents: &[AgentStats], faults: &FaultStats, late: u64) -> M
         dropped: faults.dropped + late,
         rejected: all.rejected.total(),
         stale: all.stale,
+        in_flight: 0,
         mean_age: (all.age_count > 0).then(|| all.age_sum / all.age_count as f64),
         max_age: (all.age_count > 0).then_some(all.age_max),
     }
