@@ -132,3 +132,67 @@ fn write_outputs_writes_csv_json_and_svgs() {
         .contains(".tmp")));
     fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn every_robot_is_in_a_plot_or_named_as_left_out() {
+    let config = SimConfig {
+        robots: 10,
+        steps: Some(20),
+        ..SimConfig::default()
+    };
+    let log = simulate(&config, "linear", |_| LinearFeedback {
+        gain: [[1.0, 0.0, 0.0], [0.0, 3.0, 2.0]],
+        limit: [0.3, 1.0],
+    })
+    .unwrap();
+    for (name, svg) in formation::plots::all_plots(&log).unwrap() {
+        let first = usize::from(name != "trajectories.svg");
+        let left: Vec<usize> = svg
+            .split_once("not shown: ")
+            .map(|(_, rest)| {
+                rest.split(')')
+                    .next()
+                    .unwrap()
+                    .split(", ")
+                    .map(|j| j.parse().unwrap())
+                    .collect()
+            })
+            .unwrap_or_default();
+        for j in first..10 {
+            // A legend entry is a text element of its own.
+            let legend = if j == 0 {
+                ">\nleader\n<".to_string()
+            } else {
+                format!(">\npursuer {j}\n<")
+            };
+            assert!(
+                svg.contains(&legend) != left.contains(&j),
+                "{name}: robot {j} is {} and {}",
+                if svg.contains(&legend) {
+                    "drawn"
+                } else {
+                    "not drawn"
+                },
+                if left.contains(&j) {
+                    "named as left out"
+                } else {
+                    "not named"
+                }
+            );
+        }
+        assert!(left.len() <= 10 - first - formation::plots::MAX_CURVES + 1);
+    }
+}
+
+#[test]
+fn heading_crossings_count_swings_through_the_whole_band() {
+    use formation::metrics::{band_crossings, zero_crossings};
+    // By hand: +0.05 (above), −0.05 (below: 1), +0.05 (2), −0.06 (3); the
+    // values inside ±0.04 keep the side last left.
+    let swings = [0.0, 0.05, 0.01, -0.03, -0.05, 0.03, 0.05, -0.06];
+    assert_eq!(band_crossings(swings.into_iter(), 0.04), 3);
+    // A wobble inside the band crosses zero twice and the band never.
+    let wobble = [0.01, -0.01, 0.01];
+    assert_eq!(band_crossings(wobble.into_iter(), 0.04), 0);
+    assert_eq!(zero_crossings(wobble.into_iter()), 2);
+}
