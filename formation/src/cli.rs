@@ -120,6 +120,63 @@ impl PlatoonArgs {
         }
     }
 
+    /// The same arguments as a command line (every value given, `Option`s
+    /// only when set), for an agent process to parse them again.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a: Vec<String> = Vec::new();
+        let mut put = |flag: &str, value: String| {
+            a.push(format!("--{flag}"));
+            a.push(value);
+        };
+        put("controller", self.controller.name().into());
+        put("robots", self.robots.to_string());
+        put("scenario", self.scenario.name().into());
+        put("spacing", self.spacing.to_string());
+        put("dt", self.dt.to_string());
+        put("noise", self.noise.to_string());
+        put("camera-latency", self.camera_latency.to_string());
+        put("outliers", self.outliers.to_string());
+        put("outlier-size", self.outlier_size.to_string());
+        put("process-noise", self.process_noise.to_string());
+        put(
+            "process-heading-noise",
+            self.process_heading_noise.to_string(),
+        );
+        put("placement", self.placement.to_string());
+        put("placement-heading", self.placement_heading.to_string());
+        put("seed", self.seed.to_string());
+        let optional = [
+            ("k1", self.k1),
+            ("speed-filter", self.speed_filter),
+            ("time-headway", self.time_headway),
+            ("heading-noise", self.heading_noise),
+            ("camera-rate", self.camera_rate),
+            ("initial-gap", self.initial_gap),
+        ];
+        for (flag, v) in optional {
+            if let Some(v) = v {
+                put(flag, v.to_string());
+            }
+        }
+        if let Some(s) = self.steps {
+            put("steps", s.to_string());
+        }
+        if let Some(f) = self.feedforward {
+            put(
+                "feedforward",
+                match f {
+                    SpeedFeedforward::Neighbours => "neighbours",
+                    SpeedFeedforward::Front => "front",
+                }
+                .into(),
+            );
+        }
+        if self.raw_measurements {
+            a.push("--raw-measurements".into());
+        }
+        a
+    }
+
     /// The measurement model of `--noise`, `--heading-noise`,
     /// `--camera-rate`, `--camera-latency`, `--outliers`, `--outlier-size`.
     pub fn measurement_model(&self) -> Result<MeasurementModel, FormationError> {

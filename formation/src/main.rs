@@ -27,6 +27,13 @@ enum Command {
     /// robot on 127.0.0.1, a plant thread), with injected network faults;
     /// print and write what `simulate` does, plus message counters.
     Run(Box<formation::net::cli::RunArgs>),
+    /// Run one robot as its own process (plant, camera, Kalman filter,
+    /// controller, UDP socket) in wall-clock time, as `formation launch`
+    /// starts it.
+    Agent(formation::net::process::AgentArgs),
+    /// Start one `formation agent` process per robot on 127.0.0.1, wait for
+    /// them and merge their logs into the outputs of `formation run`.
+    Launch(Box<formation::net::process::LaunchArgs>),
 }
 
 /// Exit code for bad input (a flag, a value), as for `mpcgen`.
@@ -40,6 +47,8 @@ fn main() -> ExitCode {
         Command::Simulate(args) => args.execute(),
         Command::Paper(args) => args.execute(),
         Command::Run(args) => args.execute(),
+        Command::Agent(args) => args.execute(),
+        Command::Launch(args) => args.execute(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

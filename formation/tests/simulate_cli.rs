@@ -77,6 +77,9 @@ fn bad_input_exits_2_and_names_the_flag() {
         (vec!["simulate", "--camera-latency=-0.1"], "latency"),
         (vec!["simulate", "--outliers", "1.5"], "outlier"),
         (vec!["paper", "--raw-measurements"], "experiment"),
+        (vec!["launch", "--robots", "3", "--kill", "9@1"], "kill"),
+        (vec!["launch", "--kill", "2"], "kill"),
+        (vec!["launch", "--speedup", "0"], "speedup"),
     ] {
         let out = formation().args(&args).output().unwrap();
         assert_eq!(out.status.code(), Some(2), "{args:?}");

@@ -13,12 +13,15 @@
 //! - [`run`]: the lock-step orchestration behind `formation run`.
 //! - [`flood`]: garbage datagrams for robustness tests.
 //! - [`cli`]: the `formation run` arguments.
+//! - [`process`]: each robot its own process (`formation agent`,
+//!   `formation launch`).
 
 pub mod agent;
 pub mod cli;
 pub mod fault;
 pub mod flood;
 pub mod plant;
+pub mod process;
 pub mod run;
 pub mod transport;
 pub mod wire;
