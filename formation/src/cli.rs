@@ -79,7 +79,7 @@ pub struct PlatoonArgs {
     #[arg(long, default_value_t = 0.0)]
     pub outliers: f64,
     /// Half-width of an outlier's position error, m.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = crate::estimate::DEFAULT_OUTLIER_SIZE)]
     pub outlier_size: f64,
     /// Use the raw measurements instead of the Kalman filter's estimate.
     #[arg(long)]
@@ -92,6 +92,10 @@ pub struct PlatoonArgs {
     /// that its model does not predict, rad.
     #[arg(long, default_value_t = ProcessNoise::DEFAULT.heading)]
     pub process_heading_noise: f64,
+    /// σ of each wheel's relative speed error, drawn every step (the
+    /// robots' slip, which their Kalman filters do not know).
+    #[arg(long, default_value_t = 0.0)]
+    pub wheel_slip: f64,
     /// Half-width of the initial position errors of the pursuers, m.
     #[arg(long, default_value_t = PlacementError::default().position)]
     pub placement: f64,
@@ -142,6 +146,7 @@ impl PlatoonArgs {
             "process-heading-noise",
             self.process_heading_noise.to_string(),
         );
+        put("wheel-slip", self.wheel_slip.to_string());
         put("placement", self.placement.to_string());
         put("placement-heading", self.placement_heading.to_string());
         put("seed", self.seed.to_string());
@@ -229,6 +234,7 @@ impl PlatoonArgs {
                 position: self.process_noise,
                 heading: self.process_heading_noise,
             },
+            wheel_slip: self.wheel_slip,
         };
         config.validate()?;
         Ok(config)

@@ -56,6 +56,10 @@ pub const OUTLIER_GATE: f64 = 16.27;
 /// infinitely; 0.1 mm / 0.1 mrad is below anything a camera resolves.
 pub const MIN_MEASUREMENT_SIGMA: f64 = 1e-4;
 
+/// Default half-width of an outlier's position error, m: half a metre, a
+/// marker confused with a neighbour's (1 m away) or with clutter nearby.
+pub const DEFAULT_OUTLIER_SIZE: f64 = 0.5;
+
 /// The camera-like pose measurement of every robot (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct MeasurementModel {

@@ -152,9 +152,9 @@ pub const EXPERIMENT_LATENCY: f64 = 0.1;
 /// Share of the experiment's measurements that are outliers: 1 %, a marker
 /// misread now and then.
 pub const EXPERIMENT_OUTLIER_PROBABILITY: f64 = 0.01;
-/// Half-width of an outlier's position error, m: up to half a metre, a
-/// marker confused with another or with clutter.
-pub const EXPERIMENT_OUTLIER_SIZE: f64 = 0.5;
+/// Half-width of the experiment's outliers' position error, m (the
+/// camera model's default, [`crate::estimate::DEFAULT_OUTLIER_SIZE`]).
+pub const EXPERIMENT_OUTLIER_SIZE: f64 = crate::estimate::DEFAULT_OUTLIER_SIZE;
 /// Half-width of the experiment's initial placement errors: robots placed
 /// by hand on marks 1 m apart, within ±3 cm and ±0.03 rad (1.7°). The
 /// paper does not give them; its experiment's largest errors (7-12 cm,

@@ -14,7 +14,9 @@
 //!    communicated inputs are one step old, as over a network), and its
 //!    local controller gives the command;
 //! 3. the wheel limits are applied and every robot moves by the exact
-//!    unicycle solution over `dt` ([`crate::robot::integrate`]).
+//!    unicycle solution over `dt` ([`crate::robot::integrate`]), with its
+//!    wheels' optional random slip ([`SimConfig::wheel_slip`]); the robot
+//!    reports (and its filter predicts with) the twist it commanded.
 //!
 //! The log holds the true poses and the errors computed from them, and
 //! what each robot's controller used (the estimate, the arrived measurement).
@@ -85,6 +87,10 @@ pub struct SimConfig {
     pub estimator: EstimatorKind,
     /// The Kalman filter's process noise.
     pub process_noise: ProcessNoise,
+    /// σ of the relative error of each wheel's actual speed against its
+    /// command, drawn anew every step ([`slipped`]); 0: the robots move
+    /// exactly as commanded.
+    pub wheel_slip: f64,
 }
 
 impl Default for SimConfig {
@@ -101,6 +107,7 @@ impl Default for SimConfig {
             seed: 1,
             estimator: EstimatorKind::Kalman,
             process_noise: ProcessNoise::DEFAULT,
+            wheel_slip: 0.0,
         }
     }
 }
@@ -136,6 +143,7 @@ impl SimConfig {
         for (name, v) in [
             ("process_noise.position", self.process_noise.position),
             ("process_noise.heading", self.process_noise.heading),
+            ("wheel_slip", self.wheel_slip),
             ("placement.position", self.placement.position),
             ("placement.heading", self.placement.heading),
         ] {
@@ -188,6 +196,19 @@ fn uniform(rng: &mut ChaCha8Rng, h: f64) -> f64 {
     } else {
         0.0
     }
+}
+
+/// The twist a robot actually drives when it commands `twist` with wheel
+/// slip σ `slip`: each wheel's speed times (1 + σ·n), n standard normal,
+/// drawn from `rng` (left, then right; nothing drawn when `slip` is 0).
+pub fn slipped(robot: &RobotParams, twist: Twist, slip: f64, rng: &mut ChaCha8Rng) -> Twist {
+    if slip == 0.0 {
+        return twist;
+    }
+    let mut w = robot.wheel_speeds(twist);
+    w.left *= 1.0 + slip * standard_normal(rng);
+    w.right *= 1.0 + slip * standard_normal(rng);
+    robot.twist(w)
 }
 
 /// A standard normal sample (Box-Muller; the rand crate alone has no normal
@@ -347,7 +368,8 @@ where
         }
         log.push_step(t, &row)?;
         for (j, s) in row.iter().enumerate() {
-            poses[j] = integrate(poses[j], s.command, dt);
+            let driven = slipped(&config.robot, s.command, config.wheel_slip, &mut rng);
+            poses[j] = integrate(poses[j], driven, dt);
             sent[j] = s.command;
         }
     }

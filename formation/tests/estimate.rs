@@ -19,6 +19,15 @@ use rand_chacha::ChaCha8Rng;
 const BURN_IN: usize = 500;
 /// Samples of the estimate error after the burn-in.
 const SAMPLES: usize = 100_000;
+/// Relative agreement of the converged covariance with the Riccati value:
+/// both are the same fixed point, reached to rounding after the burn-in.
+const RICCATI_TOL: f64 = 1e-9;
+/// Largest cross-covariance between position and heading at standstill,
+/// where F = I keeps the axes apart: rounding of zero.
+const UNCOUPLED: f64 = 1e-15;
+/// Agreement of two computations of the same filter in another order of
+/// operations: rounding of values of order 1.
+const ROUNDING: f64 = 1e-12;
 
 fn normal(rng: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = 1.0 - rng.random::<f64>();
@@ -59,14 +68,13 @@ fn standing_robot_filter_reaches_the_riccati_steady_state() {
     {
         let expected = riccati_posterior(qi, ri);
         let got = ekf.covariance[(i, i)];
-        // Both are exact to rounding once converged.
         assert!(
-            (got - expected).abs() <= 1e-9 * expected,
+            (got - expected).abs() <= RICCATI_TOL * expected,
             "axis {i}: P = {got:e}, Riccati {expected:e}"
         );
     }
     // No correlation between the axes at standstill.
-    assert!(ekf.covariance[(0, 2)].abs() < 1e-15 && ekf.covariance[(1, 2)].abs() < 1e-15);
+    assert!(ekf.covariance[(0, 2)].abs() < UNCOUPLED && ekf.covariance[(1, 2)].abs() < UNCOUPLED);
 }
 
 #[test]
@@ -190,6 +198,8 @@ fn prediction_jacobian_matches_a_finite_difference() {
     // Step of the central difference: the arc is smooth, the truncation
     // error is O(h²) ≈ 1e-12, rounding ≈ 1e-16/h ≈ 1e-10.
     const H: f64 = 1e-6;
+    // F Fᵀ from the difference quotients: a hundred times their error.
+    const JACOBIAN_TOL: f64 = 1e-8;
     let mut f = Matrix3::zeros();
     for c in 0..3 {
         let mut a = [p0.x, p0.y, p0.theta];
@@ -204,7 +214,7 @@ fn prediction_jacobian_matches_a_finite_difference() {
     }
     let expected = f * f.transpose();
     assert!(
-        (ekf.covariance - expected).abs().max() < 1e-8,
+        (ekf.covariance - expected).abs().max() < JACOBIAN_TOL,
         "{} vs {}",
         ekf.covariance,
         expected
@@ -262,8 +272,7 @@ fn a_late_frame_gives_what_the_frame_at_once_would_have_predicted() {
             }
             let r = reference.pose();
             let err = (got.x - r.x).abs() + (got.y - r.y).abs() + (got.theta - r.theta).abs();
-            // The same arithmetic in another order: rounding only.
-            assert!(err < 1e-12, "step {k}: {got:?} vs {r:?}");
+            assert!(err < ROUNDING, "step {k}: {got:?} vs {r:?}");
         }
         applied = Twist {
             v: 0.3,
@@ -369,4 +378,44 @@ fn camera_outliers_come_at_their_rate() {
     // five of those.
     const TOL: f64 = 0.01;
     assert!((off as f64 / n as f64 - 0.1).abs() < TOL, "{off} outliers");
+}
+
+#[test]
+fn wheel_slip_spreads_the_driven_twist_as_the_wheel_geometry_says() {
+    // Driving straight at v, each wheel at v/r with relative error σ:
+    // v = r(Ω_l + Ω_r)/2 has σ_v = v σ/√2, ω = r(Ω_r − Ω_l)/(2b) has
+    // σ_ω = √2 v σ/(2b), and both have mean of the command.
+    let robot = formation::RobotParams::default();
+    let twist = Twist { v: 0.3, omega: 0.0 };
+    let slip = 0.01;
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    assert_eq!(formation::sim::slipped(&robot, twist, 0.0, &mut rng), twist);
+    let n = SAMPLES;
+    let (mut sv, mut sw, mut mv) = (0.0, 0.0, 0.0);
+    for _ in 0..n {
+        let d = formation::sim::slipped(&robot, twist, slip, &mut rng);
+        mv += d.v;
+        sv += (d.v - twist.v).powi(2);
+        sw += d.omega.powi(2);
+    }
+    let (mv, sv, sw) = (
+        mv / n as f64,
+        (sv / n as f64).sqrt(),
+        (sw / n as f64).sqrt(),
+    );
+    let sigma_v = twist.v * slip / 2f64.sqrt();
+    let sigma_w = 2f64.sqrt() * twist.v * slip / (2.0 * robot.half_axle);
+    // 10⁵ independent samples: σ's relative error ≈ 1/√(2·10⁵) ≈ 0.2 %,
+    // the mean's ≈ σ_v/√10⁵ ≈ 7e-6 m/s; 2 % and 5e-5 m/s are far beyond.
+    const SIGMA_TOL: f64 = 0.02;
+    const MEAN_TOL: f64 = 5e-5;
+    assert!((mv - twist.v).abs() < MEAN_TOL, "mean v {mv}");
+    assert!(
+        (sv / sigma_v - 1.0).abs() < SIGMA_TOL,
+        "σ_v {sv} vs {sigma_v}"
+    );
+    assert!(
+        (sw / sigma_w - 1.0).abs() < SIGMA_TOL,
+        "σ_ω {sw} vs {sigma_w}"
+    );
 }

@@ -10,6 +10,8 @@ use formation::{
     simulate_with, ControllerKind, EstimatorKind, MeasurementModel, Metrics, Scenario, SimConfig,
 };
 
+/// Round-off of a mean over a few pursuers' shares.
+const SUM_TOL: f64 = 1e-12;
 /// The limit on the share of steps with the input saturated.
 const SATURATED_LIMIT: f64 = 0.2;
 /// The camera's heading σ, rad (the CLI's default with `--noise`).
@@ -91,7 +93,7 @@ fn filtered_runs_do_not_chatter_in_any_scenario() {
             .map(|p| p.saturated_share)
             .sum::<f64>()
             / filtered.pursuers.len() as f64;
-        assert!((mean - filtered.saturated_share).abs() < 1e-12);
+        assert!((mean - filtered.saturated_share).abs() < SUM_TOL);
     }
 }
 
@@ -119,4 +121,35 @@ fn the_experiment_beats_all_72_figures_of_tables_7_to_9() {
         total += t;
     }
     assert_eq!((won, total), (72, 72));
+}
+
+#[test]
+fn with_wheel_slip_a_matched_process_noise_keeps_the_saturation_low() {
+    // 1 % wheel slip per step: per step about 0.2 mm of position and
+    // √2·1 %·3 cm / 15 cm ≈ 2.8 mrad of heading the filter cannot predict;
+    // its process noise raised to match (0.3 mm, 3 mrad).
+    const SLIP: f64 = 0.01;
+    const MATCHED: formation::ProcessNoise = formation::ProcessNoise {
+        position: 3e-4,
+        heading: 3e-3,
+    };
+    // The paper's bound for its simulation's average errors, m.
+    const MEAN_BOUND: f64 = 0.05;
+    for scenario in EXPERIMENT_SCENARIOS {
+        let m = metrics(&SimConfig {
+            wheel_slip: SLIP,
+            process_noise: MATCHED,
+            ..experiment_config(scenario, 1)
+        });
+        assert!(
+            m.saturated_share < SATURATED_LIMIT,
+            "{scenario}: {}",
+            m.saturated_share
+        );
+        for p in &m.pursuers {
+            assert!(
+                p.longitudinal.mean.abs() < MEAN_BOUND && p.transversal.mean.abs() < MEAN_BOUND
+            );
+        }
+    }
 }

@@ -405,9 +405,11 @@ fn five_robots_over_udp_with_camera_noise_and_latency() {
     // The limit on the saturated share.
     const SATURATED_LIMIT: f64 = 0.2;
     assert!(m.saturated_share < SATURATED_LIMIT, "{}", m.saturated_share);
-    // The agents used their estimates, not the true poses.
+    // The agents used their estimates, not the true poses, and the
+    // estimates are better than the camera's 1 cm.
+    const CAMERA_SIGMA: f64 = 0.01;
     let p1 = &m.pursuers[0];
-    assert!(p1.estimate_position_rms > 0.0 && p1.estimate_position_rms < 0.01);
+    assert!(p1.estimate_position_rms > 0.0 && p1.estimate_position_rms < CAMERA_SIGMA);
     let msg = r.log.messages;
     assert_eq!(msg.sent, msg.received + msg.in_flight);
 }

@@ -139,7 +139,13 @@ impl Plant {
     pub fn advance(&mut self, commands: &[Actuation]) {
         for ((pose, last), a) in self.poses.iter_mut().zip(&mut self.last).zip(commands) {
             let (twist, _) = self.config.robot.saturate(a.twist);
-            *pose = integrate(*pose, twist, self.config.dt);
+            let driven = crate::sim::slipped(
+                &self.config.robot,
+                twist,
+                self.config.wheel_slip,
+                &mut self.rng,
+            );
+            *pose = integrate(*pose, driven, self.config.dt);
             *last = twist;
         }
     }

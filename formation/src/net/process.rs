@@ -372,7 +372,8 @@ pub fn run_agent(
         };
         writeln!(log, "{}", format_step(k, &sample)).map_err(io(log_path))?;
         let (twist, _) = sim.robot.saturate(out.twist);
-        pose = integrate(pose, twist, dt);
+        let driven = crate::sim::slipped(&sim.robot, twist, sim.wheel_slip, &mut rng);
+        pose = integrate(pose, driven, dt);
         applied = twist;
     }
     let s = agent.stats();
