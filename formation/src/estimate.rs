@@ -229,8 +229,9 @@ impl ProcessNoise {
     /// camera noise, 3 robots, every scenario (README), the explicit MPC's
     /// input is saturated on 1.2-2.5 % of the steps and the heading wobbles
     /// by 0.015-0.024 rad RMS after the start-up; at 0.2 mm / 0.5 mrad
-    /// 0.021-0.030 rad, at 0.5 mm / 1 mrad saturated on 4-8 %, at 1 mm /
-    /// 2 mrad on 12-21 % (the filter then passes on the camera's noise).
+    /// 0.021-0.030 rad, at 0.5 mm / 1 mrad saturated on 3.7-5.5 %, at
+    /// 1 mm / 2 mrad on 11.8-20.9 % (the filter then passes on the
+    /// camera's noise).
     pub const DEFAULT: ProcessNoise = ProcessNoise {
         position: 1e-4,
         heading: 2e-4,
