@@ -94,7 +94,8 @@ fn five_agent_processes_with_camera_noise_hold_the_paper_bounds() {
 #[test]
 fn a_killed_agent_stops_its_follower_and_rejoins_when_restarted() {
     let dir = work_dir("kill");
-    // Robot 2's process dies at step 100 and is started again at 150.
+    // Robot 2's process dies at step 60 and is started again at 100,
+    // leaving 300 steps (twice what the rejoin takes) to get back in place.
     let (m, stdout) = launch(
         &dir,
         &[
@@ -103,11 +104,11 @@ fn a_killed_agent_stops_its_follower_and_rejoins_when_restarted() {
             "--steps",
             "400",
             "--kill",
-            "2@100+50",
+            "2@60+40",
         ],
     );
     assert!(
-        stdout.contains("agent 2: killed at step 100, restarted at step 150"),
+        stdout.contains("agent 2: killed at step 60, restarted at step 100"),
         "{stdout}"
     );
     assert!(m["min_distance"].as_f64().unwrap() > COLLISION_DISTANCE);
@@ -120,13 +121,11 @@ fn a_killed_agent_stops_its_follower_and_rejoins_when_restarted() {
     // Columns: step, t, robot, x, y, theta, v, ..., y_e (11), ..., spacing_error (13).
     let at = |k: usize, j: usize| &rows[k * 5 + j];
     let num = |r: &Vec<&str>, c: usize| r[c].parse::<f64>().unwrap();
-    // The dead robot stands, and so does its follower once it has braked.
-    assert_eq!(num(at(140, 2), 6), 0.0);
-    assert!(
-        num(at(149, 3), 6).abs() < STOPPED,
-        "follower at {}",
-        num(at(149, 3), 6)
-    );
+    // The dead robot stands, and so does its follower once it has coasted
+    // for the hold age (15 steps) and braked (6 steps).
+    assert_eq!(num(at(90, 2), 6), 0.0);
+    let follower = num(at(99, 3), 6);
+    assert!(follower.abs() < STOPPED, "follower at {follower}");
     // At the end every pursuer is back in place.
     for j in 1..5 {
         let r = at(399, j);
