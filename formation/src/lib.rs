@@ -13,7 +13,10 @@
 //! * [`estimate`]: the camera-like pose measurement and the Kalman filter
 //!   that estimates each robot's pose from it and the applied inputs.
 //! * [`sim`]: the simulated closed loop.
-//! * [`paper`]: the paper's Tables 1-6 and the comparison with ours.
+//! * [`paper`]: the paper's Tables 1-9, the experiment's conditions as
+//!   read here, and the comparison with ours.
+//! * [`net`]: networked agents over UDP (`formation run`) and each robot
+//!   its own process (`formation agent`, `formation launch`).
 //! * [`log`], [`metrics`], [`report`], [`plots`]: the record of a run, its
 //!   metrics in the paper's table form, and the files written from them
 //!   (shared by simulated and networked runs).
