@@ -109,6 +109,11 @@ pub const SCAN_LEAF_POOR_FACETS: usize = 1024;
 /// hand-over costs more than the LPs.
 const PARALLEL_ITEMS: usize = 64;
 
+/// Region sides estimated per node (candidates times sampled regions)
+/// from which the estimate runs in parallel: below, a few microseconds
+/// of work, less than the hand-over to rayon.
+const PARALLEL_ESTIMATES: usize = 4096;
+
 /// One region of the tree's input, with a point strictly inside it.
 pub(crate) struct Region<'a> {
     /// `rows × n`, row-major, unit rows.
@@ -185,6 +190,9 @@ pub(crate) struct Built {
 
 /// A candidate split: its score, plane, and the items of each child.
 type Split = ([usize; 3], usize, Vec<Item>, Vec<Item>);
+
+/// The items of a split's two children, below and above.
+type Children = (Vec<Item>, Vec<Item>);
 
 /// A region's points below and above a plane (None: it does not reach).
 type Sides = (Option<Vec<f64>>, Option<Vec<f64>>);
@@ -431,11 +439,26 @@ impl Builder<'_> {
         let exact = (EXACT_BUDGET / items.len().max(1)).clamp(EXACT_MIN, EXACT_MAX);
         // Each item's rows of region ∩ cell, built once for all candidates.
         let cached: Vec<OnceLock<Rows>> = items.iter().map(|_| OnceLock::new()).collect();
-        for (k, plane) in self.candidates(&items, path).into_iter().enumerate() {
-            if k >= exact && split.is_some() {
-                break;
-            }
-            let (below, above) = self.split(&items, &cached, path, plane);
+        let candidates = self.candidates(&items, path);
+        // The first `exact` candidates are all classified (in parallel: the
+        // answers and their count do not depend on the order); past them,
+        // one at a time until a split is found.
+        let first = exact.min(candidates.len());
+        let classified: Vec<(usize, Children)> = candidates[..first]
+            .par_iter()
+            .map(|&plane| (plane, self.split(&items, &cached, path, plane)))
+            .collect();
+        let mut rest = candidates[first..].iter();
+        let mut classified = classified.into_iter();
+        loop {
+            let (plane, (below, above)) = match classified.next() {
+                Some(c) => c,
+                None if split.is_some() => break,
+                None => match rest.next() {
+                    Some(&plane) => (plane, self.split(&items, &cached, path, plane)),
+                    None => break,
+                },
+            };
             if below.is_empty() || above.is_empty() {
                 continue;
             }
@@ -543,10 +566,13 @@ impl Builder<'_> {
         }
         let sample_stride = items.len().div_ceil(ESTIMATE_SAMPLE).max(1);
         let sample: Vec<&Item> = items.iter().step_by(sample_stride).collect();
-        let mut scored: Vec<([usize; 3], usize)> = cands
-            .into_iter()
-            .map(|p| (self.estimate(&sample, p), p))
-            .collect();
+        let estimate = |p: usize| (self.estimate(&sample, p), p);
+        let mut scored: Vec<([usize; 3], usize)> =
+            if cands.len() * sample.len() >= PARALLEL_ESTIMATES {
+                cands.into_par_iter().map(estimate).collect()
+            } else {
+                cands.into_iter().map(estimate).collect()
+            };
         scored.sort_unstable();
         scored.into_iter().map(|(_, p)| p).collect()
     }
@@ -594,7 +620,7 @@ impl Builder<'_> {
         rows: &[OnceLock<Rows>],
         path: &[Cut],
         plane: usize,
-    ) -> (Vec<Item>, Vec<Item>) {
+    ) -> Children {
         let classify = |(it, rows): (&Item, &OnceLock<Rows>)| self.classify(it, rows, path, plane);
         let sides: Vec<Sides> = if items.len() >= PARALLEL_ITEMS {
             items.par_iter().zip(rows).map(classify).collect()
