@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Foreign-problem benchmark: the seeded corpus (100 random mpQPs and the
 # unstable plants, tests/src/corpus.rs) built by `mpcgen build`, each law
-# verified by `mpcgen verify` at 500 points, and the same condensed mpQPs
-# solved by PPOPT (solve only, no search tree), side by side in one run.
+# verified by `mpcgen verify` (500 points unless VERIFY_SAMPLES says), and
+# the same condensed mpQPs solved by PPOPT (solve only, no search tree),
+# side by side in one run.
 # Prints one Markdown row per problem, then the summary of BENCHMARKS.md
 # ("Foreign problems").
 # Usage: bench/corpus.sh [COUNT]   (default 100 random problems)
 # Env: BUILD_LIMIT (seconds per mpcgen build, default 20),
+#      VERIFY_SAMPLES (points per verify, default 500),
 #      PPOPT_TIMEOUT (seconds per PPOPT run, default 60),
 #      PPOPT_ALGORITHM (default combinatorial), SKIP_PPOPT=1 to skip it.
 # PPOPT is installed into bench/.venv from PyPI on first use.
@@ -14,6 +16,7 @@ set -eu
 cd "$(dirname "$0")/.."
 count=${1:-100}
 build_limit=${BUILD_LIMIT:-20}
+samples=${VERIFY_SAMPLES:-500}
 ppopt_timeout=${PPOPT_TIMEOUT:-60}
 algorithm=${PPOPT_ALGORITHM:-combinatorial}
 venv=bench/.venv
@@ -30,7 +33,7 @@ json() { python3 -c "import json,sys; d=json.load(open('$1')); print($2)"; }
 
 built=0; verified=0; refused=0; infeasible=0; other=0; ppopt_solved=0; total=0
 : > "$tmp/times_build"; : > "$tmp/times_ppopt"
-echo "| problem | n_θ | n_z | rows | mpcgen | regions | build s | verify (500 pts) | PPOPT | PPOPT regions | PPOPT s |"
+echo "| problem | n_θ | n_z | rows | mpcgen | regions | build s | verify ($samples pts) | PPOPT | PPOPT regions | PPOPT s |"
 echo "| --- | ---: | ---: | ---: | --- | ---: | ---: | --- | --- | ---: | ---: |"
 for spec in "$tmp"/specs/*.json; do
   name=$(basename "$spec" .json)
@@ -54,7 +57,7 @@ print('%d %d %d' % ((len(m['f'][0]), len(m['h']), len(m['g'])) if m else (len(d[
       built=$((built + 1)); outcome="built"
       echo "$t" >> "$tmp/times_build"
       regions=$(sed -n 's/^[^:]*: \([0-9]*\) regions.*/\1/p' "$tmp/build.out")
-      if "$mpcgen" verify "$spec" --law "$tmp/out/$name.law.json" --samples 500 --quiet > "$tmp/verify.out" 2>&1; then
+      if "$mpcgen" verify "$spec" --law "$tmp/out/$name.law.json" --samples "$samples" --quiet > "$tmp/verify.out" 2>&1; then
         verified=$((verified + 1)); verdict="pass"
       else
         verdict="FAIL"
