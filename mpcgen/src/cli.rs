@@ -28,6 +28,16 @@ pub struct Cli {
     pub command: Command,
 }
 
+/// Arguments of `mpcgen inspect`.
+#[derive(Debug, Clone, Args)]
+pub struct InspectArgs {
+    /// The law file (`NAME.law.json`).
+    pub law: PathBuf,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
 /// Solver limits shared by every command that solves.
 #[derive(Debug, Clone, Args)]
 pub struct SolveArgs {
@@ -170,7 +180,7 @@ pub enum Command {
         spec: PathBuf,
     },
     /// Statistics of a law file.
-    Inspect(crate::inspect::InspectArgs),
+    Inspect(InspectArgs),
     /// SVG of a 2-D slice of a law's partition.
     Plot(crate::plot::PlotArgs),
 }
@@ -502,7 +512,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             print_stdout(&format!("{out}\n"))?;
             Ok(0)
         }
-        Command::Inspect(args) => crate::inspect::run(args).map(|_| 0),
+        Command::Inspect(args) => crate::inspect::run(&args.law, args.json).map(|_| 0),
         Command::Plot(args) => crate::plot::run(args).map(|_| 0),
     }
 }

@@ -3,7 +3,7 @@
 //! tree, table sizes, the worst-case cost of one `control()` call, the build
 //! time and the spec hash.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::Serialize;
 
@@ -11,16 +11,6 @@ use crate::error::Error;
 use crate::ir::{ControllerKind, ExplicitLaw, FloatKind};
 use crate::partition::SolveStats;
 use crate::tree::Child;
-
-/// Arguments of `mpcgen inspect`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct InspectArgs {
-    /// The law file (`NAME.law.json`).
-    pub law: PathBuf,
-    /// Print JSON instead of a table.
-    #[arg(long)]
-    pub json: bool,
-}
 
 /// The figures of one law.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -357,13 +347,14 @@ pub fn render_table(r: &LawReport) -> String {
         .collect()
 }
 
-/// Runs `mpcgen inspect`.
-pub fn run(args: &InspectArgs) -> Result<(), Error> {
-    let law = read_law(&args.law)?;
+/// Runs `mpcgen inspect` on the law file `path`: its report on standard
+/// output, as JSON or as a table.
+pub fn run(path: &Path, json: bool) -> Result<(), Error> {
+    let law = read_law(path)?;
     let r = report(&law);
-    if args.json {
+    if json {
         let text = serde_json::to_string_pretty(&r)
-            .map_err(|e| Error::input(args.law.display().to_string(), e.to_string()))?;
+            .map_err(|e| Error::input(path.display().to_string(), e.to_string()))?;
         crate::fsio::print_stdout(&format!("{text}\n"))?;
     } else {
         crate::fsio::print_stdout(&render_table(&r))?;

@@ -20,8 +20,16 @@
 //! * [`ir`] flattens it into the [`ir::ExplicitLaw`] (`NAME.law.json`).
 //! * [`tree`] and [`emit`] turn the law into firmware code.
 //! * [`verify`] compares the law with an online QP solve.
+//!
+//! The items most programs need are re-exported at the crate root: load a
+//! spec with [`load_problem`], build its checked law with [`law_of`], emit
+//! the module with [`emit_within`] (or [`emit_module`]), and compare a law
+//! with the online solve with [`verify()`]. The command line (`cli`,
+//! `progress`, `plot`) is the default feature `cli`; without it the
+//! library needs neither clap, indicatif nor the plotting crate.
 
 pub mod check;
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod emit;
 pub mod error;
@@ -36,8 +44,10 @@ pub mod model;
 pub mod mpqp;
 pub mod partition;
 pub mod pipeline;
+#[cfg(feature = "cli")]
 pub mod plot;
 pub mod precondition;
+#[cfg(feature = "cli")]
 pub mod progress;
 pub mod qp;
 pub mod regen;
@@ -45,3 +55,10 @@ pub mod spec;
 pub mod tol;
 pub mod tree;
 pub mod verify;
+
+pub use emit::{emit_module, emit_module_with, EmitPlan};
+pub use error::{Error, SolveError};
+pub use ir::{ControllerKind, ExplicitLaw, FloatKind};
+pub use partition::Partition;
+pub use pipeline::{build_law, emit_within, law_of, load_problem, solve, Problem, SolveOptions};
+pub use verify::{verify, verify_within};
