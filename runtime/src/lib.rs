@@ -60,6 +60,7 @@ pub use unicycle::{tracking_error, Pose, UnicycleController, UnicycleOutput, Vel
 #[cfg(test)]
 mod tests;
 
-// Every generated module's `Law` implements `ExplicitLaw` (hook added by the
-// formation helper so that formation can use the generated laws).
+// Every generated module's `Law` implements `ExplicitLaw`, so that users of
+// this crate (the formation simulator, the firmware) get the trait for each
+// module of `generated` without a hand-written module list.
 generated::for_each_module!(impl_explicit_law);

@@ -6,9 +6,10 @@ use crate::{
 };
 
 /// A hand-written module with exactly the items `INTERFACES.md` promises
-/// (what `mpcgen` emits), so the macro is exercised before real modules
-/// exist: u = −K x on the box |x_i| ≤ 1, saturated to |u_i| ≤ 0.5 by the
-/// "partition" (two regions per input are not modelled: region 0 only).
+/// (what `mpcgen` emits), so the macro is exercised independently of the
+/// generated modules: u = −K x on the box |x_i| ≤ 1, saturated to
+/// |u_i| ≤ 0.5 by the "partition" (two regions per input are not modelled:
+/// region 0 only).
 #[allow(dead_code)]
 pub(crate) mod fake {
     pub type Real = f32;
