@@ -3,7 +3,8 @@
 /// f64 laws against the online QP, as a fraction of each input's scale
 /// (its range where bounded): the 1e-6. The explicit law is exact
 /// up to round-off and the reference is polished to its active set's KKT
-/// solution (`reference::polish`), so the measured errors are ~1e-14.
+/// solution (`reference::polish`), so both errors are round-off, orders of
+/// magnitude below this.
 pub const F64_LAW_TOL: f64 = 1e-6;
 
 /// f32 laws against the online QP, as a fraction of each input's scale.
@@ -12,8 +13,7 @@ pub const F64_LAW_TOL: f64 = 1e-6;
 /// and near a facet the tree may pick the neighbouring piece, which the
 /// law's continuity bounds by the same order. The state is rounded to f32
 /// before the reference solve, so input quantisation is not counted.
-/// Measured: 5e-7 (unicycle_paper), 9e-8 (unicycle_dlqr); 1e-5 ≈ 80 ε
-/// leaves room for gains up to ~20× the input scale.
+/// 1e-5 ≈ 80 ε leaves room for gains up to ~20× the input scale.
 pub const F32_LAW_TOL: f64 = 1e-5;
 
 /// Clarabel's gap and feasibility tolerances for the reference solves:
@@ -40,9 +40,9 @@ pub const F64_COST_TOL: f64 = 1e-6;
 
 /// Closed-loop cost, f32 modules, relative: each input differs from the
 /// online one by at most [`F32_LAW_TOL`] of its range, and the loop is
-/// contracting, so the accumulated cost moves by the same order (measured:
-/// 1.5e-7 for unicycle_paper, 7e-15 for DLQR, where the deviation enters
-/// quadratically).
+/// contracting, so the accumulated cost moves by the same order (less for
+/// DLQR, where the input is the unconstrained optimum and its deviation
+/// enters the cost quadratically).
 pub const F32_COST_TOL: f64 = 1e-5;
 
 /// A closed loop has converged when max |x_i| at the final step is below
