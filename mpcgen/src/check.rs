@@ -33,8 +33,9 @@ use crate::qp::active_set::{Ldp, LeastDistanceRows};
 use crate::verify::{self, BOUNDARY_MARGIN, LAW_TOL_REL};
 
 /// Seeded points of the box compared besides every region's interior
-/// point: enough to meet every leaf of a shipped law many times (a few
-/// hundred leaves), few enough to cost about a tenth of the build.
+/// point: enough to meet every leaf of a law of a few hundred leaves many
+/// times, few enough that the check stays a small part of the build (the
+/// thorough sampling is `mpcgen verify`).
 pub const CHECK_SAMPLES: usize = 1000;
 
 /// Seed of the check's sample (fixed: the same law always gets the same

@@ -15,8 +15,9 @@ use crate::progress::Progress;
 
 /// Most exploration threads `--threads` may ask for: far more than any
 /// machine's cores (the waves gain nothing past them), and few enough that
-/// their stacks and allocator arenas stay a fraction of a gigabyte
-/// (100000 threads were spawned until the kernel killed the process).
+/// their stacks and allocator arenas stay a fraction of a gigabyte (an
+/// unbounded count lets a typo spawn threads until the kernel kills the
+/// process).
 pub const MAX_THREADS: usize = 256;
 
 /// Exact explicit MPC: spec → critical regions → no_std Rust.

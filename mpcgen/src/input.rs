@@ -16,7 +16,7 @@ use thiserror::Error;
 /// to ~16 bytes of memory per input byte (a number as short as `0,`
 /// becomes a 32-byte value), so this keeps parsing below ~300 MB; the
 /// largest spec the size limits admit ([`crate::spec::MAX_MPQP_VARIABLES`])
-/// is a few megabytes, and the shipped ones are below 1 kB.
+/// is a few megabytes, and a hand-written one a few kilobytes at most.
 pub const MAX_SPEC_BYTES: u64 = 16 << 20;
 
 /// Largest `--points` file read: 16 MiB, about a million points of a
@@ -26,8 +26,8 @@ pub const MAX_POINTS_BYTES: u64 = 16 << 20;
 
 /// Largest law file read: 128 MiB. Parsed straight into the law's tables
 /// (at most ~8 bytes of memory per input byte, for lists of empty lists),
-/// so at most ~1 GB; the committed laws are below 1 MB and the largest law
-/// built here (1165 regions, six states) is a few megabytes.
+/// so at most ~1 GB; a law of a few thousand regions in six states, the
+/// size explicit MPC is used for, is a few megabytes.
 pub const MAX_LAW_BYTES: u64 = 128 << 20;
 
 /// Why an input file was not read.

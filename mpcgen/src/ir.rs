@@ -28,7 +28,7 @@ pub const LAW_FORMAT: u32 = 1;
 /// a box of O(1)-O(10), so a coordinate beyond 1e9 is a unit mistake; the
 /// bound also keeps every product of a coordinate with a unit normal or a
 /// law gain far from overflow, and the plot's axis ranges within what
-/// `plotters` can lay out (±1e308 made it loop).
+/// `plotters` can lay out (it loops on ranges near ±1e308).
 pub const MAX_BOX_MAGNITUDE: f64 = 1e9;
 
 /// Narrowest side of a region box, relative to `max(1, |x_min|, |x_max|)`

@@ -359,8 +359,9 @@ mod tests {
 
     #[test]
     fn non_finite_models_are_refused_without_a_decomposition() {
-        // A NaN made nalgebra's Schur iteration run forever, and an
-        // overflowing Gram matrix made its SVD panic ("Singular value was NaN").
+        // Unchecked, a NaN makes nalgebra's Schur iteration run forever, and
+        // an overflowing Gram matrix makes its SVD panic ("Singular value was
+        // NaN").
         let b = DMatrix::from_element(2, 1, 1.0);
         for bad in [f64::NAN, f64::INFINITY] {
             let a = DMatrix::from_row_slice(2, 2, &[1.0, bad, 0.0, 1.0]);

@@ -49,9 +49,9 @@ pub struct PlotArgs {
     pub output: PathBuf,
 }
 
-/// Default heat-map grid: 200 × 200 cells resolve the region boundaries of
-/// the shipped specs to half a percent of the box, and the SVG stays below
-/// a megabyte after run merging.
+/// Default heat-map grid: 200 × 200 cells resolve region boundaries to half
+/// a percent of the box's side, and the SVG stays below a megabyte after
+/// run merging.
 pub const DEFAULT_RESOLUTION: usize = 200;
 /// Largest heat-map grid per axis (the law is evaluated once per cell).
 pub const MAX_RESOLUTION: usize = 2000;

@@ -62,9 +62,10 @@ pub const MAX_MPQP_VARIABLES: usize = 1000;
 pub const MAX_MPQP_CONSTRAINTS: usize = 2 * MAX_HORIZON * (MAX_STATES + MAX_INPUTS);
 
 /// Most matrix entries the condensing of a model spec may hold
-/// ([`condensed_entries`]): 2^27 entries are 1 GiB of `f64`. The shipped
-/// specs need below 10⁵; 64 states and 64 inputs over 100 steps would need
-/// 1.6 · 10⁸ and run the machine out of memory before the solver starts.
+/// ([`condensed_entries`]): 2^27 entries are 1 GiB of `f64`, orders of
+/// magnitude more than any problem with an explicit solution needs, while
+/// 64 states and 64 inputs over 100 steps would need 1.6 · 10⁸ and run the
+/// machine out of memory before the solver starts.
 pub const MAX_CONDENSED_ENTRIES: u64 = 1 << 27;
 
 /// The entries of the largest matrices that condensing an MPC problem of

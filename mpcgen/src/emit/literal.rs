@@ -8,9 +8,8 @@
 //! one spelling keeps the bytes stable).
 //!
 //! The tables are built as syntax trees, element by element, rather than as
-//! tokens for `syn` to parse: the parse of a large table costs several times
-//! its construction, and the tree is the one the parser would build (a
-//! negative entry is `-` applied to a literal).
+//! tokens for `syn` to parse: parsing would lex every entry again only to
+//! build this same tree (a negative entry is `-` applied to a literal).
 
 use std::str::FromStr;
 
@@ -45,7 +44,7 @@ pub fn float(v: f64, kind: FloatKind, what: &str) -> Result<Expr, Error> {
     // The token was lexed as one literal from the shortest round-trip text
     // of a finite float; `prettyplease` prints any literal as its token's
     // text, so `Lit::Verbatim` prints what `Lit::Float` would, without
-    // re-parsing the digits (that took half the time of a float entry).
+    // re-parsing the digits.
     let lit = Expr::Lit(ExprLit {
         attrs: Vec::new(),
         lit: Lit::Verbatim(token),
@@ -79,9 +78,8 @@ pub fn index_expr(v: usize) -> Expr {
 
 /// The expressions of a table whose entries repeat (index codes, the
 /// hyperplane of a node that the grid's forest copies): each distinct
-/// entry is made once and cloned after, which takes a third of the time of
-/// making its literals again (`syn` reads an integer's digits, a float is
-/// formatted).
+/// entry is made once and cloned after, which is cheaper than making its
+/// literals again (`syn` reads an integer's digits, a float is formatted).
 #[derive(Default)]
 pub struct Memo {
     /// The expression of each key seen.

@@ -3,7 +3,7 @@
 //!
 //! Code is built as tokens with `quote` (never strings) and parsed by
 //! `syn`; the large constant tables are built as `syn` syntax trees
-//! directly (parsing them cost most of the emission time). `prettyplease`
+//! directly (parsing tables that size would dominate emission). `prettyplease`
 //! formats every item, so the output is valid, formatted Rust by
 //! construction; only the `// @generated` header is text. The items are
 //! built and formatted in independent pieces on the rayon pool (see

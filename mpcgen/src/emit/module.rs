@@ -109,7 +109,9 @@ fn run_all(
 type Piece = fn(&Ctx) -> Result<syn::File, Error>;
 
 /// The rough cost of a run of code, in table entries: parsing and
-/// formatting one takes 0.1 to 0.4 ms, a table entry about 0.35 µs.
+/// formatting a run of items costs several hundred times building one
+/// table literal. The weight only orders the pieces for the workers, so a
+/// rough ratio is enough.
 const CODE_WEIGHT: usize = 600;
 
 /// The module's pieces in order, each with its rough cost (table entries).

@@ -59,7 +59,7 @@ pub const FACET_STEP_REL: f64 = 1e-5;
 
 /// Seeded points sampled over the box in the final coverage pass, per
 /// parameter dimension. The pass is a safety net behind the per-facet
-/// coverage check (it has found no hole in any test here); each sample in
+/// coverage check, which already steps across every facet; each sample in
 /// the infeasible part of the box costs one QP, so the count stays modest.
 pub const REPAIR_SAMPLES_PER_DIM: usize = 100;
 

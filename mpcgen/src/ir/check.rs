@@ -214,7 +214,7 @@ pub(super) fn validate(law: &ExplicitLaw) -> Result<(), LawError> {
         finite(&format!("{p}.a"), &region.a)?;
         finite(&format!("{p}.b"), &region.b)?;
         index(format!("{p}.law"), region.law, law.laws.len(), "laws")?;
-        // The solver's interior point and box (absent in older law files).
+        // The solver's interior point and box (optional in a law file).
         if !region.interior.is_empty() {
             length(format!("{p}.interior"), region.interior.len(), Some(n))?;
             finite(&format!("{p}.interior"), &region.interior)?;
