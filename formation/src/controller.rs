@@ -81,19 +81,19 @@ impl ControllerKind {
     /// ([`PlatoonParams::time_headway`]: the spacing is d at 0.3 m/s and 3 cm
     /// less at standstill), and no speed filter.
     ///
-    /// Measured on 50 robots without placement errors, stop-and-go for 230 s,
-    /// peak spacing error (eq. 19) of pursuer 1 → largest along the platoon
-    /// (README, "String stability"):
+    /// Why (README, "Tuning" and "String stability", has the figures):
     ///
-    /// * Explicit MPC: without headway the one-step-old speed feedforward
-    ///   amplifies speed changes along the platoon (no filter: collisions;
-    ///   filtered with τ = 2 s: 1.4 → 12.7 cm); with h = 0.1 s, K_x·h ≈ 1
-    ///   cancels it: 0.15 cm at pursuer 1, < 0.01 cm behind. K1 = 0.5 gives
-    ///   3.7 → 5.4 cm with 60 % of the commands clipped, K1 = 1 lets the spacing drift
-    ///   by up to 2.5 m (x_e stays ≤ 7.5 cm: only the last robot keeps d).
-    /// * DLQR: 0.15 → 0.58 cm (without headway 0.9 → 9.6 cm); K1 = 0.5 with
-    ///   the front speed as feedforward 1.4 → 1.6 cm, with the paper's
-    ///   two-sided feedforward 1.9 → 2.9 cm; K1 = 1 drifts by 43 cm.
+    /// * The neighbours' speeds arrive one step late, and feeding a
+    ///   one-step-old speed forward makes the speed transfer from robot to
+    ///   robot exceed 1 at some frequency, so speed changes grow along the
+    ///   platoon (for the explicit MPC, whose x loop is nearly deadbeat, to
+    ///   collisions without a speed filter). The headway h = 0.1 s cancels
+    ///   the delayed feedforward for the explicit MPC (K_x·h ≈ 1 keeps the
+    ///   transfer at most 1) and removes the growth for the DLQR.
+    /// * K1 > 0 adds the robot behind to each pursuer's error, which enlarges
+    ///   the peak errors (for the explicit MPC with many commands clipped);
+    ///   at K1 = 1 only the last robot holds d and x_e cannot see a uniform
+    ///   spacing error, so the spacing drifts while x_e stays small.
     pub fn platoon_params(self, spacing: f64) -> PlatoonParams {
         PlatoonParams {
             spacing,

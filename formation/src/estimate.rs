@@ -225,13 +225,11 @@ impl ProcessNoise {
     /// closed loop from encoders, as on the paper's robots, on a hard floor
     /// (the simulated plant has no slip at all; a plant that slips more
     /// needs a larger value, `--process-noise`, `--process-heading-noise`).
-    /// It is the knob between smoothing and following: with 1 cm / 0.02 rad
-    /// camera noise, 3 robots, every scenario (README), the explicit MPC's
-    /// input is saturated on 1.2-2.5 % of the steps and the heading wobbles
-    /// by 0.015-0.024 rad RMS after the start-up; at 0.2 mm / 0.5 mrad
-    /// 0.021-0.030 rad, at 0.5 mm / 1 mrad saturated on 3.7-5.5 %, at
-    /// 1 mm / 2 mrad on 11.8-20.9 % (the filter then passes on the
-    /// camera's noise).
+    /// It is the knob between smoothing and following: a larger value passes
+    /// more of the camera's noise on to the explicit MPC, whose high gain
+    /// turns it into saturated inputs and heading wobble; this value keeps
+    /// both near those of a run on the true poses (README, "Pose
+    /// measurement and the Kalman filter", has the figures).
     pub const DEFAULT: ProcessNoise = ProcessNoise {
         position: 1e-4,
         heading: 2e-4,

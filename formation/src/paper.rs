@@ -159,8 +159,8 @@ pub const EXPERIMENT_OUTLIER_SIZE: f64 = crate::estimate::DEFAULT_OUTLIER_SIZE;
 /// by hand on marks 1 m apart, within ±3 cm and ±0.03 rad (1.7°). The
 /// paper does not give them; its experiment's largest errors (7-12 cm,
 /// 0.33-0.42 rad) bound them: the explicit MPC turns hard to remove a
-/// lateral offset, and at ±5 cm it turns the first pursuer to 0.41 rad
-/// (seed 1).
+/// lateral offset, and placement errors of ±5 cm already turn the first
+/// pursuer as far as the paper's largest heading error.
 pub const EXPERIMENT_PLACEMENT: PlacementError = PlacementError {
     position: 0.03,
     heading: 0.03,

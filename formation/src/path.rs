@@ -28,8 +28,8 @@ const MIN_ARC_STEP: f64 = 1e-3;
 /// the chords P(s−L)→P(s) and P(s)→P(s+L), the curvature their angle over
 /// L. On a circle both are exact (the mean chord direction is the tangent at
 /// P(s)); turns of the robot in front shorter than L (its corrections, and
-/// measurement noise) are averaged out instead of being copied, which
-/// amplified them from robot to robot with the high-gain explicit MPC. 0.5 m
+/// measurement noise) are averaged out instead of being copied (copied,
+/// they grow from robot to robot with the high-gain explicit MPC). 0.5 m
 /// attenuates the sinusoid scenario's 6 m wavelength by about 1 %.
 pub const PATH_CHORD: f64 = 0.5;
 

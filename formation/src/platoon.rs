@@ -35,7 +35,7 @@
 //!   √(R² + j d²) for robot j) and carries a steady heading error ≈ d/R; and
 //!   extrapolating j−1's current arc (curvature ω/v) over d turns j−1's
 //!   corrective turns into target jumps d/v times larger, which grow from
-//!   robot to robot (both measured in this crate's development).
+//!   robot to robot (the simulator shows both).
 //! * **Signs.** All errors use the sign of eq. 9-11 (target minus pursuer, in
 //!   the pursuer's frame), which is the sign the local controllers are
 //!   designed for (eq. 8). The paper's eq. 19 and 26-27 are written with the
@@ -68,8 +68,8 @@ use crate::robot::{wrap_angle, Pose, Twist};
 use crate::tracking::{tracking_error, ErrorState};
 
 /// Default K1 of eq. 20: 0, keep distance to the robot in front only (eq.
-/// 19 for every pursuer). Per-controller choices, with the measurements
-/// behind them, are in [`crate::ControllerKind::platoon_params`].
+/// 19 for every pursuer). Per-controller choices, with the reasons for
+/// them, are in [`crate::ControllerKind::platoon_params`].
 pub const DEFAULT_K1: f64 = 0.0;
 
 /// What a robot knows about one neighbour.

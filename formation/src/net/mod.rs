@@ -1,5 +1,5 @@
-//! Networked agents (issue 6): every robot its own agent exchanging its
-//! state and input with its neighbours over UDP, as in the paper's section 4.
+//! Networked agents: every robot its own agent exchanging its state and
+//! input with its neighbours over UDP, as in the paper's section 4.
 //!
 //! - [`wire`]: the fixed-size, versioned, little-endian neighbour message and
 //!   its decoder (`formation/docs/wire-format.md`).
