@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 /// Seed of every random sample in the suite (fixed: failures reproduce).
 pub const SEED: u64 = 0x6d70_6367_656e; // "mpcgen"
 
-/// Random points per spec (the 10,000).
+/// Random points per spec (the suite's required 10,000).
 pub const RANDOM_POINTS: usize = 10_000;
 
 /// Grid points per spec, at most: the per-axis count is the largest k ≥ 3

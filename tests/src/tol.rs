@@ -1,10 +1,10 @@
 //! Every tolerance of the conformance suite, named, with the reason for its value.
 
 /// f64 laws against the online QP, as a fraction of each input's scale
-/// (its range where bounded): the 1e-6. The explicit law is exact
-/// up to round-off and the reference is polished to its active set's KKT
-/// solution (`reference::polish`), so both errors are round-off, orders of
-/// magnitude below this.
+/// (its range where bounded): the suite's required 1e-6. The explicit law
+/// is exact up to round-off and the reference is polished to its active
+/// set's KKT solution (`reference::polish`), so both errors are round-off,
+/// orders of magnitude below this.
 pub const F64_LAW_TOL: f64 = 1e-6;
 
 /// f32 laws against the online QP, as a fraction of each input's scale.
@@ -35,7 +35,7 @@ pub const BOUNDARY_MARGIN: f64 = 1e-6;
 pub const CONSTRAINT_TOL: f64 = 1e-5;
 
 /// Closed-loop cost of the explicit MPC against the online MPC (f64
-/// modules), relative to max(1, cost): the 1e-6.
+/// modules), relative to max(1, cost): the suite's required 1e-6.
 pub const F64_COST_TOL: f64 = 1e-6;
 
 /// Closed-loop cost, f32 modules, relative: each input differs from the
