@@ -43,16 +43,16 @@ CAL_SLACK_TICKS=2
 # multiplies, adds, subtracts and comparisons; instructions also include
 # the loads, the index arithmetic and the calls around them):
 # * f32: the M4F has a single-precision FPU, an operation is one FPU
-#   instruction plus its operand loads and index work: measured at most
-#   3.3 instructions per bounded operation, limit 8;
+#   instruction plus its operand loads and index work, a few instructions;
+#   limit 8 leaves room for the loop and call overhead around them;
 # * f64: no double-precision FPU, each operation is a call into the
 #   soft-float routines of compiler-builtins (__adddf3, __muldf3,
-#   __aeabi_dcmple: 20 to 80 instructions each): measured at most 84
-#   instructions per bounded operation, limit 100.
+#   __aeabi_dcmple: 20 to 80 instructions each); limit 100 covers the
+#   costliest routine with its call and operand moves.
 K_F32=8
 K_F64=100
 
-# Stretch goals of issue 14, reported (not failed): the most instructions
+# Stretch goals, reported (not failed): the most instructions
 # of a call at most STRETCH_RATIO times the median, and at most
 # STRETCH_F32_MAX for an f32 module.
 STRETCH_RATIO=4

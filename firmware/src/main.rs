@@ -41,9 +41,10 @@ mod target {
     const PAINT: u32 = 0xC0DE_5AFE;
 
     /// Bytes painted below the stack pointer: far more than any generated
-    /// module uses (the deepest measured is below 200 bytes), so a call
-    /// that reached the end would show as this many bytes and fail the
-    /// check script's stack limit.
+    /// module uses (a non-recursive walk over fixed-size arrays; the check
+    /// script prints each module's stack), so a call that reached the end
+    /// would show as this many bytes and fail the check script's stack
+    /// limit.
     const PAINT_BYTES: usize = 4096;
 
     /// `nop`s of the calibration run (instructions per SysTick tick).
