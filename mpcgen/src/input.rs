@@ -26,8 +26,8 @@ pub const MAX_POINTS_BYTES: u64 = 16 << 20;
 
 /// Largest law file read: 128 MiB. Parsed straight into the law's tables
 /// (at most ~8 bytes of memory per input byte, for lists of empty lists),
-/// so at most ~1 GB; a law of a few thousand regions in six states, the
-/// size explicit MPC is used for, is a few megabytes.
+/// so at most ~1 GB, while a law of about a thousand regions in six states
+/// is a few megabytes.
 pub const MAX_LAW_BYTES: u64 = 128 << 20;
 
 /// Why an input file was not read.
