@@ -1,9 +1,10 @@
 //! Every tolerance of the conformance suite, named, with the reason for its value.
 
 /// f64 laws against the online QP, as a fraction of each input's scale
-/// (its range where bounded): the 1e-6. The explicit law is exact
-/// up to round-off and the reference is polished to its active set's KKT
-/// solution (`reference::polish`), so the measured errors are ~1e-14.
+/// (its range where bounded): the suite's required 1e-6. The explicit law
+/// is exact up to round-off and the reference is polished to its active
+/// set's KKT solution (`reference::polish`), so both errors are round-off,
+/// orders of magnitude below this.
 pub const F64_LAW_TOL: f64 = 1e-6;
 
 /// f32 laws against the online QP, as a fraction of each input's scale.
@@ -12,8 +13,7 @@ pub const F64_LAW_TOL: f64 = 1e-6;
 /// and near a facet the tree may pick the neighbouring piece, which the
 /// law's continuity bounds by the same order. The state is rounded to f32
 /// before the reference solve, so input quantisation is not counted.
-/// Measured: 5e-7 (unicycle_paper), 9e-8 (unicycle_dlqr); 1e-5 ≈ 80 ε
-/// leaves room for gains up to ~20× the input scale.
+/// 1e-5 ≈ 80 ε leaves room for gains up to ~20× the input scale.
 pub const F32_LAW_TOL: f64 = 1e-5;
 
 /// Clarabel's gap and feasibility tolerances for the reference solves:
@@ -35,14 +35,14 @@ pub const BOUNDARY_MARGIN: f64 = 1e-6;
 pub const CONSTRAINT_TOL: f64 = 1e-5;
 
 /// Closed-loop cost of the explicit MPC against the online MPC (f64
-/// modules), relative to max(1, cost): the 1e-6.
+/// modules), relative to max(1, cost): the suite's required 1e-6.
 pub const F64_COST_TOL: f64 = 1e-6;
 
 /// Closed-loop cost, f32 modules, relative: each input differs from the
 /// online one by at most [`F32_LAW_TOL`] of its range, and the loop is
-/// contracting, so the accumulated cost moves by the same order (measured:
-/// 1.5e-7 for unicycle_paper, 7e-15 for DLQR, where the deviation enters
-/// quadratically).
+/// contracting, so the accumulated cost moves by the same order (less for
+/// DLQR, where the input is the unconstrained optimum and its deviation
+/// enters the cost quadratically).
 pub const F32_COST_TOL: f64 = 1e-5;
 
 /// A closed loop has converged when max |x_i| at the final step is below
