@@ -1056,11 +1056,10 @@ type Memo = HashMap<Vec<usize>, Sampled>;
 type AxisCache = HashMap<(usize, usize), Option<Axis>>;
 
 /// Shares of the byte budget tried for the grid itself (the rest pays for
-/// the pruned subtrees' new nodes). All of it wins on double_integrator
-/// and unicycle_paper, half on coupled_masses; a quarter and a tenth, also
-/// tried until now, came nowhere near (their grids' expected costs 2.28 and
-/// 2.93 against 1.80, 4.83 and 5.32 against 4.27, 1.03 and 1.24 against
-/// 0.92) and cost 45% of coupled_masses' grid search.
+/// the pruned subtrees' new nodes): a grid of all of it saves the most
+/// tests where the tree is shallow, half leaves room for pruned subtrees
+/// where the cells cut through many nodes. Smaller shares give grids too
+/// coarse to save tests and cost a full grid build each.
 const GRID_SHARES: [f64; 2] = [1.0, 0.5];
 
 #[cfg(test)]

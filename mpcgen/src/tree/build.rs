@@ -61,23 +61,22 @@ pub const VERTEX_TREE_MIN_RADIUS: f64 = 10.0 * SIDE_TOL;
 /// The deep search's budget, over all depths tried, as a multiple of the
 /// greedy tree's work (pieces ranked and split): the search then costs a
 /// small multiple of the greedy tree on any partition. It applies while
-/// the tree is deeper than the depth goal: the tests' 40-region Voronoi
-/// partition goes from greedy depth 16 to 11 with 6.1 of it; 16 leaves
-/// room for partitions that need more.
+/// the tree is deeper than the depth goal; the tests' 40-region Voronoi
+/// partition needs about a third of it to reach its shallowest tree, and
+/// the rest leaves room for partitions that need more.
 const DEEP_EFFORT: usize = 16;
 
 /// The tree depth the deep search aims at: `⌈log2 R⌉ +` this for `R`
 /// regions (the emitted code's depth goal). The search runs only while the
-/// tree is deeper: past the goal, on the shipped specs, it found nothing in
-/// 2.6-3.4 greedy trees' work (coupled_masses, unicycle_paper: most of the
-/// build) and one level on double_integrator (7 -> 6, which the grid in
-/// front of the tree mostly hides).
+/// tree is deeper: near the goal a level more costs one test per call, the
+/// grid in front of the tree hides most of it, and the search for it
+/// costs several greedy trees' work.
 const DEPTH_GOAL_SLACK: usize = 3;
 
-/// Candidates searched per deep-search node (see [`super::search`]):
-/// width 2 finds the shallowest trees known for the shipped specs; 3 and 4
-/// found no shallower ones and cost 2-5x more (measured with the pieces'
-/// facets as the only candidates).
+/// Candidates searched per deep-search node (see [`super::search`]): the
+/// search's cost grows as this to the power of the depth searched, and the
+/// best two candidates by greedy depth already hold the shallowest trees
+/// known for the shipped specs.
 const DEEP_WIDTH: usize = 2;
 
 /// Writes the tree of the chosen splits.

@@ -42,9 +42,9 @@
 //!   `search`) looks for ever shallower trees, trying at each node the few
 //!   best candidates ordered by the depth of their children's greedy
 //!   subtrees, and the shallowest tree found is built. Above 1024 planes a
-//!   node ranks only its pieces' own facets. (Greedy trees
-//!   by TJB's piece balance and by other label rankings were tried as
-//!   well: none was shallower on any shipped spec.) Pieces that straddle
+//!   node ranks only its pieces' own facets. The ranking is by labels, not
+//!   by TJB's piece balance: the tree's job is to separate laws, and a
+//!   leaf may hold any number of regions of one law. Pieces that straddle
 //!   are clipped exactly into both children.
 //! * **Caching** (module `store`): every polytope is stored once (equal
 //!   polytopes reached by different cut orders share one id), with its side
