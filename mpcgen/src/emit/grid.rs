@@ -70,6 +70,13 @@ pub struct GridLate;
 /// would cost more bytes than any law here can spare).
 const MAX_CELLS_PER_AXIS: usize = 1 << 12;
 
+/// Most cells a grid may have, whatever the byte budget: a grid's full
+/// build walks a pruned subtree per cell, so this bounds the emission
+/// plan's work, and a larger grid is more table than a microcontroller
+/// spares for it (2^16 entries of 2-4 bytes: 128-256 KB) to shorten a walk
+/// by a few tests.
+const MAX_GRID_CELLS: usize = 1 << 16;
+
 /// The grid of an emitted module.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
@@ -904,7 +911,8 @@ impl ExplicitLaw {
         let mut axis_cache = AxisCache::default();
         let mut plans = Vec::new();
         for share in GRID_SHARES {
-            let max_cells = (budget.bytes as f64 * share) as usize / budget.entry_bytes;
+            let max_cells =
+                ((budget.bytes as f64 * share) as usize / budget.entry_bytes).min(MAX_GRID_CELLS);
             let Some(cells) = self.grid_cells::<R>(&ctx, max_cells, &mut memo, &mut axis_cache)
             else {
                 continue;
@@ -1218,6 +1226,28 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// With bytes to spare for millions of cells, the search on a deep
+    /// tree (three_masses, depth 26, whose walk every finer grid shortens)
+    /// stops at [`MAX_GRID_CELLS`], and comes near it.
+    #[test]
+    fn a_large_budget_stops_at_the_cell_cap() {
+        let law = shipped("three_masses");
+        let budget = GridBudget {
+            bytes: 1 << 30,
+            entry_bytes: 2,
+            node_bytes: 16,
+            max_nodes: 1 << 15,
+            node_bytes_left: 0,
+        };
+        let grid = law
+            .grid_within::<f32>(budget, None)
+            .expect("no deadline")
+            .expect("a grid");
+        let cells = grid.cells.iter().product::<usize>();
+        assert!(cells <= MAX_GRID_CELLS, "{:?}", grid.cells);
+        assert!(cells > MAX_GRID_CELLS / 2, "{:?}", grid.cells);
     }
 
     /// A deadline that has passed stops the grid search with `GridLate`
