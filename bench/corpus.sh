@@ -91,7 +91,7 @@ print('%d %d %d' % ((len(m['f'][0]), len(m['h']), len(m['g'])) if m else (len(d[
   printf '| %s | %s | %s | %s | %s | %s | %.3f | %s | %s | %s | %s |\n' \
     "$name" "$nt" "$nz" "$rows" "$outcome" "$regions" "$t" "$verdict" "$p_out" "$p_regions" "$p_t"
 done
-median() { sort -g "$1" | awk '{a[NR]=$1} END {if (NR) print a[int((NR+1)/2)]; else print "-"}'; }
+median() { sort -g "$1" | awk '{a[NR]=$1} END {if (NR) printf "%.3f\n", a[int((NR+1)/2)]; else print "-"}'; }
 echo
 echo "| of $total | built and verified | refused infeasible / no interior | stopped or refused by the check | other | median build s | PPOPT solved (${ppopt_timeout} s) | PPOPT median s |"
 echo "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"
