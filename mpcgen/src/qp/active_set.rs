@@ -109,10 +109,8 @@ pub struct LeastDistanceRows {
 impl LeastDistanceRows {
     /// Takes `M` (any row lengths; zero rows allowed).
     pub fn new(m: DMatrix<f64>) -> Self {
-        let row_major: Vec<f64> = (0..m.nrows())
-            .flat_map(|i| m.row(i).iter().cloned().collect::<Vec<_>>())
-            .collect();
-        Self::from_rows(m.ncols(), &row_major)
+        // The column-major storage of Mᵀ is M row by row.
+        Self::from_rows(m.ncols(), m.transpose().as_slice())
     }
 
     /// Takes `M` as rows of `nz` entries, row-major (any row lengths; zero
@@ -255,15 +253,21 @@ impl Factor {
         true
     }
 
-    /// `Q t` into `v`.
-    fn q_times(&self, t: &[f64], v: &mut Vec<f64>) {
-        v.clear();
-        v.resize(self.nz, 0.0);
+    /// `Q t`.
+    fn q_times(&self, t: &[f64]) -> Vec<f64> {
+        let mut v = vec![0.0; self.nz];
         for (c, tc) in t.iter().enumerate() {
             for (x, q) in v.iter_mut().zip(self.q_col(c)) {
                 *x += tc * q;
             }
         }
+        v
+    }
+
+    /// Whether no row of the factored set depends on those before it
+    /// ([`DEPENDENT_RESIDUAL`]).
+    fn independent(&self) -> bool {
+        (0..self.k).all(|i| self.r(i, i).abs() > DEPENDENT_RESIDUAL)
     }
 
     /// `Qᵀ m`.
@@ -309,15 +313,15 @@ impl<'r> Solver<'r> {
         self.row(i).iter().zip(v.iter()).map(|(a, b)| a * b).sum()
     }
 
-    /// Factors `set` into `self.f` (so that `M_S M_Sᵀ = RᵀR`); false when
-    /// some row depends on those before it ([`DEPENDENT_RESIDUAL`]) or the
-    /// set has more rows than columns.
-    fn factor(&mut self, set: &[usize]) -> bool {
-        if set.len() > self.rows.nz {
+    /// Factors the working set into `self.f` (so that `M_W M_Wᵀ = RᵀR`);
+    /// false when some row depends on those before it
+    /// ([`DEPENDENT_RESIDUAL`]) or W has more rows than columns.
+    fn factor_w(&mut self) -> bool {
+        if self.w.len() > self.rows.nz {
             return false;
         }
-        self.f.factor(self.rows, set);
-        (0..set.len()).all(|i| self.f.r(i, i).abs() > DEPENDENT_RESIDUAL)
+        self.f.factor(self.rows, &self.w);
+        self.f.independent()
     }
 
     fn push(&mut self, j: usize) {
@@ -345,19 +349,16 @@ impl<'r> Solver<'r> {
         // (dual feasible; the first stationary solve moves it).
         for &j in warm {
             if j < self.b.len() && !self.rows.zero[j] && !self.in_w[j] {
-                let mut trial = self.w.clone();
-                trial.push(j);
-                if self.factor(&trial) {
-                    self.push(j);
+                self.push(j);
+                if !self.factor_w() {
+                    self.remove(self.w.len() - 1);
                 }
             }
         }
         let nz = self.rows.nz;
         let cap = ITERATIONS_PER_ROW * (self.b.len() + nz + 1);
-        let mut set = Vec::with_capacity(nz + 1);
         for _ in 0..cap {
-            set.clone_from(&self.w);
-            if !self.factor(&set) {
+            if !self.factor_w() {
                 // The last row added depends on the others (the rest of
                 // the working set was independent when it joined).
                 let alpha = self.last_expansion();
@@ -371,17 +372,16 @@ impl<'r> Solver<'r> {
             // to the accuracy of Q rather than of the Gram matrix.
             self.bw.clear();
             self.bw.extend(self.w.iter().map(|&i| self.b[i]));
-            let (mut t, mut star) = (std::mem::take(&mut self.t), std::mem::take(&mut self.star));
-            if !self.f.tr_solve(&self.bw, &mut t) || !self.f.solve(&t, &mut star) {
+            if !self.f.tr_solve(&self.bw, &mut self.t) || !self.f.solve(&self.t, &mut self.star) {
                 return Ldp::Stalled;
             }
-            star.iter_mut().for_each(|l| *l = -*l);
-            let scale = max_abs(&star).max(1.0);
+            self.star.iter_mut().for_each(|l| *l = -*l);
+            let star = &self.star;
+            let scale = max_abs(star).max(1.0);
             if star.iter().all(|l| *l >= -DUAL_TOL * scale) {
                 self.lambda.clear();
                 self.lambda.extend(star.iter().map(|l| l.max(0.0)));
-                let mut v = Vec::new();
-                self.f.q_times(&t, &mut v);
+                let v = self.f.q_times(&self.t);
                 match self.most_violated(&v) {
                     None => return self.optimal(v),
                     Some(j) => self.push(j),
@@ -412,7 +412,6 @@ impl<'r> Solver<'r> {
                 }
                 self.remove(leave);
             }
-            (self.t, self.star) = (t, star);
         }
         Ldp::Stalled
     }
@@ -448,14 +447,14 @@ impl<'r> Solver<'r> {
     /// solve is not finite.
     fn last_expansion(&mut self) -> Option<Vec<f64>> {
         let (&j, others) = self.w.split_last()?;
-        let others = others.to_vec();
         if others.len() > self.rows.nz {
             return None;
         }
-        self.f.factor(self.rows, &others);
-        let mj = self.row(j).to_vec();
+        let rows = self.rows;
+        self.f.factor(rows, others);
+        let mj = &rows.unit[j * rows.nz..(j + 1) * rows.nz];
         let mut alpha = Vec::new();
-        if !self.f.solve(&self.f.qt_times(&mj), &mut alpha) {
+        if !self.f.solve(&self.f.qt_times(mj), &mut alpha) {
             return None;
         }
         alpha.iter().all(|a| a.is_finite()).then_some(alpha)

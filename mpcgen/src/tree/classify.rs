@@ -207,13 +207,19 @@ pub(crate) fn build(
     hi: &[f64],
     budget: &TreeBudget,
 ) -> Result<Built, TreeStop> {
+    let scale = box_scale(lo, hi);
+    let cluster = clusters(planes);
+    let own = regions
+        .iter()
+        .map(|r| own_sides(r, &cluster, scale))
+        .collect();
     let mut b = Builder {
         planes,
         regions,
         lo,
         hi,
-        tol: CLASSIFY_TOL * box_scale(lo, hi),
-        scale: box_scale(lo, hi),
+        tol: CLASSIFY_TOL * scale,
+        scale,
         deadline: budget.deadline,
         stopped: false,
         nodes: Vec::new(),
@@ -225,8 +231,8 @@ pub(crate) fn build(
             ..TreeStats::default()
         },
         boundary: law_boundaries(planes.len(), regions),
-        own: Vec::new(),
-        cluster: clusters(planes),
+        own,
+        cluster,
         reaches: AtomicUsize::new(0),
         work: budget.max_reaches.unwrap_or_else(|| {
             REACHES_PER_REGION
@@ -234,10 +240,6 @@ pub(crate) fn build(
                 .saturating_add(REACHES_BASE)
         }),
     };
-    b.own = regions
-        .iter()
-        .map(|r| own_sides(r, &b.cluster, b.scale))
-        .collect();
     let items: Vec<Item> = regions
         .iter()
         .enumerate()
@@ -448,26 +450,23 @@ impl Builder<'_> {
             .par_iter()
             .map(|&plane| (plane, self.split(&items, &cached, path, plane)))
             .collect();
-        let mut rest = candidates[first..].iter();
-        let mut classified = classified.into_iter();
-        loop {
-            let (plane, (below, above)) = match classified.next() {
-                Some(c) => c,
-                None if split.is_some() => break,
-                None => match rest.next() {
-                    Some(&plane) => (plane, self.split(&items, &cached, path, plane)),
-                    None => break,
-                },
-            };
-            if below.is_empty() || above.is_empty() {
-                continue;
+        let later = candidates[first..]
+            .iter()
+            .map(|&plane| (plane, self.split(&items, &cached, path, plane)));
+        for (k, (plane, (below, above))) in classified.into_iter().chain(later).enumerate() {
+            if !below.is_empty() && !above.is_empty() {
+                let laws = |items: &[Item]| -> Vec<usize> {
+                    items.iter().map(|i| self.regions[i.region].law).collect()
+                };
+                let sc = score(&mut laws(&below), &mut laws(&above));
+                if split.as_ref().is_none_or(|s| sc < s.0) {
+                    split = Some((sc, plane, below, above));
+                }
             }
-            let laws = |items: &[Item]| -> Vec<usize> {
-                items.iter().map(|i| self.regions[i.region].law).collect()
-            };
-            let sc = score(&mut laws(&below), &mut laws(&above));
-            if split.as_ref().is_none_or(|s| sc < s.0) {
-                split = Some((sc, plane, below, above));
+            // Past the first ones, the next is classified only while no
+            // split has been found.
+            if k + 1 >= first && split.is_some() {
+                break;
             }
         }
         // A split that leaves nearly every region on both sides makes

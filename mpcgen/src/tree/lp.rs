@@ -54,7 +54,6 @@ impl Rows {
     /// Adds the faces of the box `lo ≤ x ≤ hi`.
     pub fn push_box(&mut self, lo: &[f64], hi: &[f64]) {
         let n = self.n;
-        self.a.reserve(2 * n * n);
         for j in 0..n {
             for (sign, bound) in [(1.0, hi[j]), (-1.0, -lo[j])] {
                 self.a
