@@ -1,32 +1,41 @@
 //! The search tree by LP classification: no vertex-described polytopes, so
-//! memory stays at the regions and a path's worth of cells, in any
+//! memory stays at the regions and the pending nodes' items, in any
 //! dimension and for regions of any thinness.
 //!
 //! A node is a cell (the box cut by the tests on its path) and the regions
 //! that meet it, each with a point in region ∩ cell. A split plane is chosen
 //! among the facets of a sample of those regions by an estimate (the side of
 //! each region's point, or both sides when the plane crosses the region's
-//! inscribed ball; the side of its own facets exactly), and then each region
-//! is classified exactly: the small LP ([`super::lp`]) maximises (or
+//! inscribed ball; the side of its own facets, and of planes the path
+//! already classified it against, exactly), and then each region is
+//! classified exactly: the small LP ([`super::lp`]) maximises (or
 //! minimises) the plane's normal over region ∩ cell from the region's
 //! point; a region reaches a side when it passes the plane by more than
 //! [`CLASSIFY_TOL`] there, and the LP's optimum is its point in that child.
+//! What a classification proves is kept with the region for its
+//! descendants (a side it does not reach, points of it that spare later
+//! LPs), since a child's cell lies in its parent's.
+//!
 //! A node whose regions carry one law is a leaf; its guards are the proved
 //! inequalities of the feasible set that the cell crosses (an LP over the
 //! cell decides, parents' answers are inherited), and a cell that no region
-//! meets is outside the feasible set (a leaf without law).
+//! meets is outside the feasible set (a leaf without law). A node of few
+//! facets, or that no candidate splits, or past [`MAX_DEPTH`], or beyond
+//! the work budget, is a scan leaf: exact whatever its regions.
 //!
-//! The deadline is read at every node, and the classification of a node's
-//! regions runs in parallel.
+//! Nodes are built largest first, so that where the work budget binds it
+//! runs out at the smallest nodes. The deadline is read at every node, and
+//! the classification of a node's regions runs in parallel.
 
-use std::collections::BTreeMap;
+use std::cmp::Reverse;
+use std::collections::{BTreeMap, BinaryHeap};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
 use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::lp::{reach, Rows};
+use super::lp::{dot, reach, Rows};
 use super::planes::{FacetRef, PlaneTable};
 use super::{Child, Leaf, Node, TreeBudget, TreeStats, TreeStop, MAX_DEPTH};
 
@@ -60,8 +69,11 @@ const THICK_FOR_CLUSTER: f64 = 100.0;
 /// the budget left pays for an exact split of its regions; once it does
 /// not, the nodes still to be built become scan leaves (exact, slower to
 /// evaluate), so the construction's work is bounded whatever the
-/// partition. Trees of the shipped specs spend a fifth of it or less.
-pub const REACHES_PER_REGION: usize = 200;
+/// partition. Where it binds (thousands of regions in many dimensions) the
+/// construction's time is proportional to it and the point location's
+/// cost falls slowly with it: the value trades the two (BENCHMARKS.md);
+/// the shipped specs' trees stay within it.
+pub const REACHES_PER_REGION: usize = 100;
 
 /// Reach problems every tree may spend, however few its regions.
 pub const REACHES_BASE: usize = 100_000;
@@ -105,7 +117,13 @@ const POOR_SPLIT: f64 = 0.7;
 /// have at most this many facets in all.
 pub const SCAN_LEAF_POOR_FACETS: usize = 1024;
 
-/// Nodes whose regions are classified in parallel: below this the rayon
+/// Points of region ∩ cell an item keeps besides its own (the latest
+/// reach optima): each spares the LP of a later side it lies beyond, at
+/// the cost of a dot product per side asked.
+const WITNESSES: usize = 8;
+
+/// Classifications at a node (items times candidates) from which its items
+/// are classified in parallel: below this the rayon
 /// hand-over costs more than the LPs.
 const PARALLEL_ITEMS: usize = 64;
 
@@ -137,11 +155,32 @@ impl Region<'_> {
     }
 }
 
-/// A region at a node: its point in region ∩ cell.
+/// A region at a node: its point in region ∩ cell, and what the path's
+/// classifications proved of region ∩ cell. Both carry to the children:
+/// a child's cell lies in its parent's, so a side that region ∩ cell does
+/// not reach stays unreached, and a point of it that the split plane
+/// leaves in the child stays a point of it there.
 #[derive(Clone)]
 struct Item {
     region: usize,
     point: Vec<f64>,
+    /// Further points of region ∩ cell (reach optima), at most
+    /// [`WITNESSES`], the latest last.
+    witnesses: Vec<Vec<f64>>,
+    /// Sorted `(plane, above)`: region ∩ cell does not pass that side of
+    /// the plane by more than the tolerance.
+    unreached: Vec<(usize, bool)>,
+}
+
+impl Item {
+    fn new(region: usize, point: Vec<f64>) -> Self {
+        Item {
+            region,
+            point,
+            witnesses: Vec::new(),
+            unreached: Vec::new(),
+        }
+    }
 }
 
 /// A test on the path to a node: the cell lies on `below` of `plane`.
@@ -179,6 +218,45 @@ struct Builder<'a> {
     work: usize,
 }
 
+/// A node still to be built: its items, the tests on its path, the guards
+/// live in its parent, its depth and where it hangs (None: the root; else
+/// its parent and whether it is the child below).
+struct Pending {
+    items: Vec<Item>,
+    path: Vec<Cut>,
+    guards: Vec<FacetRef>,
+    depth: usize,
+    slot: Option<(usize, bool)>,
+}
+
+/// The regions a node's split estimate reads, laid out for the estimate:
+/// per sampled item its law, its box as centre and half-widths, and (when
+/// its box is the region box) its inscribed ball's centre with its point;
+/// and every side known exactly, as `(key, clustered, item, above)` sorted
+/// (the key a cluster's plane for a clustered region's own facet, else a
+/// plane of the table).
+#[derive(Default)]
+struct Sample {
+    law: Vec<usize>,
+    mid: Vec<f64>,
+    half: Vec<f64>,
+    bounded: Vec<bool>,
+    guess: Vec<f64>,
+    radius: Vec<f64>,
+    known: Vec<(usize, bool, u32, bool)>,
+}
+
+/// What [`Builder::node`] makes of a node.
+enum Outcome {
+    Leaf(Child),
+    Split {
+        plane: usize,
+        below: Vec<Item>,
+        above: Vec<Item>,
+        guards: Vec<FacetRef>,
+    },
+}
+
 /// The built tree's parts: nodes, leaves, root, depth and counters.
 pub(crate) struct Built {
     pub nodes: Vec<Node>,
@@ -188,8 +266,8 @@ pub(crate) struct Built {
     pub stats: TreeStats,
 }
 
-/// A candidate split: its score, plane, and the items of each child.
-type Split = ([usize; 3], usize, Vec<Item>, Vec<Item>);
+/// A candidate split: its score, plane, and each item's sides of it.
+type Split = ([usize; 3], usize, Vec<Sides>);
 
 /// The items of a split's two children, below and above.
 type Children = (Vec<Item>, Vec<Item>);
@@ -243,12 +321,9 @@ pub(crate) fn build(
     let items: Vec<Item> = regions
         .iter()
         .enumerate()
-        .map(|(r, reg)| Item {
-            region: r,
-            point: reg.centre.clone(),
-        })
+        .map(|(r, reg)| Item::new(r, reg.centre.clone()))
         .collect();
-    let root = b.node(items, &mut Vec::new(), guards.to_vec(), 0);
+    let root = b.grow(items, guards.to_vec());
     if b.stopped {
         return Err(TreeStop::Time);
     }
@@ -399,108 +474,201 @@ impl Builder<'_> {
         self.stopped
     }
 
-    /// A leaf for the node, or its split with the children built.
+    /// Reach problems solved so far.
+    fn spent(&self) -> usize {
+        self.reaches.load(Ordering::Relaxed)
+    }
+
+    /// Builds the tree from the root, largest pending node first (most
+    /// regions, then the earliest made): where the work budget binds, it
+    /// runs out at the smallest nodes, whatever the order of a depth-first
+    /// walk would have been. Where it does not bind, each node's answer is
+    /// the same in any order.
+    fn grow(&mut self, root: Vec<Item>, guards: Vec<FacetRef>) -> Child {
+        let mut pending: Vec<Option<Pending>> = Vec::new();
+        let mut queue: BinaryHeap<(usize, Reverse<usize>)> = BinaryHeap::new();
+        fn enqueue(
+            pending: &mut Vec<Option<Pending>>,
+            queue: &mut BinaryHeap<(usize, Reverse<usize>)>,
+            node: Pending,
+        ) {
+            queue.push((node.items.len(), Reverse(pending.len())));
+            pending.push(Some(node));
+        }
+        enqueue(
+            &mut pending,
+            &mut queue,
+            Pending {
+                items: root,
+                path: Vec::new(),
+                guards,
+                depth: 0,
+                slot: None,
+            },
+        );
+        let mut root = Child::Leaf(0);
+        while let Some((_, Reverse(k))) = queue.pop() {
+            let Some(node) = pending[k].take() else {
+                continue;
+            };
+            self.depth = self.depth.max(node.depth);
+            if self.out_of_time() {
+                break;
+            }
+            let child = match self.node(node.items, &node.path, node.guards, node.depth) {
+                Outcome::Leaf(child) => child,
+                Outcome::Split {
+                    plane,
+                    below,
+                    above,
+                    guards,
+                } => {
+                    let id = self.nodes.len();
+                    self.nodes.push(Node {
+                        plane,
+                        below: Child::Leaf(0),
+                        above: Child::Leaf(0),
+                    });
+                    for (items, is_below) in [(below, true), (above, false)] {
+                        let mut path = node.path.clone();
+                        path.push(Cut {
+                            plane,
+                            below: is_below,
+                        });
+                        enqueue(
+                            &mut pending,
+                            &mut queue,
+                            Pending {
+                                items,
+                                path,
+                                guards: guards.clone(),
+                                depth: node.depth + 1,
+                                slot: Some((id, is_below)),
+                            },
+                        );
+                    }
+                    Child::Node(id)
+                }
+            };
+            match node.slot {
+                None => root = child,
+                Some((id, true)) => self.nodes[id].below = child,
+                Some((id, false)) => self.nodes[id].above = child,
+            }
+        }
+        root
+    }
+
+    /// A leaf for the node, or its split (the children's items and the
+    /// live guards they inherit).
     fn node(
         &mut self,
         items: Vec<Item>,
-        path: &mut Vec<Cut>,
+        path: &[Cut],
         guards: Vec<FacetRef>,
         depth: usize,
-    ) -> Child {
-        self.depth = self.depth.max(depth);
-        if self.out_of_time() {
-            return Child::Leaf(0);
-        }
+    ) -> Outcome {
         let guards = self.live_guards(&items, path, guards);
         if self.labels(&items) <= 1 {
-            return self.leaf(&items, guards, false);
+            return Outcome::Leaf(self.leaf(&items, guards));
         }
         let facets: usize = items
             .iter()
             .map(|i| self.regions[i.region].facets.len())
             .sum();
         if facets <= SCAN_LEAF_FACETS {
-            return self.scan_leaf(&items, guards);
+            return Outcome::Leaf(self.scan_leaf(&items, guards));
         }
+        // A path this long, or a node that no candidate splits (regions
+        // that overlap within the tolerance): the scan decides exactly.
         if depth >= MAX_DEPTH {
-            self.stats.resolved_overlaps += 1;
-            return self.leaf(&items, guards, true);
+            return Outcome::Leaf(self.scan_leaf(&items, guards));
         }
         // Too little of the budget left for an exact split of these regions
         // (two reach problems each at most): a scan leaf.
-        let left = self
-            .work
-            .saturating_sub(self.reaches.load(Ordering::Relaxed));
-        if left < 2 * items.len() {
+        if self.work.saturating_sub(self.spent()) < 2 * items.len() {
             self.stats.budget_leaves += 1;
-            return self.scan_leaf(&items, guards);
+            return Outcome::Leaf(self.scan_leaf(&items, guards));
         }
         // The best of the estimate's first candidates by the score of
         // their exact split; a split must leave some region out of a child.
+        let mut items = items;
         let mut split: Option<Split> = None;
         let exact = (EXACT_BUDGET / items.len().max(1)).clamp(EXACT_MIN, EXACT_MAX);
         // Each item's rows of region ∩ cell, built once for all candidates.
         let cached: Vec<OnceLock<Rows>> = items.iter().map(|_| OnceLock::new()).collect();
-        let candidates = self.candidates(&items, path);
-        // The first `exact` candidates are all classified (in parallel: the
-        // answers and their count do not depend on the order); past them,
-        // one at a time until a split is found.
+        let stride = items.len().div_ceil(CANDIDATE_REGIONS).max(1);
+        let candidates = self.candidates(&items, path, stride);
+        // Each item is classified against the first `exact` candidates in
+        // turn, so that what one classification proves saves the next its
+        // LP; items in parallel (the answers and their count do not depend
+        // on the order).
         let first = exact.min(candidates.len());
-        let classified: Vec<(usize, Children)> = candidates[..first]
-            .par_iter()
-            .map(|&plane| (plane, self.split(&items, &cached, path, plane)))
+        let per_item = self.for_items(&mut items, &cached, first, |it, rows| {
+            candidates[..first]
+                .iter()
+                .map(|&plane| self.classify(it, rows, path, plane))
+                .collect::<Vec<Sides>>()
+        });
+        let mut columns: Vec<Vec<Sides>> = (0..first)
+            .map(|_| Vec::with_capacity(per_item.len()))
             .collect();
-        let later = candidates[first..]
-            .iter()
-            .map(|&plane| (plane, self.split(&items, &cached, path, plane)));
-        for (k, (plane, (below, above))) in classified.into_iter().chain(later).enumerate() {
-            if !below.is_empty() && !above.is_empty() {
-                let laws = |items: &[Item]| -> Vec<usize> {
-                    items.iter().map(|i| self.regions[i.region].law).collect()
-                };
-                let sc = score(&mut laws(&below), &mut laws(&above));
-                if split.as_ref().is_none_or(|s| sc < s.0) {
-                    split = Some((sc, plane, below, above));
-                }
+        for row in per_item {
+            for (column, sides) in columns.iter_mut().zip(row) {
+                column.push(sides);
             }
-            // Past the first ones, the next is classified only while no
-            // split has been found.
-            if k + 1 >= first && split.is_some() {
+        }
+        for (&plane, sides) in candidates.iter().zip(columns) {
+            self.consider(&mut split, &items, plane, sides);
+        }
+        // Past the first ones, the next is classified only while no split
+        // has been found.
+        for &plane in &candidates[first..] {
+            if split.is_some() {
                 break;
+            }
+            let sides = self.for_items(&mut items, &cached, 1, |it, rows| {
+                self.classify(it, rows, path, plane)
+            });
+            self.consider(&mut split, &items, plane, sides);
+        }
+        // None of the sampled regions' facets splits: every region's, one
+        // at a time until one does.
+        if split.is_none() && stride > 1 {
+            for plane in self.candidates(&items, path, 1) {
+                if split.is_some() {
+                    break;
+                }
+                if candidates.contains(&plane) {
+                    continue;
+                }
+                let sides = self.for_items(&mut items, &cached, 1, |it, rows| {
+                    self.classify(it, rows, path, plane)
+                });
+                self.consider(&mut split, &items, plane, sides);
             }
         }
         // A split that leaves nearly every region on both sides makes
         // little progress: below SCAN_LEAF_POOR_FACETS a scan costs less.
-        if let Some((_, _, b, a)) = &split {
+        if let Some((_, _, sides)) = &split {
+            let below = sides.iter().filter(|s| s.0.is_some()).count();
+            let above = sides.iter().filter(|s| s.1.is_some()).count();
             if facets <= SCAN_LEAF_POOR_FACETS
-                && b.len().max(a.len()) as f64 >= POOR_SPLIT * items.len() as f64
+                && below.max(above) as f64 >= POOR_SPLIT * items.len() as f64
             {
-                return self.scan_leaf(&items, guards);
+                return Outcome::Leaf(self.scan_leaf(&items, guards));
             }
         }
-        let split = split.map(|(_, p, b, a)| (p, b, a));
-        let Some((plane, below, above)) = split else {
-            self.stats.resolved_overlaps += 1;
-            return self.leaf(&items, guards, true);
+        let Some((_, plane, sides)) = split else {
+            return Outcome::Leaf(self.scan_leaf(&items, guards));
         };
-        let id = self.nodes.len();
-        self.nodes.push(Node {
+        let (below, above) = self.children(&items, sides, plane);
+        Outcome::Split {
             plane,
-            below: Child::Leaf(0),
-            above: Child::Leaf(0),
-        });
-        path.push(Cut { plane, below: true });
-        let b = self.node(below, path, guards.clone(), depth + 1);
-        path.pop();
-        path.push(Cut {
-            plane,
-            below: false,
-        });
-        let a = self.node(above, path, guards, depth + 1);
-        path.pop();
-        self.nodes[id].below = b;
-        self.nodes[id].above = a;
-        Child::Node(id)
+            below,
+            above,
+            guards,
+        }
     }
 
     fn labels(&self, items: &[Item]) -> usize {
@@ -543,10 +711,9 @@ impl Builder<'_> {
         rows
     }
 
-    /// Candidate planes, best estimated balance first: facets of a sample
-    /// of the node's regions, not on the path.
-    fn candidates(&self, items: &[Item], path: &[Cut]) -> Vec<usize> {
-        let stride = items.len().div_ceil(CANDIDATE_REGIONS).max(1);
+    /// Candidate planes, best estimated balance first: facets of every
+    /// `stride`-th region of the node, not on the path.
+    fn candidates(&self, items: &[Item], path: &[Cut], stride: usize) -> Vec<usize> {
         let gather = |law_boundaries_only: bool| -> Vec<usize> {
             let mut c: Vec<usize> = items
                 .iter()
@@ -564,10 +731,10 @@ impl Builder<'_> {
             cands = gather(false);
         }
         let sample_stride = items.len().div_ceil(ESTIMATE_SAMPLE).max(1);
-        let sample: Vec<&Item> = items.iter().step_by(sample_stride).collect();
+        let sample = self.sample(items.iter().step_by(sample_stride));
         let estimate = |p: usize| (self.estimate(&sample, p), p);
         let mut scored: Vec<([usize; 3], usize)> =
-            if cands.len() * sample.len() >= PARALLEL_ESTIMATES {
+            if cands.len() * sample.law.len() >= PARALLEL_ESTIMATES {
                 cands.into_par_iter().map(estimate).collect()
             } else {
                 cands.into_iter().map(estimate).collect()
@@ -576,32 +743,111 @@ impl Builder<'_> {
         scored.into_iter().map(|(_, p)| p).collect()
     }
 
-    /// The estimated [`score`] of a plane (lower is better): each sampled
-    /// region's side from its own facets, its box, or (when only the
-    /// region box is known of it) its inscribed ball and point; a plane
-    /// that leaves every sampled region on one side scores worst.
-    fn estimate(&self, sample: &[&Item], plane: usize) -> [usize; 3] {
-        let mut below: Vec<usize> = Vec::new();
-        let mut above: Vec<usize> = Vec::new();
-        for it in sample {
+    /// The [`Sample`] of `items`.
+    fn sample<'i>(&self, items: impl Iterator<Item = &'i Item>) -> Sample {
+        let n = self.planes.n;
+        let mut sample = Sample::default();
+        for (j, it) in items.enumerate() {
             let reg = &self.regions[it.region];
-            let side = match self.own_side(it.region, plane) {
-                Some(side) => side,
-                None => match self.box_side(reg, plane) {
-                    Some(side) => side,
-                    None if reg.bounded_by(self.lo, self.hi) => Side::Both,
-                    // Only the region box is known: the inscribed ball and
-                    // the region's point guess.
-                    None if self.planes.value(plane, &reg.centre).abs() < reg.radius => Side::Both,
-                    None if self.planes.value(plane, &it.point) <= 0.0 => Side::Below,
-                    None => Side::Above,
-                },
+            sample.law.push(reg.law);
+            for (l, h) in reg.bb_lo.iter().zip(&reg.bb_hi) {
+                sample.mid.push(0.5 * (l + h));
+                sample.half.push(0.5 * (h - l));
+            }
+            let bounded = reg.bounded_by(self.lo, self.hi);
+            sample.bounded.push(bounded);
+            if bounded {
+                sample.guess.extend(std::iter::repeat_n(0.0, 2 * n));
+                sample.radius.push(0.0);
+            } else {
+                sample.guess.extend_from_slice(&reg.centre);
+                sample.guess.extend_from_slice(&it.point);
+                sample.radius.push(reg.radius);
+            }
+            let j = j as u32;
+            let (clustered, own) = &self.own[it.region];
+            sample
+                .known
+                .extend(own.iter().map(|&(key, above)| (key, *clustered, j, above)));
+            // Unreached above: below, and the other way round.
+            sample.known.extend(
+                it.unreached
+                    .iter()
+                    .map(|&(plane, above)| (plane, false, j, !above)),
+            );
+        }
+        sample.known.sort_unstable();
+        sample
+    }
+
+    /// The estimated [`score`] of a plane (lower is better): each sampled
+    /// region's side from its own facets or the path's classifications,
+    /// its box, or (when only the region box is known of it) its inscribed
+    /// ball and point; a plane that leaves every sampled region on one side
+    /// scores worst.
+    fn estimate(&self, sample: &Sample, plane: usize) -> [usize; 3] {
+        let n = self.planes.n;
+        let a = self.planes.normal(plane);
+        let b = self.planes.b[plane];
+        let c = self.cluster[plane];
+        // The exactly known sides, by sample index: the cluster's plane for
+        // clustered regions' facets (relative to it), the plane itself for
+        // the rest.
+        let range = |key: (usize, bool)| {
+            let from = sample.known.partition_point(|k| (k.0, k.1) < key);
+            let to = sample.known.partition_point(|k| (k.0, k.1) <= key);
+            &sample.known[from..to]
+        };
+        let mut known: Vec<(u32, bool)> = range((c.plane, true))
+            .iter()
+            .map(|k| (k.2, k.3 ^ c.flip))
+            .chain(range((plane, false)).iter().map(|k| (k.2, k.3)))
+            .collect();
+        known.sort_unstable_by_key(|k| k.0);
+        let mut known = known.into_iter().peekable();
+        let mut below: Vec<usize> = Vec::with_capacity(sample.law.len());
+        let mut above: Vec<usize> = Vec::with_capacity(sample.law.len());
+        for (j, &law) in sample.law.iter().enumerate() {
+            let mut exact = None;
+            while let Some(&(k, up)) = known.peek() {
+                if k as usize > j {
+                    break;
+                }
+                exact.get_or_insert(up);
+                known.next();
+            }
+            let side = match exact {
+                Some(true) => Side::Above,
+                Some(false) => Side::Below,
+                None => {
+                    let (mid, half) = (&sample.mid[j * n..][..n], &sample.half[j * n..][..n]);
+                    let v = dot(a, mid) - b;
+                    let spread: f64 = a.iter().zip(half).map(|(a, h)| a.abs() * h).sum();
+                    if v + spread <= self.tol {
+                        Side::Below
+                    } else if v - spread >= -self.tol {
+                        Side::Above
+                    } else if sample.bounded[j] {
+                        Side::Both
+                    } else {
+                        // Only the region box is known: the inscribed ball
+                        // and the region's point guess.
+                        let guess = &sample.guess[2 * j * n..][..2 * n];
+                        if (dot(a, &guess[..n]) - b).abs() < sample.radius[j] {
+                            Side::Both
+                        } else if dot(a, &guess[n..]) - b <= 0.0 {
+                            Side::Below
+                        } else {
+                            Side::Above
+                        }
+                    }
+                }
             };
             if side != Side::Above {
-                below.push(reg.law);
+                below.push(law);
             }
             if side != Side::Below {
-                above.push(reg.law);
+                above.push(law);
             }
         }
         if below.is_empty() || above.is_empty() {
@@ -610,35 +856,84 @@ impl Builder<'_> {
         score(&mut below, &mut above)
     }
 
-    /// The items of each child: a region goes below (above) when region ∩
-    /// cell passes below (above) the plane by more than the tolerance, with
-    /// the LP optimum as its point there.
-    fn split(
+    /// `f` of every item with its rows, in parallel when the node has
+    /// enough items for the `per_item` classifications each to pay the
+    /// hand-over.
+    fn for_items<T: Send>(
         &self,
-        items: &[Item],
+        items: &mut [Item],
         rows: &[OnceLock<Rows>],
-        path: &[Cut],
-        plane: usize,
-    ) -> Children {
-        let classify = |(it, rows): (&Item, &OnceLock<Rows>)| self.classify(it, rows, path, plane);
-        let sides: Vec<Sides> = if items.len() >= PARALLEL_ITEMS {
-            items.par_iter().zip(rows).map(classify).collect()
+        per_item: usize,
+        f: impl Fn(&mut Item, &OnceLock<Rows>) -> T + Sync,
+    ) -> Vec<T> {
+        if items.len() * per_item >= PARALLEL_ITEMS {
+            items
+                .par_iter_mut()
+                .zip(rows)
+                .map(|(i, r)| f(i, r))
+                .collect()
         } else {
-            items.iter().zip(rows).map(classify).collect()
-        };
+            items.iter_mut().zip(rows).map(|(i, r)| f(i, r)).collect()
+        }
+    }
+
+    /// Keeps the split on `plane` when it scores better than `best` (the
+    /// first of equal scores stays).
+    fn consider(&self, best: &mut Option<Split>, items: &[Item], plane: usize, sides: Vec<Sides>) {
+        if let Some(sc) = self.score_sides(items, &sides) {
+            if best.as_ref().is_none_or(|s| sc < s.0) {
+                *best = Some((sc, plane, sides));
+            }
+        }
+    }
+
+    /// The [`score`] of a split from each item's sides of it; None when
+    /// some child would get no item.
+    fn score_sides(&self, items: &[Item], sides: &[Sides]) -> Option<[usize; 3]> {
         let mut below = Vec::new();
         let mut above = Vec::new();
         for (it, (b, a)) in items.iter().zip(sides) {
-            if let Some(point) = b {
-                below.push(Item {
-                    region: it.region,
-                    point,
-                });
+            let law = self.regions[it.region].law;
+            if b.is_some() {
+                below.push(law);
             }
-            if let Some(point) = a {
-                above.push(Item {
+            if a.is_some() {
+                above.push(law);
+            }
+        }
+        if below.is_empty() || above.is_empty() {
+            return None;
+        }
+        Some(score(&mut below, &mut above))
+    }
+
+    /// The items of each child of a split on `plane`: a region goes below
+    /// (above) when region ∩ cell passes below (above) the plane by more
+    /// than the tolerance, with its point there, the witnesses that the
+    /// plane leaves on that side, and the unreached sides.
+    fn children(&self, items: &[Item], sides: Vec<Sides>, plane: usize) -> Children {
+        let mut below = Vec::new();
+        let mut above = Vec::new();
+        for (it, (b, a)) in items.iter().zip(sides) {
+            for (point, side, up) in [(b, &mut below, false), (a, &mut above, true)] {
+                let Some(point) = point else { continue };
+                let keep = |w: &&Vec<f64>| {
+                    let v = self.planes.value(plane, w);
+                    (if up { v >= 0.0 } else { v <= 0.0 }) && **w != point
+                };
+                let mut witnesses: Vec<Vec<f64>> = std::iter::once(&it.point)
+                    .chain(&it.witnesses)
+                    .filter(keep)
+                    .cloned()
+                    .collect();
+                if witnesses.len() > WITNESSES {
+                    witnesses.drain(..witnesses.len() - WITNESSES);
+                }
+                side.push(Item {
                     region: it.region,
                     point,
+                    witnesses,
+                    unreached: it.unreached.clone(),
                 });
             }
         }
@@ -646,17 +941,11 @@ impl Builder<'_> {
     }
 
     /// A region's points below and above a plane within the cell (None on
-    /// a side it does not reach by more than the tolerance). The side of
-    /// the item's own point needs no LP when the point is clear of the
-    /// plane; the other side is the LP optimum towards it. `rows` holds
-    /// (or receives) the rows of region ∩ cell.
-    fn classify(
-        &self,
-        it: &Item,
-        rows: &OnceLock<Rows>,
-        path: &[Cut],
-        plane: usize,
-    ) -> (Option<Vec<f64>>, Option<Vec<f64>>) {
+    /// a side it does not reach by more than the tolerance). The region's
+    /// own facets and box decide without an LP where they can; then each
+    /// side is decided by [`Builder::reach_side`]. `rows` holds (or
+    /// receives) the rows of region ∩ cell.
+    fn classify(&self, it: &mut Item, rows: &OnceLock<Rows>, path: &[Cut], plane: usize) -> Sides {
         let reg = &self.regions[it.region];
         match self.own_side(it.region, plane) {
             Some(Side::Above) => return (None, Some(it.point.clone())),
@@ -668,29 +957,73 @@ impl Builder<'_> {
             Some(Side::Above) => return (None, Some(it.point.clone())),
             _ => {}
         }
+        // Neither side: region ∩ cell lies within the tolerance of the
+        // plane (a sliver without volume at this width), and no child gets
+        // it.
+        (
+            self.reach_side(it, rows, path, plane, false),
+            self.reach_side(it, rows, path, plane, true),
+        )
+    }
+
+    /// A point of region ∩ cell beyond the plane by more than the
+    /// tolerance (above it or below it), or None when there is none: the
+    /// item's point or a witness when one is beyond, a side the path
+    /// proved unreached, else the reach LP (whose answer the item keeps).
+    /// Undecided (both solvers failed): the item's point, so that the
+    /// region is kept on that side.
+    fn reach_side(
+        &self,
+        it: &mut Item,
+        rows: &OnceLock<Rows>,
+        path: &[Cut],
+        plane: usize,
+        above: bool,
+    ) -> Option<Vec<f64>> {
+        let tol = self.tol;
+        let beyond = |x: &[f64]| {
+            let v = self.planes.value(plane, x);
+            if above {
+                v > tol
+            } else {
+                v < -tol
+            }
+        };
+        if beyond(&it.point) {
+            return Some(it.point.clone());
+        }
+        let key = (plane, above);
+        let Err(slot) = it.unreached.binary_search(&key) else {
+            return None;
+        };
+        if let Some(w) = it.witnesses.iter().find(|w| beyond(w)) {
+            return Some(w.clone());
+        }
+        let region = it.region;
+        let rows = rows.get_or_init(|| self.rows(Some(region), path));
         let a = self.planes.normal(plane);
         let b = self.planes.b[plane];
-        let neg: Vec<f64> = a.iter().map(|x| -x).collect();
-        let v = self.planes.value(plane, &it.point);
-        let rows = rows.get_or_init(|| self.rows(Some(it.region), path));
-        let tol = self.tol;
-        // Below: a point with −a·x ≥ −(b − tol); above: a·x ≥ b + tol.
-        // Undecided (both solvers failed): kept there, with its point.
-        let below = if v < -tol {
-            Some(it.point.clone())
-        } else {
-            self.reach(rows, &it.point, &neg, -(b - tol))
-                .unwrap_or_else(|()| Some(it.point.clone()))
-        };
-        let above = if v > tol {
-            Some(it.point.clone())
-        } else {
+        // Above: a·x ≥ b + tol; below: −a·x ≥ −(b − tol).
+        let found = if above {
             self.reach(rows, &it.point, a, b + tol)
-                .unwrap_or_else(|()| Some(it.point.clone()))
+        } else {
+            let neg: Vec<f64> = a.iter().map(|x| -x).collect();
+            self.reach(rows, &it.point, &neg, -(b - tol))
         };
-        // Neither: region ∩ cell lies within the tolerance of the plane (a
-        // sliver without volume at this width), and no child gets it.
-        (below, above)
+        match found {
+            Ok(Some(x)) => {
+                if it.witnesses.len() >= WITNESSES {
+                    it.witnesses.remove(0);
+                }
+                it.witnesses.push(x.clone());
+                Some(x)
+            }
+            Ok(None) => {
+                it.unreached.insert(slot, key);
+                None
+            }
+            Err(()) => Some(it.point.clone()),
+        }
     }
 
     /// Drops the guards that the cell lies inside of (an LP over the cell
@@ -719,22 +1052,11 @@ impl Builder<'_> {
             .collect()
     }
 
-    /// A leaf of the items' law (with `resolve`, the lowest region's law:
-    /// the items carry several). No items: outside the feasible set.
-    fn leaf(&mut self, items: &[Item], guards: Vec<FacetRef>, resolve: bool) -> Child {
-        let label = if resolve {
-            items
-                .iter()
-                .min_by_key(|i| i.region)
-                .map(|i| self.regions[i.region].law)
-        } else {
-            items.first().map(|i| self.regions[i.region].law)
-        };
-        let mut regions: Vec<usize> = items
-            .iter()
-            .filter(|i| Some(self.regions[i.region].law) == label)
-            .map(|i| i.region)
-            .collect();
+    /// A leaf of the items' law (they carry one). No items: outside the
+    /// feasible set.
+    fn leaf(&mut self, items: &[Item], guards: Vec<FacetRef>) -> Child {
+        let label = items.first().map(|i| self.regions[i.region].law);
+        let mut regions: Vec<usize> = items.iter().map(|i| i.region).collect();
         regions.sort_unstable();
         regions.dedup();
         let leaf = Leaf {
