@@ -225,13 +225,13 @@ struct Oracle {
 
 impl Oracle {
     fn new(problem: &Problem) -> Self {
-        if problem.is_dlqr() {
+        let Some(mpqp) = problem.mpqp() else {
             return Oracle {
                 rows: None,
                 sensitivity: Vec::new(),
             };
-        }
-        let rows = LeastDistance::new(&problem.mpqp).ok().map(|ld| {
+        };
+        let rows = LeastDistance::new(mpqp).ok().map(|ld| {
             let r = LeastDistanceRows::new(ld.m.clone());
             (ld, r)
         });

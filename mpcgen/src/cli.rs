@@ -175,7 +175,8 @@ pub enum Command {
         solve: SolveArgs,
     },
     /// Print the condensed mpQP of a spec as JSON (h, f, c, g, w, s, box),
-    /// for other solvers (the PPOPT benchmark reads it).
+    /// for other solvers (the PPOPT benchmark reads it); a DLQR spec has
+    /// none.
     ExportMpqp {
         /// Spec file.
         spec: PathBuf,
@@ -497,7 +498,12 @@ fn run(cmd: &Command) -> Result<i32, Error> {
         }
         Command::ExportMpqp { spec } => {
             let p = pipeline::load_problem(spec)?;
-            let m = &p.mpqp;
+            let m = p.mpqp().ok_or_else(|| {
+                Error::Spec(p.spec.error(
+                    "controller",
+                    "a DLQR spec has no mpQP to export: its law is u = -K x over the region box",
+                ))
+            })?;
             let rows = |x: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
                 (0..x.nrows())
                     .map(|i| x.row(i).iter().cloned().collect())

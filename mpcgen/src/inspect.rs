@@ -8,8 +8,9 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::error::Error;
-use crate::ir::{ControllerKind, ExplicitLaw, FloatKind};
+use crate::ir::ExplicitLaw;
 use crate::partition::SolveStats;
+use crate::spec::{ControllerKind, FloatKind};
 use crate::tree::Child;
 
 /// The figures of one law.

@@ -19,6 +19,9 @@ pub(crate) mod walk;
 pub use bound::RoundoffBound;
 pub use check::{LawError, LawProblem, MAX_LAW_OUTPUTS, MAX_LAW_STATES};
 pub use facts::SpecFacts;
+// The controller and scalar kinds are a spec's choices, defined in `spec`;
+// a law records them, so its module names them too.
+pub use crate::spec::{ControllerKind, FloatKind};
 
 /// Version of the law JSON layout.
 pub const LAW_FORMAT: u32 = 1;
@@ -42,26 +45,6 @@ pub const MIN_BOX_WIDTH_REL: f64 = 1e-6;
 /// Whether the box side `[lo, hi]` is wide enough ([`MIN_BOX_WIDTH_REL`]).
 pub fn box_side_ok(lo: f64, hi: f64) -> bool {
     hi - lo >= MIN_BOX_WIDTH_REL * lo.abs().max(hi.abs()).max(1.0)
-}
-
-/// Scalar type of the emitted tables and routine (`codegen.float`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum FloatKind {
-    /// `f32`.
-    F32,
-    /// `f64`.
-    F64,
-}
-
-/// Which controller the law implements.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ControllerKind {
-    /// Explicit MPC: the partition of the mpQP.
-    Mpc,
-    /// Discrete LQR `u = -K x`, one region covering the box.
-    Dlqr,
 }
 
 /// Where a law came from: enough to name it in an emitted header.

@@ -58,7 +58,8 @@ pub mod verify;
 
 pub use emit::{emit_module, emit_module_with, EmitPlan};
 pub use error::{Error, SolveError};
-pub use ir::{ControllerKind, ExplicitLaw, FloatKind};
+pub use ir::ExplicitLaw;
 pub use partition::Partition;
 pub use pipeline::{build_law, emit_within, law_of, load_problem, solve, Problem, SolveOptions};
+pub use spec::{ControllerKind, FloatKind};
 pub use verify::{verify, verify_within};

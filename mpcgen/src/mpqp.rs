@@ -14,7 +14,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::model::DiscreteModel;
-use crate::spec::Bounds;
+use crate::spec::MpcSpec;
 
 /// A multiparametric QP over the region box.
 #[derive(Debug, Clone, PartialEq)]
@@ -66,29 +66,6 @@ impl Mpqp {
     }
 }
 
-/// The MPC data that condensing needs.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MpcData<'a> {
-    /// Discrete model.
-    pub model: &'a DiscreteModel,
-    /// Horizon N.
-    pub horizon: usize,
-    /// Q.
-    pub q: &'a DMatrix<f64>,
-    /// R.
-    pub r: &'a DMatrix<f64>,
-    /// Terminal P.
-    pub p: &'a DMatrix<f64>,
-    /// Input bounds.
-    pub u_min: &'a Bounds,
-    /// Input bounds.
-    pub u_max: &'a Bounds,
-    /// State bounds.
-    pub x_min: &'a Bounds,
-    /// State bounds.
-    pub x_max: &'a Bounds,
-}
-
 /// Prediction matrices: X = Φ x_0 + Γ z, X = (x_1, …, x_N).
 pub fn prediction(model: &DiscreteModel, horizon: usize) -> (DMatrix<f64>, DMatrix<f64>) {
     let (a, b) = (&model.a, &model.b);
@@ -112,20 +89,29 @@ pub fn prediction(model: &DiscreteModel, horizon: usize) -> (DMatrix<f64>, DMatr
     (phi, gamma)
 }
 
-/// Condenses an MPC problem over the region box into an [`Mpqp`].
-pub fn condense(d: &MpcData<'_>, theta_min: Vec<f64>, theta_max: Vec<f64>) -> Mpqp {
-    let n = d.model.a.nrows();
-    let m = d.model.b.ncols();
+/// Condenses the MPC problem of a spec over the region box into an
+/// [`Mpqp`]: its horizon, weights Q and R and bounds from `d`, with `model`
+/// the discretisation of `d.model` and `p` the terminal weight that
+/// `d.terminal` names.
+pub fn condense(
+    d: &MpcSpec,
+    model: &DiscreteModel,
+    p: &DMatrix<f64>,
+    theta_min: Vec<f64>,
+    theta_max: Vec<f64>,
+) -> Mpqp {
+    let n = model.a.nrows();
+    let m = model.b.ncols();
     let nn = d.horizon;
-    let (phi, gamma) = prediction(d.model, nn);
+    let (phi, gamma) = prediction(model, nn);
     let mut qbar = DMatrix::zeros(n * nn, n * nn);
     for k in 0..nn {
-        let w = if k + 1 == nn { d.p } else { d.q };
+        let w = if k + 1 == nn { p } else { &d.q };
         qbar.view_mut((k * n, k * n), (n, n)).copy_from(w);
     }
     let mut rbar = DMatrix::zeros(m * nn, m * nn);
     for k in 0..nn {
-        rbar.view_mut((k * m, k * m), (m, m)).copy_from(d.r);
+        rbar.view_mut((k * m, k * m), (m, m)).copy_from(&d.r);
     }
     let gt_q = gamma.transpose() * &qbar;
     let h = (&gt_q * &gamma + &rbar) * 2.0;
@@ -197,25 +183,21 @@ mod tests {
             DMatrix::from_element(1, 1, r),
             DMatrix::from_element(1, 1, p),
         );
-        let bounds_u = vec![Some(1.0)];
-        let bounds_ul = vec![Some(-2.0)];
-        let bounds_x = vec![Some(4.0)];
-        let none = vec![None];
-        let mp = condense(
-            &MpcData {
-                model: &model,
-                horizon: 2,
-                q: &qm,
-                r: &rm,
-                p: &pm,
-                u_min: &bounds_ul,
-                u_max: &bounds_u,
-                x_min: &none,
-                x_max: &bounds_x,
+        let spec = MpcSpec {
+            model: crate::spec::ModelSpec::Discrete {
+                a: model.a.clone(),
+                b: model.b.clone(),
             },
-            vec![-1.0],
-            vec![1.0],
-        );
+            horizon: 2,
+            q: qm,
+            r: rm,
+            terminal: crate::spec::Terminal::Matrix(pm.clone()),
+            u_min: vec![Some(-2.0)],
+            u_max: vec![Some(1.0)],
+            x_min: vec![None],
+            x_max: vec![Some(4.0)],
+        };
+        let mp = condense(&spec, &model, &pm, vec![-1.0], vec![1.0]);
         let h = DMatrix::from_row_slice(
             2,
             2,

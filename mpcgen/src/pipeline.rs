@@ -1,43 +1,81 @@
 //! The pipeline from a spec file to its explicit law, each stage a plain value.
 
+use std::borrow::Cow;
 use std::path::Path;
 
 use nalgebra::DMatrix;
 
 use crate::error::{Error, SolveError};
 use crate::explore::{self, ExploreOptions, ProgressFn};
-use crate::ir::{ControllerKind, ExplicitLaw, Provenance};
+use crate::ir::{ExplicitLaw, Provenance};
 use crate::model::{self, DiscreteModel, ModelError};
-use crate::mpqp::{self, MpcData, Mpqp};
+use crate::mpqp::{self, Mpqp};
 use crate::partition::{AffineLaw, CriticalRegion, Partition, SolveStats};
-use crate::spec::{self, Problem as SpecProblem, Spec, Terminal};
+use crate::spec::{self, ControllerKind, MpcSpec, Problem as SpecProblem, Spec, Terminal};
 
 /// Solver options of `build`, `eval`, `verify` and `regen`.
 pub type SolveOptions = ExploreOptions;
 
-/// A spec with its model and its condensed mpQP.
+/// What can be solved, with the data its solution needs.
+#[derive(Debug, Clone)]
+pub enum Solvable {
+    /// Explicit MPC: the discrete model and the condensed mpQP over the
+    /// region box.
+    Mpc {
+        /// The discrete model.
+        model: DiscreteModel,
+        /// The condensed mpQP.
+        mpqp: Mpqp,
+    },
+    /// DLQR: the discrete model and its infinite-horizon LQR, whose law is
+    /// one region over the box (no mpQP).
+    Dlqr {
+        /// The discrete model.
+        model: DiscreteModel,
+        /// The gain and the Riccati solution.
+        lqr: model::Lqr,
+    },
+    /// A raw mpQP spec's mpQP.
+    Mpqp(Mpqp),
+}
+
+/// A validated spec and what it asks to solve.
 #[derive(Debug, Clone)]
 pub struct Problem {
     /// The validated spec.
     pub spec: Spec,
-    /// The discrete model (None for a raw mpQP spec).
-    pub model: Option<DiscreteModel>,
-    /// State weight Q (model specs).
-    pub q: Option<DMatrix<f64>>,
-    /// Input weight R (model specs).
-    pub r: Option<DMatrix<f64>>,
-    /// Terminal weight P (model specs).
-    pub p: Option<DMatrix<f64>>,
-    /// The DLQR gain (DLQR specs).
-    pub lqr: Option<model::Lqr>,
-    /// The condensed mpQP (for a DLQR spec: empty, see [`Problem::is_dlqr`]).
-    pub mpqp: Mpqp,
+    /// What its law is the solution of.
+    pub solvable: Solvable,
 }
 
 impl Problem {
     /// Whether this is a DLQR spec (one region, no mpQP to solve).
     pub fn is_dlqr(&self) -> bool {
-        self.spec.controller == ControllerKind::Dlqr
+        matches!(self.solvable, Solvable::Dlqr { .. })
+    }
+
+    /// The mpQP to solve (none for a DLQR spec).
+    pub fn mpqp(&self) -> Option<&Mpqp> {
+        match &self.solvable {
+            Solvable::Mpc { mpqp, .. } | Solvable::Mpqp(mpqp) => Some(mpqp),
+            Solvable::Dlqr { .. } => None,
+        }
+    }
+
+    /// The discrete model (none for a raw mpQP spec).
+    pub fn model(&self) -> Option<&DiscreteModel> {
+        match &self.solvable {
+            Solvable::Mpc { model, .. } | Solvable::Dlqr { model, .. } => Some(model),
+            Solvable::Mpqp(_) => None,
+        }
+    }
+
+    /// The LQR of a DLQR spec.
+    pub fn lqr(&self) -> Option<&model::Lqr> {
+        match &self.solvable {
+            Solvable::Dlqr { lqr, .. } => Some(lqr),
+            _ => None,
+        }
     }
 }
 
@@ -84,98 +122,56 @@ pub fn load_problem(path: &Path) -> Result<Problem, Error> {
     problem_of(spec)
 }
 
+/// The terminal weight P that an MPC spec's `weights.terminal` names, for
+/// its discrete model: the stabilising Riccati solution, Q, or the given
+/// matrix.
+pub fn terminal_weight<'a>(
+    mpc: &'a MpcSpec,
+    model: &DiscreteModel,
+) -> Result<Cow<'a, DMatrix<f64>>, ModelError> {
+    Ok(match &mpc.terminal {
+        Terminal::Lqr => Cow::Owned(model::dlqr(&model.a, &model.b, &mpc.q, &mpc.r)?.p),
+        Terminal::Q => Cow::Borrowed(&mpc.q),
+        Terminal::Matrix(p) => Cow::Borrowed(p),
+    })
+}
+
 /// Condenses a validated spec.
 pub fn problem_of(spec: Spec) -> Result<Problem, Error> {
-    let (lo, hi) = (spec.region_min.clone(), spec.region_max.clone());
-    match &spec.problem {
-        SpecProblem::Mpqp(raw) => {
-            let mpqp = Mpqp {
-                h: raw.h.clone(),
-                f: raw.f.clone(),
-                c: raw.c.clone(),
-                g: raw.g.clone(),
-                w: raw.w.clone(),
-                s: raw.s.clone(),
-                n_out: raw.outputs,
-                theta_min: lo,
-                theta_max: hi,
-            };
-            Ok(Problem {
-                spec,
-                model: None,
-                q: None,
-                r: None,
-                p: None,
-                lqr: None,
-                mpqp,
-            })
-        }
+    let solvable = match &spec.problem {
+        SpecProblem::Mpqp(mpqp) => Solvable::Mpqp(mpqp.clone()),
         SpecProblem::Mpc(m) => {
-            let dm = model::discretise(&m.model).map_err(|e| {
+            let model = model::discretise(&m.model).map_err(|e| {
                 Error::Spec(spec.error(discretisation_path(&m.model), e.to_string()))
             })?;
-            let (lqr, p) = match (&spec.controller, &m.terminal) {
-                (ControllerKind::Dlqr, _) | (_, Terminal::Lqr) => {
-                    let l =
-                        model::dlqr(&dm.a, &dm.b, &m.q, &m.r).map_err(|e| model_error(&spec, e))?;
-                    let p = l.p.clone();
-                    (Some(l), p)
-                }
-                (_, Terminal::Q) => (None, m.q.clone()),
-                (_, Terminal::Matrix(p)) => (None, p.clone()),
-            };
-            let mpqp = if spec.controller == ControllerKind::Dlqr {
-                // A one-step problem whose law is never solved for; kept so
-                // that `Problem.mpqp` always has the right dimensions.
-                Mpqp {
-                    h: DMatrix::identity(dm.b.ncols(), dm.b.ncols()),
-                    f: DMatrix::zeros(dm.b.ncols(), dm.a.nrows()),
-                    c: nalgebra::DVector::zeros(dm.b.ncols()),
-                    g: DMatrix::zeros(0, dm.b.ncols()),
-                    w: nalgebra::DVector::zeros(0),
-                    s: DMatrix::zeros(0, dm.a.nrows()),
-                    n_out: dm.b.ncols(),
-                    theta_min: lo,
-                    theta_max: hi,
-                }
+            if spec.controller == ControllerKind::Dlqr {
+                let lqr = model::dlqr(&model.a, &model.b, &m.q, &m.r)
+                    .map_err(|e| model_error(&spec, e))?;
+                Solvable::Dlqr { model, lqr }
             } else {
-                mpqp::condense(
-                    &MpcData {
-                        model: &dm,
-                        horizon: m.horizon,
-                        q: &m.q,
-                        r: &m.r,
-                        p: &p,
-                        u_min: &m.u_min,
-                        u_max: &m.u_max,
-                        x_min: &m.x_min,
-                        x_max: &m.x_max,
-                    },
-                    lo,
-                    hi,
-                )
-            };
-            if let Some(part) = non_finite_part(&mpqp) {
-                return Err(Error::Spec(spec.error(
-                    "horizon",
-                    format!(
-                        "the condensed problem's {part} overflows: the model's powers A^k \
-                         up to the horizon grow beyond floating point (shorten the horizon \
-                         or rescale the model)"
-                    ),
-                )));
+                let p = terminal_weight(m, &model).map_err(|e| model_error(&spec, e))?;
+                let mpqp = mpqp::condense(
+                    m,
+                    &model,
+                    &p,
+                    spec.region_min.clone(),
+                    spec.region_max.clone(),
+                );
+                if let Some(part) = non_finite_part(&mpqp) {
+                    return Err(Error::Spec(spec.error(
+                        "horizon",
+                        format!(
+                            "the condensed problem's {part} overflows: the model's powers A^k \
+                             up to the horizon grow beyond floating point (shorten the horizon \
+                             or rescale the model)"
+                        ),
+                    )));
+                }
+                Solvable::Mpc { model, mpqp }
             }
-            Ok(Problem {
-                q: Some(m.q.clone()),
-                r: Some(m.r.clone()),
-                p: Some(p),
-                spec: spec.clone(),
-                model: Some(dm),
-                lqr,
-                mpqp,
-            })
         }
-    }
+    };
+    Ok(Problem { spec, solvable })
 }
 
 /// The one-region partition of a DLQR law `u = -K x` over the box.
@@ -219,12 +215,13 @@ pub fn solve(
     opts: &SolveOptions,
     progress: Option<ProgressFn<'_>>,
 ) -> Result<Partition, Error> {
-    if let (true, Some(lqr)) = (problem.is_dlqr(), &problem.lqr) {
-        return Ok(dlqr_partition(problem, lqr));
-    }
+    let mpqp = match &problem.solvable {
+        Solvable::Dlqr { lqr, .. } => return Ok(dlqr_partition(problem, lqr)),
+        Solvable::Mpc { mpqp, .. } | Solvable::Mpqp(mpqp) => mpqp,
+    };
     let make =
         || -> Box<dyn crate::qp::QpBackend + Send> { Box::new(crate::qp::default_backend()) };
-    explore::explore(&problem.mpqp, &make, opts, progress).map_err(|e| match e {
+    explore::explore(mpqp, &make, opts, progress).map_err(|e| match e {
         SolveError::InfeasibleEverywhere => {
             let path = match problem.spec.problem {
                 SpecProblem::Mpqp(_) => "mpqp",

@@ -21,11 +21,12 @@
 use std::path::Path;
 
 use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 use sha2::{Digest, Sha256};
 
 use crate::error::SpecError;
-use crate::ir::{ControllerKind, FloatKind};
+use crate::mpqp::Mpqp;
 
 /// Longest horizon accepted. The condensed QP has `N · m` variables and up to
 /// `2N(m + n)` constraints; beyond 100 steps an explicit solution is far out of
@@ -128,6 +129,26 @@ pub const PSD_TOL: f64 = 1e-10;
 /// the condensed Hessian is numerically singular.
 pub const PD_TOL: f64 = 1e-10;
 
+/// Scalar type of the emitted tables and routine (`codegen.float`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FloatKind {
+    /// `f32`.
+    F32,
+    /// `f64`.
+    F64,
+}
+
+/// Which controller a spec asks for (`controller`), and its law implements.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerKind {
+    /// Explicit MPC: the partition of the mpQP.
+    Mpc,
+    /// Discrete LQR `u = -K x`, one region covering the box.
+    Dlqr,
+}
+
 /// The dynamics of an MPC spec.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ModelSpec {
@@ -195,32 +216,13 @@ pub struct MpcSpec {
     pub x_max: Bounds,
 }
 
-/// A raw multiparametric QP (`mpqp` key).
-#[derive(Debug, Clone, PartialEq)]
-pub struct RawMpqp {
-    /// H (n_z×n_z), symmetric positive definite.
-    pub h: DMatrix<f64>,
-    /// F (n_z×n_θ).
-    pub f: DMatrix<f64>,
-    /// c (n_z).
-    pub c: DVector<f64>,
-    /// G (m×n_z).
-    pub g: DMatrix<f64>,
-    /// w (m).
-    pub w: DVector<f64>,
-    /// S (m×n_θ).
-    pub s: DMatrix<f64>,
-    /// Number of leading entries of z the law returns.
-    pub outputs: usize,
-}
-
 /// What a spec asks to solve.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Problem {
     /// An MPC problem with a model.
     Mpc(MpcSpec),
-    /// A raw mpQP.
-    Mpqp(RawMpqp),
+    /// A raw mpQP (`mpqp` key), over the spec's region box.
+    Mpqp(Mpqp),
 }
 
 /// A validated spec.
@@ -255,7 +257,7 @@ impl Spec {
     pub fn n_u(&self) -> usize {
         match &self.problem {
             Problem::Mpc(m) => m.r.nrows(),
-            Problem::Mpqp(r) => r.outputs,
+            Problem::Mpqp(r) => r.n_out,
         }
     }
 
@@ -383,7 +385,7 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
         },
         None => return Err(cx.err("name", "required: a string [a-z][a-z0-9_]*")),
     };
-    let problem = if has_mpqp {
+    let mut problem = if has_mpqp {
         Problem::Mpqp(cx.raw_mpqp(root.get("mpqp").unwrap_or(&Value::Null))?)
     } else {
         Problem::Mpc(cx.mpc(root, controller)?)
@@ -393,6 +395,10 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
         Problem::Mpqp(r) => r.f.ncols(),
     };
     let (region_min, region_max) = cx.region(root.get("region"), n_x)?;
+    if let Problem::Mpqp(mp) = &mut problem {
+        mp.theta_min.clone_from(&region_min);
+        mp.theta_max.clone_from(&region_max);
+    }
     let float = match root.get("codegen") {
         None => FloatKind::F32,
         Some(v) => {
@@ -829,7 +835,9 @@ impl Cx<'_> {
         })
     }
 
-    fn raw_mpqp(&self, v: &Value) -> Result<RawMpqp, SpecError> {
+    /// The `mpqp` key, its parameter box left empty: it is the spec's
+    /// region, read after it.
+    fn raw_mpqp(&self, v: &Value) -> Result<Mpqp, SpecError> {
         let o = self.object(v, "mpqp")?;
         self.keys(o, "mpqp", &["h", "f", "c", "g", "w", "s", "outputs"])?;
         let get = |k: &str| {
@@ -877,14 +885,16 @@ impl Cx<'_> {
                 _ => return Err(self.err("mpqp.outputs", format!("must be in 1..={nz}"))),
             },
         };
-        Ok(RawMpqp {
+        Ok(Mpqp {
             h,
             f,
             c,
             g,
             w: DVector::from_vec(w),
             s,
-            outputs,
+            n_out: outputs,
+            theta_min: Vec::new(),
+            theta_max: Vec::new(),
         })
     }
 

@@ -1,6 +1,6 @@
 //! Comparison of an explicit law with the online QP solve of the same problem.
 
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -9,7 +9,7 @@ use crate::error::SolveError;
 use crate::ir::{Evaluation, ExplicitLaw};
 use crate::mpqp::Mpqp;
 use crate::partition::Partition;
-use crate::pipeline::Problem;
+use crate::pipeline::{Problem, Solvable};
 use crate::qp::active_set::{self, QpActiveSet};
 use crate::qp::{QpBackend, QpStatus};
 
@@ -229,7 +229,7 @@ impl ErrorScale {
 
 /// The error scale of each output ([`ErrorScale`]).
 pub fn input_scale(problem: &Problem) -> ErrorScale {
-    let n = problem.mpqp.n_out;
+    let n = problem.spec.n_u();
     ErrorScale(match &problem.spec.problem {
         crate::spec::Problem::Mpc(m) => (0..n)
             .map(|i| match (m.u_min[i], m.u_max[i]) {
@@ -360,6 +360,14 @@ pub fn verify_partition_within(
     })
 }
 
+/// What [`sample`] compares the layers with.
+enum Reference<'a> {
+    /// The online solve of the mpQP.
+    Online(Box<OnlineSolver<'a>>),
+    /// A DLQR gain K: u = -K x.
+    Gain(&'a DMatrix<f64>),
+}
+
 /// What one comparison run samples and how.
 struct Run {
     /// Seeded points.
@@ -394,7 +402,13 @@ fn sample(
         regions,
     } = run;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut online = OnlineSolver::new(&problem.mpqp);
+    // DLQR has no QP: its reference is u = -K x from the Riccati gain.
+    let mut reference = match &problem.solvable {
+        Solvable::Dlqr { lqr, .. } => Reference::Gain(&lqr.k),
+        Solvable::Mpc { mpqp, .. } | Solvable::Mpqp(mpqp) => {
+            Reference::Online(Box::new(OnlineSolver::new(mpqp)))
+        }
+    };
     let lo = &problem.spec.region_min;
     let hi = &problem.spec.region_max;
     let mut rep = VerifyReport {
@@ -415,15 +429,13 @@ fn sample(
             .zip(hi)
             .map(|(l, h)| l + (h - l) * rng.random::<f64>())
             .collect();
-        let u = if let (true, Some(lqr)) = (problem.is_dlqr(), &problem.lqr) {
-            // DLQR has no QP: the reference is u = -K x from the Riccati gain.
-            Some(
-                (0..lqr.k.nrows())
-                    .map(|i| -(0..x.len()).map(|j| lqr.k[(i, j)] * x[j]).sum::<f64>())
+        let u = match &mut reference {
+            Reference::Online(online) => online.solve(&x)?,
+            Reference::Gain(k) => Some(
+                (0..k.nrows())
+                    .map(|i| -(0..x.len()).map(|j| k[(i, j)] * x[j]).sum::<f64>())
                     .collect(),
-            )
-        } else {
-            online.solve(&x)?
+            ),
         };
         if u.is_some() {
             rep.feasible += 1;
@@ -433,12 +445,15 @@ fn sample(
         // infeasible, but feasible with a relaxed one). Solved only where a
         // layer disagrees on feasibility.
         let disagree = evals.iter().any(|e| e.u.is_some() != u.is_some());
-        let near = if problem.is_dlqr() || !disagree {
-            false
-        } else if u.is_some() {
-            online.solve_tightened(&x, BOUNDARY_MARGIN)?.is_none()
-        } else {
-            online.solve_tightened(&x, -BOUNDARY_MARGIN)?.is_some()
+        let near = match &mut reference {
+            Reference::Online(online) if disagree => {
+                if u.is_some() {
+                    online.solve_tightened(&x, BOUNDARY_MARGIN)?.is_none()
+                } else {
+                    online.solve_tightened(&x, -BOUNDARY_MARGIN)?.is_some()
+                }
+            }
+            _ => false,
         };
         let [scan, tree, emitted] = evals;
         update(&mut rep.partition, &scan, &u, near, scale);

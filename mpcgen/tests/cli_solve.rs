@@ -92,7 +92,7 @@ fn eval_prints_interface_format_and_matches_online_solve() {
     let out: Vec<serde_json::Value> = serde_json::from_slice(&res.stdout).unwrap();
     assert_eq!(out.len(), points.len());
     let problem = pipeline::load_problem(&spec("double_integrator")).unwrap();
-    let mut online = OnlineSolver::new(&problem.mpqp);
+    let mut online = OnlineSolver::new(problem.mpqp().expect("an MPC spec"));
     for (p, o) in points.iter().zip(&out) {
         let inside = p.iter().all(|v| v.abs() <= 5.0);
         let reference = if inside {

@@ -374,7 +374,7 @@ fn a_row_repeated_to_twelve_digits_is_one_constraint() {
         }
         compared += 1;
         // The copy (the last row) never stands in an active set on its own.
-        let copy = problem.mpqp.g.nrows() - 1;
+        let copy = problem.mpqp().expect("a raw mpQP").g.nrows() - 1;
         assert!(
             twice.regions.iter().all(|r| !r.active_set.contains(&copy)),
             "seed {seed}: the copy is active"

@@ -229,17 +229,20 @@ macro_rules! bench_module {
                 .iter()
                 .map(|x| x.iter().map(|v| f64::from(*v)).collect())
                 .collect();
-            let mut online = OnlineSolver::new(&problem.mpqp);
-            group.sample_size(20);
-            group.bench_function("online_clarabel", |b| {
-                let mut i = 0;
-                b.iter(|| {
-                    i = next(i, online_xs.len());
-                    online
-                        .solve(black_box(&online_xs[i]))
-                        .expect("online solve")
-                })
-            });
+            // A DLQR module has no QP to solve online.
+            let mut online = problem.mpqp().map(OnlineSolver::new);
+            if let Some(online) = online.as_mut() {
+                group.sample_size(20);
+                group.bench_function("online_clarabel", |b| {
+                    let mut i = 0;
+                    b.iter(|| {
+                        i = next(i, online_xs.len());
+                        online
+                            .solve(black_box(&online_xs[i]))
+                            .expect("online solve")
+                    })
+                });
+            }
             group.finish();
 
             let (c_med, c_max) = per_state(&xs, |x| {
@@ -252,29 +255,33 @@ macro_rules! bench_module {
             let (s_med, s_max) = per_state(&xs, |x| {
                 black_box(scan.control(x, &mut u));
             });
-            let t = Instant::now();
-            let mut solved = 0u32;
-            while t.elapsed() < Duration::from_millis(500) {
-                for x in &online_xs {
-                    black_box(online.solve(x).expect("online solve"));
-                    solved += 1;
+            let online_summary = match online.as_mut() {
+                Some(online) => {
+                    let t = Instant::now();
+                    let mut solved = 0u32;
+                    while t.elapsed() < Duration::from_millis(500) {
+                        for x in &online_xs {
+                            black_box(online.solve(x).expect("online solve"));
+                            solved += 1;
+                        }
+                    }
+                    let online_ns = t.elapsed().as_nanos() as f64 / f64::from(solved);
+                    format!(
+                        "online Clarabel mean {:.1} us ({:.0}x control median)",
+                        online_ns / 1000.0,
+                        online_ns / c_med
+                    )
                 }
-            }
-            let online_ns = t.elapsed().as_nanos() as f64 / f64::from(solved);
+                None => "no online QP (DLQR)".to_string(),
+            };
             let stats = law.table_stats();
             println!(
                 "summary {name}: control cycling {c_cycle:.1} ns (fastest pass), \
                  per state median {c_med:.1} ns, worst {c_max:.1} ns; \
                  region scan median {s_med:.1} ns, worst {s_max:.1} ns; \
-                 online Clarabel mean {:.1} us ({:.0}x control median); \
+                 {online_summary}; \
                  regions {}, laws {}, depth {}, table bytes {} (region table {})",
-                online_ns / 1000.0,
-                online_ns / c_med,
-                stats.regions,
-                stats.laws,
-                stats.depth,
-                stats.table_bytes,
-                stats.region_table_bytes
+                stats.regions, stats.laws, stats.depth, stats.table_bytes, stats.region_table_bytes
             );
         }
     };

@@ -31,7 +31,7 @@ impl Plant {
         let spec::Problem::Mpc(m) = &problem.spec.problem else {
             return None;
         };
-        let model = problem.model.as_ref()?;
+        let model = problem.model()?;
         let zip = |lo: &Vec<Option<f64>>, hi: &Vec<Option<f64>>| {
             lo.iter()
                 .copied()

@@ -46,11 +46,11 @@ where
 {
     let lo = &problem.spec.region_min;
     let hi = &problem.spec.region_max;
-    if lo.len() != NX || problem.mpqp.n_out != NU {
+    if lo.len() != NX || problem.spec.n_u() != NU {
         return Err(format!(
             "module dimensions ({NX}, {NU}) differ from the spec's ({}, {})",
             lo.len(),
-            problem.mpqp.n_out
+            problem.spec.n_u()
         ));
     }
     let mut points = sample::grid(lo, hi);

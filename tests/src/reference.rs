@@ -32,7 +32,7 @@ pub enum Reference {
         k: DMatrix<f64>,
     },
     /// A raw mpQP.
-    Mpqp(mpcgen::spec::RawMpqp),
+    Mpqp(mpcgen::mpqp::Mpqp),
 }
 
 /// The data of an MPC spec, with an independently computed terminal weight.
@@ -67,8 +67,7 @@ impl Reference {
             spec::Problem::Mpqp(raw) => Ok(Reference::Mpqp(raw.clone())),
             spec::Problem::Mpc(m) => {
                 let model = problem
-                    .model
-                    .as_ref()
+                    .model()
                     .ok_or("an MPC spec without a discrete model")?;
                 let (a, b) = (model.a.clone(), model.b.clone());
                 let lqr = || {
@@ -330,7 +329,7 @@ impl MpcProblem {
 
 /// The raw mpQP at θ, rows loosened by `margin`·|G_i|.
 fn solve_mpqp(
-    raw: &mpcgen::spec::RawMpqp,
+    raw: &mpcgen::mpqp::Mpqp,
     theta: &[f64],
     margin: f64,
 ) -> Result<Option<Vec<f64>>, String> {
@@ -347,5 +346,5 @@ fn solve_mpqp(
         })
         .collect();
     let z = run(&raw.h, &lin, &[], &ineq)?;
-    Ok(z.map(|z| z[..raw.outputs].to_vec()))
+    Ok(z.map(|z| z[..raw.n_out].to_vec()))
 }

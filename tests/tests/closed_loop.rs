@@ -289,7 +289,7 @@ mod plant {
             let Problem::Mpc(m) = &problem.spec.problem else {
                 continue;
             };
-            let model = problem.model.as_ref().expect("model");
+            let model = problem.model().expect("model");
             let (a, b, ts) = match &m.model {
                 ModelSpec::Discrete { a, b } => (a.clone(), b.clone(), None),
                 ModelSpec::Continuous { a, b, ts } => (a.clone(), b.clone(), Some(*ts)),
@@ -324,7 +324,7 @@ mod plant {
         // w = 0: A_c² = 0, so A = I + T A_c, B = T B_c + T²/2 A_c B_c:
         // A = [[1, 0, 0], [0, 1, vT], [0, 0, 1]], B = [[T, 0], [0, vT²/2], [0, T]].
         let problem = load("unicycle_paper");
-        let model = problem.model.as_ref().expect("model");
+        let model = problem.model().expect("model");
         let Problem::Mpc(m) = &problem.spec.problem else {
             panic!("not an MPC spec")
         };

@@ -60,7 +60,7 @@ fn check_spec(name: &str) {
     let spec::Problem::Mpc(m) = &problem.spec.problem else {
         return;
     };
-    let model = problem.model.as_ref().expect("model");
+    let model = problem.model().expect("model");
     let lqr = dlqr(&model.a, &model.b, &m.q, &m.r).expect("dlqr");
     let (p, k) = riccati::dare(&model.a, &model.b, &m.q, &m.r).expect("riccati iteration");
     let scale_k = k.amax().max(1.0);
@@ -88,9 +88,10 @@ fn check_spec(name: &str) {
         "{name}: K is not eq. 15 of P"
     );
     // The spec's terminal weight "lqr" is this P.
-    if let (spec::Terminal::Lqr, Some(pp)) = (&m.terminal, &problem.p) {
+    if let spec::Terminal::Lqr = &m.terminal {
+        let pp = mpcgen::pipeline::terminal_weight(m, model).expect("terminal weight");
         assert!(
-            (pp - &p).amax() <= GAIN_TOL * scale_p,
+            (pp.as_ref() - &p).amax() <= GAIN_TOL * scale_p,
             "{name}: terminal P differs"
         );
     }

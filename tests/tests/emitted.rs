@@ -106,7 +106,8 @@ fn three_layers(name: &str, emitted: Emitted<'_>) {
     let law = load_law(name);
     let problem = mpcgen::pipeline::load_problem(&root().join(format!("specs/{name}.json")))
         .unwrap_or_else(|e| panic!("{e}"));
-    let mut online = OnlineSolver::new(&problem.mpqp);
+    // A DLQR spec has no mpQP: its reference is its gain.
+    let mut online = problem.mpqp().map(OnlineSolver::new);
     let bound = law.roundoff_bound();
     let k_facets = feasible_set_facets(&law);
     let round = |v: f64| match law.float {
@@ -207,15 +208,16 @@ fn three_layers(name: &str, emitted: Emitted<'_>) {
 
         // Layer 3: against the online QP (for a DLQR law: u = -K x with the
         // spec's Riccati gain; `tests/dlqr.rs` checks that gain itself).
-        let reference = match &problem.lqr {
-            Some(lqr) if law.controller == ControllerKind::Dlqr => Some(
+        let reference = match (problem.lqr(), online.as_mut()) {
+            (Some(lqr), _) if law.controller == ControllerKind::Dlqr => Some(
                 (0..law.n_u)
                     .map(|i| -(0..n).map(|j| lqr.k[(i, j)] * x[j]).sum::<f64>())
                     .collect::<Vec<f64>>(),
             ),
-            _ => online
+            (_, Some(online)) => online
                 .solve(&x)
                 .unwrap_or_else(|e| panic!("{name}: online {e}")),
+            (_, None) => panic!("{name}: neither a DLQR gain nor an mpQP"),
         };
         match (&u, &reference) {
             (Some(ue), Some(uo)) => {

@@ -85,7 +85,7 @@ fn condensed_online_solve_matches_uncondensed_reference() {
             continue;
         }
         let reference = Reference::of(&problem).unwrap_or_else(|e| panic!("{name}: {e}"));
-        let mut online = OnlineSolver::new(&problem.mpqp);
+        let mut online = OnlineSolver::new(problem.mpqp().expect("an MPC spec"));
         let (mut worst, mut feasible, mut points) = (0.0_f64, 0, 0);
         for x in sample::grid(&problem.spec.region_min, &problem.spec.region_max) {
             let a = online.solve(&x).unwrap_or_else(|e| panic!("{name}: {e}"));

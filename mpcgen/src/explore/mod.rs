@@ -1030,7 +1030,8 @@ mod tests {
             let problem = crate::pipeline::load_problem(&path).expect("shipped spec");
             let make = || -> Box<dyn QpBackend + Send> { Box::new(crate::qp::default_backend()) };
             let opts = ExploreOptions::default();
-            let mut ex = Explorer::new(&problem.mpqp, &make, &opts).expect("explorer");
+            let mp = problem.mpqp().expect("an MPC spec");
+            let mut ex = Explorer::new(mp, &make, &opts).expect("explorer");
             ex.run(None).expect("solve");
             let farkas = ex
                 .outer
@@ -1038,7 +1039,6 @@ mod tests {
                 .filter(|o| o.proof == OuterProof::Farkas)
                 .count();
             assert!(farkas > 0, "{name}: no Farkas certificate recorded");
-            let mp = &problem.mpqp;
             let mut backend = crate::qp::default_backend();
             let mut rng = ChaCha8Rng::seed_from_u64(11);
             let mut beyond = 0;

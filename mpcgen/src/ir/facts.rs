@@ -59,16 +59,13 @@ impl SpecFacts {
             }
             SpecProblem::Mpqp(_) => (Vec::new(), Vec::new(), None),
         };
-        let gain = match (problem.is_dlqr(), &problem.lqr) {
-            (true, Some(lqr)) => Some(row_major(&lqr.k)),
-            _ => None,
-        };
+        let gain = problem.lqr().map(|lqr| row_major(&lqr.k));
         SpecFacts {
             u_min,
             u_max,
             ts,
-            a_d: problem.model.as_ref().map(|d| row_major(&d.a)),
-            b_d: problem.model.as_ref().map(|d| row_major(&d.b)),
+            a_d: problem.model().map(|d| row_major(&d.a)),
+            b_d: problem.model().map(|d| row_major(&d.b)),
             gain,
         }
     }
