@@ -273,16 +273,16 @@ where
 #[derive(Clone)]
 pub enum GeneratedController {
     /// `generated::unicycle_paper` (explicit MPC, eq. 30-31).
-    Empc(RuntimeController<generated::unicycle_paper::Law>),
+    Empc(RuntimeController<crate::laws::unicycle_paper::Law>),
     /// `generated::unicycle_dlqr` (DLQR, eq. 28-29), unbounded input; the
     /// robot's limits still apply.
-    Dlqr(RuntimeController<generated::unicycle_dlqr::Law>),
+    Dlqr(RuntimeController<crate::laws::unicycle_dlqr::Law>),
 }
 
 impl GeneratedController {
     /// The controller of `kind` for a robot with `robot`'s limits.
     pub fn new(kind: ControllerKind, robot: &RobotParams) -> Result<Self, crate::FormationError> {
-        let gain = runtime::linear_gain(&generated::unicycle_dlqr::Law).ok_or_else(|| {
+        let gain = runtime::linear_gain(&crate::laws::unicycle_dlqr::Law).ok_or_else(|| {
             crate::FormationError::Config(
                 "generated::unicycle_dlqr is not a one-region linear law u = -K x".into(),
             )
@@ -290,12 +290,12 @@ impl GeneratedController {
         let fallback = runtime::Fallback::Linear { gain };
         Ok(match kind {
             ControllerKind::Empc => GeneratedController::Empc(RuntimeController::new(
-                generated::unicycle_paper::Law,
+                crate::laws::unicycle_paper::Law,
                 fallback,
                 robot,
             )?),
             ControllerKind::Dlqr => GeneratedController::Dlqr(RuntimeController::new(
-                generated::unicycle_dlqr::Law,
+                crate::laws::unicycle_dlqr::Law,
                 fallback,
                 robot,
             )?),

@@ -8,7 +8,8 @@
 //!   feedforward from neighbours, with the 2-D reading documented there.
 //! * [`path`]: the recorded path of the robot in front.
 //! * [`controller`]: local controllers (DLQR eq. 28-29, explicit MPC eq.
-//!   30-31, both generated) through the `runtime` crate.
+//!   30-31, both generated) through the `runtime` crate; [`laws`]: the two
+//!   generated modules as `runtime::ExplicitLaw`s.
 //! * [`scenario`]: the leader's paths.
 //! * [`estimate`]: the camera-like pose measurement and the Kalman filter
 //!   that estimates each robot's pose from it and the applied inputs.
@@ -25,6 +26,7 @@ pub mod cli;
 pub mod controller;
 pub mod error;
 pub mod estimate;
+pub mod laws;
 pub mod log;
 pub mod metrics;
 pub mod net;

@@ -1,7 +1,8 @@
 //! Link probe: exports, for every generated module `NAME`, C functions that
-//! call its `control` and `region` and run it through `runtime::Controller`,
-//! so that every module and the runtime are linked into a `no_std` static
-//! library. Nothing here is meant to be called; it exists to be built.
+//! call its `control` and `region` and run it through `runtime::Controller`
+//! (its `Law` from `runtime::impl_explicit_law!`, as a firmware crate
+//! embedding the module would), so that every module and the runtime are
+//! linked into a `no_std` static library. Nothing here is meant to be called; it exists to be built.
 #![no_std]
 // `#[export_name]` is the only lint `unsafe_code` would flag here; there is
 // no unsafe block.
@@ -20,7 +21,8 @@ macro_rules! probe {
     ($name:ident) => {
         /// Exports of one generated module.
         pub mod $name {
-            use generated::$name::{Law, Real, N_U, N_X};
+            runtime::impl_explicit_law!(pub mod law = generated::$name);
+            use law::{Law, Real, N_U, N_X};
 
             /// `control(x)` into `u`; false when the law gives no input.
             #[export_name = concat!("probe_", stringify!($name), "_control")]
@@ -76,13 +78,13 @@ pub extern "C" fn unicycle_step(
         y: p[1],
         theta: p[2],
     };
-    let fallback = match linear_gain(&generated::unicycle_dlqr::Law) {
+    let fallback = match linear_gain(&unicycle_dlqr::law::Law) {
         Some(gain) => Fallback::Linear { gain },
         None => Fallback::Zero,
     };
     let limits = |lo: [f32; 2], hi: [f32; 2]| Bounds::new(lo, hi).unwrap_or(Bounds::unbounded());
     let mut c = UnicycleController::new(
-        generated::unicycle_paper::Law,
+        unicycle_paper::law::Law,
         limits([-0.3, -1.0], [0.3, 1.0]),
         fallback,
         limits([-0.5, -2.0], [0.5, 2.0]),

@@ -1,10 +1,8 @@
 //! The explicit-law trait that every generated module implements.
 //!
-//! A generated module `generated::NAME` (`INTERFACES.md`) is a set of free
-//! items plus a unit struct `Law`; [`impl_explicit_law!`] turns those items
-//! into an [`ExplicitLaw`] impl for `generated::NAME::Law`, and this crate
-//! invokes it through `generated::for_each_module!`, so no module list is
-//! written by hand.
+//! A module that `mpcgen` emits (`INTERFACES.md`) is a set of free items
+//! plus a unit struct `Law`; [`impl_explicit_law!`] turns those items into
+//! an [`ExplicitLaw`] impl, invoked by the crate that embeds the module.
 
 use crate::saturation::{Bounds, BoundsError};
 use crate::scalar::Scalar;
@@ -42,39 +40,97 @@ pub trait ExplicitLaw<const NX: usize, const NU: usize> {
     fn region(&self, x: &[Self::Real; NX]) -> Option<usize>;
 }
 
-/// Implements [`ExplicitLaw`] for `generated::NAME::Law` from the module's
-/// free items: `impl_explicit_law!(NAME)`, invoked in this crate for every
-/// module by `generated::for_each_module!`. The form
-/// `impl_explicit_law!(root::NAME)` takes the module from another root
-/// (used by this crate's unit tests with a hand-written module).
+/// Implements [`ExplicitLaw`] for the `Law` of a module that `mpcgen`
+/// emitted, from the module's free items (`N_X`, `N_U`, `Real`,
+/// `N_REGIONS`, `DEPTH`, `X_MIN`, `X_MAX`, `U_MIN`, `U_MAX`, `control`,
+/// `region`). The crate that embeds the module invokes it, in one of two
+/// forms:
+///
+/// * `impl_explicit_law!(path::to::module)`, for a module of the invoking
+///   crate (the emitted `NAME.rs` included with `mod NAME;`): implements
+///   the trait for its `Law`.
+/// * `impl_explicit_law!(pub mod name = other_crate::module)`, for a module
+///   of another crate (such as this repository's `generated`). A crate may
+///   implement a trait of `runtime` only for its own types (the orphan
+///   rule), so this form declares, in the invoking crate, a module `name`
+///   that re-exports every item of `other_crate::module` except `Law`, and
+///   its own unit struct `Law` that implements the trait. The path must
+///   resolve from inside the new module (an extern crate, or `crate::…`);
+///   attributes before `mod` go on the module.
+///
+/// ```
+/// /// Stand-in for an emitted module: u = −x/2 on |x| ≤ 1.
+/// mod half {
+///     pub type Real = f32;
+///     pub const N_X: usize = 1;
+///     pub const N_U: usize = 1;
+///     pub const N_REGIONS: usize = 1;
+///     pub const DEPTH: usize = 0;
+///     pub const X_MIN: [Real; N_X] = [-1.0];
+///     pub const X_MAX: [Real; N_X] = [1.0];
+///     pub const U_MIN: [Real; N_U] = [Real::NEG_INFINITY];
+///     pub const U_MAX: [Real; N_U] = [Real::INFINITY];
+///     pub struct Law;
+///     pub fn control(x: &[Real; N_X]) -> Option<[Real; N_U]> {
+///         (x[0].abs() <= 1.0).then(|| [-0.5 * x[0]])
+///     }
+///     pub fn region(x: &[Real; N_X]) -> Option<usize> {
+///         (x[0].abs() <= 1.0).then_some(0)
+///     }
+/// }
+/// runtime::impl_explicit_law!(half);
+///
+/// // A module of the `generated` crate gets a `Law` of this crate.
+/// runtime::impl_explicit_law!(pub mod paper = generated::unicycle_paper);
+///
+/// use runtime::ExplicitLaw;
+/// assert_eq!(half::Law.control(&[0.5]), Some([-0.25]));
+/// assert_eq!(<paper::Law as ExplicitLaw<3, 2>>::X_MIN, paper::X_MIN);
+/// ```
 #[macro_export]
 macro_rules! impl_explicit_law {
-    ($name:ident) => {
-        $crate::impl_explicit_law!(generated::$name);
+    ($(#[$attr:meta])* $vis:vis mod $name:ident = $($path:ident)::+) => {
+        $(#[$attr])*
+        #[doc = concat!(
+            "The items of `", stringify!($($path)::+), "`, with a `Law` of this crate ",
+            "that implements `runtime::ExplicitLaw`."
+        )]
+        $vis mod $name {
+            pub use $($path)::+::*;
+
+            /// The module as a value of this crate, for `runtime::ExplicitLaw`.
+            #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+            pub struct Law;
+
+            $crate::impl_explicit_law!(self);
+        }
     };
-    ($root:ident :: $name:ident) => {
-        impl $crate::ExplicitLaw<{ $root::$name::N_X }, { $root::$name::N_U }>
-            for $root::$name::Law
+    ($($path:ident)::+) => {
+        impl $crate::ExplicitLaw<{ $($path)::+::N_X }, { $($path)::+::N_U }>
+            for $($path)::+::Law
         {
-            type Real = $root::$name::Real;
-            const N_REGIONS: usize = $root::$name::N_REGIONS;
-            const DEPTH: usize = $root::$name::DEPTH;
-            const X_MIN: [Self::Real; $root::$name::N_X] = $root::$name::X_MIN;
-            const X_MAX: [Self::Real; $root::$name::N_X] = $root::$name::X_MAX;
-            const U_MIN: [Self::Real; $root::$name::N_U] = $root::$name::U_MIN;
-            const U_MAX: [Self::Real; $root::$name::N_U] = $root::$name::U_MAX;
+            type Real = $($path)::+::Real;
+            const N_REGIONS: usize = $($path)::+::N_REGIONS;
+            const DEPTH: usize = $($path)::+::DEPTH;
+            const X_MIN: [Self::Real; $($path)::+::N_X] = $($path)::+::X_MIN;
+            const X_MAX: [Self::Real; $($path)::+::N_X] = $($path)::+::X_MAX;
+            const U_MIN: [Self::Real; $($path)::+::N_U] = $($path)::+::U_MIN;
+            const U_MAX: [Self::Real; $($path)::+::N_U] = $($path)::+::U_MAX;
 
             #[inline]
             fn control(
                 &self,
-                x: &[Self::Real; $root::$name::N_X],
-            ) -> ::core::option::Option<[Self::Real; $root::$name::N_U]> {
-                $root::$name::control(x)
+                x: &[Self::Real; $($path)::+::N_X],
+            ) -> ::core::option::Option<[Self::Real; $($path)::+::N_U]> {
+                $($path)::+::control(x)
             }
 
             #[inline]
-            fn region(&self, x: &[Self::Real; $root::$name::N_X]) -> ::core::option::Option<usize> {
-                $root::$name::region(x)
+            fn region(
+                &self,
+                x: &[Self::Real; $($path)::+::N_X],
+            ) -> ::core::option::Option<usize> {
+                $($path)::+::region(x)
             }
         }
     };

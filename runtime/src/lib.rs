@@ -1,10 +1,13 @@
-//! Controller runtime for the explicit laws that `mpcgen` emits into
-//! `generated/`: `no_std`, no allocation, no `unsafe`, no panic path, no
-//! dependency besides `generated`.
+//! Controller runtime for the explicit laws that `mpcgen` emits: `no_std`,
+//! no allocation, no `unsafe`, no panic path, no dependency.
 //!
-//! * [`ExplicitLaw`]: the trait every generated module's `Law` implements
-//!   (by [`impl_explicit_law!`], invoked for each module through
-//!   `generated::for_each_module!`).
+//! * [`ExplicitLaw`]: the trait a generated module's `Law` implements, by
+//!   [`impl_explicit_law!`] invoked in the crate that embeds the module:
+//!   `runtime::impl_explicit_law!(my_law)` for an emitted `my_law.rs` of
+//!   that crate, `runtime::impl_explicit_law!(pub mod unicycle_paper =
+//!   generated::unicycle_paper)` for a module of another crate (such as
+//!   this repository's `generated`), which declares a local module whose
+//!   `Law` implements the trait.
 //! * [`Controller`]: any law with input saturation ([`Bounds`]) and a
 //!   [`Fallback`] (hold last, zero, saturated linear law) outside its
 //!   feasible set; each [`Output`] says which [`Source`] acted.
@@ -59,8 +62,3 @@ pub use unicycle::{tracking_error, Pose, UnicycleController, UnicycleOutput, Vel
 
 #[cfg(test)]
 mod tests;
-
-// Every generated module's `Law` implements `ExplicitLaw`, so that users of
-// this crate (the formation simulator, the firmware) get the trait for each
-// module of `generated` without a hand-written module list.
-generated::for_each_module!(impl_explicit_law);

@@ -43,12 +43,11 @@ pub(crate) mod fake {
     }
 }
 
-/// Stand-in for the `generated` crate path the macro uses.
-mod generated {
-    pub(crate) use super::fake;
-}
+crate::impl_explicit_law!(fake);
 
-crate::impl_explicit_law!(generated::fake);
+// The form for a module of another crate, over the same module: a module
+// of its items with a `Law` of its own.
+crate::impl_explicit_law!(mod wrapped = crate::tests::fake);
 
 use fake::Law;
 
@@ -263,4 +262,14 @@ fn any_input_gives_a_finite_command_within_the_limits() {
             assert!(out.u.iter().all(|x| x.is_finite()), "{v:?} -> {out:?}");
         }
     }
+}
+
+#[test]
+fn a_module_of_another_crate_gets_a_law_of_its_own() {
+    use crate::ExplicitLaw;
+    let x = [0.1, 0.2, 0.0];
+    assert_eq!(wrapped::Law.control(&x), Law.control(&x));
+    assert_eq!(wrapped::Law.region(&[2.0, 0.0, 0.0]), None);
+    assert_eq!(<wrapped::Law as ExplicitLaw<3, 2>>::X_MAX, wrapped::X_MAX);
+    assert_eq!(wrapped::K, fake::K);
 }

@@ -6,6 +6,17 @@
 use mpcgen::ir::SpecFacts;
 use runtime::ExplicitLaw;
 
+/// Every generated module, with a `Law` of this crate that implements
+/// `ExplicitLaw`.
+mod laws {
+    macro_rules! law {
+        ($name:ident) => {
+            runtime::impl_explicit_law!(pub mod $name = generated::$name);
+        };
+    }
+    generated::for_each_module!(law);
+}
+
 /// Largest relative difference between the DLQR gain read back by probing
 /// the law (`runtime::linear_gain`) and the emitted `GAIN`: both are the
 /// f32 gain, the read-back divided by an f32 probe step (a few ulp).
@@ -22,7 +33,7 @@ fn spec_facts(name: &str) -> SpecFacts {
 
 macro_rules! check_facts {
     ($name:ident) => {{
-        use generated::$name as m;
+        use crate::laws::$name as m;
         let name = stringify!($name);
         let f = spec_facts(name);
         for i in 0..m::N_U {
@@ -82,7 +93,7 @@ fn sampling_times_and_the_dlqr_gain_are_the_specs() {
     // A discrete model has no sampling time (the module has no `TS`).
     assert_eq!(spec_facts("double_integrator").ts, None);
 
-    use generated::unicycle_dlqr as m;
+    use laws::unicycle_dlqr as m;
     let k = spec_facts("unicycle_dlqr")
         .gain
         .expect("a DLQR spec has a gain");

@@ -139,7 +139,7 @@ macro_rules! closed_loop_test {
         #[test]
         fn $name() {
             check::<_, _, { generated::$name::N_X }, { generated::$name::N_U }>(
-                || generated::$name::Law,
+                || conformance::laws::$name::Law,
                 stringify!($name),
             );
         }
@@ -254,17 +254,32 @@ mod unicycle {
 
     #[test]
     fn explicit_mpc_tracks_a_straight_target() {
-        track(generated::unicycle_paper::Law, "unicycle_paper", 0.0, START);
+        track(
+            conformance::laws::unicycle_paper::Law,
+            "unicycle_paper",
+            0.0,
+            START,
+        );
     }
 
     #[test]
     fn explicit_mpc_tracks_a_turning_target() {
-        track(generated::unicycle_paper::Law, "unicycle_paper", 0.2, START);
+        track(
+            conformance::laws::unicycle_paper::Law,
+            "unicycle_paper",
+            0.2,
+            START,
+        );
     }
 
     #[test]
     fn dlqr_tracks_a_turning_target() {
-        track(generated::unicycle_dlqr::Law, "unicycle_dlqr", 0.2, START);
+        track(
+            conformance::laws::unicycle_dlqr::Law,
+            "unicycle_dlqr",
+            0.2,
+            START,
+        );
     }
 }
 

@@ -62,7 +62,7 @@ macro_rules! online_test {
     ($name:ident) => {
         #[test]
         fn $name() {
-            check(&generated::$name::Law, stringify!($name));
+            check(&conformance::laws::$name::Law, stringify!($name));
         }
     };
 }

@@ -95,7 +95,7 @@ macro_rules! fallback_test {
         #[test]
         fn $name() {
             check::<_, _, { generated::$name::N_X }, { generated::$name::N_U }>(
-                || generated::$name::Law,
+                || conformance::laws::$name::Law,
                 stringify!($name),
             );
         }
@@ -115,7 +115,7 @@ fn dlqr_module_gain_reads_back_as_the_riccati_gain() {
     let problem = load("unicycle_dlqr");
     let plant = Plant::of(&problem).expect("model");
     let (_, k) = riccati::dare(&plant.a, &plant.b, &plant.q, &plant.r).expect("riccati");
-    let read = linear_gain(&generated::unicycle_dlqr::Law).expect("one-region linear law");
+    let read = linear_gain(&conformance::laws::unicycle_dlqr::Law).expect("one-region linear law");
     let scale = k.amax();
     for i in 0..2 {
         for j in 0..3 {
@@ -129,17 +129,17 @@ fn dlqr_module_gain_reads_back_as_the_riccati_gain() {
         }
     }
     // Not a one-region law: refused.
-    assert!(linear_gain(&generated::unicycle_paper::Law).is_none());
+    assert!(linear_gain(&conformance::laws::unicycle_paper::Law).is_none());
 }
 
 #[test]
 fn explicit_mpc_falls_back_to_saturated_dlqr_outside_its_box() {
-    let gain = linear_gain(&generated::unicycle_dlqr::Law).expect("dlqr gain");
+    let gain = linear_gain(&conformance::laws::unicycle_dlqr::Law).expect("dlqr gain");
     let problem = load("unicycle_paper");
     let plant = Plant::of(&problem).expect("model");
     let input = conformance::closed_loop::runtime_bounds::<f32, 2>(&plant);
     let mut c = Controller::new(
-        generated::unicycle_paper::Law,
+        conformance::laws::unicycle_paper::Law,
         input,
         Fallback::Linear { gain },
     );
@@ -161,7 +161,7 @@ fn state_constrained_module_falls_back_inside_its_box() {
     let x = [5.0, 5.0];
     assert!(generated::double_integrator::control(&x).is_none());
     let mut c = Controller::new(
-        generated::double_integrator::Law,
+        conformance::laws::double_integrator::Law,
         Bounds::symmetric([1.0]).expect("limits"),
         Fallback::HoldLast,
     );
@@ -175,7 +175,7 @@ fn state_constrained_module_falls_back_inside_its_box() {
 fn unicycle_controller_stops_on_non_finite_feedforward() {
     let robot = Bounds::new([-0.5, -1.0], [0.5, 1.0]).expect("limits");
     let mut c = UnicycleController::new(
-        generated::unicycle_paper::Law,
+        conformance::laws::unicycle_paper::Law,
         Bounds::unbounded(),
         Fallback::Zero,
         robot,
