@@ -139,7 +139,7 @@ macro_rules! closed_loop_test {
         #[test]
         fn $name() {
             check::<_, _, { generated::$name::N_X }, { generated::$name::N_U }>(
-                || generated::$name::Law,
+                || conformance::laws::$name::Law,
                 stringify!($name),
             );
         }
@@ -254,17 +254,32 @@ mod unicycle {
 
     #[test]
     fn explicit_mpc_tracks_a_straight_target() {
-        track(generated::unicycle_paper::Law, "unicycle_paper", 0.0, START);
+        track(
+            conformance::laws::unicycle_paper::Law,
+            "unicycle_paper",
+            0.0,
+            START,
+        );
     }
 
     #[test]
     fn explicit_mpc_tracks_a_turning_target() {
-        track(generated::unicycle_paper::Law, "unicycle_paper", 0.2, START);
+        track(
+            conformance::laws::unicycle_paper::Law,
+            "unicycle_paper",
+            0.2,
+            START,
+        );
     }
 
     #[test]
     fn dlqr_tracks_a_turning_target() {
-        track(generated::unicycle_dlqr::Law, "unicycle_dlqr", 0.2, START);
+        track(
+            conformance::laws::unicycle_dlqr::Law,
+            "unicycle_dlqr",
+            0.2,
+            START,
+        );
     }
 }
 
@@ -289,7 +304,7 @@ mod plant {
             let Problem::Mpc(m) = &problem.spec.problem else {
                 continue;
             };
-            let model = problem.model.as_ref().expect("model");
+            let model = problem.model().expect("model");
             let (a, b, ts) = match &m.model {
                 ModelSpec::Discrete { a, b } => (a.clone(), b.clone(), None),
                 ModelSpec::Continuous { a, b, ts } => (a.clone(), b.clone(), Some(*ts)),
@@ -324,7 +339,7 @@ mod plant {
         // w = 0: A_c² = 0, so A = I + T A_c, B = T B_c + T²/2 A_c B_c:
         // A = [[1, 0, 0], [0, 1, vT], [0, 0, 1]], B = [[T, 0], [0, vT²/2], [0, T]].
         let problem = load("unicycle_paper");
-        let model = problem.model.as_ref().expect("model");
+        let model = problem.model().expect("model");
         let Problem::Mpc(m) = &problem.spec.problem else {
             panic!("not an MPC spec")
         };
