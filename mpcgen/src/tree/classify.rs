@@ -73,7 +73,7 @@ const THICK_FOR_CLUSTER: f64 = 100.0;
 /// construction's time is proportional to it and the point location's
 /// cost falls slowly with it: the value trades the two (BENCHMARKS.md);
 /// the shipped specs' trees stay within it.
-pub const REACHES_PER_REGION: usize = 100;
+pub const REACHES_PER_REGION: usize = 75;
 
 /// Reach problems every tree may spend, however few its regions.
 pub const REACHES_BASE: usize = 100_000;
@@ -230,7 +230,7 @@ struct Pending {
 }
 
 /// The regions a node's split estimate reads, laid out for the estimate:
-/// per sampled item its law, its box as centre and half-widths, and (when
+/// per sampled item its law (numbered densely within the sample), its box as centre and half-widths, and (when
 /// its box is the region box) its inscribed ball's centre with its point;
 /// and every side known exactly, as `(key, clustered, item, above)` sorted
 /// (the key a cluster's plane for a clustered region's own facet, else a
@@ -238,6 +238,7 @@ struct Pending {
 #[derive(Default)]
 struct Sample {
     law: Vec<usize>,
+    laws: usize,
     mid: Vec<f64>,
     half: Vec<f64>,
     bounded: Vec<bool>,
@@ -777,6 +778,13 @@ impl Builder<'_> {
             );
         }
         sample.known.sort_unstable();
+        let mut laws = sample.law.clone();
+        laws.sort_unstable();
+        laws.dedup();
+        for law in &mut sample.law {
+            *law = laws.partition_point(|l| l < law);
+        }
+        sample.laws = laws.len();
         sample
     }
 
@@ -805,8 +813,11 @@ impl Builder<'_> {
             .collect();
         known.sort_unstable_by_key(|k| k.0);
         let mut known = known.into_iter().peekable();
-        let mut below: Vec<usize> = Vec::with_capacity(sample.law.len());
-        let mut above: Vec<usize> = Vec::with_capacity(sample.law.len());
+        // The laws on each side as bit sets over the sample's laws.
+        let words = sample.laws.div_ceil(64);
+        let mut below = vec![0u64; words];
+        let mut above = vec![0u64; words];
+        let (mut n_below, mut n_above) = (0usize, 0usize);
         for (j, &law) in sample.law.iter().enumerate() {
             let mut exact = None;
             while let Some(&(k, up)) = known.peek() {
@@ -843,17 +854,27 @@ impl Builder<'_> {
                     }
                 }
             };
+            let bit = 1u64 << (law % 64);
             if side != Side::Above {
-                below.push(law);
+                below[law / 64] |= bit;
+                n_below += 1;
             }
             if side != Side::Below {
-                above.push(law);
+                above[law / 64] |= bit;
+                n_above += 1;
             }
         }
-        if below.is_empty() || above.is_empty() {
+        if n_below == 0 || n_above == 0 {
             return [usize::MAX; 3];
         }
-        score(&mut below, &mut above)
+        let count = |set: &[u64]| set.iter().map(|w| w.count_ones() as usize).sum::<usize>();
+        let (l_below, l_above) = (count(&below), count(&above));
+        // As `score`: max laws on a side, laws on both sides, max regions.
+        [
+            l_below.max(l_above),
+            l_below + l_above,
+            n_below.max(n_above),
+        ]
     }
 
     /// `f` of every item with its rows, in parallel when the node has
