@@ -305,7 +305,7 @@ mod tests {
     fn a_wrong_tree_is_refused_and_the_built_one_passes() {
         let p = problem("coupled_masses");
         let partition = pipeline::solve(&p, &Default::default(), None).expect("solves");
-        let law = ExplicitLaw::from_partition(
+        let law = crate::pipeline::law_from_partition(
             pipeline::provenance(&p.spec),
             p.spec.controller,
             p.spec.float,

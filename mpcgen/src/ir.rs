@@ -7,9 +7,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::SolveError;
 use crate::partition::{AffineLaw, Halfspace, Partition, SolveStats};
-use crate::tree::{build_tree, RegionInput, SearchTree, TreeBudget, TreeStop};
+use crate::tree::{RegionInput, SearchTree};
 
 mod bound;
 mod check;
@@ -146,7 +145,7 @@ pub struct ExplicitLaw {
 }
 
 /// The regions as the tree construction reads them.
-pub(crate) fn tree_inputs(regions: &[RegionEntry]) -> Vec<RegionInput<'_>> {
+pub fn tree_inputs(regions: &[RegionEntry]) -> Vec<RegionInput<'_>> {
     regions
         .iter()
         .map(|r| RegionInput {
@@ -160,6 +159,43 @@ pub(crate) fn tree_inputs(regions: &[RegionEntry]) -> Vec<RegionInput<'_>> {
         .collect()
 }
 
+/// The region table of a partition and its unique laws: regions whose
+/// laws are equal to [`LAW_DEDUP_TOL`] share one entry.
+pub fn region_table(partition: &Partition) -> (Vec<RegionEntry>, Vec<AffineLaw>) {
+    let mut laws: Vec<AffineLaw> = Vec::new();
+    let mut regions = Vec::with_capacity(partition.regions.len());
+    let reach: Vec<f64> = partition
+        .theta_min
+        .iter()
+        .zip(&partition.theta_max)
+        .map(|(l, h)| l.abs().max(h.abs()))
+        .collect();
+    for r in &partition.regions {
+        let idx = match laws.iter().position(|l| laws_equal(l, &r.law, &reach)) {
+            Some(i) => i,
+            None => {
+                laws.push(r.law.clone());
+                laws.len() - 1
+            }
+        };
+        let mut a = Vec::new();
+        let mut b = Vec::new();
+        for h in &r.halfspaces {
+            a.extend_from_slice(&h.a);
+            b.push(h.b);
+        }
+        regions.push(RegionEntry {
+            a,
+            b,
+            law: idx,
+            interior: r.interior_point.clone(),
+            radius: r.inscribed_radius,
+            bounds: r.bounds.clone(),
+        });
+    }
+    (regions, laws)
+}
+
 /// Two laws are the same law when, for every output, the largest
 /// difference of their values over the region box
 /// (`|Δg_i| + Σ_j |ΔF_ij| max(|x_min_j|, |x_max_j|)`) is at most this times
@@ -170,89 +206,18 @@ pub(crate) fn tree_inputs(regions: &[RegionEntry]) -> Vec<RegionInput<'_>> {
 pub const LAW_DEDUP_TOL: f64 = 1e-9;
 
 impl ExplicitLaw {
-    /// Builds the law tables from a partition, deduplicating equal laws,
-    /// with the default tree budget ([`TreeBudget::default`]: memory only).
-    pub fn from_partition(
+    /// The law of `partition` with its point-location `tree` (built over
+    /// `regions` by [`crate::tree::build_tree`]), as the pipeline assembles
+    /// it: `regions` and `laws` from [`region_table`].
+    pub fn new(
         provenance: Provenance,
         controller: ControllerKind,
         float: FloatKind,
         partition: &Partition,
-    ) -> Result<Self, SolveError> {
-        Self::from_partition_within(
-            provenance,
-            controller,
-            float,
-            partition,
-            &TreeBudget::default(),
-        )
-    }
-
-    /// [`ExplicitLaw::from_partition`] with the tree construction held to
-    /// `budget`: [`SolveError::TreeMemory`] or [`SolveError::TimeLimit`]
-    /// when it runs out.
-    pub fn from_partition_within(
-        provenance: Provenance,
-        controller: ControllerKind,
-        float: FloatKind,
-        partition: &Partition,
-        budget: &TreeBudget,
-    ) -> Result<Self, SolveError> {
-        let mut laws: Vec<AffineLaw> = Vec::new();
-        let mut regions = Vec::with_capacity(partition.regions.len());
-        let reach: Vec<f64> = partition
-            .theta_min
-            .iter()
-            .zip(&partition.theta_max)
-            .map(|(l, h)| l.abs().max(h.abs()))
-            .collect();
-        for r in &partition.regions {
-            let idx = match laws.iter().position(|l| laws_equal(l, &r.law, &reach)) {
-                Some(i) => i,
-                None => {
-                    laws.push(r.law.clone());
-                    laws.len() - 1
-                }
-            };
-            let mut a = Vec::new();
-            let mut b = Vec::new();
-            for h in &r.halfspaces {
-                a.extend_from_slice(&h.a);
-                b.push(h.b);
-            }
-            regions.push(RegionEntry {
-                a,
-                b,
-                law: idx,
-                interior: r.interior_point.clone(),
-                radius: r.inscribed_radius,
-                bounds: r.bounds.clone(),
-            });
-        }
-        let inputs = tree_inputs(&regions);
-        let tree_start = std::time::Instant::now();
-        let tree = build_tree(
-            &partition.theta_min,
-            &partition.theta_max,
-            &inputs,
-            &partition.boundary,
-            laws.len(),
-            budget,
-        )
-        .map_err(|stop| match stop {
-            TreeStop::Memory(bytes) => SolveError::TreeMemory {
-                bytes,
-                regions: partition.regions.len(),
-            },
-            TreeStop::Work(tests) => SolveError::TreeWork {
-                tests,
-                regions: partition.regions.len(),
-            },
-            TreeStop::Time => SolveError::TimeLimit {
-                seconds: partition.stats.seconds + tree_start.elapsed().as_secs_f64(),
-                regions: partition.regions.len(),
-            },
-        })?;
-        Ok(ExplicitLaw {
+        (regions, laws): (Vec<RegionEntry>, Vec<AffineLaw>),
+        tree: SearchTree,
+    ) -> Self {
+        ExplicitLaw {
             format: LAW_FORMAT,
             provenance,
             controller,
@@ -267,7 +232,7 @@ impl ExplicitLaw {
             solve: partition.stats.clone(),
             tree,
             spec_facts: None,
-        })
+        }
     }
 
     /// Checks the dimensions, every index and float of the tables and the

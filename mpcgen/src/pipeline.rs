@@ -7,11 +7,14 @@ use nalgebra::DMatrix;
 
 use crate::error::{Error, SolveError};
 use crate::explore::{self, ExploreOptions, ProgressFn};
-use crate::ir::{ExplicitLaw, Provenance};
+use crate::ir::{self, ExplicitLaw, Provenance};
 use crate::model::{self, DiscreteModel, ModelError};
 use crate::mpqp::{self, Mpqp};
 use crate::partition::{AffineLaw, CriticalRegion, Partition, SolveStats};
-use crate::spec::{self, ControllerKind, MpcSpec, Problem as SpecProblem, Spec, Terminal};
+use crate::spec::{
+    self, ControllerKind, FloatKind, MpcSpec, Problem as SpecProblem, Spec, Terminal,
+};
+use crate::tree::{TreeBudget, TreeStop};
 
 /// Solver options of `build`, `eval`, `verify` and `regen`.
 pub type SolveOptions = ExploreOptions;
@@ -261,6 +264,70 @@ pub fn provenance(spec: &Spec) -> Provenance {
     }
 }
 
+/// The explicit law of a partition with the default tree budget
+/// ([`TreeBudget::default`]: memory only); see
+/// [`law_from_partition_within`].
+pub fn law_from_partition(
+    provenance: Provenance,
+    controller: ControllerKind,
+    float: FloatKind,
+    partition: &Partition,
+) -> Result<ExplicitLaw, SolveError> {
+    law_from_partition_within(
+        provenance,
+        controller,
+        float,
+        partition,
+        &TreeBudget::default(),
+    )
+}
+
+/// The explicit law of a partition: its region table with equal laws
+/// shared ([`ir::region_table`]), the point-location tree over it built
+/// within `budget` ([`crate::tree::build_tree`]; [`SolveError::TreeMemory`],
+/// [`SolveError::TreeWork`] or [`SolveError::TimeLimit`] when it runs
+/// out), both handed to the IR ([`ExplicitLaw::new`]).
+pub fn law_from_partition_within(
+    provenance: Provenance,
+    controller: ControllerKind,
+    float: FloatKind,
+    partition: &Partition,
+    budget: &TreeBudget,
+) -> Result<ExplicitLaw, SolveError> {
+    let (regions, laws) = ir::region_table(partition);
+    let start = std::time::Instant::now();
+    let tree = crate::tree::build_tree(
+        &partition.theta_min,
+        &partition.theta_max,
+        &ir::tree_inputs(&regions),
+        &partition.boundary,
+        laws.len(),
+        budget,
+    )
+    .map_err(|stop| match stop {
+        TreeStop::Memory(bytes) => SolveError::TreeMemory {
+            bytes,
+            regions: partition.regions.len(),
+        },
+        TreeStop::Work(tests) => SolveError::TreeWork {
+            tests,
+            regions: partition.regions.len(),
+        },
+        TreeStop::Time => SolveError::TimeLimit {
+            seconds: partition.stats.seconds + start.elapsed().as_secs_f64(),
+            regions: partition.regions.len(),
+        },
+    })?;
+    Ok(ExplicitLaw::new(
+        provenance,
+        controller,
+        float,
+        partition,
+        (regions, laws),
+        tree,
+    ))
+}
+
 /// Spec file → explicit law.
 pub fn build_law(path: &Path, opts: &SolveOptions) -> Result<ExplicitLaw, Error> {
     let problem = load_problem(path)?;
@@ -282,7 +349,7 @@ pub fn law_of(
         ..Default::default()
     };
     let build = |method| {
-        ExplicitLaw::from_partition_within(
+        law_from_partition_within(
             provenance(&problem.spec),
             problem.spec.controller,
             problem.spec.float,

@@ -20,7 +20,7 @@ fn solve(name: &str, json: &str) -> (pipeline::Problem, ExplicitLaw, Partition) 
     let spec = spec::parse(name, json.as_bytes()).expect("valid spec");
     let problem = pipeline::problem_of(spec).expect("condenses");
     let partition = pipeline::solve(&problem, &SolveOptions::default(), None).expect("solves");
-    let law = ExplicitLaw::from_partition(
+    let law = mpcgen::pipeline::law_from_partition(
         pipeline::provenance(&problem.spec),
         problem.spec.controller,
         problem.spec.float,

@@ -78,7 +78,8 @@ fn law_of(p: &Partition) -> ExplicitLaw {
         spec_hash: String::new(),
         tool_version: "test".into(),
     };
-    ExplicitLaw::from_partition(prov, ControllerKind::Mpc, FloatKind::F64, p).expect("law tables")
+    mpcgen::pipeline::law_from_partition(prov, ControllerKind::Mpc, FloatKind::F64, p)
+        .expect("law tables")
 }
 
 /// Checks the tree against the construction at seeded points; returns

@@ -77,7 +77,7 @@ fn planar() -> ExplicitLaw {
             seconds: 0.25,
         },
     };
-    ExplicitLaw::from_partition(
+    mpcgen::pipeline::law_from_partition(
         Provenance {
             name: "planar".into(),
             spec_file: "specs/planar.json".into(),
@@ -170,7 +170,7 @@ fn a_law_without_facets_costs_the_box_test_and_one_law() {
         boundary: vec![],
         stats: SolveStats::default(),
     };
-    let law = ExplicitLaw::from_partition(
+    let law = mpcgen::pipeline::law_from_partition(
         Provenance {
             name: "lqr".into(),
             spec_file: "specs/lqr.json".into(),
@@ -231,7 +231,7 @@ fn one_split_and_one_guard_cost_by_hand() {
         boundary: vec![line(1.0, 1.0)],
         stats: SolveStats::default(),
     };
-    let law = ExplicitLaw::from_partition(
+    let law = mpcgen::pipeline::law_from_partition(
         Provenance {
             name: "line".into(),
             spec_file: "specs/line.json".into(),

@@ -48,7 +48,7 @@ fn region(halfspaces: Vec<Halfspace>, f: &[f64], g: &[f64], n: usize) -> Critica
 }
 
 fn law_of(partition: &Partition, name: &str) -> ExplicitLaw {
-    ExplicitLaw::from_partition(
+    mpcgen::pipeline::law_from_partition(
         Provenance {
             name: name.into(),
             spec_file: format!("specs/{name}.json"),

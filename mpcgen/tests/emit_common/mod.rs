@@ -46,7 +46,7 @@ pub fn one_region() -> ExplicitLaw {
         boundary: vec![],
         stats: SolveStats::default(),
     };
-    ExplicitLaw::from_partition(
+    mpcgen::pipeline::law_from_partition(
         provenance("one_region"),
         ControllerKind::Dlqr,
         FloatKind::F64,
@@ -92,7 +92,7 @@ pub fn saturated(float: FloatKind, name: &str) -> ExplicitLaw {
         boundary,
         stats: SolveStats::default(),
     };
-    ExplicitLaw::from_partition(provenance(name), ControllerKind::Mpc, float, &p)
+    mpcgen::pipeline::law_from_partition(provenance(name), ControllerKind::Mpc, float, &p)
         .expect("law tables")
 }
 
