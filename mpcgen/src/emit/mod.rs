@@ -12,6 +12,7 @@
 
 mod c_header;
 mod grid;
+mod layout;
 mod literal;
 mod module;
 mod plan;

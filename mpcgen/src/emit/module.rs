@@ -48,6 +48,7 @@ use proc_macro2::{Ident, Span, TokenStream};
 use quote::{format_ident, quote};
 use syn::{Expr, Item};
 
+use super::layout::{self, Run, Shape};
 use super::literal::{array, float, index, index_expr, Memo};
 use super::EmitPlan;
 use crate::error::Error;
@@ -114,64 +115,64 @@ type Piece = fn(&Ctx) -> Result<syn::File, Error>;
 /// rough ratio is enough.
 const CODE_WEIGHT: usize = 600;
 
-/// The module's pieces in order, each with its rough cost (table entries).
+/// The module's pieces in order ([`layout::runs`]), each with its rough
+/// cost (table entries).
 fn pieces(c: &Ctx) -> Vec<(Piece, usize)> {
     let (law, plan) = (c.law, c.plan);
-    let (n, nodes, extra) = (law.n_x, plan.nodes.len(), plan.layout.extra.len());
-    let (laws, code) = (law.laws.len() * law.n_u, CODE_WEIGHT);
-    let mut p: Vec<(Piece, usize)> = vec![
-        (header, code),
-        (node_a, nodes * n),
-        (node_b, nodes),
-        (plane_a, extra * n),
-        (plane_b, extra),
-        (guards, c.guards.len()),
-        (law_f, laws * n),
-        (law_g, laws),
-        (shared_fns, code),
-    ];
-    if law.tree.has_scan_leaves() {
-        p.extend([(scan_const as Piece, 0), (region_law, law.regions.len())]);
-    }
-    if plan.single_leaf {
-        p.push((single_leaf_fns, code));
-    } else {
-        p.extend([
-            (leaves_const as Piece, 0),
-            (node_next, 2 * nodes),
-            (leaves, 3 * c.leaves.len()),
-            (step_fns, code),
-            (walk_fns, code),
-        ]);
-        match &plan.grid {
-            Some(grid) => p.extend([
-                (grid_consts as Piece, code / 4),
-                (self::grid, grid.len()),
-                (grid_locate, code),
-            ]),
-            None => p.push((root_locate, code / 2)),
-        }
-    }
-    // `region()`: the leaf's regions, the one with the largest smallest
-    // slack when a leaf meets several.
-    if plan.needs_slack {
-        p.extend([
-            (slack_consts as Piece, 0),
-            (leaf_regions, c.leaf_regions.len()),
-            (region_facets, c.region_facets.len()),
-            (facets, c.facets.len()),
-            (slack_region_fns, code),
-        ]);
-    } else if plan.single_leaf {
-        p.push((single_region_fn, code / 4));
-    } else {
-        p.extend([
-            (leaf_regions_const as Piece, 0),
-            (leaf_regions, c.leaf_regions.len()),
-            (unique_region_fn, code / 2),
-        ]);
-    }
-    p
+    let shape = Shape {
+        n: law.n_x,
+        nodes: plan.nodes.len(),
+        extra_planes: plan.layout.extra.len(),
+        law_rows: law.laws.len() * law.n_u,
+        regions: law.regions.len(),
+        leaves: c.leaves.len(),
+        leaf_regions: c.leaf_regions.len(),
+        guards: c.guards.len(),
+        facets: c.facets.len(),
+        grid_cells: plan.grid.as_ref().map(|g| g.len()),
+        scan: law.tree.has_scan_leaves(),
+        single_leaf: plan.single_leaf,
+        needs_slack: plan.needs_slack,
+    };
+    let code = CODE_WEIGHT;
+    layout::runs(&shape)
+        .into_iter()
+        .map(|(run, table)| {
+            let entries = table.map_or(0, |(_, len)| len);
+            let piece: (Piece, usize) = match run {
+                Run::Header => (header, code),
+                Run::NodeA => (node_a, entries),
+                Run::NodeB => (node_b, entries),
+                Run::PlaneA => (plane_a, entries),
+                Run::PlaneB => (plane_b, entries),
+                Run::Guards => (guards, entries),
+                Run::LawF => (law_f, entries),
+                Run::LawG => (law_g, entries),
+                Run::SharedFns => (shared_fns, code),
+                Run::ScanConst => (scan_const, 0),
+                Run::RegionLaw => (region_law, entries),
+                Run::SingleLeafFns => (single_leaf_fns, code),
+                Run::LeavesConst => (leaves_const, 0),
+                Run::NodeNext => (node_next, entries),
+                Run::Leaves => (leaves, entries),
+                Run::StepFns => (step_fns, code),
+                Run::WalkFns => (walk_fns, code),
+                Run::GridConsts => (grid_consts, code / 4),
+                Run::Grid => (self::grid, entries),
+                Run::GridLocate => (grid_locate, code),
+                Run::RootLocate => (root_locate, code / 2),
+                Run::SlackConsts => (slack_consts, 0),
+                Run::LeafRegions => (leaf_regions, entries),
+                Run::RegionFacets => (region_facets, entries),
+                Run::Facets => (facets, entries),
+                Run::SlackRegionFns => (slack_region_fns, code),
+                Run::SingleRegionFn => (single_region_fn, code / 4),
+                Run::LeafRegionsConst => (leaf_regions_const, 0),
+                Run::UniqueRegionFn => (unique_region_fn, code / 2),
+            };
+            piece
+        })
+        .collect()
 }
 
 /// A leaf's law code in `LEAVES`: its law, `N_LAWS` outside the feasible

@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::grid::{Grid, GridBudget, GridLate};
+use super::layout::{self, Shape};
 use crate::ir::{ExplicitLaw, FloatKind};
 use crate::tree::{Child, Node};
 
@@ -304,25 +305,24 @@ impl ExplicitLaw {
         .max()
         .unwrap_or(0);
         let index_bytes = bytes_for(largest_index);
-        let law_bytes = real_bytes * self.laws.len() * self.n_u * (n + 1);
-        // Node hyperplanes inline, the other planes once, the laws; indices:
-        // two children per node, three per leaf (none for a single leaf),
-        // the guard list, and for `region()` the leaves' region lists (a
-        // constant for a single leaf with one region) and, when a leaf has
-        // several regions, one end per region and the facet lists.
-        let region_indices = match (single_leaf, needs_slack) {
-            (_, true) => leaf_regions + self.regions.len() + facets,
-            (false, false) => leaf_regions,
-            (true, false) => 0,
-        };
-        let region_indices = region_indices + if scan { self.regions.len() } else { 0 };
-        let leaf_indices = if single_leaf { 0 } else { 3 * leaves };
         let grid_cells = grid.map_or(0, Grid::len);
         let grid_entry_bytes = if grid.is_some() { entry_bytes } else { 0 };
-        let table_bytes = real_bytes * (n_nodes + extra_planes) * (n + 1)
-            + law_bytes
-            + index_bytes * (2 * n_nodes + leaf_indices + guards + region_indices)
-            + grid_cells * grid_entry_bytes;
+        let shape = Shape {
+            n,
+            nodes: n_nodes,
+            extra_planes,
+            law_rows: self.laws.len() * self.n_u,
+            regions: self.regions.len(),
+            leaves,
+            leaf_regions,
+            guards,
+            facets,
+            grid_cells: grid.map(Grid::len),
+            scan,
+            single_leaf,
+            needs_slack,
+        };
+        let table_bytes = layout::table_bytes(&shape, real_bytes, index_bytes, grid_entry_bytes);
         let height = grid.map_or(tree.depth, |g| g.height);
         // A leaf's guards, and a scan leaf's region facets (one slack each)
         // and the comparison of its regions' smallest slacks.
