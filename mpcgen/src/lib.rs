@@ -19,7 +19,7 @@
 //! * [`explore`] solves the mpQP into a [`partition::Partition`].
 //! * [`ir`] flattens it into the [`ir::ExplicitLaw`] (`NAME.law.json`).
 //! * [`tree`] and [`emit`] turn the law into firmware code.
-//! * [`verify`] compares the law with an online QP solve.
+//! * [`verify()`] compares the law with an online QP solve.
 //!
 //! The items most programs need are re-exported at the crate root: load a
 //! spec with [`load_problem`], build its checked law with [`law_of`], emit

@@ -42,6 +42,32 @@
 //! let out = c.step(&[3.0]); // outside the law's box: −K x = −1.5, saturated
 //! assert_eq!((out.u, out.source, out.saturated), ([-0.4], Source::Linear, true));
 //! ```
+//!
+//! A firmware loop over a generated module (the shipped double integrator
+//! of `generated`, driven here by the module's own discretised model):
+//! set up once, then one [`Controller::step`] per sampling period.
+//!
+//! ```
+//! runtime::impl_explicit_law!(pub mod law = generated::double_integrator);
+//! use runtime::{input_bounds, Controller, Fallback, Source};
+//!
+//! // Start-up: the law, its own input limits (the spec's), a fallback.
+//! let bounds = input_bounds::<law::Law, 2, 1>().expect("the module's bounds are finite");
+//! let mut controller = Controller::new(law::Law, bounds, Fallback::HoldLast);
+//! let mut x = [2.0, -1.0]; // the measured state
+//! for _ in 0..60 {
+//!     let out = controller.step(&x);
+//!     assert_eq!(out.source, Source::Law); // inside the feasible set
+//!     assert!(out.u[0] >= law::U_MIN[0] && out.u[0] <= law::U_MAX[0]);
+//!     // Apply out.u; the plant moves (here: x⁺ = A_D x + B_D u).
+//!     let (a, b, u) = (law::A_D, law::B_D, out.u[0]);
+//!     x = [
+//!         a[0][0] * x[0] + a[0][1] * x[1] + b[0][0] * u,
+//!         a[1][0] * x[0] + a[1][1] * x[1] + b[1][0] * u,
+//!     ];
+//! }
+//! assert!(x[0].abs() < 1e-3 && x[1].abs() < 1e-3, "regulated to the origin: {x:?}");
+//! ```
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]

@@ -2,7 +2,7 @@
 //!
 //! Every module of `generated/` is checked against a reference written here
 //! independently of `mpcgen`'s condensing, online solver and Riccati solver
-//! ([`reference`], [`riccati`]); only the parsed spec and its discrete model
+//! ([`reference`](mod@reference), [`riccati`]); only the parsed spec and its discrete model
 //! (A, B) come from `mpcgen`.
 
 pub mod closed_loop;

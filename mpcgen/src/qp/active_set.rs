@@ -35,7 +35,7 @@ pub const PRIMAL_TOL: f64 = 1e-10;
 
 /// A stationary multiplier is taken as non-negative when it exceeds
 /// `-DUAL_TOL · max(1, |λ*|_max)`: the QR solve of a working set whose
-/// rows pass [`DEPENDENT_RESIDUAL`] is accurate far beyond this where the
+/// rows pass `DEPENDENT_RESIDUAL` is accurate far beyond this where the
 /// multipliers are O(1), and relative to their size where they are large.
 pub const DUAL_TOL: f64 = 1e-11;
 

@@ -69,7 +69,9 @@ mod store;
 
 use serde::{Deserialize, Serialize};
 
-pub use build::{build_tree, RegionInput, VERTEX_TREE_MAX_DIM, VERTEX_TREE_MAX_REGIONS};
+pub use build::{
+    build_tree, RegionInput, VERTEX_TREE_MAX_DIM, VERTEX_TREE_MAX_REGIONS, VERTEX_TREE_MIN_RADIUS,
+};
 pub use classify::{CLASSIFY_TOL, REACHES_BASE, REACHES_PER_REGION};
 pub use planes::{FacetRef, HYPERPLANE_DEDUP_TOL};
 pub use polytope::SIDE_TOL;
