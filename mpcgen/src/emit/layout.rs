@@ -3,6 +3,9 @@
 //! piece per run, `emit::module`) and from which the plan's table sizes
 //! are summed (`emit::plan`), so the two cannot disagree.
 
+use crate::ir::ExplicitLaw;
+use crate::tree::Child;
+
 /// One run of the emitted module.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Run {
@@ -106,6 +109,34 @@ pub(crate) struct Shape {
     pub single_leaf: bool,
     /// Some leaf holds several regions (`region()` compares slacks).
     pub needs_slack: bool,
+}
+
+impl Shape {
+    /// The shape of `law`'s module with `nodes` emitted nodes,
+    /// `extra_planes` planes outside them and `grid_cells` grid cells.
+    pub fn of(
+        law: &ExplicitLaw,
+        nodes: usize,
+        extra_planes: usize,
+        grid_cells: Option<usize>,
+    ) -> Self {
+        let tree = &law.tree;
+        Shape {
+            n: law.n_x,
+            nodes,
+            extra_planes,
+            law_rows: law.laws.len() * law.n_u,
+            regions: law.regions.len(),
+            leaves: tree.leaves.len(),
+            leaf_regions: tree.leaves.iter().map(|l| l.regions.len()).sum(),
+            guards: tree.leaves.iter().map(|l| l.guards.len()).sum(),
+            facets: tree.region_facets.iter().map(Vec::len).sum(),
+            grid_cells,
+            scan: tree.has_scan_leaves(),
+            single_leaf: matches!(tree.root, Child::Leaf(_)),
+            needs_slack: tree.leaves.iter().any(|l| l.regions.len() > 1),
+        }
+    }
 }
 
 /// The module's runs in order, each table with its entry type and length

@@ -119,21 +119,12 @@ const CODE_WEIGHT: usize = 600;
 /// cost (table entries).
 fn pieces(c: &Ctx) -> Vec<(Piece, usize)> {
     let (law, plan) = (c.law, c.plan);
-    let shape = Shape {
-        n: law.n_x,
-        nodes: plan.nodes.len(),
-        extra_planes: plan.layout.extra.len(),
-        law_rows: law.laws.len() * law.n_u,
-        regions: law.regions.len(),
-        leaves: c.leaves.len(),
-        leaf_regions: c.leaf_regions.len(),
-        guards: c.guards.len(),
-        facets: c.facets.len(),
-        grid_cells: plan.grid.as_ref().map(|g| g.len()),
-        scan: law.tree.has_scan_leaves(),
-        single_leaf: plan.single_leaf,
-        needs_slack: plan.needs_slack,
-    };
+    let shape = Shape::of(
+        law,
+        plan.nodes.len(),
+        plan.layout.extra.len(),
+        plan.grid.as_ref().map(|g| g.len()),
+    );
     let code = CODE_WEIGHT;
     layout::runs(&shape)
         .into_iter()

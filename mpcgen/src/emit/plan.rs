@@ -282,16 +282,18 @@ impl ExplicitLaw {
             FloatKind::F64 => 8,
         };
         let layout = self.plane_layout_of(nodes);
-        let n_nodes = nodes.len();
-        let leaves = tree.leaves.len();
-        let leaf_regions: usize = tree.leaves.iter().map(|l| l.regions.len()).sum();
-        let facets: usize = tree.region_facets.iter().map(Vec::len).sum();
-        let guards: usize = tree.leaves.iter().map(|l| l.guards.len()).sum();
-        let extra_planes = layout.extra.len();
-        let single_leaf = matches!(tree.root, Child::Leaf(_));
-        let needs_slack = tree.leaves.iter().any(|l| l.regions.len() > 1);
-        // Scan leaves: the law code `N_LAWS + 1` and one law per region.
-        let scan = tree.has_scan_leaves();
+        let shape = Shape::of(self, nodes.len(), layout.extra.len(), grid.map(Grid::len));
+        let Shape {
+            nodes: n_nodes,
+            extra_planes,
+            leaves,
+            leaf_regions,
+            facets,
+            guards,
+            scan,
+            single_leaf,
+            ..
+        } = shape;
         let largest_index = [
             n_nodes + leaves,
             2 * (n_nodes + extra_planes) + 1,
@@ -307,21 +309,6 @@ impl ExplicitLaw {
         let index_bytes = bytes_for(largest_index);
         let grid_cells = grid.map_or(0, Grid::len);
         let grid_entry_bytes = if grid.is_some() { entry_bytes } else { 0 };
-        let shape = Shape {
-            n,
-            nodes: n_nodes,
-            extra_planes,
-            law_rows: self.laws.len() * self.n_u,
-            regions: self.regions.len(),
-            leaves,
-            leaf_regions,
-            guards,
-            facets,
-            grid_cells: grid.map(Grid::len),
-            scan,
-            single_leaf,
-            needs_slack,
-        };
         let table_bytes = layout::table_bytes(&shape, real_bytes, index_bytes, grid_entry_bytes);
         let height = grid.map_or(tree.depth, |g| g.height);
         // A leaf's guards, and a scan leaf's region facets (one slack each)

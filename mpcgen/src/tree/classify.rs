@@ -623,31 +623,13 @@ impl Builder<'_> {
             self.consider(&mut split, &items, plane, sides);
         }
         // Past the first ones, the next is classified only while no split
-        // has been found.
-        for &plane in &candidates[first..] {
-            if split.is_some() {
-                break;
-            }
-            let sides = self.for_items(&mut items, &cached, 1, |it, rows| {
-                self.classify(it, rows, path, plane)
-            });
-            self.consider(&mut split, &items, plane, sides);
-        }
-        // None of the sampled regions' facets splits: every region's, one
-        // at a time until one does.
+        // has been found; when none of the sampled regions' facets splits,
+        // every region's.
+        self.until_split(&mut split, &mut items, &cached, path, &candidates[first..]);
         if split.is_none() && stride > 1 {
-            for plane in self.candidates(&items, path, 1) {
-                if split.is_some() {
-                    break;
-                }
-                if candidates.contains(&plane) {
-                    continue;
-                }
-                let sides = self.for_items(&mut items, &cached, 1, |it, rows| {
-                    self.classify(it, rows, path, plane)
-                });
-                self.consider(&mut split, &items, plane, sides);
-            }
+            let mut every = self.candidates(&items, path, 1);
+            every.retain(|p| !candidates.contains(p));
+            self.until_split(&mut split, &mut items, &cached, path, &every);
         }
         // A split that leaves nearly every region on both sides makes
         // little progress: below SCAN_LEAF_POOR_FACETS a scan costs less.
@@ -895,6 +877,27 @@ impl Builder<'_> {
                 .collect()
         } else {
             items.iter_mut().zip(rows).map(|(i, r)| f(i, r)).collect()
+        }
+    }
+
+    /// Classifies the items against `planes` one at a time until some
+    /// split is found.
+    fn until_split(
+        &self,
+        split: &mut Option<Split>,
+        items: &mut [Item],
+        rows: &[OnceLock<Rows>],
+        path: &[Cut],
+        planes: &[usize],
+    ) {
+        for &plane in planes {
+            if split.is_some() {
+                return;
+            }
+            let sides = self.for_items(items, rows, 1, |it, rows| {
+                self.classify(it, rows, path, plane)
+            });
+            self.consider(split, items, plane, sides);
         }
     }
 
