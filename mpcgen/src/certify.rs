@@ -15,9 +15,10 @@
 //! affine map, so the image of `R` is the convex hull of the images of
 //! `R`'s vertices, and since `K` is convex the image lies in `K` exactly
 //! when every vertex image does. The vertices come from the double
-//! description method ([`Vertices`]; a region beyond its budget, or a box
-//! of more than 12 dimensions, is [`CertifyError::VertexLimit`], never a
-//! region left out), and each distinct vertex image is tested twice:
+//! description method ([`crate::geometry::vertices_of`]; a region beyond
+//! its budget, or a box of more than 12 dimensions, is
+//! [`CertifyError::VertexLimit`], and a region thinner than the vertex
+//! tolerance is [`CertifyError::ThinRegion`], never a region left out), and each distinct vertex image is tested twice:
 //! against the box (arithmetic) and for mpQP feasibility by one LP in
 //! `(z, t)`,
 //!
@@ -58,7 +59,7 @@ use serde::Serialize;
 use thiserror::Error;
 
 use crate::error::SolveError;
-use crate::geometry::{Bounds, Vertices};
+use crate::geometry::{vertices_of, Bounds, Polytope, VertexFailure};
 use crate::ir::ExplicitLaw;
 use crate::mpqp::Mpqp;
 use crate::partition::{AffineLaw, Partition};
@@ -141,6 +142,17 @@ pub enum CertifyError {
         crate::geometry::VERTEX_MAX
     )]
     VertexLimit {
+        /// The region.
+        region: usize,
+    },
+    /// A region is thinner than the vertex tolerance across one of its
+    /// facets ([`crate::geometry::SIDE_TOL`]): its vertices are not
+    /// resolved.
+    #[error(
+        "region {region} is thinner than {} across a facet: its vertices are not resolved",
+        crate::geometry::SIDE_TOL
+    )]
+    ThinRegion {
         /// The region.
         region: usize,
     },
@@ -686,18 +698,15 @@ pub fn certify(
 }
 
 /// The vertices of region `r` inside the box.
-fn region_vertices(cl: &Loop<'_>, r: &Region<'_>, index: usize) -> Result<Vertices, CertifyError> {
+fn region_vertices(cl: &Loop<'_>, r: &Region<'_>, index: usize) -> Result<Polytope, CertifyError> {
     let bx = Bounds {
         lo: cl.lo.to_vec(),
         hi: cl.hi.to_vec(),
     };
-    let mut v = Vertices::of_box(&bx).ok_or(CertifyError::VertexLimit { region: index })?;
-    for (a, b) in &r.halfspaces {
-        if !v.cut(a, *b) {
-            return Err(CertifyError::VertexLimit { region: index });
-        }
-    }
-    Ok(v)
+    vertices_of(&bx, r.halfspaces.iter().copied()).map_err(|e| match e {
+        VertexFailure::TooMany => CertifyError::VertexLimit { region: index },
+        VertexFailure::Thin => CertifyError::ThinRegion { region: index },
+    })
 }
 
 /// A point of `K` and the region that holds it.

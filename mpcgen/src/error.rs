@@ -137,6 +137,7 @@ impl Error {
                 crate::certify::CertifyError::NoDynamics
                 | crate::certify::CertifyError::Dimensions(_) => 2,
                 crate::certify::CertifyError::VertexLimit { .. }
+                | crate::certify::CertifyError::ThinRegion { .. }
                 | crate::certify::CertifyError::Solve(_) => 3,
             },
         }

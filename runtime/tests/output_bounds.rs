@@ -8,7 +8,7 @@
 //! same answer), whose unclamped variant shows that the clamp acts: the
 //! law of `coupled_masses` passes its bound by a rounding step.
 
-use mpcgen::geometry::{Bounds as GeoBounds, Vertices};
+use mpcgen::geometry::{vertices_of, Bounds as GeoBounds};
 use mpcgen::ir::ExplicitLaw;
 
 /// Seeded random states per module (issue 14: at least 10^6).
@@ -38,14 +38,10 @@ fn region_points(law: &ExplicitLaw, r: usize) -> Vec<Vec<f64>> {
         hi: law.x_max.clone(),
     };
     let mut points = vec![region.interior.clone()];
-    let Some(mut v) = Vertices::of_box(&bx) else {
+    let halfspaces = region.a.chunks_exact(n).zip(region.b.iter().copied());
+    let Ok(v) = vertices_of(&bx, halfspaces) else {
         return points;
     };
-    for (k, b) in region.b.iter().enumerate() {
-        if !v.cut(&region.a[k * n..(k + 1) * n], *b) {
-            return points;
-        }
-    }
     for i in 0..v.len() {
         let p = v.vertex(i).to_vec();
         let pulled: Vec<f64> = p

@@ -7,9 +7,11 @@
 
 use nalgebra::DMatrix;
 
-mod vertices;
+mod polytope;
 
-pub use vertices::{Vertices, VERTEX_MAX, VERTEX_TOL};
+pub use polytope::{
+    vertices_of, Halfspaces, Hyperplanes, Polytope, Side, VertexFailure, SIDE_TOL, VERTEX_MAX,
+};
 
 use crate::error::SolveError;
 use crate::qp::{QpBackend, QpStatus};
@@ -476,7 +478,7 @@ enum Blocker {
 /// row i, the ray from `c` towards it first leaves the polytope through a
 /// facet not yet known, which is added; row i is redundant when the maximum
 /// stays below `b_i`. The maximum is read off the vertices of the known
-/// facets ∩ box ([`Vertices`], updated by one cut per new facet); an LP
+/// facets ∩ box ([`Polytope`], updated by one cut per new facet); an LP
 /// over the known facets (`|facets| + 2n` rows) is solved only when the
 /// vertex set exceeds its budget, or over every row after an ambiguous ray.
 pub fn facets(
@@ -491,8 +493,15 @@ pub fn facets(
     let mut witness: Vec<Option<Vec<f64>>> = vec![None; rows.len()];
     let mut redundant = vec![false; rows.len()];
     // Vertices of (known facets) ∩ box, cut by each facet as it is found;
-    // None once too large (then LPs decide).
-    let mut vertices = Vertices::of_box(bx);
+    // None once too large or thin (then LPs decide).
+    let mut planes = Halfspaces::new(n);
+    let mut vertices = (n > 0 && n < usize::BITS as usize && (1usize << n) <= VERTEX_MAX)
+        .then(|| Polytope::from_box(&mut planes, &bx.lo, &bx.hi));
+    let mut cut = |v: Option<Polytope>, r: &Row| {
+        let k = planes.add(&r.a, r.b);
+        v.and_then(|v| v.clip(&planes, k, false, SIDE_TOL))
+            .filter(|v| v.len() <= VERTEX_MAX)
+    };
     // With vertices, a straight ray per row is enough: the rows it misses
     // are decided by the vertices (redundant) or found by the ray towards
     // the maximising vertex. Without, bent rays save LPs.
@@ -502,7 +511,7 @@ pub fn facets(
     }
     for (r, w) in rows.iter().zip(&witness) {
         if w.is_some() {
-            vertices = vertices.and_then(|mut v| v.cut(&r.a, r.b).then_some(v));
+            vertices = cut(vertices, r);
         }
     }
     for i in 0..rows.len() {
@@ -519,7 +528,7 @@ pub fn facets(
             // an ambiguous ray, over every row not yet found redundant.
             let x: Vec<f64> = match vertices.as_ref().and_then(|v| v.argmax(&r.a)) {
                 Some((v, top)) if !exhaustive => {
-                    if top <= r.b + VERTEX_TOL {
+                    if top <= r.b + SIDE_TOL {
                         redundant[i] = true;
                         break;
                     }
@@ -571,7 +580,7 @@ pub fn facets(
             match who {
                 Blocker::Row(j) if unique && t.is_finite() && witness[j].is_none() => {
                     witness[j] = Some(c.iter().zip(&d).map(|(p, q)| p + t * q).collect());
-                    vertices = vertices.and_then(|mut v| v.cut(&rows[j].a, rows[j].b).then_some(v));
+                    vertices = cut(vertices, &rows[j]);
                 }
                 _ if exhaustive => {
                     // The full LP exceeds b_i: row i is a facet; the segment
@@ -579,7 +588,7 @@ pub fn facets(
                     let sc = r.slack(c);
                     let t = sc / (sc + (top - r.b));
                     witness[i] = Some(c.iter().zip(&x).map(|(p, q)| p + t * (q - p)).collect());
-                    vertices = vertices.and_then(|mut v| v.cut(&r.a, r.b).then_some(v));
+                    vertices = cut(vertices, r);
                 }
                 _ => {
                     // Ambiguous ray (ties): decide row i exhaustively next pass.

@@ -7,12 +7,12 @@ use rayon::prelude::*;
 
 use super::classify;
 use super::planes::{FacetRef, PlaneTable};
-use super::polytope::{Polytope, Side, SIDE_TOL};
 use super::search::{ceil_log2, Found, Piece, Search, RANK_ALL_PLANES};
 use super::store::PolyStore;
 use super::{
     Child, Leaf, Node, SearchTree, TreeBudget, TreeMethod, TreeStats, TreeStop, MAX_DEPTH,
 };
+use crate::geometry::{Polytope, Side, SIDE_TOL};
 use crate::partition::Halfspace;
 
 /// One region's halfspaces `a_i·x <= b_i` (unit rows, box excluded).

@@ -38,6 +38,7 @@ use rayon::prelude::*;
 use super::lp::{dot, reach, Rows};
 use super::planes::{FacetRef, PlaneTable};
 use super::{Child, Leaf, Node, TreeBudget, TreeStats, TreeStop, MAX_DEPTH};
+use crate::geometry::Hyperplanes;
 
 /// A region passes a plane (reaches its other side) when region ∩ cell
 /// holds a point beyond the plane by more than this, relative to the box's

@@ -16,8 +16,9 @@
 //!   ([`planes::HYPERPLANE_DEDUP_TOL`]), so neighbours that share a facet
 //!   share one table row. A node tests `a·x <= b` (go `below`) else `above`.
 //! * **Pieces**: each region is clipped out of the box as a vertex-described
-//!   polytope (module `polytope`); a node's pieces are its regions clipped to its
-//!   cell, exactly, so a child holds exactly the regions that meet it.
+//!   polytope ([`crate::geometry::Polytope`], the same clipper the solver's
+//!   facet test uses); a node's pieces are its regions clipped to its cell,
+//!   exactly, so a child holds exactly the regions that meet it.
 //! * **Feasibility guards**: `K` is convex (an mpQP's feasible set is a
 //!   projection of a polyhedron), and the solver proves valid inequalities
 //!   of it (Farkas certificates, parameter-only constraints:
@@ -63,18 +64,17 @@ mod build;
 mod classify;
 mod lp;
 pub mod planes;
-mod polytope;
 mod search;
 mod store;
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::geometry::SIDE_TOL;
 pub use build::{
     build_tree, RegionInput, VERTEX_TREE_MAX_DIM, VERTEX_TREE_MAX_REGIONS, VERTEX_TREE_MIN_RADIUS,
 };
 pub use classify::{CLASSIFY_TOL, REACHES_BASE, REACHES_PER_REGION};
 pub use planes::{FacetRef, HYPERPLANE_DEDUP_TOL};
-pub use polytope::SIDE_TOL;
 
 /// Memory the vertex tree's stored polytopes may take before it stops
 /// (the LP-classified tree, which stores none, is built instead) rather

@@ -4,6 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::geometry::Hyperplanes;
+
 /// Two unit-norm hyperplanes `a·x = b` are the same when every component of
 /// `a` and `b` agrees within this (absolute, after scaling `b` by the box
 /// scale): the solver computes a shared facet once from each side's KKT
@@ -80,27 +82,8 @@ impl PlaneTable {
         }
     }
 
-    /// Scale of the box (max |bound|, at least 1).
-    pub fn scale(&self) -> f64 {
-        self.scale
-    }
-
     pub fn len(&self) -> usize {
         self.b.len()
-    }
-
-    pub fn normal(&self, k: usize) -> &[f64] {
-        &self.a[k * self.n..(k + 1) * self.n]
-    }
-
-    /// `a_k · x - b_k` (positive above the plane).
-    pub fn value(&self, k: usize, x: &[f64]) -> f64 {
-        self.normal(k)
-            .iter()
-            .zip(x)
-            .map(|(a, v)| a * v)
-            .sum::<f64>()
-            - self.b[k]
     }
 
     /// Index of `a·x <= b` in the table (inserting it if new), and whether the
@@ -144,5 +127,24 @@ impl PlaneTable {
             plane: k,
             flip: false,
         }
+    }
+}
+
+impl Hyperplanes for PlaneTable {
+    fn dim(&self) -> usize {
+        self.n
+    }
+    fn normal(&self, k: usize) -> &[f64] {
+        &self.a[k * self.n..(k + 1) * self.n]
+    }
+    fn offset(&self, k: usize) -> f64 {
+        self.b[k]
+    }
+    fn scale(&self) -> f64 {
+        self.scale
+    }
+    /// The table row of `a·x = b` in either orientation (inserted if new).
+    fn add(&mut self, a: &[f64], b: f64) -> usize {
+        self.intern(a, b).plane
     }
 }

@@ -30,9 +30,9 @@
 
 use std::rc::Rc;
 
-use super::polytope::Side;
 use super::store::{IdMap, PolyId, PolyStore};
 use super::MAX_DEPTH;
+use crate::geometry::Side;
 
 /// Candidates split and estimated per deep-search node. With the pieces'
 /// facets as the only candidates, 4 (width 2) found coupled_masses'

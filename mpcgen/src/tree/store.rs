@@ -10,8 +10,8 @@
 //! lies on.
 
 use super::planes::PlaneTable;
-use super::polytope::{Polytope, Side};
 use super::{TreeBudget, TreeStop};
+use crate::geometry::{Polytope, Side};
 
 /// Index of a polytope in a [`PolyStore`].
 pub(crate) type PolyId = u32;

@@ -1,27 +1,39 @@
 //! Convex polytopes held by their vertices, each tagged with the hyperplanes
-//! active at it, and clipped by a hyperplane exactly (no LP).
+//! active at it, and clipped by a hyperplane exactly (no LP): the double
+//! description method (Motzkin et al. 1953; Fukuda and Prodon 1996) from
+//! the 2ⁿ corners of a box.
 //!
 //! Clipping `P ∩ {a·x <= b}` keeps the vertices below the plane and adds,
 //! for every edge that crosses it, the crossing point. Two vertices span an
 //! edge when the hyperplanes active at both have rank `n - 1` (they then
 //! pin a face of dimension ≤ 1 that contains both, i.e. the edge between
-//! them). Regions here have at most a few dimensions and a few dozen
-//! vertices, so the quadratic edge search is cheap, and the vertex sets
-//! classify a polytope against any hyperplane exactly: it lies below iff
-//! every vertex does. [`Polytope::split`] makes both halves in one pass
-//! (the crossing points are shared).
+//! them), which stays exact under degeneracy (more than n planes through a
+//! vertex), the normal case in mpQP. The vertex sets classify a polytope
+//! against any hyperplane exactly: it lies below iff every vertex does, and
+//! the largest `a·x` over it is attained at a vertex (an LP optimum without
+//! an LP). [`Polytope::split`] makes both halves in one pass (the crossing
+//! points are shared).
 //!
+//! Planes are ids into a [`Hyperplanes`] table that the caller keeps: the
+//! search tree's deduplicated table, or a plain [`Halfspaces`] list.
 //! Storage is flat (coordinates row-major, active sets in one list) so that
 //! a clip allocates a handful of vectors, not two per vertex.
 
-use super::planes::PlaneTable;
+use super::Bounds;
 
 /// A vertex lies on a hyperplane when `|a·v - b| <= SIDE_TOL · scale`; a
 /// polytope straddles a hyperplane only when vertices lie beyond it on both
-/// sides. Vertices come from a few interpolations of exact corners, with
-/// round-off ~1e-14; 1e-9 is far above that and far below any region width
-/// that the solver's full-dimensionality test (Chebyshev radius) accepts.
+/// sides. Normals are unit vectors and vertices come from a few
+/// interpolations of exact corners, with round-off ~1e-14; 1e-9 is far
+/// above that and far below any region width that the solver's
+/// full-dimensionality test (Chebyshev radius) accepts in the unit box.
 pub const SIDE_TOL: f64 = 1e-9;
+
+/// Callers that have a cheaper fallback (an LP) give a vertex set up above
+/// this many vertices: a clip is quadratic in the vertex count, and an LP is
+/// cheaper than clipping a polytope of many thousand vertices. It also caps
+/// the box dimension at 12 (2¹² corners).
+pub const VERTEX_MAX: usize = 4096;
 
 /// The bounding-ball side test ([`Polytope::side`]) decides only when the
 /// ball clears the tolerance band by this much (relative to the box scale):
@@ -33,17 +45,118 @@ const BALL_MARGIN: f64 = 1e-12;
 /// this (they are unit vectors, so this is an angle of ~1e-9 rad).
 const RANK_TOL: f64 = 1e-9;
 
+/// A table of oriented hyperplanes `a_k·x = b_k` (unit normals) that
+/// polytopes refer to by id.
+pub trait Hyperplanes {
+    /// Dimension of `x`.
+    fn dim(&self) -> usize;
+    /// Normal `a_k`.
+    fn normal(&self, k: usize) -> &[f64];
+    /// Offset `b_k`.
+    fn offset(&self, k: usize) -> f64;
+    /// Scale of the box (max |bound|, at least 1) that tolerances are
+    /// relative to.
+    fn scale(&self) -> f64;
+    /// Id of the plane `a·x = b`, added when new.
+    fn add(&mut self, a: &[f64], b: f64) -> usize;
+    /// `a_k · x - b_k` (positive above the plane).
+    fn value(&self, k: usize, x: &[f64]) -> f64 {
+        self.normal(k)
+            .iter()
+            .zip(x)
+            .map(|(a, v)| a * v)
+            .sum::<f64>()
+            - self.offset(k)
+    }
+}
+
+/// A plain list of hyperplanes, ids in the order added (no deduplication).
+#[derive(Debug, Clone)]
+pub struct Halfspaces {
+    n: usize,
+    a: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Halfspaces {
+    /// An empty list in dimension `n`.
+    pub fn new(n: usize) -> Self {
+        Halfspaces {
+            n,
+            a: Vec::new(),
+            b: Vec::new(),
+        }
+    }
+}
+
+impl Hyperplanes for Halfspaces {
+    fn dim(&self) -> usize {
+        self.n
+    }
+    fn normal(&self, k: usize) -> &[f64] {
+        &self.a[k * self.n..(k + 1) * self.n]
+    }
+    fn offset(&self, k: usize) -> f64 {
+        self.b[k]
+    }
+    fn scale(&self) -> f64 {
+        1.0
+    }
+    fn add(&mut self, a: &[f64], b: f64) -> usize {
+        self.a.extend_from_slice(a);
+        self.b.push(b);
+        self.b.len() - 1
+    }
+}
+
+/// Why [`vertices_of`] has no vertex set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VertexFailure {
+    /// The box has more than [`VERTEX_MAX`] corners, or a cut made more
+    /// vertices than that.
+    TooMany,
+    /// The polytope is empty or thinner than [`SIDE_TOL`] across a cut.
+    Thin,
+}
+
+/// The vertices of `{x : a_k·x ≤ b_k} ∩ box` (unit normals), from the box
+/// corners cut by one halfspace at a time.
+pub fn vertices_of<'a>(
+    bx: &Bounds,
+    halfspaces: impl IntoIterator<Item = (&'a [f64], f64)>,
+) -> Result<Polytope, VertexFailure> {
+    let n = bx.lo.len();
+    if n == 0 || n >= usize::BITS as usize || (1usize << n) > VERTEX_MAX {
+        return Err(VertexFailure::TooMany);
+    }
+    let mut planes = Halfspaces::new(n);
+    let mut poly = Polytope::from_box(&mut planes, &bx.lo, &bx.hi);
+    for (a, b) in halfspaces {
+        let k = planes.add(a, b);
+        poly = poly
+            .clip(&planes, k, false, SIDE_TOL)
+            .ok_or(VertexFailure::Thin)?;
+        if poly.len() > VERTEX_MAX {
+            return Err(VertexFailure::TooMany);
+        }
+    }
+    Ok(poly)
+}
+
 /// Where a polytope lies with respect to a hyperplane.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Side {
+pub enum Side {
+    /// Every vertex on or below the plane (within the tolerance).
     Below,
+    /// Every vertex on or above it.
     Above,
+    /// Vertices beyond the tolerance on both sides.
     Straddle,
 }
 
 /// A convex polytope given by its vertices.
 #[derive(Debug, Clone)]
-pub(crate) struct Polytope {
+pub struct Polytope {
     n: usize,
     /// Vertex coordinates, `vertices × n`, row-major.
     x: Vec<f64>,
@@ -120,15 +233,15 @@ impl Polytope {
 
     /// The box `lo <= x <= hi`, its facets `x_j <= hi_j` and `x_j >= lo_j`
     /// interned into `planes` (in that order per axis).
-    pub fn from_box(planes: &mut PlaneTable, lo: &[f64], hi: &[f64]) -> Self {
+    pub fn from_box(planes: &mut impl Hyperplanes, lo: &[f64], hi: &[f64]) -> Self {
         let n = lo.len();
         let (mut lower, mut upper) = (Vec::with_capacity(n), Vec::with_capacity(n));
         for j in 0..n {
             let mut e = vec![0.0; n];
             e[j] = 1.0;
-            upper.push(planes.intern(&e, hi[j]).plane);
+            upper.push(planes.add(&e, hi[j]));
             e[j] = -1.0;
-            lower.push(planes.intern(&e, -lo[j]).plane);
+            lower.push(planes.add(&e, -lo[j]));
         }
         let mut p = Polytope::empty(n);
         let mut active = Vec::with_capacity(n);
@@ -173,8 +286,37 @@ impl Polytope {
     }
 
     /// Coordinates of vertex `i`.
-    fn vertex(&self, i: usize) -> &[f64] {
+    pub fn vertex(&self, i: usize) -> &[f64] {
         &self.x[i * self.n..(i + 1) * self.n]
+    }
+
+    /// Whether there is no vertex.
+    pub fn is_empty(&self) -> bool {
+        self.span.is_empty()
+    }
+
+    /// The first vertex maximising `a·x`, and that maximum (None when
+    /// empty).
+    pub fn argmax(&self, a: &[f64]) -> Option<(&[f64], f64)> {
+        (0..self.len())
+            .map(|v| (self.vertex(v), super::dot(a, self.vertex(v))))
+            .fold(None, |best, (v, t)| match best {
+                Some((_, bt)) if bt >= t => best,
+                _ => Some((v, t)),
+            })
+    }
+
+    /// The smallest box containing every vertex.
+    pub fn bounding_box(&self) -> Bounds {
+        let mut lo = vec![f64::INFINITY; self.n];
+        let mut hi = vec![f64::NEG_INFINITY; self.n];
+        for v in self.x.chunks_exact(self.n) {
+            for (j, x) in v.iter().enumerate() {
+                lo[j] = lo[j].min(*x);
+                hi[j] = hi[j].max(*x);
+            }
+        }
+        Bounds { lo, hi }
     }
 
     /// Sorted ids of the planes active at vertex `i`.
@@ -187,7 +329,7 @@ impl Polytope {
     /// `tol`, above likewise, else straddling. The bounding ball settles
     /// most planes without visiting the vertices (`a` has unit norm, so the
     /// plane value varies by at most the radius over the ball).
-    pub fn side(&self, planes: &PlaneTable, k: usize, tol: f64) -> Side {
+    pub fn side(&self, planes: &impl Hyperplanes, k: usize, tol: f64) -> Side {
         // The centre is the mean of the vertices, so some vertex lies at
         // least as high as it, and some at least as low.
         let c = planes.value(k, &self.center);
@@ -200,7 +342,7 @@ impl Polytope {
             return Side::Above;
         }
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        let (a, b) = (planes.normal(k), planes.b[k]);
+        let (a, b) = (planes.normal(k), planes.offset(k));
         for v in self.x.chunks_exact(self.n) {
             let s = a.iter().zip(v).map(|(a, v)| a * v).sum::<f64>() - b;
             lo = lo.min(s);
@@ -220,7 +362,13 @@ impl Polytope {
 
     /// `self ∩ {a_k·x <= b_k}` (or `>=` when `above`), `None` when that is
     /// empty or thinner than `tol`.
-    pub fn clip(&self, planes: &PlaneTable, k: usize, above: bool, tol: f64) -> Option<Polytope> {
+    pub fn clip(
+        &self,
+        planes: &impl Hyperplanes,
+        k: usize,
+        above: bool,
+        tol: f64,
+    ) -> Option<Polytope> {
         let [below, over] = self.cut(planes, k, tol, [!above, above]);
         if above {
             over
@@ -231,14 +379,14 @@ impl Polytope {
 
     /// Both halves of `self` cut by hyperplane `k`: `[below, above]`, each
     /// `None` when empty or thinner than `tol`.
-    pub fn split(&self, planes: &PlaneTable, k: usize, tol: f64) -> [Option<Polytope>; 2] {
+    pub fn split(&self, planes: &impl Hyperplanes, k: usize, tol: f64) -> [Option<Polytope>; 2] {
         self.cut(planes, k, tol, [true, true])
     }
 
     /// The halves of `self` below and above plane `k` that `want` asks for.
     fn cut(
         &self,
-        planes: &PlaneTable,
+        planes: &impl Hyperplanes,
         k: usize,
         tol: f64,
         want: [bool; 2],
@@ -255,7 +403,7 @@ impl Polytope {
         }
         let k32 = k as u32;
         let mut out = [Polytope::empty(n), Polytope::empty(n)];
-        for part in &mut out {
+        for (part, _) in out.iter_mut().zip(want).filter(|(_, w)| *w) {
             // Room for every vertex and a crossing point per vertex, which
             // holds for all but degenerate cuts.
             let room = 2 * self.len();
@@ -291,23 +439,22 @@ impl Polytope {
         let mut common: Vec<u32> = Vec::new();
         let mut scratch: Vec<f64> = Vec::new();
         let mut point = vec![0.0; n];
+        let strictly_above: Vec<usize> = (0..s.len()).filter(|&j| s[j] > tol).collect();
         for (i, su) in s.iter().enumerate() {
             if *su >= -tol {
                 continue;
             }
             let au = self.active(i);
-            for (j, sv) in s.iter().enumerate() {
-                if *sv <= tol {
-                    continue;
-                }
-                let av = self.active(j);
-                let adjacent = match &masks {
-                    Some(m) => at_least_bits(m[i] & m[j], n - 1),
-                    None => count_common(au, av) + 1 >= n,
+            let mi = masks.as_ref().map(|m| m[i]);
+            for &j in &strictly_above {
+                let adjacent = match (mi, &masks) {
+                    (Some(mi), Some(m)) => (mi & m[j]).count_ones() as usize + 1 >= n,
+                    _ => count_common(au, self.active(j)) + 1 >= n,
                 };
                 if !adjacent {
                     continue;
                 }
+                let (sv, av) = (&s[j], self.active(j));
                 common.clear();
                 intersect_into(au, av, &mut common);
                 // Every vertex's active set has rank n (box corners do, and a
@@ -437,18 +584,6 @@ fn union_into(buf: &mut Vec<u32>, old: std::ops::Range<usize>, other: &[u32], ex
     }
 }
 
-/// Whether `x` has at least `k` bits set (`k` is small: clearing the
-/// lowest bit `k` times beats a software popcount of 128 bits).
-fn at_least_bits(mut x: u128, k: usize) -> bool {
-    for _ in 0..k {
-        if x == 0 {
-            return false;
-        }
-        x &= x - 1;
-    }
-    true
-}
-
 /// Size of the intersection of two sorted sets.
 fn count_common(p: &[u32], q: &[u32]) -> usize {
     let (mut i, mut j, mut c) = (0, 0, 0);
@@ -484,8 +619,8 @@ fn intersect_into(p: &[u32], q: &[u32], out: &mut Vec<u32>) {
 
 /// Rank of the normals of `ids` (Gaussian elimination with partial
 /// pivoting, in `scratch`).
-fn rank(planes: &PlaneTable, ids: &[u32], scratch: &mut Vec<f64>) -> usize {
-    let n = planes.n;
+fn rank(planes: &impl Hyperplanes, ids: &[u32], scratch: &mut Vec<f64>) -> usize {
+    let n = planes.dim();
     let rows = ids.len();
     scratch.clear();
     for &k in ids {
@@ -524,6 +659,8 @@ fn rank(planes: &PlaneTable, ids: &[u32], scratch: &mut Vec<f64>) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::dot;
+    use crate::tree::planes::PlaneTable;
 
     /// The unit cube `[0, 1]^3` and its plane table (box facets 0..6).
     fn cube() -> (PlaneTable, Polytope) {
@@ -533,7 +670,7 @@ mod tests {
     }
 
     /// The side by visiting every vertex (the definition).
-    fn side_by_vertices(p: &Polytope, planes: &PlaneTable, k: usize, tol: f64) -> Side {
+    fn side_by_vertices(p: &Polytope, planes: &impl Hyperplanes, k: usize, tol: f64) -> Side {
         let s: Vec<f64> = (0..p.len()).map(|i| planes.value(k, p.vertex(i))).collect();
         if s.iter().all(|v| *v <= tol) {
             Side::Below
@@ -591,5 +728,133 @@ mod tests {
             }
         }
         assert_eq!(checked, 960);
+    }
+
+    /// Brute-force vertices: every n-subset of planes, solved by Cramer's
+    /// rule (n = 2, 3) or elimination, kept when feasible.
+    fn brute(planes: &[(Vec<f64>, f64)], n: usize) -> Vec<Vec<f64>> {
+        let m = planes.len();
+        let mut out: Vec<Vec<f64>> = Vec::new();
+        let mut idx: Vec<usize> = (0..n).collect();
+        loop {
+            let a = nalgebra::DMatrix::from_fn(n, n, |r, c| planes[idx[r]].0[c]);
+            let b = nalgebra::DVector::from_fn(n, |r, _| planes[idx[r]].1);
+            if a.determinant().abs() > 1e-9 {
+                if let Some(x) = a.lu().solve(&b) {
+                    let v: Vec<f64> = x.iter().cloned().collect();
+                    if planes.iter().all(|(pa, pb)| pb - dot(pa, &v) >= -1e-9)
+                        && !out
+                            .iter()
+                            .any(|o| o.iter().zip(&v).all(|(p, q)| (p - q).abs() < 1e-7))
+                    {
+                        out.push(v);
+                    }
+                }
+            }
+            let mut k = n;
+            while k > 0 && idx[k - 1] == m - n + k - 1 {
+                k -= 1;
+            }
+            if k == 0 {
+                break;
+            }
+            idx[k - 1] += 1;
+            for j in k..n {
+                idx[j] = idx[j - 1] + 1;
+            }
+        }
+        out
+    }
+
+    /// Deterministic pseudo-random numbers in [-1, 1) (xorshift).
+    fn rng(state: &mut u64) -> f64 {
+        *state ^= *state << 13;
+        *state ^= *state >> 7;
+        *state ^= *state << 17;
+        (*state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+
+    fn same_set(a: &Polytope, b: &[Vec<f64>]) -> bool {
+        a.len() == b.len()
+            && b.iter().all(|v| {
+                (0..a.len()).any(|k| a.vertex(k).iter().zip(v).all(|(p, q)| (p - q).abs() < 1e-7))
+            })
+    }
+
+    /// Random polytopes in 2-4 dimensions, including planes through
+    /// existing vertices (degenerate vertices): the double description
+    /// equals brute-force enumeration.
+    #[test]
+    fn equals_brute_force_enumeration() {
+        let mut s = 0x9e3779b97f4a7c15u64;
+        let mut through_vertex = 0;
+        for n in 2..=4 {
+            for _ in 0..40 {
+                let mut hs = Halfspaces::new(n);
+                let mut vs = Polytope::from_box(&mut hs, &vec![-1.0; n], &vec![1.0; n]);
+                let mut planes: Vec<(Vec<f64>, f64)> = Vec::new();
+                for j in 0..n {
+                    let mut e = vec![0.0; n];
+                    e[j] = 1.0;
+                    planes.push((e.clone(), 1.0));
+                    e[j] = -1.0;
+                    planes.push((e, 1.0));
+                }
+                for k in 0..8 {
+                    let a: Vec<f64> = (0..n).map(|_| rng(&mut s)).collect();
+                    let norm = dot(&a, &a).sqrt();
+                    let mut a: Vec<f64> = a.iter().map(|x| x / norm).collect();
+                    // Every third plane passes through a current vertex,
+                    // oriented so that the origin stays inside: then every
+                    // cut leaves a full-dimensional polytope.
+                    let b = if k % 3 == 2 {
+                        if dot(&a, vs.vertex(0)) < 0.0 {
+                            a.iter_mut().for_each(|x| *x = -*x);
+                        }
+                        dot(&a, vs.vertex(0))
+                    } else {
+                        0.3 + 0.5 * rng(&mut s).abs()
+                    };
+                    let id = hs.add(&a, b);
+                    vs = vs
+                        .clip(&hs, id, false, SIDE_TOL)
+                        .expect("the origin is inside");
+                    through_vertex += usize::from(k % 3 == 2);
+                    planes.push((a, b));
+                }
+                let want = brute(&planes, n);
+                assert!(
+                    same_set(&vs, &want),
+                    "n = {n}: {} vs {}",
+                    vs.len(),
+                    want.len()
+                );
+            }
+        }
+        assert!(through_vertex > 100, "{through_vertex} degenerate cuts");
+    }
+
+    /// Hand case: the square [-1, 1]² cut by x + y ≤ 1 loses the corner
+    /// (1, 1) and gains (1, 0) and (0, 1).
+    #[test]
+    fn square_cut_by_diagonal() {
+        let bx = Bounds {
+            lo: vec![-1.0, -1.0],
+            hi: vec![1.0, 1.0],
+        };
+        let r = 1.0 / 2f64.sqrt();
+        let vs = vertices_of(&bx, [(&[r, r][..], r)]).expect("a pentagon");
+        let want = vec![
+            vec![-1.0, -1.0],
+            vec![1.0, -1.0],
+            vec![1.0, 0.0],
+            vec![0.0, 1.0],
+            vec![-1.0, 1.0],
+        ];
+        assert!(same_set(&vs, &want));
+        assert_eq!(
+            vs.argmax(&[1.0, 1.0]).map(|(_, t)| (t * 1e12).round()),
+            Some(1e12)
+        );
     }
 }
