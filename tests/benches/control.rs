@@ -4,7 +4,7 @@
 //! an online Clarabel solve of the same QP and against a linear scan of the
 //! region table in the same float type; and the table bytes.
 //!
-//! `cargo bench -p conformance --bench control`; the per-state summary is
+//! `cargo bench -p conformance --features bench --bench control`; the per-state summary is
 //! printed as `summary NAME ...` lines.
 
 // `criterion_group!` emits an undocumented public function.
