@@ -6,7 +6,7 @@
 //! integration, logging).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use formation::{simulate_with, ControllerKind, Scenario, SimConfig};
+use formation::{simulate_with, LocalControllerKind, Scenario, SimConfig};
 
 /// Robots in the benchmarked platoon (the figure).
 const ROBOTS: usize = 50;
@@ -16,7 +16,7 @@ const STEPS: usize = 200;
 fn bench_platoon(c: &mut Criterion) {
     let mut group = c.benchmark_group("formation_simulation");
     group.throughput(Throughput::Elements((ROBOTS * STEPS) as u64));
-    for kind in [ControllerKind::Empc, ControllerKind::Dlqr] {
+    for kind in [LocalControllerKind::Mpc, LocalControllerKind::Dlqr] {
         for scenario in [Scenario::Sinusoid, Scenario::StopAndGo] {
             let config = SimConfig {
                 steps: Some(STEPS),

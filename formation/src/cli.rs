@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use crate::controller::ControllerKind;
+use crate::controller::LocalControllerKind;
 use crate::error::FormationError;
 use crate::estimate::{EstimatorKind, MeasurementModel, ProcessNoise};
 use crate::log::RunLog;
@@ -25,7 +25,7 @@ pub const DEFAULT_HEADING_NOISE: f64 = 0.02;
 pub struct PlatoonArgs {
     /// Local controller of every pursuer: empc (eq. 30-31) or dlqr (eq. 28-29).
     #[arg(long, value_parser = parse_controller, default_value = "empc")]
-    pub controller: ControllerKind,
+    pub controller: LocalControllerKind,
     /// Robots in the platoon, leader included (2 or more).
     #[arg(long, default_value_t = 3)]
     pub robots: usize,
@@ -112,7 +112,7 @@ pub struct PlatoonArgs {
 
 impl PlatoonArgs {
     /// The platoon parameters: the controller's tuning
-    /// ([`ControllerKind::platoon_params`]) with the flags given on top.
+    /// ([`LocalControllerKind::platoon_params`]) with the flags given on top.
     pub fn platoon_params(&self) -> PlatoonParams {
         let tuned = self.controller.platoon_params(self.spacing);
         PlatoonParams {
@@ -284,7 +284,7 @@ impl SimulateArgs {
     }
 }
 
-fn parse_controller(s: &str) -> Result<ControllerKind, String> {
+fn parse_controller(s: &str) -> Result<LocalControllerKind, String> {
     s.parse()
 }
 
@@ -336,7 +336,7 @@ impl PaperArgs {
         } else {
             self.scenario.clone()
         };
-        for kind in ControllerKind::ALL {
+        for kind in LocalControllerKind::ALL {
             for &scenario in &scenarios {
                 let config = SimConfig {
                     seed: self.seed,
@@ -363,7 +363,7 @@ impl PaperArgs {
         } else {
             self.scenario.clone()
         };
-        let kind = ControllerKind::Empc;
+        let kind = LocalControllerKind::Mpc;
         let (mut won_all, mut total_all) = (0, 0);
         for &scenario in &scenarios {
             let mut config = crate::paper::experiment_config(scenario, self.seed);

@@ -64,16 +64,16 @@ const _: () = assert!(generated::unicycle_paper::TS == generated::unicycle_dlqr:
 
 /// The local controllers that the generated modules provide.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum ControllerKind {
-    /// Explicit MPC, `generated::unicycle_paper` (eq. 30-31).
-    Empc,
+pub enum LocalControllerKind {
+    /// Explicit MPC (`empc`), `generated::unicycle_paper` (eq. 30-31).
+    Mpc,
     /// DLQR as a one-region explicit law, `generated::unicycle_dlqr` (eq. 28-29).
     Dlqr,
 }
 
-impl ControllerKind {
+impl LocalControllerKind {
     /// Both kinds, in report order.
-    pub const ALL: [ControllerKind; 2] = [ControllerKind::Empc, ControllerKind::Dlqr];
+    pub const ALL: [LocalControllerKind; 2] = [LocalControllerKind::Mpc, LocalControllerKind::Dlqr];
 
     /// The platoon parameters tuned for this controller at spacing `d`:
     /// for both, K1 = 0 (keep distance to the robot in front, eq. 19, for
@@ -106,25 +106,25 @@ impl ControllerKind {
     /// The name on the command line and in reports.
     pub fn name(self) -> &'static str {
         match self {
-            ControllerKind::Empc => "empc",
-            ControllerKind::Dlqr => "dlqr",
+            LocalControllerKind::Mpc => "empc",
+            LocalControllerKind::Dlqr => "dlqr",
         }
     }
 }
 
-impl fmt::Display for ControllerKind {
+impl fmt::Display for LocalControllerKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
     }
 }
 
-impl FromStr for ControllerKind {
+impl FromStr for LocalControllerKind {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
-            "empc" => Ok(ControllerKind::Empc),
-            "dlqr" => Ok(ControllerKind::Dlqr),
+            "empc" => Ok(LocalControllerKind::Mpc),
+            "dlqr" => Ok(LocalControllerKind::Dlqr),
             _ => Err(format!("unknown controller '{s}' (expected empc or dlqr)")),
         }
     }
@@ -189,10 +189,10 @@ pub const EMPC_INPUT_LIMITS: [f32; 2] = generated::unicycle_paper::U_MAX;
 #[derive(Clone)]
 pub struct RuntimeController<L>
 where
-    L: runtime::ExplicitLaw<3, 2, Real = f32>,
+    L: runtime::ControlLaw<3, 2, Real = f32>,
 {
     inner: runtime::UnicycleController<L>,
-    input: runtime::Bounds<f32, 2>,
+    input: runtime::InputBounds<f32, 2>,
 }
 
 /// Relative distance to an input bound within which an input of the law
@@ -202,7 +202,7 @@ const AT_BOUND: f32 = 1e-5;
 
 impl<L> RuntimeController<L>
 where
-    L: runtime::ExplicitLaw<3, 2, Real = f32>,
+    L: runtime::ControlLaw<3, 2, Real = f32>,
 {
     /// Wraps `law` with its own input limits (the module's `U_MIN` and
     /// `U_MAX`: the spec's, infinite where it has none), `fallback`, and the
@@ -215,12 +215,12 @@ where
         robot: &RobotParams,
     ) -> Result<Self, crate::FormationError> {
         let limits = twist_limits(robot);
-        let bad = |e: runtime::BoundsError| {
+        let bad = |e: runtime::InputBoundsError| {
             crate::FormationError::Config(format!("controller limits: {e}"))
         };
         let input = runtime::input_bounds::<L, 3, 2>().map_err(bad)?;
         let robot =
-            runtime::Bounds::symmetric([limits.v as f32, limits.omega as f32]).map_err(bad)?;
+            runtime::InputBounds::symmetric([limits.v as f32, limits.omega as f32]).map_err(bad)?;
         Ok(Self {
             inner: runtime::UnicycleController::new(law, input, fallback, robot),
             input,
@@ -230,7 +230,7 @@ where
 
 impl<L> LocalController for RuntimeController<L>
 where
-    L: runtime::ExplicitLaw<3, 2, Real = f32>,
+    L: runtime::ControlLaw<3, 2, Real = f32>,
 {
     fn control(&mut self, error: &ErrorState, feedforward: Twist) -> ControlOutput {
         let e = [error.x as f32, error.y as f32, error.theta as f32];
@@ -266,14 +266,14 @@ where
         }
     }
 }
-/// The local controller of a [`ControllerKind`]: the generated module behind
+/// The local controller of a [`LocalControllerKind`]: the generated module behind
 /// the runtime, with the DLQR gain (eq. 15, read back from
 /// `generated::unicycle_dlqr` by [`runtime::linear_gain`]) as the saturated
 /// linear fallback outside the law's box.
 #[derive(Clone)]
 pub enum GeneratedController {
     /// `generated::unicycle_paper` (explicit MPC, eq. 30-31).
-    Empc(RuntimeController<crate::laws::unicycle_paper::Law>),
+    Mpc(RuntimeController<crate::laws::unicycle_paper::Law>),
     /// `generated::unicycle_dlqr` (DLQR, eq. 28-29), unbounded input; the
     /// robot's limits still apply.
     Dlqr(RuntimeController<crate::laws::unicycle_dlqr::Law>),
@@ -281,7 +281,10 @@ pub enum GeneratedController {
 
 impl GeneratedController {
     /// The controller of `kind` for a robot with `robot`'s limits.
-    pub fn new(kind: ControllerKind, robot: &RobotParams) -> Result<Self, crate::FormationError> {
+    pub fn new(
+        kind: LocalControllerKind,
+        robot: &RobotParams,
+    ) -> Result<Self, crate::FormationError> {
         let gain = runtime::linear_gain(&crate::laws::unicycle_dlqr::Law).ok_or_else(|| {
             crate::FormationError::Config(
                 "generated::unicycle_dlqr is not a one-region linear law u = -K x".into(),
@@ -289,12 +292,12 @@ impl GeneratedController {
         })?;
         let fallback = runtime::Fallback::Linear { gain };
         Ok(match kind {
-            ControllerKind::Empc => GeneratedController::Empc(RuntimeController::new(
+            LocalControllerKind::Mpc => GeneratedController::Mpc(RuntimeController::new(
                 crate::laws::unicycle_paper::Law,
                 fallback,
                 robot,
             )?),
-            ControllerKind::Dlqr => GeneratedController::Dlqr(RuntimeController::new(
+            LocalControllerKind::Dlqr => GeneratedController::Dlqr(RuntimeController::new(
                 crate::laws::unicycle_dlqr::Law,
                 fallback,
                 robot,
@@ -306,7 +309,7 @@ impl GeneratedController {
 impl LocalController for GeneratedController {
     fn control(&mut self, error: &ErrorState, feedforward: Twist) -> ControlOutput {
         match self {
-            GeneratedController::Empc(c) => c.control(error, feedforward),
+            GeneratedController::Mpc(c) => c.control(error, feedforward),
             GeneratedController::Dlqr(c) => c.control(error, feedforward),
         }
     }

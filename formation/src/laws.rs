@@ -1,5 +1,5 @@
 //! The generated modules this crate runs, each with a `Law` of this crate
-//! that implements `runtime::ExplicitLaw` (`runtime::impl_explicit_law!`).
+//! that implements `runtime::ControlLaw` (`runtime::impl_control_law!`).
 
-runtime::impl_explicit_law!(pub mod unicycle_paper = generated::unicycle_paper);
-runtime::impl_explicit_law!(pub mod unicycle_dlqr = generated::unicycle_dlqr);
+runtime::impl_control_law!(pub mod unicycle_paper = generated::unicycle_paper);
+runtime::impl_control_law!(pub mod unicycle_dlqr = generated::unicycle_dlqr);

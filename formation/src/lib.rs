@@ -9,7 +9,7 @@
 //! * [`path`]: the recorded path of the robot in front.
 //! * [`controller`]: local controllers (DLQR eq. 28-29, explicit MPC eq.
 //!   30-31, both generated) through the `runtime` crate; [`laws`]: the two
-//!   generated modules as `runtime::ExplicitLaw`s.
+//!   generated modules as `runtime::ControlLaw`s.
 //! * [`scenario`]: the leader's paths.
 //! * [`estimate`]: the camera-like pose measurement and the Kalman filter
 //!   that estimates each robot's pose from it and the applied inputs.
@@ -41,8 +41,8 @@ pub mod sim;
 pub mod tracking;
 
 pub use controller::{
-    CommandSource, ControlOutput, ControllerKind, GeneratedController, LinearFeedback,
-    LocalController,
+    CommandSource, ControlOutput, GeneratedController, LinearFeedback, LocalController,
+    LocalControllerKind,
 };
 pub use error::FormationError;
 pub use estimate::{EstimatorKind, MeasurementModel, PoseEstimator, ProcessNoise};

@@ -10,7 +10,7 @@
 
 use std::fmt::Write as _;
 
-use crate::controller::ControllerKind;
+use crate::controller::LocalControllerKind;
 use crate::estimate::{EstimatorKind, MeasurementModel};
 use crate::metrics::{ErrorStats, Metrics, PursuerMetrics};
 use crate::scenario::Scenario;
@@ -185,15 +185,15 @@ pub fn experiment_config(scenario: Scenario, seed: u64) -> SimConfig {
         placement: EXPERIMENT_PLACEMENT,
         seed,
         estimator: EstimatorKind::Kalman,
-        ..SimConfig::tuned(ControllerKind::Empc, 3, scenario)
+        ..SimConfig::tuned(LocalControllerKind::Mpc, 3, scenario)
     }
 }
 
 /// The paper's simulation tables for a controller.
-pub fn tables(kind: ControllerKind) -> &'static [PaperTable; 3] {
+pub fn tables(kind: LocalControllerKind) -> &'static [PaperTable; 3] {
     match kind {
-        ControllerKind::Dlqr => &DLQR_TABLES,
-        ControllerKind::Empc => &EMPC_TABLES,
+        LocalControllerKind::Dlqr => &DLQR_TABLES,
+        LocalControllerKind::Mpc => &EMPC_TABLES,
     }
 }
 
@@ -210,7 +210,7 @@ pub fn beats(ours: f64, paper: f64, row: usize) -> bool {
 /// Figures of the paper's simulation tables for `kind` that a 3-robot run
 /// beats, out of the 18 (3 tables × 3 rows × 2 pursuers); `None` if the run
 /// is not 3 robots.
-pub fn count_beaten(kind: ControllerKind, m: &Metrics) -> Option<(usize, usize)> {
+pub fn count_beaten(kind: LocalControllerKind, m: &Metrics) -> Option<(usize, usize)> {
     count_beaten_in(tables(kind), m)
 }
 
@@ -253,14 +253,14 @@ fn figure(v: f64) -> String {
 /// Markdown tables of a 3-robot run next to the paper's simulation tables
 /// for `kind` (ours | paper per pursuer; a figure of ours that beats the
 /// paper's is marked ✓).
-pub fn comparison_markdown(kind: ControllerKind, m: &Metrics) -> String {
+pub fn comparison_markdown(kind: LocalControllerKind, m: &Metrics) -> String {
     comparison_markdown_in(tables(kind), kind, m)
 }
 
 /// [`comparison_markdown`] against the tables `published`.
 pub fn comparison_markdown_in(
     published: &[PaperTable; 3],
-    kind: ControllerKind,
+    kind: LocalControllerKind,
     m: &Metrics,
 ) -> String {
     let mut out = String::new();

@@ -69,7 +69,7 @@ use crate::tracking::{tracking_error, ErrorState};
 
 /// Default K1 of eq. 20: 0, keep distance to the robot in front only (eq.
 /// 19 for every pursuer). Per-controller choices, with the reasons for
-/// them, are in [`crate::ControllerKind::platoon_params`].
+/// them, are in [`crate::LocalControllerKind::platoon_params`].
 pub const DEFAULT_K1: f64 = 0.0;
 
 /// What a robot knows about one neighbour.
@@ -105,7 +105,7 @@ pub struct PlatoonParams {
     /// DLQR's a ≈ 0.095 it is 1.10 unfiltered and only grows with τ. The
     /// time headway ([`PlatoonParams::time_headway`]) removes the growth
     /// instead, so the tuned parameters
-    /// ([`crate::ControllerKind::platoon_params`]) use no filter.
+    /// ([`crate::LocalControllerKind::platoon_params`]) use no filter.
     pub speed_filter: f64,
     /// Which neighbours' speeds make the speed feedforward.
     pub speed_feedforward: SpeedFeedforward,
@@ -137,7 +137,7 @@ pub enum SpeedFeedforward {
     /// The robot in front's speed only, whatever K1. The back robot's speed
     /// arrives one step late like the front one's and closes a second
     /// delayed loop through it; dropping it measurably damps the platoon
-    /// with K1 > 0 (see [`crate::ControllerKind::platoon_params`]).
+    /// with K1 > 0 (see [`crate::LocalControllerKind::platoon_params`]).
     Front,
 }
 

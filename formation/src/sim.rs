@@ -24,7 +24,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::controller::{CommandSource, ControllerKind, GeneratedController, LocalController};
+use crate::controller::{CommandSource, GeneratedController, LocalController, LocalControllerKind};
 use crate::error::FormationError;
 pub use crate::estimate::MeasurementModel;
 use crate::estimate::{Camera, EstimatorKind, PoseEstimator, ProcessNoise};
@@ -114,8 +114,8 @@ impl Default for SimConfig {
 
 impl SimConfig {
     /// The default run of `robots` robots on `scenario` with the platoon
-    /// parameters tuned for `kind` ([`ControllerKind::platoon_params`], d = 1 m).
-    pub fn tuned(kind: ControllerKind, robots: usize, scenario: Scenario) -> Self {
+    /// parameters tuned for `kind` ([`LocalControllerKind::platoon_params`], d = 1 m).
+    pub fn tuned(kind: LocalControllerKind, robots: usize, scenario: Scenario) -> Self {
         Self {
             robots,
             scenario,
@@ -378,7 +378,10 @@ where
 
 /// [`simulate`] with the generated controller of `kind` for every pursuer
 /// ([`GeneratedController`]).
-pub fn simulate_with(config: &SimConfig, kind: ControllerKind) -> Result<RunLog, FormationError> {
+pub fn simulate_with(
+    config: &SimConfig,
+    kind: LocalControllerKind,
+) -> Result<RunLog, FormationError> {
     let proto = GeneratedController::new(kind, &config.robot)?;
     simulate(config, kind.name(), |_| proto.clone())
 }

@@ -5,7 +5,7 @@
 
 mod common;
 
-use formation::{simulate_with, ControllerKind, Metrics, Scenario, SimConfig};
+use formation::{simulate_with, LocalControllerKind, Metrics, Scenario, SimConfig};
 
 /// The paper's bound on the average longitudinal and transversal errors, m.
 const AVERAGE_BOUND: f64 = 0.05;
@@ -17,7 +17,7 @@ const COLLISION_DISTANCE: f64 = 0.2;
 /// The law's input is f32 (relative rounding 6e-8); 1e-6 on |u| ≤ 1 covers it.
 const F32_INPUT_TOL: f64 = 1e-6;
 
-fn check(kind: ControllerKind, robots: usize, scenario: Scenario) -> Metrics {
+fn check(kind: LocalControllerKind, robots: usize, scenario: Scenario) -> Metrics {
     let config = SimConfig::tuned(kind, robots, scenario);
     let log = simulate_with(&config, kind).expect("simulation runs");
     let m = Metrics::from_log(&log);
@@ -56,7 +56,7 @@ fn check(kind: ControllerKind, robots: usize, scenario: Scenario) -> Metrics {
 fn explicit_mpc_every_scenario_3_and_10_robots() {
     for scenario in Scenario::ALL {
         for robots in [3, 10] {
-            check(ControllerKind::Empc, robots, scenario);
+            check(LocalControllerKind::Mpc, robots, scenario);
         }
     }
 }
@@ -65,7 +65,7 @@ fn explicit_mpc_every_scenario_3_and_10_robots() {
 fn dlqr_every_scenario_3_and_10_robots() {
     for scenario in Scenario::ALL {
         for robots in [3, 10] {
-            check(ControllerKind::Dlqr, robots, scenario);
+            check(LocalControllerKind::Dlqr, robots, scenario);
         }
     }
 }
@@ -75,8 +75,8 @@ fn the_explicit_mpc_uses_its_input_limits() {
     // The explicit MPC works at its input bounds (|u_v| ≤ 0.3, |u_ω| ≤ 1, eq.
     // 30-31 with the spec's constraints) during the initial transient,
     // never beyond them.
-    let config = SimConfig::tuned(ControllerKind::Empc, 10, Scenario::Sinusoid);
-    let log = simulate_with(&config, ControllerKind::Empc).unwrap();
+    let config = SimConfig::tuned(LocalControllerKind::Mpc, 10, Scenario::Sinusoid);
+    let log = simulate_with(&config, LocalControllerKind::Mpc).unwrap();
     let mut at_bound = 0;
     for j in 1..10 {
         for s in log.robot(j) {
@@ -96,7 +96,7 @@ fn outside_the_region_box_the_dlqr_fallback_brings_the_mpc_back() {
     // Robots start 2.5 m apart for d = 1 m: x_e = 1.5 m, outside the explicit
     // MPC's box (|x_e| ≤ 1), so the runtime's saturated DLQR fallback acts
     // until the gap closes, then the law takes over.
-    let kind = ControllerKind::Empc;
+    let kind = LocalControllerKind::Mpc;
     let mut config = SimConfig::tuned(kind, 3, Scenario::Straight);
     config.placement.gap = Some(2.5);
     let log = simulate_with(&config, kind).unwrap();
@@ -124,7 +124,7 @@ fn outside_the_region_box_the_dlqr_fallback_brings_the_mpc_back() {
 
 #[test]
 fn two_robots_follow_on_every_scenario() {
-    for kind in ControllerKind::ALL {
+    for kind in LocalControllerKind::ALL {
         for scenario in Scenario::ALL {
             check(kind, 2, scenario);
         }
@@ -137,7 +137,7 @@ fn every_figure_of_the_papers_tables_1_to_6_is_beaten() {
     // (seed 1): |average|, maximum absolute and mean square of each error of
     // each pursuer no larger than the published figure (README; other seeds
     // lose a few maxima set by the initial placement).
-    for kind in ControllerKind::ALL {
+    for kind in LocalControllerKind::ALL {
         for scenario in Scenario::ALL {
             let m = check(kind, 3, scenario);
             let (won, total) = formation::paper::count_beaten(kind, &m).unwrap();

@@ -7,7 +7,8 @@ use formation::paper::{
     count_beaten_in, experiment_config, EXPERIMENT_SCENARIOS, EXPERIMENT_TABLES,
 };
 use formation::{
-    simulate_with, ControllerKind, EstimatorKind, MeasurementModel, Metrics, Scenario, SimConfig,
+    simulate_with, EstimatorKind, LocalControllerKind, MeasurementModel, Metrics, Scenario,
+    SimConfig,
 };
 
 /// Round-off of a mean over a few pursuers' shares.
@@ -34,12 +35,12 @@ fn camera() -> MeasurementModel {
 }
 
 fn metrics(config: &SimConfig) -> Metrics {
-    Metrics::from_log(&simulate_with(config, ControllerKind::Empc).unwrap())
+    Metrics::from_log(&simulate_with(config, LocalControllerKind::Mpc).unwrap())
 }
 
 #[test]
 fn filtered_runs_do_not_chatter_in_any_scenario() {
-    let kind = ControllerKind::Empc;
+    let kind = LocalControllerKind::Mpc;
     for scenario in Scenario::ALL {
         let clean = metrics(&SimConfig::tuned(kind, 3, scenario));
         let noisy_cfg = SimConfig {
@@ -99,7 +100,7 @@ fn filtered_runs_do_not_chatter_in_any_scenario() {
 
 #[test]
 fn ten_filtered_robots_stay_under_the_saturation_limit() {
-    let kind = ControllerKind::Empc;
+    let kind = LocalControllerKind::Mpc;
     let m = metrics(&SimConfig {
         noise: camera(),
         ..SimConfig::tuned(kind, 10, Scenario::FigureEight)

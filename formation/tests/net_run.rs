@@ -7,8 +7,8 @@ use formation::net::run::{
     run_networked, Flood, Pace, RunConfig, RunReport, Silence, TransportKind,
 };
 use formation::{
-    simulate, ControllerKind, GeneratedController, LocalController, Metrics, RobotParams, RunLog,
-    Scenario, SimConfig,
+    simulate, GeneratedController, LocalController, LocalControllerKind, Metrics, RobotParams,
+    RunLog, Scenario, SimConfig,
 };
 
 /// Closest approach that still counts as no collision, m: two robots of
@@ -37,19 +37,19 @@ const REJOINED: f64 = 0.02;
 /// step for 400 steps (8 000); a quarter of them is plenty to show it acted.
 const MIN_GARBAGE_READ: u64 = 2000;
 
-fn controller(kind: ControllerKind) -> GeneratedController {
+fn controller(kind: LocalControllerKind) -> GeneratedController {
     GeneratedController::new(kind, &RobotParams::default()).expect("generated controller")
 }
 
 /// The platoon tuned for `kind` (as `formation simulate` runs it).
-fn sim(kind: ControllerKind, robots: usize, scenario: Scenario, steps: usize) -> SimConfig {
+fn sim(kind: LocalControllerKind, robots: usize, scenario: Scenario, steps: usize) -> SimConfig {
     SimConfig {
         steps: Some(steps),
         ..SimConfig::tuned(kind, robots, scenario)
     }
 }
 
-fn run(kind: ControllerKind, config: &RunConfig) -> RunReport {
+fn run(kind: LocalControllerKind, config: &RunConfig) -> RunReport {
     run_networked(config, kind.name(), |_| {
         Box::new(controller(kind)) as Box<dyn LocalController + Send>
     })
@@ -57,8 +57,8 @@ fn run(kind: ControllerKind, config: &RunConfig) -> RunReport {
 }
 
 /// Both generated controllers on every scenario.
-fn every_case() -> impl Iterator<Item = (ControllerKind, Scenario)> {
-    ControllerKind::ALL
+fn every_case() -> impl Iterator<Item = (LocalControllerKind, Scenario)> {
+    LocalControllerKind::ALL
         .into_iter()
         .flat_map(|k| Scenario::ALL.into_iter().map(move |s| (k, s)))
 }
@@ -133,7 +133,7 @@ fn fault_free_runs_reproduce_the_simulation_exactly() {
 
 #[test]
 fn same_seed_same_run_under_every_fault() {
-    let kind = ControllerKind::Empc;
+    let kind = LocalControllerKind::Mpc;
     let mut cfg = RunConfig::new(sim(kind, 4, Scenario::Circle, 200), TransportKind::Udp);
     cfg.faults = FaultConfig {
         loss: 0.2,
@@ -212,14 +212,14 @@ fn ten_robots_over_udp_with_burst_loss() {
 fn silent_front_robot_makes_follower_stop_and_rejoin() {
     // DLQR with K1 = 0.5, so that robot 4 would be pulled back by its
     // stopped follower if it did not drop it as a back neighbour.
-    silent_front(ControllerKind::Dlqr, Some(0.5));
+    silent_front(LocalControllerKind::Dlqr, Some(0.5));
     // The explicit MPC with its own tuning (K1 = 0: with K1 = 0.5 its
     // platoon settles slowly, still 2.2 cm off 45 s after the silence).
-    silent_front(ControllerKind::Empc, None);
+    silent_front(LocalControllerKind::Mpc, None);
 }
 
 /// Robot 4 of 8 sends nothing from 10 s to 25 s; robot 5 loses it.
-fn silent_front(kind: ControllerKind, k1: Option<f64>) {
+fn silent_front(kind: LocalControllerKind, k1: Option<f64>) {
     const FROM: u64 = 100;
     const TO: u64 = 250;
     const STEPS: usize = 700;
@@ -288,7 +288,7 @@ fn silent_front(kind: ControllerKind, k1: Option<f64>) {
 
 #[test]
 fn garbage_flood_changes_nothing() {
-    let kind = ControllerKind::Dlqr;
+    let kind = LocalControllerKind::Dlqr;
     let mut cfg = RunConfig::new(sim(kind, 6, Scenario::FigureEight, 400), TransportKind::Udp);
     cfg.faults = FaultConfig {
         loss: 0.2,
@@ -365,7 +365,7 @@ fn ten_robots_over_udp_with_delay_jitter_duplicates_and_reordering() {
 fn free_running_over_udp_with_20_percent_loss() {
     // No lock-step: the plant ticks every 5 ms of wall-clock time (20 times
     // real time) and each agent uses what has arrived by its tick.
-    let kind = ControllerKind::Empc;
+    let kind = LocalControllerKind::Mpc;
     let mut cfg = RunConfig::new(sim(kind, 10, Scenario::Sinusoid, 400), TransportKind::Udp);
     cfg.pace = Pace::RealTime { speedup: 20.0 };
     cfg.faults = FaultConfig {
@@ -390,7 +390,7 @@ fn free_running_over_udp_with_20_percent_loss() {
 fn five_robots_over_udp_with_camera_noise_and_latency() {
     // Each agent runs its own Kalman filter on the frames the plant's camera
     // hands it (1 cm / 0.02 rad, 0.1 s late) and sends its estimate.
-    let kind = ControllerKind::Empc;
+    let kind = LocalControllerKind::Mpc;
     let scenario = Scenario::Sinusoid;
     let mut cfg = sim(kind, 5, scenario, full(scenario));
     cfg.noise = formation::MeasurementModel {

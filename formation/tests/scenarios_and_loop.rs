@@ -8,8 +8,8 @@ use formation::scenario::{
     CIRCLE_RADIUS, CRUISE_SPEED, EIGHT_RADIUS, SINE_HEADING_AMPLITUDE, SINE_PERIOD,
 };
 use formation::{
-    simulate, simulate_with, ControllerKind, LinearFeedback, MeasurementModel, PlatoonObserver,
-    RunLog, Scenario, SimConfig, Twist,
+    simulate, simulate_with, LinearFeedback, LocalControllerKind, MeasurementModel,
+    PlatoonObserver, RunLog, Scenario, SimConfig, Twist,
 };
 
 /// Round-off of the exact arc steps accumulated over a run (~10³ steps).
@@ -99,7 +99,7 @@ fn sinusoid_heading_and_stop_and_go_distance() {
 
 #[test]
 fn the_log_holds_exact_steps_and_errors_from_the_true_poses() {
-    let kind = ControllerKind::Empc;
+    let kind = LocalControllerKind::Mpc;
     let config = SimConfig {
         noise: MeasurementModel {
             position: 0.01,

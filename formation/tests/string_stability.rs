@@ -3,7 +3,7 @@
 //! does not grow from robot to robot. Runs last until the last robot has driven the whole manoeuvre.
 
 use formation::{
-    simulate_with, ControllerKind, EstimatorKind, Metrics, PlacementError, Scenario, SimConfig,
+    simulate_with, EstimatorKind, LocalControllerKind, Metrics, PlacementError, Scenario, SimConfig,
 };
 
 /// Robots in the platoon.
@@ -20,7 +20,7 @@ const NO_GROWTH: f64 = 1.05;
 
 /// The run of `kind` on `scenario`, long enough for the last robot
 /// (49 m behind at 0.3 m/s) to complete the scenario, from `placement`.
-fn run(kind: ControllerKind, scenario: Scenario, placement: f64) -> Metrics {
+fn run(kind: LocalControllerKind, scenario: Scenario, placement: f64) -> Metrics {
     let lag = (ROBOTS - 1) as f64 * 1.0 / formation::scenario::CRUISE_SPEED;
     let config = SimConfig {
         steps: Some(((scenario.default_duration() + lag) / 0.1).round() as usize),
@@ -57,7 +57,7 @@ const DLQR_STOP_AND_GO_BOUND: f64 = 0.01;
 
 /// Asserts that no pursuer's peak position error exceeds the first's by
 /// more than [`NO_GROWTH`].
-fn assert_no_growth(kind: ControllerKind, scenario: Scenario, m: &Metrics) {
+fn assert_no_growth(kind: LocalControllerKind, scenario: Scenario, m: &Metrics) {
     let peaks = &m.string_stability.peak_position;
     let first = peaks[0];
     assert!(
@@ -75,7 +75,7 @@ fn assert_no_growth(kind: ControllerKind, scenario: Scenario, m: &Metrics) {
 
 #[test]
 fn errors_do_not_grow_along_50_robots_on_a_sinusoid() {
-    for kind in ControllerKind::ALL {
+    for kind in LocalControllerKind::ALL {
         let m = run(kind, Scenario::Sinusoid, 0.0);
         assert_no_growth(kind, Scenario::Sinusoid, &m);
     }
@@ -83,9 +83,9 @@ fn errors_do_not_grow_along_50_robots_on_a_sinusoid() {
 
 #[test]
 fn speed_changes_do_not_grow_along_50_robots() {
-    let m = run(ControllerKind::Empc, Scenario::StopAndGo, 0.0);
-    assert_no_growth(ControllerKind::Empc, Scenario::StopAndGo, &m);
-    let m = run(ControllerKind::Dlqr, Scenario::StopAndGo, 0.0);
+    let m = run(LocalControllerKind::Mpc, Scenario::StopAndGo, 0.0);
+    assert_no_growth(LocalControllerKind::Mpc, Scenario::StopAndGo, &m);
+    let m = run(LocalControllerKind::Dlqr, Scenario::StopAndGo, 0.0);
     let worst = m
         .string_stability
         .peak_position
@@ -99,7 +99,7 @@ fn speed_changes_do_not_grow_along_50_robots() {
 
 #[test]
 fn fifty_robots_with_initial_errors_without_collision() {
-    for kind in ControllerKind::ALL {
+    for kind in LocalControllerKind::ALL {
         run(kind, Scenario::Straight, 0.1);
         run(kind, Scenario::Sinusoid, 0.1);
     }
@@ -117,8 +117,8 @@ fn fifty_robots_under_measurement_noise_without_collision() {
         ..Default::default()
     };
     for (kind, estimator) in [
-        (ControllerKind::Dlqr, EstimatorKind::Raw),
-        (ControllerKind::Empc, EstimatorKind::Kalman),
+        (LocalControllerKind::Dlqr, EstimatorKind::Raw),
+        (LocalControllerKind::Mpc, EstimatorKind::Kalman),
     ] {
         let scenario = Scenario::Sinusoid;
         let lag = (ROBOTS - 1) as f64 / formation::scenario::CRUISE_SPEED;

@@ -65,7 +65,7 @@ use crate::partition::{AffineLaw, Partition};
 use crate::pipeline::Problem;
 use crate::qp::active_set::{self, QpActiveSet};
 use crate::qp::{QpBackend, QpStatus};
-use crate::spec::Problem as SpecProblem;
+use crate::spec::Formulation;
 use crate::verify::{check_deadline, Deadline, OnlineSolver, BOUNDARY_MARGIN};
 
 /// An image coordinate may pass a side of the region box by this much,
@@ -227,15 +227,15 @@ impl Default for CertifyOptions {
 /// than N) and the constraints are hard (no soft rows, whose slack the
 /// shift does not bound).
 pub fn decrease_is_provable(problem: &Problem) -> bool {
-    match &problem.spec.problem {
-        SpecProblem::Mpc(m) => {
+    match &problem.spec.formulation {
+        Formulation::Mpc(m) => {
             m.terminal == crate::spec::Terminal::Lqr
                 && m.terminal_set == Some(crate::spec::TerminalSet::LqrAdmissible)
                 && m.control_horizon == m.horizon
                 && m.soft.is_none()
                 && !problem.is_dlqr()
         }
-        SpecProblem::Mpqp(_) => false,
+        Formulation::Mpqp(_) => false,
     }
 }
 
@@ -454,8 +454,8 @@ pub struct DecreaseCounterexample {
 struct Loop<'a> {
     m: DMatrix<f64>,
     n: DMatrix<f64>,
-    lo: &'a [f64],
-    hi: &'a [f64],
+    /// The region box.
+    region: &'a Bounds,
     /// `max(1, largest |box coordinate|)`.
     scale: f64,
 }
@@ -481,13 +481,13 @@ impl Loop<'_> {
             Violated::RegionBox {
                 coordinate: 0,
                 side: Side::Upper,
-                bound: self.hi.first().copied().unwrap_or(0.0),
+                bound: self.region.hi.first().copied().unwrap_or(0.0),
             },
         );
         for (j, &x) in p.iter().enumerate() {
             for (v, side, bound) in [
-                (x - self.hi[j], Side::Upper, self.hi[j]),
-                (self.lo[j] - x, Side::Lower, self.lo[j]),
+                (x - self.region.hi[j], Side::Upper, self.region.hi[j]),
+                (self.region.lo[j] - x, Side::Lower, self.region.lo[j]),
             ] {
                 let v = if v.is_nan() { f64::INFINITY } else { v };
                 if v > worst.0 {
@@ -593,8 +593,8 @@ fn describe_row(problem: &Problem, mp: &Mpqp, i: usize) -> String {
         (true, &[c]) => {
             let bound = mp.w[i] / g[c];
             let op = if g[c] > 0.0 { "<=" } else { ">=" };
-            match &problem.spec.problem {
-                SpecProblem::Mpc(m) if c < m.control_horizon * m.n_u() => {
+            match &problem.spec.formulation {
+                Formulation::Mpc(m) if c < m.control_horizon * m.n_u() => {
                     let nu = m.n_u().max(1);
                     format!(
                         "bound z[{c}] {op} {bound} (the input u_{}[{}] of z = (u_0, …, u_Nc-1))",
@@ -602,10 +602,10 @@ fn describe_row(problem: &Problem, mp: &Mpqp, i: usize) -> String {
                         c % nu
                     )
                 }
-                SpecProblem::Mpc(_) => {
+                Formulation::Mpc(_) => {
                     format!("bound z[{c}] {op} {bound} (the soft constraints' slack ε)")
                 }
-                SpecProblem::Mpqp(_) => format!("bound z[{c}] {op} {bound}"),
+                Formulation::Mpqp(_) => format!("bound z[{c}] {op} {bound}"),
             }
         }
         (true, _) => format!("row {i} of G z <= w (independent of θ)"),
@@ -635,9 +635,8 @@ pub fn certify(
 ) -> Result<ClosedLoopReport, CertifyError> {
     let start = std::time::Instant::now();
     let (m, n) = problem.closed_loop_map().ok_or(CertifyError::NoDynamics)?;
-    let lo = problem.spec.region_min.as_slice();
-    let hi = problem.spec.region_max.as_slice();
-    let dim = lo.len();
+    let region = &problem.spec.region;
+    let dim = region.lo.len();
     let n_u = n.ncols();
     if m.shape() != (dim, dim) || n.nrows() != dim {
         return Err(CertifyError::Dimensions(format!(
@@ -666,12 +665,16 @@ pub fn certify(
             )));
         }
     }
-    let scale = lo.iter().chain(hi).map(|v| v.abs()).fold(1.0, f64::max);
+    let scale = region
+        .lo
+        .iter()
+        .chain(&region.hi)
+        .map(|v| v.abs())
+        .fold(1.0, f64::max);
     let lp_loop = Loop {
         m,
         n,
-        lo,
-        hi,
+        region,
         scale,
     };
     let (invariance, vertices) = invariance(problem, &lp_loop, regions, opts.deadline)?;
@@ -687,11 +690,7 @@ pub fn certify(
 
 /// The vertices of region `r` inside the box.
 fn region_vertices(cl: &Loop<'_>, r: &Region<'_>, index: usize) -> Result<Vertices, CertifyError> {
-    let bx = Bounds {
-        lo: cl.lo.to_vec(),
-        hi: cl.hi.to_vec(),
-    };
-    let mut v = Vertices::of_box(&bx).ok_or(CertifyError::VertexLimit { region: index })?;
+    let mut v = Vertices::of_box(cl.region).ok_or(CertifyError::VertexLimit { region: index })?;
     for (a, b) in &r.halfspaces {
         if !v.cut(a, *b) {
             return Err(CertifyError::VertexLimit { region: index });
@@ -883,7 +882,7 @@ fn decrease(
     // The stage cost exists exactly where the value function does (an MPC
     // spec; not DLQR, not a raw mpQP).
     if problem
-        .stage_cost(&vec![0.0; cl.lo.len()], &vec![0.0; cl.n.ncols()])
+        .stage_cost(&vec![0.0; cl.region.lo.len()], &vec![0.0; cl.n.ncols()])
         .is_none()
     {
         return Ok(None);
@@ -918,9 +917,10 @@ fn decrease(
         }
         check_deadline(opts.deadline, regions.len())?;
         let x: Vec<f64> = cl
+            .region
             .lo
             .iter()
-            .zip(cl.hi)
+            .zip(&cl.region.hi)
             .map(|(l, h)| l + (h - l) * rng.random::<f64>())
             .collect();
         let holder = regions.iter().find(|r| {

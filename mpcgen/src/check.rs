@@ -161,9 +161,10 @@ pub fn check_law_within(
     for _ in 0..CHECK_SAMPLES {
         out_of_time()?;
         let x: Vec<f64> = partition
-            .theta_min
+            .region
+            .lo
             .iter()
-            .zip(&partition.theta_max)
+            .zip(&partition.region.hi)
             .map(|(l, h)| l + (h - l) * rng.random::<f64>())
             .collect();
         rep.samples += 1;

@@ -639,7 +639,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 "h": rows(&m.h), "f": rows(&m.f), "c": m.c.as_slice(),
                 "g": rows(&m.g), "w": m.w.as_slice(), "s": rows(&m.s),
                 "outputs": m.n_out,
-                "theta_min": m.theta_min, "theta_max": m.theta_max,
+                "theta_min": m.region.lo, "theta_max": m.region.hi,
             });
             print_stdout(&format!("{out}\n"))?;
             Ok(0)

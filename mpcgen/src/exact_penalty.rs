@@ -58,8 +58,7 @@ fn hard_problem(mp: &Mpqp) -> Option<(Mpqp, Vec<usize>)> {
         w: mp.w.rows(0, rows).into_owned(),
         s: mp.s.rows(0, rows).into_owned(),
         n_out: mp.n_out,
-        theta_min: mp.theta_min.clone(),
-        theta_max: mp.theta_max.clone(),
+        region: mp.region.clone(),
     };
     Some((hard, softened))
 }
@@ -91,9 +90,10 @@ pub fn exact_penalty(
     };
     for _ in 0..samples {
         let theta: Vec<f64> = hard
-            .theta_min
+            .region
+            .lo
             .iter()
-            .zip(&hard.theta_max)
+            .zip(&hard.region.hi)
             .map(|(lo, hi)| rng.random_range(*lo..=*hi))
             .collect();
         let (lin, rhs) = hard.qp_at(&theta);

@@ -165,9 +165,10 @@ pub fn region_table(partition: &Partition) -> (Vec<RegionEntry>, Vec<AffineLaw>)
     let mut laws: Vec<AffineLaw> = Vec::new();
     let mut regions = Vec::with_capacity(partition.regions.len());
     let reach: Vec<f64> = partition
-        .theta_min
+        .region
+        .lo
         .iter()
-        .zip(&partition.theta_max)
+        .zip(&partition.region.hi)
         .map(|(l, h)| l.abs().max(h.abs()))
         .collect();
     for r in &partition.regions {
@@ -224,8 +225,8 @@ impl ExplicitLaw {
             float,
             n_x: partition.n_theta,
             n_u: partition.n_out,
-            x_min: partition.theta_min.clone(),
-            x_max: partition.theta_max.clone(),
+            x_min: partition.region.lo.clone(),
+            x_max: partition.region.hi.clone(),
             regions,
             laws,
             boundary: partition.boundary.clone(),
@@ -241,6 +242,14 @@ impl ExplicitLaw {
     /// the first problem found, with its JSON path (module `check`).
     pub fn validate(&self) -> Result<(), LawError> {
         check::validate(self)
+    }
+
+    /// The region box, `x_min ≤ x ≤ x_max`.
+    pub fn region(&self) -> crate::geometry::Bounds {
+        crate::geometry::Bounds {
+            lo: self.x_min.clone(),
+            hi: self.x_max.clone(),
+        }
     }
 
     /// Whether `x` is finite, of the right length and inside the box.

@@ -13,6 +13,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::geometry::Bounds;
 use crate::model::DiscreteModel;
 use crate::spec::MpcSpec;
 
@@ -33,10 +34,8 @@ pub struct Mpqp {
     pub s: DMatrix<f64>,
     /// How many leading entries of z the law returns.
     pub n_out: usize,
-    /// Region box lower corner.
-    pub theta_min: Vec<f64>,
-    /// Region box upper corner.
-    pub theta_max: Vec<f64>,
+    /// The region box of θ.
+    pub region: Bounds,
 }
 
 impl Mpqp {
@@ -133,8 +132,8 @@ impl Rows {
     }
 }
 
-/// Condenses the MPC problem of a spec over the region box into an
-/// [`Mpqp`]: its horizon, weights and constraints from `d`, with `model`
+/// Condenses the MPC problem of a spec over the region box `region` into
+/// an [`Mpqp`]: its horizon, weights and constraints from `d`, with `model`
 /// the discretisation of `d.model`, `p` the terminal weight that
 /// `d.terminal` names and `terminal` the terminal constraint that
 /// `d.terminal_set` names.
@@ -151,8 +150,7 @@ pub fn condense(
     model: &DiscreteModel,
     p: &DMatrix<f64>,
     terminal: Option<&TerminalConstraint>,
-    theta_min: Vec<f64>,
-    theta_max: Vec<f64>,
+    region: Bounds,
 ) -> Mpqp {
     let n = model.a.nrows();
     let m = model.b.ncols();
@@ -360,8 +358,7 @@ pub fn condense(
         w: DVector::from_vec(rows.w),
         s,
         n_out: m,
-        theta_min,
-        theta_max,
+        region,
     }
 }
 
@@ -446,7 +443,11 @@ mod tests {
             soft: None,
             terminal_set: None,
         };
-        let mp = condense(&spec, &model, &pm, None, vec![-1.0], vec![1.0]);
+        let region = Bounds {
+            lo: vec![-1.0],
+            hi: vec![1.0],
+        };
+        let mp = condense(&spec, &model, &pm, None, region);
         let h = DMatrix::from_row_slice(
             2,
             2,

@@ -3,10 +3,12 @@
 //!
 //! This is the contract between the mpQP solver (`explore`) and everything
 //! after it (`tree`, `ir`, `emit`, `verify`). Every region is implicitly
-//! intersected with the region box `theta_min <= theta <= theta_max`; box
+//! intersected with the region box `region.lo <= theta <= region.hi`; box
 //! facets are not repeated in `halfspaces`.
 
 use serde::{Deserialize, Serialize};
+
+use crate::geometry::Bounds;
 
 /// One halfspace `a · θ <= b`, normalised so that `|a|₂ = 1`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -112,10 +114,8 @@ pub struct Partition {
     pub n_theta: usize,
     /// Output (input) dimension.
     pub n_out: usize,
-    /// Lower corner of the region box.
-    pub theta_min: Vec<f64>,
-    /// Upper corner of the region box.
-    pub theta_max: Vec<f64>,
+    /// The region box.
+    pub region: Bounds,
     /// Critical regions, in deterministic discovery order.
     pub regions: Vec<CriticalRegion>,
     /// Proved valid inequalities `a·θ ≤ b` of the feasible set K (every
@@ -135,7 +135,7 @@ impl Partition {
         theta.len() == self.n_theta
             && theta
                 .iter()
-                .zip(self.theta_min.iter().zip(&self.theta_max))
+                .zip(self.region.lo.iter().zip(&self.region.hi))
                 .all(|(t, (lo, hi))| *t >= *lo && *t <= *hi)
     }
 

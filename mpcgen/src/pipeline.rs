@@ -11,9 +11,7 @@ use crate::ir::{self, ExplicitLaw, Provenance};
 use crate::model::{self, DiscreteModel, ModelError};
 use crate::mpqp::{self, Mpqp};
 use crate::partition::{AffineLaw, CriticalRegion, Partition, SolveStats};
-use crate::spec::{
-    self, ControllerKind, FloatKind, MpcSpec, Problem as SpecProblem, Spec, Terminal,
-};
+use crate::spec::{self, ControllerKind, FloatKind, Formulation, MpcSpec, Spec, Terminal};
 use crate::tree::{TreeBudget, TreeStop};
 
 /// Solver options of `build`, `eval`, `verify` and `regen`.
@@ -109,14 +107,14 @@ impl Problem {
     /// An explicit-MPC spec's data, its discrete model and its terminal
     /// weight (none for a raw mpQP or a DLQR spec).
     pub fn mpc(&self) -> Option<(&MpcSpec, &DiscreteModel, &DMatrix<f64>)> {
-        match (&self.solvable, &self.spec.problem) {
+        match (&self.solvable, &self.spec.formulation) {
             (
                 Solvable::Mpc {
                     model,
                     terminal_weight,
                     ..
                 },
-                SpecProblem::Mpc(m),
+                Formulation::Mpc(m),
             ) => Some((m, model, terminal_weight)),
             _ => None,
         }
@@ -359,9 +357,9 @@ pub fn terminal_constraint(
 
 /// Condenses a validated spec.
 pub fn problem_of(spec: Spec) -> Result<Problem, Error> {
-    let solvable = match &spec.problem {
-        SpecProblem::Mpqp(mpqp) => Solvable::Mpqp(mpqp.clone()),
-        SpecProblem::Mpc(m) => {
+    let solvable = match &spec.formulation {
+        Formulation::Mpqp(mpqp) => Solvable::Mpqp(mpqp.clone()),
+        Formulation::Mpc(m) => {
             let model = model::discretise(&m.model).map_err(|e| {
                 Error::Spec(spec.error(discretisation_path(&m.model), e.to_string()))
             })?;
@@ -372,14 +370,7 @@ pub fn problem_of(spec: Spec) -> Result<Problem, Error> {
             } else {
                 let p = terminal_weight(m, &model).map_err(|e| model_error(&spec, e))?;
                 let terminal = terminal_constraint(&spec, m, &model)?;
-                let mpqp = mpqp::condense(
-                    m,
-                    &model,
-                    &p,
-                    terminal.as_ref(),
-                    spec.region_min.clone(),
-                    spec.region_max.clone(),
-                );
+                let mpqp = mpqp::condense(m, &model, &p, terminal.as_ref(), spec.region.clone());
                 if let Some(part) = non_finite_part(&mpqp) {
                     return Err(Error::Spec(spec.error(
                         "horizon",
@@ -404,8 +395,7 @@ pub fn problem_of(spec: Spec) -> Result<Problem, Error> {
 /// The one-region partition of a DLQR law `u = -K x` over the box.
 pub fn dlqr_partition(problem: &Problem, lqr: &model::Lqr) -> Partition {
     let (m, n) = lqr.k.shape();
-    let lo = &problem.spec.region_min;
-    let hi = &problem.spec.region_max;
+    let (lo, hi) = (&problem.spec.region.lo, &problem.spec.region.hi);
     let center: Vec<f64> = lo.iter().zip(hi).map(|(l, h)| 0.5 * (l + h)).collect();
     let radius = lo
         .iter()
@@ -415,8 +405,7 @@ pub fn dlqr_partition(problem: &Problem, lqr: &model::Lqr) -> Partition {
     Partition {
         n_theta: n,
         n_out: m,
-        theta_min: lo.clone(),
-        theta_max: hi.clone(),
+        region: problem.spec.region.clone(),
         regions: vec![CriticalRegion {
             active_set: vec![],
             halfspaces: vec![],
@@ -450,9 +439,9 @@ pub fn solve(
         || -> Box<dyn crate::qp::QpBackend + Send> { Box::new(crate::qp::default_backend()) };
     explore::explore(mpqp, &make, opts, progress).map_err(|e| match e {
         SolveError::InfeasibleEverywhere => {
-            let path = match problem.spec.problem {
-                SpecProblem::Mpqp(_) => "mpqp",
-                SpecProblem::Mpc(_) => "constraints",
+            let path = match problem.spec.formulation {
+                Formulation::Mpqp(_) => "mpqp",
+                Formulation::Mpc(_) => "constraints",
             };
             Error::Spec(problem.spec.error(
                 path,
@@ -460,9 +449,9 @@ pub fn solve(
             ))
         }
         SolveError::NoInterior => {
-            let path = match problem.spec.problem {
-                SpecProblem::Mpqp(_) => "mpqp",
-                SpecProblem::Mpc(_) => "constraints",
+            let path = match problem.spec.formulation {
+                Formulation::Mpqp(_) => "mpqp",
+                Formulation::Mpc(_) => "constraints",
             };
             Error::Spec(problem.spec.error(
                 path,
@@ -521,8 +510,7 @@ pub fn law_from_partition_within(
     let (regions, laws) = ir::region_table(partition);
     let start = std::time::Instant::now();
     let tree = crate::tree::build_tree(
-        &partition.theta_min,
-        &partition.theta_max,
+        &partition.region,
         &ir::tree_inputs(&regions),
         &partition.boundary,
         laws.len(),

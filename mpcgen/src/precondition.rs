@@ -26,6 +26,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::geometry::Bounds;
 use crate::mpqp::Mpqp;
 use crate::partition::{AffineLaw, CriticalRegion, Halfspace, Partition, RegionBounds};
 
@@ -68,15 +69,17 @@ const MIN_HALF_WIDTH: f64 = 1e-300;
 pub fn precondition(mp: &Mpqp) -> (Mpqp, Scaling) {
     let (nz, nt) = (mp.n_z(), mp.n_theta());
     let center: Vec<f64> = mp
-        .theta_min
+        .region
+        .lo
         .iter()
-        .zip(&mp.theta_max)
+        .zip(&mp.region.hi)
         .map(|(l, h)| 0.5 * (l + h))
         .collect();
     let half: Vec<f64> = mp
-        .theta_min
+        .region
+        .lo
         .iter()
-        .zip(&mp.theta_max)
+        .zip(&mp.region.hi)
         .map(|(l, h)| (0.5 * (h - l)).max(MIN_HALF_WIDTH))
         .collect();
     let z: Vec<f64> = (0..nz)
@@ -162,8 +165,10 @@ pub fn precondition(mp: &Mpqp) -> (Mpqp, Scaling) {
         w,
         s,
         n_out: mp.n_out,
-        theta_min: vec![-1.0; nt],
-        theta_max: vec![1.0; nt],
+        region: Bounds {
+            lo: vec![-1.0; nt],
+            hi: vec![1.0; nt],
+        },
     };
     let scaling = Scaling {
         center,
@@ -227,8 +232,8 @@ impl Scaling {
     }
 
     /// The partition of the scaled problem in the original variables, over
-    /// the original box `theta_min ≤ θ ≤ theta_max`.
-    pub fn partition(&self, p: Partition, theta_min: &[f64], theta_max: &[f64]) -> Partition {
+    /// the original region box `region`.
+    pub fn partition(&self, p: Partition, region: &Bounds) -> Partition {
         let shortest = self.half.iter().cloned().fold(f64::INFINITY, f64::min);
         let regions = p
             .regions
@@ -250,8 +255,7 @@ impl Scaling {
         Partition {
             n_theta: p.n_theta,
             n_out: p.n_out,
-            theta_min: theta_min.to_vec(),
-            theta_max: theta_max.to_vec(),
+            region: region.clone(),
             regions,
             boundary: p.boundary.iter().map(|h| self.halfspace(h)).collect(),
             stats: p.stats,
@@ -275,8 +279,10 @@ mod tests {
             w: DVector::from_vec(vec![1.0]),
             s: DMatrix::from_row_slice(1, 2, &[0.5, 1.0]),
             n_out: 1,
-            theta_min: vec![-3.0, 10.0],
-            theta_max: vec![1.0, 10.5],
+            region: Bounds {
+                lo: vec![-3.0, 10.0],
+                hi: vec![1.0, 10.5],
+            },
         };
         let (scaled, sc) = precondition(&mp);
         assert!((scaled.h[(0, 0)] - 1.0).abs() < 1e-15 && (scaled.h[(1, 1)] - 1.0).abs() < 1e-15);

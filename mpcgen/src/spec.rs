@@ -26,6 +26,7 @@ use serde_json::{Map, Value};
 use sha2::{Digest, Sha256};
 
 use crate::error::SpecError;
+use crate::geometry::Bounds;
 use crate::mpqp::Mpqp;
 
 /// Longest horizon accepted. The condensed QP has `N · m` variables and up to
@@ -191,7 +192,7 @@ pub enum Terminal {
 }
 
 /// A bound vector whose entries may be absent (`null`: unbounded).
-pub type Bounds = Vec<Option<f64>>;
+pub type OptionalBounds = Vec<Option<f64>>;
 
 /// The MPC problem of a spec with a model.
 #[derive(Debug, Clone, PartialEq)]
@@ -207,13 +208,13 @@ pub struct MpcSpec {
     /// Terminal weight.
     pub terminal: Terminal,
     /// Input bounds, length m each.
-    pub u_min: Bounds,
+    pub u_min: OptionalBounds,
     /// Input upper bounds.
-    pub u_max: Bounds,
+    pub u_max: OptionalBounds,
     /// State bounds (k = 1 … N), length n each.
-    pub x_min: Bounds,
+    pub x_min: OptionalBounds,
     /// State upper bounds.
-    pub x_max: Bounds,
+    pub x_max: OptionalBounds,
     /// Control horizon N_c ≤ N (`control_horizon`, default N): the inputs
     /// u_0 … u_{N_c−1} are free and u_k = u_{N_c−1} for k ≥ N_c.
     pub control_horizon: usize,
@@ -224,9 +225,9 @@ pub struct MpcSpec {
     pub r_delta: Option<DMatrix<f64>>,
     /// Rate bounds on Δu_k, k = 0 … N−1 (`constraints.du_min`), length m
     /// (all `None` when absent).
-    pub du_min: Bounds,
+    pub du_min: OptionalBounds,
     /// Upper rate bounds (`constraints.du_max`).
-    pub du_max: Bounds,
+    pub du_max: OptionalBounds,
     /// Mixed constraints `min ≤ A_x x_k + A_u u_k ≤ max`, k = 0 … N−1
     /// (`constraints.mixed`).
     pub mixed: Option<Mixed>,
@@ -255,9 +256,9 @@ pub struct Mixed {
     /// A_u (rows×m).
     pub a_u: DMatrix<f64>,
     /// Lower bounds (`None`: unbounded).
-    pub min: Bounds,
+    pub min: OptionalBounds,
     /// Upper bounds.
-    pub max: Bounds,
+    pub max: OptionalBounds,
 }
 
 /// Which constraints hold softly, through one slack ε ≥ 0 added to every
@@ -380,20 +381,20 @@ impl MpcSpec {
 // One value per spec: the variants' sizes do not matter.
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
-pub enum Problem {
+pub enum Formulation {
     /// An MPC problem with a model.
     Mpc(MpcSpec),
     /// A raw mpQP (`mpqp` key), over the spec's region box.
     Mpqp(Mpqp),
 }
 
-impl Problem {
+impl Formulation {
     /// The layout of the law's parameter vector (a raw mpQP's parameters
     /// all count as states).
     pub fn parameters(&self) -> Parameters {
         match self {
-            Problem::Mpc(m) => m.parameters(),
-            Problem::Mpqp(r) => Parameters {
+            Formulation::Mpc(m) => m.parameters(),
+            Formulation::Mpqp(r) => Parameters {
                 states: r.f.ncols(),
                 previous_input: 0,
                 reference: 0,
@@ -413,12 +414,10 @@ pub struct Spec {
     pub name: String,
     /// Explicit MPC or DLQR.
     pub controller: ControllerKind,
-    /// The problem.
-    pub problem: Problem,
-    /// Region box lower corner.
-    pub region_min: Vec<f64>,
-    /// Region box upper corner.
-    pub region_max: Vec<f64>,
+    /// What it asks to solve.
+    pub formulation: Formulation,
+    /// The region box of θ (`region`).
+    pub region: Bounds,
     /// Scalar type of the emitted code.
     pub float: FloatKind,
 }
@@ -427,21 +426,21 @@ impl Spec {
     /// Parameter dimension n_θ: the states, then the previous input and
     /// the reference where the spec makes them parameters ([`Parameters`]).
     pub fn n_x(&self) -> usize {
-        self.region_min.len()
+        self.region.lo.len()
     }
 
     /// The layout of the law's parameter vector (a raw mpQP's parameters
     /// all count as states).
     pub fn parameters(&self) -> Parameters {
-        self.problem.parameters()
+        self.formulation.parameters()
     }
 
     /// Input (output) dimension: the model's inputs, or the raw mpQP's
     /// `outputs`.
     pub fn n_u(&self) -> usize {
-        match &self.problem {
-            Problem::Mpc(m) => m.n_u(),
-            Problem::Mpqp(r) => r.n_out,
+        match &self.formulation {
+            Formulation::Mpc(m) => m.n_u(),
+            Formulation::Mpqp(r) => r.n_out,
         }
     }
 
@@ -572,15 +571,14 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
         },
         None => return Err(cx.err("name", "required: a string [a-z][a-z0-9_]*")),
     };
-    let mut problem = if has_mpqp {
-        Problem::Mpqp(cx.raw_mpqp(root.get("mpqp").unwrap_or(&Value::Null))?)
+    let mut formulation = if has_mpqp {
+        Formulation::Mpqp(cx.raw_mpqp(root.get("mpqp").unwrap_or(&Value::Null))?)
     } else {
-        Problem::Mpc(cx.mpc(root, controller)?)
+        Formulation::Mpc(cx.mpc(root, controller)?)
     };
-    let (region_min, region_max) = cx.region(root.get("region"), problem.parameters())?;
-    if let Problem::Mpqp(mp) = &mut problem {
-        mp.theta_min.clone_from(&region_min);
-        mp.theta_max.clone_from(&region_max);
+    let region = cx.region(root.get("region"), formulation.parameters())?;
+    if let Formulation::Mpqp(mp) = &mut formulation {
+        mp.region.clone_from(&region);
     }
     let float = match root.get("codegen") {
         None => FloatKind::F32,
@@ -602,9 +600,8 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
         hash,
         name,
         controller,
-        problem,
-        region_min,
-        region_max,
+        formulation,
+        region,
         float,
     })
 }
@@ -692,7 +689,7 @@ impl Cx<'_> {
             .collect()
     }
 
-    fn bounds(&self, v: &Value, path: &str, len: usize) -> Result<Bounds, SpecError> {
+    fn bounds(&self, v: &Value, path: &str, len: usize) -> Result<OptionalBounds, SpecError> {
         let arr = v
             .as_array()
             .ok_or_else(|| self.err(path, "must be an array of numbers or nulls"))?;
@@ -1080,7 +1077,7 @@ impl Cx<'_> {
         };
         // Rows of G per step: every bounded input and rate at k < N_c, every
         // bounded state at k = 1 … N, every mixed row at k < N.
-        let bounded = |v: &Bounds| v.iter().filter(|b| b.is_some()).count();
+        let bounded = |v: &OptionalBounds| v.iter().filter(|b| b.is_some()).count();
         let per_step = bounded(&u_min)
             + bounded(&u_max)
             + bounded(&x_min)
@@ -1140,7 +1137,12 @@ impl Cx<'_> {
     }
 
     /// Lower bounds not above their upper bounds; `path` names the lower.
-    fn ordered(&self, lo: &Bounds, hi: &Bounds, path: &str) -> Result<(), SpecError> {
+    fn ordered(
+        &self,
+        lo: &OptionalBounds,
+        hi: &OptionalBounds,
+        path: &str,
+    ) -> Result<(), SpecError> {
         for (i, (l, h)) in lo.iter().zip(hi.iter()).enumerate() {
             if let (Some(l), Some(h)) = (l, h) {
                 if l > h {
@@ -1219,8 +1221,8 @@ impl Cx<'_> {
     fn soft(
         &self,
         v: &Value,
-        x_min: &Bounds,
-        x_max: &Bounds,
+        x_min: &OptionalBounds,
+        x_max: &OptionalBounds,
         has_mixed: bool,
     ) -> Result<Soft, SpecError> {
         let path = "constraints.soft";
@@ -1322,19 +1324,17 @@ impl Cx<'_> {
             w: DVector::from_vec(w),
             s,
             n_out: outputs,
-            theta_min: Vec::new(),
-            theta_max: Vec::new(),
+            region: Bounds {
+                lo: Vec::new(),
+                hi: Vec::new(),
+            },
         })
     }
 
     /// The region box of θ: `x_min`/`x_max` for the states, then
     /// `u_prev_min`/`u_prev_max` and `r_min`/`r_max` where the layout has
     /// a previous input and a reference (and only there).
-    fn region(
-        &self,
-        v: Option<&Value>,
-        layout: Parameters,
-    ) -> Result<(Vec<f64>, Vec<f64>), SpecError> {
+    fn region(&self, v: Option<&Value>, layout: Parameters) -> Result<Bounds, SpecError> {
         let v =
             v.ok_or_else(|| self.err("region", "required: {\"x_min\": [...], \"x_max\": [...]}"))?;
         let o = self.object(v, "region")?;
@@ -1356,7 +1356,7 @@ impl Cx<'_> {
             lo.extend(l);
             hi.extend(h);
         }
-        Ok((lo, hi))
+        Ok(Bounds { lo, hi })
     }
 
     /// `region.{part}_min` and `region.{part}_max`, each `len` finite

@@ -250,14 +250,14 @@ impl ErrorScale {
 /// The error scale of each output ([`ErrorScale`]).
 pub fn input_scale(problem: &Problem) -> ErrorScale {
     let n = problem.spec.n_u();
-    ErrorScale(match &problem.spec.problem {
-        crate::spec::Problem::Mpc(m) => (0..n)
+    ErrorScale(match &problem.spec.formulation {
+        crate::spec::Formulation::Mpc(m) => (0..n)
             .map(|i| match (m.u_min[i], m.u_max[i]) {
                 (Some(l), Some(h)) if h > l => Some(h - l),
                 _ => None,
             })
             .collect(),
-        crate::spec::Problem::Mpqp(_) => vec![None; n],
+        crate::spec::Formulation::Mpqp(_) => vec![None; n],
     })
 }
 
@@ -429,8 +429,7 @@ fn sample(
             Reference::Online(Box::new(OnlineSolver::new(mpqp)))
         }
     };
-    let lo = &problem.spec.region_min;
-    let hi = &problem.spec.region_max;
+    let (lo, hi) = (&problem.spec.region.lo, &problem.spec.region.hi);
     let mut rep = VerifyReport {
         samples,
         tolerance: LAW_TOL_REL,

@@ -49,8 +49,8 @@ fn online_input(
 }
 
 fn in_box(problem: &Problem, x: &[f64], tol: f64) -> bool {
-    let lo = &problem.spec.region_min;
-    let hi = &problem.spec.region_max;
+    let lo = &problem.spec.region.lo;
+    let hi = &problem.spec.region.hi;
     x.iter()
         .zip(lo.iter().zip(hi))
         .all(|(v, (l, h))| *v >= l - tol && *v <= h + tol)
@@ -59,7 +59,7 @@ fn in_box(problem: &Problem, x: &[f64], tol: f64) -> bool {
 /// The MPC objective of `z` at `x0`, simulated here with the model, Q, R
 /// and the terminal weight (independent of `Problem::mpc_cost`).
 fn objective(problem: &Problem, x0: &[f64], z: &[f64]) -> f64 {
-    let mpcgen::spec::Problem::Mpc(m) = &problem.spec.problem else {
+    let mpcgen::spec::Formulation::Mpc(m) = &problem.spec.formulation else {
         panic!("an MPC spec")
     };
     let model = problem.model().expect("a model");
@@ -98,7 +98,7 @@ fn check(name: &str) -> ClosedLoopReport {
     // online input; the successor must be in K when the certificate says
     // invariant.
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let (lo, hi) = (&problem.spec.region_min, &problem.spec.region_max);
+    let (lo, hi) = (&problem.spec.region.lo, &problem.spec.region.hi);
     let mut escapes = 0;
     let mut first_escape = None;
     for _ in 0..SIMULATED {
@@ -175,7 +175,7 @@ fn check(name: &str) -> ClosedLoopReport {
             let z_next = minimiser(&cx.image);
             let v = objective(&problem, &cx.state, &z);
             let v_next = objective(&problem, &cx.image, &z_next);
-            let mpcgen::spec::Problem::Mpc(mpc) = &problem.spec.problem else {
+            let mpcgen::spec::Formulation::Mpc(mpc) = &problem.spec.formulation else {
                 unreachable!()
             };
             let (x, u) = (

@@ -67,9 +67,9 @@ fn facet_segment(p: &Partition, r: usize, k: usize) -> Option<([f64; 2], [f64; 2
     for j in 0..2 {
         let mut e = [0.0; 2];
         e[j] = 1.0;
-        rows.push((e, p.theta_max[j]));
+        rows.push((e, p.region.hi[j]));
         e[j] = -1.0;
-        rows.push((e, -p.theta_min[j]));
+        rows.push((e, -p.region.lo[j]));
     }
     for (c, e) in rows {
         let rate = c[0] * d[0] + c[1] * d[1];

@@ -4,6 +4,7 @@
 
 mod emit_common;
 
+use mpcgen::geometry::Bounds;
 use mpcgen::ir::{ControllerKind, ExplicitLaw, FloatKind, Provenance};
 use mpcgen::partition::{AffineLaw, CriticalRegion, Halfspace, Partition, SolveStats};
 use rand::{Rng, SeedableRng};
@@ -61,8 +62,10 @@ fn voronoi(
     let p = Partition {
         n_theta: n,
         n_out: 1,
-        theta_min: vec![-1.0; n],
-        theta_max: vec![1.0; n],
+        region: Bounds {
+            lo: vec![-1.0; n],
+            hi: vec![1.0; n],
+        },
         regions,
         // The cut is the feasible set's one facet: proved by construction.
         boundary: cut.iter().map(|(a, b)| emit_common::half(a, *b)).collect(),
@@ -197,8 +200,10 @@ fn shared_facets_are_one_hyperplane_despite_round_off() {
     let p = Partition {
         n_theta: 2,
         n_out: 1,
-        theta_min: vec![-1.0, -1.0],
-        theta_max: vec![1.0, 1.0],
+        region: Bounds {
+            lo: vec![-1.0, -1.0],
+            hi: vec![1.0, 1.0],
+        },
         regions: vec![
             mk(vec![1.0, 0.0], 1e-13, 1.0),
             mk(vec![-1.0, 0.0], 0.0, 2.0),
@@ -232,8 +237,10 @@ fn overlapping_regions_resolve_to_the_first_and_are_counted() {
     let p = Partition {
         n_theta: 1,
         n_out: 1,
-        theta_min: vec![-1.0],
-        theta_max: vec![1.0],
+        region: Bounds {
+            lo: vec![-1.0],
+            hi: vec![1.0],
+        },
         regions: vec![r(1.0, 0.5, 1.0), r(-1.0, -0.5, 2.0), r(1.0, 0.5, 3.0)],
         boundary: vec![],
         stats: SolveStats::default(),

@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use mpcgen::geometry::Bounds;
 use mpcgen::inspect::{control_worst_case, report, LawReport};
 use mpcgen::ir::{ControllerKind, ExplicitLaw, FloatKind, Provenance};
 use mpcgen::partition::{AffineLaw, CriticalRegion, Halfspace, Partition, SolveStats};
@@ -46,8 +47,10 @@ fn planar() -> ExplicitLaw {
     let p = Partition {
         n_theta: 2,
         n_out: 1,
-        theta_min: vec![-2.0, -1.0],
-        theta_max: vec![2.0, 1.0],
+        region: Bounds {
+            lo: vec![-2.0, -1.0],
+            hi: vec![2.0, 1.0],
+        },
         regions: vec![
             region(vec![halfspace(&[1.0, 0.0], 0.0)], 0.5),
             region(
@@ -154,8 +157,10 @@ fn a_law_without_facets_costs_the_box_test_and_one_law() {
     let p = Partition {
         n_theta: 3,
         n_out: 2,
-        theta_min: vec![-1.0; 3],
-        theta_max: vec![1.0; 3],
+        region: Bounds {
+            lo: vec![-1.0; 3],
+            hi: vec![1.0; 3],
+        },
         regions: vec![CriticalRegion {
             active_set: vec![],
             halfspaces: vec![],
@@ -202,8 +207,10 @@ fn one_split_and_one_guard_cost_by_hand() {
     let p = Partition {
         n_theta: 1,
         n_out: 1,
-        theta_min: vec![-2.0],
-        theta_max: vec![2.0],
+        region: Bounds {
+            lo: vec![-2.0],
+            hi: vec![2.0],
+        },
         regions: vec![
             CriticalRegion {
                 active_set: vec![],

@@ -4,6 +4,7 @@
 
 use std::collections::BTreeSet;
 
+use mpcgen::geometry::Bounds;
 use mpcgen::ir::{ControllerKind, ExplicitLaw, FloatKind, Provenance};
 use mpcgen::partition::{AffineLaw, CriticalRegion, Halfspace, Partition, SolveStats};
 use mpcgen::plot::{
@@ -70,8 +71,10 @@ fn planar() -> ExplicitLaw {
     let p = Partition {
         n_theta: 2,
         n_out: 1,
-        theta_min: vec![-2.0, -1.0],
-        theta_max: vec![2.0, 1.0],
+        region: Bounds {
+            lo: vec![-2.0, -1.0],
+            hi: vec![2.0, 1.0],
+        },
         regions: vec![
             region(vec![halfspace(&[1.0, 0.0], 0.0)], &[0.5, 0.0], &[0.1], 2),
             region(
@@ -108,8 +111,10 @@ fn spatial() -> ExplicitLaw {
     let p = Partition {
         n_theta: 3,
         n_out: 2,
-        theta_min: vec![-1.0; 3],
-        theta_max: vec![1.0; 3],
+        region: Bounds {
+            lo: vec![-1.0; 3],
+            hi: vec![1.0; 3],
+        },
         regions: vec![
             region(
                 vec![

@@ -1,6 +1,6 @@
 //! Link probe: exports, for every generated module `NAME`, C functions that
 //! call its `control` and `region` and run it through `runtime::Controller`
-//! (its `Law` from `runtime::impl_explicit_law!`, as a firmware crate
+//! (its `Law` from `runtime::impl_control_law!`, as a firmware crate
 //! embedding the module would), so that every module and the runtime are
 //! linked into a `no_std` static library. Nothing here is meant to be called; it exists to be built.
 #![no_std]
@@ -8,7 +8,7 @@
 // no unsafe block.
 #![allow(unsafe_code)]
 
-use runtime::{Bounds, Controller, Fallback, Source};
+use runtime::{Controller, Fallback, InputBounds, Source};
 
 /// A panic in a `no_std` library ends here; the no-panic check asserts that
 /// nothing reachable from the exports can get here.
@@ -21,7 +21,7 @@ macro_rules! probe {
     ($name:ident) => {
         /// Exports of one generated module.
         pub mod $name {
-            runtime::impl_explicit_law!(pub mod law = generated::$name);
+            runtime::impl_control_law!(pub mod law = generated::$name);
             use law::{Law, Real, N_U, N_X};
 
             /// `control(x)` into `u`; false when the law gives no input.
@@ -50,7 +50,7 @@ macro_rules! probe {
             #[export_name = concat!("probe_", stringify!($name), "_step")]
             pub extern "C" fn step(x: &[Real; N_X], u: &mut [Real; N_U]) -> bool {
                 let mut c =
-                    super::Controller::new(Law, super::Bounds::unbounded(), super::Fallback::Zero);
+                    super::Controller::new(Law, super::InputBounds::unbounded(), super::Fallback::Zero);
                 let out = c.step(x);
                 *u = out.u;
                 out.source == super::Source::Law
@@ -82,7 +82,8 @@ pub extern "C" fn unicycle_step(
         Some(gain) => Fallback::Linear { gain },
         None => Fallback::Zero,
     };
-    let limits = |lo: [f32; 2], hi: [f32; 2]| Bounds::new(lo, hi).unwrap_or(Bounds::unbounded());
+    let limits =
+        |lo: [f32; 2], hi: [f32; 2]| InputBounds::new(lo, hi).unwrap_or(InputBounds::unbounded());
     let mut c = UnicycleController::new(
         unicycle_paper::law::Law,
         limits([-0.3, -1.0], [0.3, 1.0]),

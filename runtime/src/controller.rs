@@ -13,11 +13,11 @@
 //!    the law's input at the nearest state of the box is what it means;
 //! 3. otherwise (x outside the law's box or feasible set, or not finite)
 //!    the configured [`Fallback`] supplies the input;
-//! 4. the input is clamped to the [`Bounds`], and remembered as the last
+//! 4. the input is clamped to the [`InputBounds`], and remembered as the last
 //!    applied input (for [`Fallback::HoldLast`]).
 
-use crate::law::ExplicitLaw;
-use crate::saturation::Bounds;
+use crate::law::ControlLaw;
+use crate::saturation::InputBounds;
 use crate::scalar::Scalar;
 
 /// How far outside the law's box, as a fraction of the side's width, a
@@ -82,10 +82,10 @@ pub struct Output<R, const NU: usize> {
 #[derive(Clone, Debug)]
 pub struct Controller<L, const NX: usize, const NU: usize>
 where
-    L: ExplicitLaw<NX, NU>,
+    L: ControlLaw<NX, NU>,
 {
     law: L,
-    bounds: Bounds<L::Real, NU>,
+    bounds: InputBounds<L::Real, NU>,
     fallback: Fallback<L::Real, NX, NU>,
     last: Option<[L::Real; NU]>,
     /// Per axis, how far outside the box a state is projected onto it.
@@ -94,14 +94,14 @@ where
 
 impl<L, R, const NX: usize, const NU: usize> Controller<L, NX, NU>
 where
-    L: ExplicitLaw<NX, NU, Real = R>,
+    L: ControlLaw<NX, NU, Real = R>,
     R: Scalar,
 {
     /// A controller applying `law`, clamped to `bounds`, with `fallback`
     /// outside the law's feasible set.
     /// States outside the law's box by at most [`EDGE_TOLERANCE`] of a
     /// side's width are projected onto it (module docs).
-    pub fn new(law: L, bounds: Bounds<R, NU>, fallback: Fallback<R, NX, NU>) -> Self {
+    pub fn new(law: L, bounds: InputBounds<R, NU>, fallback: Fallback<R, NX, NU>) -> Self {
         Controller {
             law,
             bounds,
@@ -216,7 +216,7 @@ where
     }
 
     /// The input limits.
-    pub fn bounds(&self) -> &Bounds<R, NU> {
+    pub fn bounds(&self) -> &InputBounds<R, NU> {
         &self.bounds
     }
 
@@ -230,7 +230,7 @@ where
 /// `relative`).
 fn edge_margins<L, R, const NX: usize, const NU: usize>(relative: f64) -> [R; NX]
 where
-    L: ExplicitLaw<NX, NU, Real = R>,
+    L: ControlLaw<NX, NU, Real = R>,
     R: Scalar,
 {
     let relative = if relative > 0.0 { relative } else { 0.0 };

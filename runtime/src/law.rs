@@ -1,10 +1,10 @@
-//! The explicit-law trait that every generated module implements.
+//! The control-law trait that every generated module implements.
 //!
 //! A module that `mpcgen` emits (`INTERFACES.md`) is a set of free items
-//! plus a unit struct `Law`; [`impl_explicit_law!`] turns those items into
-//! an [`ExplicitLaw`] impl, invoked by the crate that embeds the module.
+//! plus a unit struct `Law`; [`impl_control_law!`] turns those items into
+//! a [`ControlLaw`] impl, invoked by the crate that embeds the module.
 
-use crate::saturation::{Bounds, BoundsError};
+use crate::saturation::{InputBounds, InputBoundsError};
 use crate::scalar::Scalar;
 
 /// An explicit control law u = κ(x) over an `NX`-dimensional state with
@@ -13,7 +13,7 @@ use crate::scalar::Scalar;
 /// The dimensions are const parameters of the trait (not associated consts)
 /// because arrays sized by associated consts need the unstable
 /// `generic_const_exprs`; each type implements it for exactly one `(NX, NU)`.
-pub trait ExplicitLaw<const NX: usize, const NU: usize> {
+pub trait ControlLaw<const NX: usize, const NU: usize> {
     /// Scalar type of the law's tables, states and inputs.
     type Real: Scalar;
     /// Number of critical regions of the partition.
@@ -24,11 +24,11 @@ pub trait ExplicitLaw<const NX: usize, const NU: usize> {
     const X_MIN: [Self::Real; NX];
     /// Upper corner of the region box.
     const X_MAX: [Self::Real; NX];
-    /// Lower input bounds that [`ExplicitLaw::control`] never passes (the
+    /// Lower input bounds that [`ControlLaw::control`] never passes (the
     /// spec's `constraints.u_min`, `-∞` where unbounded; the default is
     /// unbounded, for laws written by hand).
     const U_MIN: [Self::Real; NU] = [<Self::Real as Scalar>::NEG_INFINITY; NU];
-    /// Upper input bounds that [`ExplicitLaw::control`] never passes (the
+    /// Upper input bounds that [`ControlLaw::control`] never passes (the
     /// spec's `constraints.u_max`, `∞` where unbounded).
     const U_MAX: [Self::Real; NU] = [<Self::Real as Scalar>::INFINITY; NU];
 
@@ -40,16 +40,16 @@ pub trait ExplicitLaw<const NX: usize, const NU: usize> {
     fn region(&self, x: &[Self::Real; NX]) -> Option<usize>;
 }
 
-/// Implements [`ExplicitLaw`] for the `Law` of a module that `mpcgen`
+/// Implements [`ControlLaw`] for the `Law` of a module that `mpcgen`
 /// emitted, from the module's free items (`N_X`, `N_U`, `Real`,
 /// `N_REGIONS`, `DEPTH`, `X_MIN`, `X_MAX`, `U_MIN`, `U_MAX`, `control`,
 /// `region`). The crate that embeds the module invokes it, in one of two
 /// forms:
 ///
-/// * `impl_explicit_law!(path::to::module)`, for a module of the invoking
+/// * `impl_control_law!(path::to::module)`, for a module of the invoking
 ///   crate (the emitted `NAME.rs` included with `mod NAME;`): implements
 ///   the trait for its `Law`.
-/// * `impl_explicit_law!(pub mod name = other_crate::module)`, for a module
+/// * `impl_control_law!(pub mod name = other_crate::module)`, for a module
 ///   of another crate (such as this repository's `generated`). A crate may
 ///   implement a trait of `runtime` only for its own types (the orphan
 ///   rule), so this form declares, in the invoking crate, a module `name`
@@ -78,35 +78,35 @@ pub trait ExplicitLaw<const NX: usize, const NU: usize> {
 ///         (x[0].abs() <= 1.0).then_some(0)
 ///     }
 /// }
-/// runtime::impl_explicit_law!(half);
+/// runtime::impl_control_law!(half);
 ///
 /// // A module of the `generated` crate gets a `Law` of this crate.
-/// runtime::impl_explicit_law!(pub mod paper = generated::unicycle_paper);
+/// runtime::impl_control_law!(pub mod paper = generated::unicycle_paper);
 ///
-/// use runtime::ExplicitLaw;
+/// use runtime::ControlLaw;
 /// assert_eq!(half::Law.control(&[0.5]), Some([-0.25]));
-/// assert_eq!(<paper::Law as ExplicitLaw<3, 2>>::X_MIN, paper::X_MIN);
+/// assert_eq!(<paper::Law as ControlLaw<3, 2>>::X_MIN, paper::X_MIN);
 /// ```
 #[macro_export]
-macro_rules! impl_explicit_law {
+macro_rules! impl_control_law {
     ($(#[$attr:meta])* $vis:vis mod $name:ident = $($path:ident)::+) => {
         $(#[$attr])*
         #[doc = concat!(
             "The items of `", stringify!($($path)::+), "`, with a `Law` of this crate ",
-            "that implements `runtime::ExplicitLaw`."
+            "that implements `runtime::ControlLaw`."
         )]
         $vis mod $name {
             pub use $($path)::+::*;
 
-            /// The module as a value of this crate, for `runtime::ExplicitLaw`.
+            /// The module as a value of this crate, for `runtime::ControlLaw`.
             #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
             pub struct Law;
 
-            $crate::impl_explicit_law!(self);
+            $crate::impl_control_law!(self);
         }
     };
     ($($path:ident)::+) => {
-        impl $crate::ExplicitLaw<{ $($path)::+::N_X }, { $($path)::+::N_U }>
+        impl $crate::ControlLaw<{ $($path)::+::N_X }, { $($path)::+::N_U }>
             for $($path)::+::Law
         {
             type Real = $($path)::+::Real;
@@ -136,16 +136,16 @@ macro_rules! impl_explicit_law {
     };
 }
 
-/// The input bounds of law `L` ([`ExplicitLaw::U_MIN`], [`ExplicitLaw::U_MAX`])
-/// as [`Bounds`], for [`crate::Controller::new`]: the generated module's
+/// The input bounds of law `L` ([`ControlLaw::U_MIN`], [`ControlLaw::U_MAX`])
+/// as [`InputBounds`], for [`crate::Controller::new`]: the generated module's
 /// own limits instead of a hand copy of the spec's. An error only for a
 /// hand-written law with NaN or crossed bounds.
 pub fn input_bounds<L, const NX: usize, const NU: usize>(
-) -> Result<Bounds<L::Real, NU>, BoundsError>
+) -> Result<InputBounds<L::Real, NU>, InputBoundsError>
 where
-    L: ExplicitLaw<NX, NU>,
+    L: ControlLaw<NX, NU>,
 {
-    Bounds::new(L::U_MIN, L::U_MAX)
+    InputBounds::new(L::U_MIN, L::U_MAX)
 }
 
 /// Relative size of the offset u(0) that [`linear_gain`] accepts, against
@@ -163,7 +163,7 @@ const LINEAR_OFFSET_TOL: f64 = 1e-5;
 /// is affine, not linear).
 pub fn linear_gain<L, R, const NX: usize, const NU: usize>(law: &L) -> Option<[[R; NX]; NU]>
 where
-    L: ExplicitLaw<NX, NU, Real = R>,
+    L: ControlLaw<NX, NU, Real = R>,
     R: Scalar,
 {
     if L::N_REGIONS != 1 {

@@ -1,14 +1,14 @@
 //! Controller runtime for the explicit laws that `mpcgen` emits: `no_std`,
 //! no allocation, no `unsafe`, no panic path, no dependency.
 //!
-//! * [`ExplicitLaw`]: the trait a generated module's `Law` implements, by
-//!   [`impl_explicit_law!`] invoked in the crate that embeds the module:
-//!   `runtime::impl_explicit_law!(my_law)` for an emitted `my_law.rs` of
-//!   that crate, `runtime::impl_explicit_law!(pub mod unicycle_paper =
+//! * [`ControlLaw`]: the trait a generated module's `Law` implements, by
+//!   [`impl_control_law!`] invoked in the crate that embeds the module:
+//!   `runtime::impl_control_law!(my_law)` for an emitted `my_law.rs` of
+//!   that crate, `runtime::impl_control_law!(pub mod unicycle_paper =
 //!   generated::unicycle_paper)` for a module of another crate (such as
 //!   this repository's `generated`), which declares a local module whose
 //!   `Law` implements the trait.
-//! * [`Controller`]: any law with input saturation ([`Bounds`]) and a
+//! * [`Controller`]: any law with input saturation ([`InputBounds`]) and a
 //!   [`Fallback`] (hold last, zero, saturated linear law) outside its
 //!   feasible set; each [`Output`] says which [`Source`] acted.
 //! * [`TrackingController`]: a law whose parameters hold the previous
@@ -20,11 +20,11 @@
 //!   velocity limits).
 //!
 //! ```
-//! use runtime::{Bounds, Controller, ExplicitLaw, Fallback, Source};
+//! use runtime::{InputBounds, Controller, ControlLaw, Fallback, Source};
 //!
 //! /// u = −x/2 on |x| ≤ 1, a stand-in for a generated law.
 //! struct Half;
-//! impl ExplicitLaw<1, 1> for Half {
+//! impl ControlLaw<1, 1> for Half {
 //!     type Real = f64;
 //!     const N_REGIONS: usize = 1;
 //!     const DEPTH: usize = 0;
@@ -38,7 +38,7 @@
 //!     }
 //! }
 //!
-//! let bounds = Bounds::symmetric([0.4]).unwrap();
+//! let bounds = InputBounds::symmetric([0.4]).unwrap();
 //! let mut c = Controller::new(Half, bounds, Fallback::Linear { gain: [[0.5]] });
 //! let out = c.step(&[0.5]);
 //! assert_eq!((out.u, out.source, out.saturated), ([-0.25], Source::Law, false));
@@ -51,7 +51,7 @@
 //! set up once, then one [`Controller::step`] per sampling period.
 //!
 //! ```
-//! runtime::impl_explicit_law!(pub mod law = generated::double_integrator);
+//! runtime::impl_control_law!(pub mod law = generated::double_integrator);
 //! use runtime::{input_bounds, Controller, Fallback, Source};
 //!
 //! // Start-up: the law, its own input limits (the spec's), a fallback.
@@ -85,8 +85,8 @@ mod unicycle;
 
 pub use angle::{sin_cos, wrap_angle};
 pub use controller::{Controller, Fallback, Output, Source, EDGE_TOLERANCE};
-pub use law::{input_bounds, linear_gain, ExplicitLaw};
-pub use saturation::{Bounds, BoundsError};
+pub use law::{input_bounds, linear_gain, ControlLaw};
+pub use saturation::{InputBounds, InputBoundsError};
 pub use scalar::Scalar;
 pub use tracking::{LayoutError, TrackingController};
 pub use unicycle::{tracking_error, Pose, UnicycleController, UnicycleOutput, Velocity};

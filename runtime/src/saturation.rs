@@ -4,7 +4,7 @@ use crate::scalar::Scalar;
 
 /// Why a pair of limit vectors was rejected.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum BoundsError {
+pub enum InputBoundsError {
     /// `min[index]` or `max[index]` is NaN.
     NotANumber {
         /// Offending entry.
@@ -17,38 +17,38 @@ pub enum BoundsError {
     },
 }
 
-impl core::fmt::Display for BoundsError {
+impl core::fmt::Display for InputBoundsError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            BoundsError::NotANumber { index } => write!(f, "limit {index} is NaN"),
-            BoundsError::Empty { index } => write!(f, "limit {index}: min is above max"),
+            InputBoundsError::NotANumber { index } => write!(f, "limit {index} is NaN"),
+            InputBoundsError::Empty { index } => write!(f, "limit {index}: min is above max"),
         }
     }
 }
 
 /// Per-entry limits `min ≤ u ≤ max`; infinite entries mean unbounded.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Bounds<R, const N: usize> {
+pub struct InputBounds<R, const N: usize> {
     min: [R; N],
     max: [R; N],
 }
 
-impl<R: Scalar, const N: usize> Bounds<R, N> {
+impl<R: Scalar, const N: usize> InputBounds<R, N> {
     /// Limits `min ≤ u ≤ max`, checked: no NaN, `min[i] ≤ max[i]`.
-    pub fn new(min: [R; N], max: [R; N]) -> Result<Self, BoundsError> {
+    pub fn new(min: [R; N], max: [R; N]) -> Result<Self, InputBoundsError> {
         for (index, (lo, hi)) in min.iter().zip(max.iter()).enumerate() {
             if lo.is_nan() || hi.is_nan() {
-                return Err(BoundsError::NotANumber { index });
+                return Err(InputBoundsError::NotANumber { index });
             }
             if lo > hi {
-                return Err(BoundsError::Empty { index });
+                return Err(InputBoundsError::Empty { index });
             }
         }
-        Ok(Bounds { min, max })
+        Ok(InputBounds { min, max })
     }
 
     /// Symmetric limits `−limit ≤ u ≤ limit`.
-    pub fn symmetric(limit: [R; N]) -> Result<Self, BoundsError> {
+    pub fn symmetric(limit: [R; N]) -> Result<Self, InputBoundsError> {
         let mut min = limit;
         for m in min.iter_mut() {
             *m = -*m;
@@ -59,7 +59,7 @@ impl<R: Scalar, const N: usize> Bounds<R, N> {
     /// No limits (every entry in (−∞, ∞)).
     pub fn unbounded() -> Self {
         let inf = R::ONE / R::ZERO;
-        Bounds {
+        InputBounds {
             min: [-inf; N],
             max: [inf; N],
         }
@@ -101,11 +101,11 @@ impl<R: Scalar, const N: usize> Bounds<R, N> {
 
 #[cfg(test)]
 mod tests {
-    use super::{Bounds, BoundsError};
+    use super::{InputBounds, InputBoundsError};
 
     #[test]
     fn clamp_moves_only_entries_outside() {
-        let b = Bounds::new([-1.0, 0.0], [1.0, 2.0]).unwrap();
+        let b = InputBounds::new([-1.0, 0.0], [1.0, 2.0]).unwrap();
         let mut u = [0.5, 1.0];
         assert!(!b.clamp(&mut u));
         assert_eq!(u, [0.5, 1.0]);
@@ -118,18 +118,18 @@ mod tests {
     #[test]
     fn bad_limits_are_rejected_with_the_entry() {
         assert_eq!(
-            Bounds::new([0.0, 1.0], [1.0, 0.5]),
-            Err(BoundsError::Empty { index: 1 })
+            InputBounds::new([0.0, 1.0], [1.0, 0.5]),
+            Err(InputBoundsError::Empty { index: 1 })
         );
         assert_eq!(
-            Bounds::new([f32::NAN], [1.0]),
-            Err(BoundsError::NotANumber { index: 0 })
+            InputBounds::new([f32::NAN], [1.0]),
+            Err(InputBoundsError::NotANumber { index: 0 })
         );
     }
 
     #[test]
     fn unbounded_never_clamps() {
-        let b = Bounds::<f64, 2>::unbounded();
+        let b = InputBounds::<f64, 2>::unbounded();
         let mut u = [1e300, -1e300];
         assert!(!b.clamp(&mut u));
         assert_eq!(u, [1e300, -1e300]);

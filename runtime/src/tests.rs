@@ -1,8 +1,8 @@
 //! Unit tests against a hand-written law with the generated modules' shape.
 
 use crate::{
-    linear_gain, tracking_error, Bounds, Controller, Fallback, Pose, Source, UnicycleController,
-    Velocity,
+    linear_gain, tracking_error, Controller, Fallback, InputBounds, Pose, Source,
+    UnicycleController, Velocity,
 };
 
 /// A hand-written module with exactly the items `INTERFACES.md` promises
@@ -43,16 +43,16 @@ pub(crate) mod fake {
     }
 }
 
-crate::impl_explicit_law!(fake);
+crate::impl_control_law!(fake);
 
 // The form for a module of another crate, over the same module: a module
 // of its items with a `Law` of its own.
-crate::impl_explicit_law!(mod wrapped = crate::tests::fake);
+crate::impl_control_law!(mod wrapped = crate::tests::fake);
 
 use fake::Law;
 
 fn controller(fallback: Fallback<f32, 3, 2>) -> Controller<Law, 3, 2> {
-    Controller::new(Law, Bounds::symmetric([0.5, 2.0]).unwrap(), fallback)
+    Controller::new(Law, InputBounds::symmetric([0.5, 2.0]).unwrap(), fallback)
 }
 
 #[test]
@@ -173,8 +173,8 @@ fn tracking_error_matches_eq_9_to_11() {
 
 #[test]
 fn unicycle_feedforward_signs_and_robot_limits() {
-    let robot = Bounds::new([0.0, -1.0], [0.5, 1.0]).unwrap();
-    let mut c = UnicycleController::new(Law, Bounds::unbounded(), Fallback::Zero, robot);
+    let robot = InputBounds::new([0.0, -1.0], [0.5, 1.0]).unwrap();
+    let mut c = UnicycleController::new(Law, InputBounds::unbounded(), Fallback::Zero, robot);
     let vt = Velocity {
         v: 0.3_f32,
         omega: 0.1,
@@ -219,7 +219,7 @@ impl Lcg {
 
 #[test]
 fn any_input_gives_a_finite_command_within_the_limits() {
-    let robot = Bounds::new([-0.5, -1.0], [0.5, 1.0]).unwrap();
+    let robot = InputBounds::new([-0.5, -1.0], [0.5, 1.0]).unwrap();
     let gain = [[1.0, 0.0, 0.0], [0.0, 2.0, 0.5]];
     let mut rng = Lcg(7);
     for fallback in [
@@ -227,8 +227,12 @@ fn any_input_gives_a_finite_command_within_the_limits() {
         Fallback::Zero,
         Fallback::Linear { gain },
     ] {
-        let mut c =
-            UnicycleController::new(Law, Bounds::symmetric([0.3, 1.0]).unwrap(), fallback, robot);
+        let mut c = UnicycleController::new(
+            Law,
+            InputBounds::symmetric([0.3, 1.0]).unwrap(),
+            fallback,
+            robot,
+        );
         for _ in 0..20_000 {
             let mut v = [0.0_f32; 8];
             for (k, x) in v.iter_mut().enumerate() {
@@ -266,11 +270,11 @@ fn any_input_gives_a_finite_command_within_the_limits() {
 
 #[test]
 fn a_module_of_another_crate_gets_a_law_of_its_own() {
-    use crate::ExplicitLaw;
+    use crate::ControlLaw;
     let x = [0.1, 0.2, 0.0];
     assert_eq!(wrapped::Law.control(&x), Law.control(&x));
     assert_eq!(wrapped::Law.region(&[2.0, 0.0, 0.0]), None);
-    assert_eq!(<wrapped::Law as ExplicitLaw<3, 2>>::X_MAX, wrapped::X_MAX);
+    assert_eq!(<wrapped::Law as ControlLaw<3, 2>>::X_MAX, wrapped::X_MAX);
     assert_eq!(wrapped::K, fake::K);
 }
 

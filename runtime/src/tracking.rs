@@ -9,7 +9,7 @@
 //! measured state and runs a [`Controller`] on it.
 
 use crate::controller::{Controller, Output};
-use crate::law::ExplicitLaw;
+use crate::law::ControlLaw;
 use crate::scalar::Scalar;
 
 /// The parts given to [`TrackingController::new`] do not add up to the
@@ -41,7 +41,7 @@ impl core::fmt::Display for LayoutError {
 #[derive(Clone, Debug)]
 pub struct TrackingController<L, const NX: usize, const NU: usize, const NS: usize, const NR: usize>
 where
-    L: ExplicitLaw<NX, NU>,
+    L: ControlLaw<NX, NU>,
 {
     controller: Controller<L, NX, NU>,
     /// The previous input, when θ holds it.
@@ -52,7 +52,7 @@ where
 impl<L, R, const NX: usize, const NU: usize, const NS: usize, const NR: usize>
     TrackingController<L, NX, NU, NS, NR>
 where
-    L: ExplicitLaw<NX, NU, Real = R>,
+    L: ControlLaw<NX, NU, Real = R>,
     R: Scalar,
 {
     /// Runs `controller` on θ. `previous_input` is `Some(u)` for a law

@@ -23,8 +23,8 @@
 
 use crate::angle::{sin_cos, wrap_angle};
 use crate::controller::{all_finite, Controller, Fallback, Source};
-use crate::law::ExplicitLaw;
-use crate::saturation::Bounds;
+use crate::law::ControlLaw;
+use crate::saturation::InputBounds;
 use crate::scalar::Scalar;
 
 /// A planar pose in the global frame: position (m) and heading (rad).
@@ -82,26 +82,26 @@ pub struct UnicycleOutput<R> {
 #[derive(Clone, Debug)]
 pub struct UnicycleController<L>
 where
-    L: ExplicitLaw<3, 2>,
+    L: ControlLaw<3, 2>,
 {
     inner: Controller<L, 3, 2>,
-    robot: Bounds<L::Real, 2>,
+    robot: InputBounds<L::Real, 2>,
 }
 
 impl<L, R> UnicycleController<L>
 where
-    L: ExplicitLaw<3, 2, Real = R>,
+    L: ControlLaw<3, 2, Real = R>,
     R: Scalar,
 {
     /// A controller applying `law` with its input u clamped to `input`
-    /// (normally the spec's `u_min`/`u_max`, or [`Bounds::unbounded`]),
+    /// (normally the spec's `u_min`/`u_max`, or [`InputBounds::unbounded`]),
     /// `fallback` outside the law's feasible set, and the pursuer's command
     /// (v_p, ω_p) clamped to `robot` (entry 0: v in m/s, entry 1: ω in rad/s).
     pub fn new(
         law: L,
-        input: Bounds<R, 2>,
+        input: InputBounds<R, 2>,
         fallback: Fallback<R, 3, 2>,
-        robot: Bounds<R, 2>,
+        robot: InputBounds<R, 2>,
     ) -> Self {
         UnicycleController {
             inner: Controller::new(law, input, fallback),
@@ -163,7 +163,7 @@ where
     }
 
     /// The robot's limits on (v_p, ω_p).
-    pub fn robot_limits(&self) -> &Bounds<R, 2> {
+    pub fn robot_limits(&self) -> &InputBounds<R, 2> {
         &self.robot
     }
 }

@@ -4,14 +4,14 @@
 //! reads the bounds through its trait.
 
 use mpcgen::ir::SpecFacts;
-use runtime::ExplicitLaw;
+use runtime::ControlLaw;
 
 /// Every generated module, with a `Law` of this crate that implements
-/// `ExplicitLaw`.
+/// `ControlLaw`.
 mod laws {
     macro_rules! law {
         ($name:ident) => {
-            runtime::impl_explicit_law!(pub mod $name = generated::$name);
+            runtime::impl_control_law!(pub mod $name = generated::$name);
         };
     }
     generated::for_each_module!(law);
@@ -43,11 +43,11 @@ macro_rules! check_facts {
         }
         // The trait gives the module's own bounds.
         assert_eq!(
-            <m::Law as ExplicitLaw<{ m::N_X }, { m::N_U }>>::U_MIN,
+            <m::Law as ControlLaw<{ m::N_X }, { m::N_U }>>::U_MIN,
             m::U_MIN
         );
         assert_eq!(
-            <m::Law as ExplicitLaw<{ m::N_X }, { m::N_U }>>::U_MAX,
+            <m::Law as ControlLaw<{ m::N_X }, { m::N_U }>>::U_MAX,
             m::U_MAX
         );
         let bounds = runtime::input_bounds::<m::Law, { m::N_X }, { m::N_U }>().expect("ordered");

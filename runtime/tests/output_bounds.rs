@@ -8,7 +8,7 @@
 //! same answer), whose unclamped variant shows that the clamp acts: the
 //! law of `coupled_masses` passes its bound by a rounding step.
 
-use mpcgen::geometry::{Bounds as GeoBounds, Vertices};
+use mpcgen::geometry::{Bounds, Vertices};
 use mpcgen::ir::ExplicitLaw;
 
 /// Seeded random states per module (issue 14: at least 10^6).
@@ -33,7 +33,7 @@ fn law(name: &str) -> ExplicitLaw {
 fn region_points(law: &ExplicitLaw, r: usize) -> Vec<Vec<f64>> {
     let n = law.n_x;
     let region = &law.regions[r];
-    let bx = GeoBounds {
+    let bx = Bounds {
         lo: law.x_min.clone(),
         hi: law.x_max.clone(),
     };

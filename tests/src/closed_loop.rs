@@ -4,7 +4,7 @@
 use mpcgen::pipeline::Problem;
 use mpcgen::spec;
 use nalgebra::{DMatrix, DVector};
-use runtime::{Bounds, Controller, ExplicitLaw, Fallback, Scalar, Source};
+use runtime::{ControlLaw, Controller, Fallback, InputBounds, Scalar, Source};
 
 use crate::reference::Reference;
 
@@ -28,7 +28,7 @@ pub struct Plant {
 impl Plant {
     /// The plant of a model spec; `None` for a raw mpQP spec.
     pub fn of(problem: &Problem) -> Option<Plant> {
-        let spec::Problem::Mpc(m) = &problem.spec.problem else {
+        let spec::Formulation::Mpc(m) = &problem.spec.formulation else {
             return None;
         };
         let model = problem.model()?;
@@ -117,8 +117,8 @@ impl Trajectory {
     }
 }
 
-/// The spec's input bounds as runtime [`Bounds`] (unbounded entries ±∞).
-pub fn runtime_bounds<R: Scalar, const NU: usize>(plant: &Plant) -> Bounds<R, NU> {
+/// The spec's input bounds as runtime [`InputBounds`] (unbounded entries ±∞).
+pub fn runtime_bounds<R: Scalar, const NU: usize>(plant: &Plant) -> InputBounds<R, NU> {
     let inf = f64::INFINITY;
     let mut lo = [R::ZERO; NU];
     let mut hi = [R::ZERO; NU];
@@ -126,7 +126,7 @@ pub fn runtime_bounds<R: Scalar, const NU: usize>(plant: &Plant) -> Bounds<R, NU
         lo[i] = R::from_f64(l.unwrap_or(-inf));
         hi[i] = R::from_f64(h.unwrap_or(inf));
     }
-    match Bounds::new(lo, hi) {
+    match InputBounds::new(lo, hi) {
         Ok(b) => b,
         Err(e) => panic!("spec input bounds: {e}"),
     }
@@ -141,7 +141,7 @@ pub fn explicit<L, R, const NX: usize, const NU: usize>(
     steps: usize,
 ) -> Trajectory
 where
-    L: ExplicitLaw<NX, NU, Real = R>,
+    L: ControlLaw<NX, NU, Real = R>,
     R: Scalar,
 {
     let mut ctl = Controller::new(law, runtime_bounds(plant), Fallback::Zero);

@@ -60,11 +60,11 @@ pub fn spec_names() -> Vec<String> {
 }
 
 /// Every generated module, with a `Law` of this crate that implements
-/// `runtime::ExplicitLaw` (`runtime::impl_explicit_law!`).
+/// `runtime::ControlLaw` (`runtime::impl_control_law!`).
 pub mod laws {
     macro_rules! law {
         ($name:ident) => {
-            runtime::impl_explicit_law!(pub mod $name = generated::$name);
+            runtime::impl_control_law!(pub mod $name = generated::$name);
         };
     }
     generated::for_each_module!(law);

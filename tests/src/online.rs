@@ -1,7 +1,7 @@
 //! A generated law against the reference controller at sample points.
 
 use mpcgen::pipeline::Problem;
-use runtime::{ExplicitLaw, Scalar};
+use runtime::{ControlLaw, Scalar};
 
 use crate::reference::Reference;
 use crate::sample;
@@ -41,11 +41,11 @@ pub fn compare<L, R, const NX: usize, const NU: usize>(
     reference: &Reference,
 ) -> Result<OnlineReport, String>
 where
-    L: ExplicitLaw<NX, NU, Real = R>,
+    L: ControlLaw<NX, NU, Real = R>,
     R: Scalar,
 {
-    let lo = &problem.spec.region_min;
-    let hi = &problem.spec.region_max;
+    let lo = &problem.spec.region.lo;
+    let hi = &problem.spec.region.hi;
     if lo.len() != NX || problem.spec.n_u() != NU {
         return Err(format!(
             "module dimensions ({NX}, {NU}) differ from the spec's ({}, {})",

@@ -138,9 +138,9 @@ fn terminal_set(
 impl Reference {
     /// The reference of a loaded spec.
     pub fn of(problem: &Problem) -> Result<Self, String> {
-        match &problem.spec.problem {
-            spec::Problem::Mpqp(raw) => Ok(Reference::Mpqp(raw.clone())),
-            spec::Problem::Mpc(m) => {
+        match &problem.spec.formulation {
+            spec::Formulation::Mpqp(raw) => Ok(Reference::Mpqp(raw.clone())),
+            spec::Formulation::Mpc(m) => {
                 let model = problem
                     .model()
                     .ok_or("an MPC spec without a discrete model")?;

@@ -10,7 +10,7 @@ use conformance::sample;
 use conformance::tol::{CONSTRAINT_TOL, CONVERGED_FRACTION, F32_COST_TOL, F64_COST_TOL};
 use conformance::{load, riccati};
 use nalgebra::DVector;
-use runtime::{ExplicitLaw, Scalar};
+use runtime::{ControlLaw, Scalar};
 
 /// Initial states drawn per module.
 const INITIAL_STATES: usize = 40;
@@ -35,7 +35,7 @@ fn x_quad(p: &nalgebra::DMatrix<f64>, x: &[f64]) -> f64 {
 
 fn check<L, R, const NX: usize, const NU: usize>(make: impl Fn() -> L, name: &str)
 where
-    L: ExplicitLaw<NX, NU, Real = R>,
+    L: ControlLaw<NX, NU, Real = R>,
     R: Scalar,
 {
     let problem = load(name);
@@ -52,7 +52,7 @@ where
     }
     let reference = Reference::of(&problem).unwrap_or_else(|e| panic!("{name}: {e}"));
     let f64_law = core::mem::size_of::<R>() == 8;
-    let (lo, hi) = (&problem.spec.region_min, &problem.spec.region_max);
+    let (lo, hi) = (&problem.spec.region.lo, &problem.spec.region.hi);
     let half_width = lo
         .iter()
         .zip(hi)
@@ -161,7 +161,7 @@ mod unicycle {
     //! `UnicycleController` (eq. 9-11 error, feedforward, limits).
 
     use super::*;
-    use runtime::{Bounds, Fallback, Pose, Source, UnicycleController, Velocity};
+    use runtime::{Fallback, InputBounds, Pose, Source, UnicycleController, Velocity};
 
     /// Steps of 0.1 s (the specs' ts): 40 s of driving.
     const STEPS: usize = 400;
@@ -189,11 +189,11 @@ mod unicycle {
 
     fn track<L>(law: L, name: &str, omega_t: f64, start: Pose<f64>)
     where
-        L: ExplicitLaw<3, 2, Real = f32>,
+        L: ControlLaw<3, 2, Real = f32>,
     {
         let problem = load(name);
-        let ts = match &problem.spec.problem {
-            mpcgen::spec::Problem::Mpc(m) => match &m.model {
+        let ts = match &problem.spec.formulation {
+            mpcgen::spec::Formulation::Mpc(m) => match &m.model {
                 mpcgen::spec::ModelSpec::UnicycleError { ts, .. } => *ts,
                 other => panic!("{name}: not a unicycle model: {other:?}"),
             },
@@ -201,7 +201,7 @@ mod unicycle {
         };
         let plant = Plant::of(&problem).expect("model");
         let input = conformance::closed_loop::runtime_bounds::<f32, 2>(&plant);
-        let robot = Bounds::new([-0.8, -2.0], [0.8, 2.0]).expect("limits");
+        let robot = InputBounds::new([-0.8, -2.0], [0.8, 2.0]).expect("limits");
         let mut ctl = UnicycleController::new(law, input, Fallback::Zero, robot);
         let v_t = 0.3; // the specs' v_ref
         let mut target = Pose {
@@ -295,7 +295,7 @@ mod plant {
     //! independent discretisation.
 
     use conformance::{load, spec_names, zoh};
-    use mpcgen::spec::{ModelSpec, Problem};
+    use mpcgen::spec::{Formulation, ModelSpec};
     use nalgebra::DMatrix;
 
     /// ZOH of `mpcgen` (nalgebra's Padé `exp`) against the Taylor
@@ -308,7 +308,7 @@ mod plant {
         let mut checked = 0;
         for name in spec_names() {
             let problem = load(&name);
-            let Problem::Mpc(m) = &problem.spec.problem else {
+            let Formulation::Mpc(m) = &problem.spec.formulation else {
                 continue;
             };
             let model = problem.model().expect("model");
@@ -347,7 +347,7 @@ mod plant {
         // A = [[1, 0, 0], [0, 1, vT], [0, 0, 1]], B = [[T, 0], [0, vT²/2], [0, T]].
         let problem = load("unicycle_paper");
         let model = problem.model().expect("model");
-        let Problem::Mpc(m) = &problem.spec.problem else {
+        let Formulation::Mpc(m) = &problem.spec.formulation else {
             panic!("not an MPC spec")
         };
         let ModelSpec::UnicycleError {

@@ -57,7 +57,7 @@ fn scalar_with_input_gain_and_weights() {
 /// mpcgen's gain against the independent iteration for every model spec.
 fn check_spec(name: &str) {
     let problem = load(name);
-    let spec::Problem::Mpc(m) = &problem.spec.problem else {
+    let spec::Formulation::Mpc(m) = &problem.spec.formulation else {
         return;
     };
     if m.r.clone().cholesky().is_none() {

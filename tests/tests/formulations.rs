@@ -641,7 +641,7 @@ fn check_spec(spec: &Value, seed: u64) -> (Comparison, usize) {
     let law = pipeline::law_of(&problem, &options(), None)
         .unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
     let reference = Reference::of(&problem).unwrap_or_else(|e| panic!("{name}: {e}"));
-    let (lo, hi) = (&problem.spec.region_min, &problem.spec.region_max);
+    let (lo, hi) = (&problem.spec.region.lo, &problem.spec.region.hi);
     assert_eq!(
         lo.len(),
         problem.spec.parameters().len(),
@@ -1074,7 +1074,7 @@ fn reference_terminal_set_rows() {
         terminal_set: Some((boxed, DVector::from_element(2 * n, SMALL))),
         ..base.clone()
     };
-    let (lo, hi) = (&problem.spec.region_min, &problem.spec.region_max);
+    let (lo, hi) = (&problem.spec.region.lo, &problem.spec.region.hi);
     let mut changed = 0;
     for theta in sample::random(lo, hi, POINTS, sample::SEED ^ 0x7e) {
         let solve = |m: &MpcProblem| {
@@ -1182,7 +1182,7 @@ fn soft_law_answers_on_the_whole_box() {
         // Where the hard problem is infeasible (by the reference).
         let hard = load_spec(&hardened(&spec, &format!("whole_box_hard_{seed}")));
         let reference = Reference::of(&hard).unwrap_or_else(|e| panic!("{e}"));
-        let (lo, hi) = (&hard.spec.region_min, &hard.spec.region_max);
+        let (lo, hi) = (&hard.spec.region.lo, &hard.spec.region.hi);
         for theta in sample::random(lo, hi, POINTS, sample::SEED ^ seed) {
             let r = reference
                 .solve(&theta, 0.0)
@@ -1263,7 +1263,7 @@ fn exact_penalty_soft_law_equals_hard_law() {
         let hard_ref = Reference::of(&hard).unwrap_or_else(|e| panic!("{e}"));
         let soft_ref = Reference::of(&soft).unwrap_or_else(|e| panic!("{e}"));
         let text = serde_json::to_string_pretty(&spec).unwrap_or_default();
-        let (lo, hi) = (&soft.spec.region_min, &soft.spec.region_max);
+        let (lo, hi) = (&soft.spec.region.lo, &soft.spec.region.hi);
         let points = sample::random(lo, hi, POINTS, sample::SEED ^ seed);
         // Where the hard problem is feasible: the soft law is the hard one.
         let c = compare(

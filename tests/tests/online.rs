@@ -8,12 +8,12 @@ use conformance::sample;
 use conformance::tol::{F32_LAW_TOL, F64_LAW_TOL};
 use conformance::{load, spec_names};
 use mpcgen::verify::OnlineSolver;
-use runtime::{ExplicitLaw, Scalar};
+use runtime::{ControlLaw, Scalar};
 
 /// The law of module `name` against its spec's reference.
 fn check<L, R, const NX: usize, const NU: usize>(law: &L, name: &str)
 where
-    L: ExplicitLaw<NX, NU, Real = R>,
+    L: ControlLaw<NX, NU, Real = R>,
     R: Scalar,
 {
     let problem = load(name);
@@ -87,7 +87,7 @@ fn condensed_online_solve_matches_uncondensed_reference() {
         let reference = Reference::of(&problem).unwrap_or_else(|e| panic!("{name}: {e}"));
         let mut online = OnlineSolver::new(problem.mpqp().expect("an MPC spec"));
         let (mut worst, mut feasible, mut points) = (0.0_f64, 0, 0);
-        for x in sample::grid(&problem.spec.region_min, &problem.spec.region_max) {
+        for x in sample::grid(&problem.spec.region.lo, &problem.spec.region.hi) {
             let a = online.solve(&x).unwrap_or_else(|e| panic!("{name}: {e}"));
             let b = reference
                 .solve(&x, 0.0)

@@ -5,14 +5,14 @@
 use conformance::closed_loop::Plant;
 use conformance::{load, riccati};
 use runtime::{
-    linear_gain, Bounds, Controller, ExplicitLaw, Fallback, Scalar, Source, UnicycleController,
+    linear_gain, ControlLaw, Controller, Fallback, InputBounds, Scalar, Source, UnicycleController,
     Velocity,
 };
 
 /// A point outside the region box: one past the upper corner on every axis.
 fn outside<L, R, const NX: usize, const NU: usize>() -> [R; NX]
 where
-    L: ExplicitLaw<NX, NU, Real = R>,
+    L: ControlLaw<NX, NU, Real = R>,
     R: Scalar,
 {
     let mut x = L::X_MAX;
@@ -31,7 +31,7 @@ fn origin<R: Scalar, const NX: usize>() -> [R; NX] {
 /// Each fallback forced outside the box of module `name`.
 fn check<L, R, const NX: usize, const NU: usize>(make: impl Fn() -> L, name: &str)
 where
-    L: ExplicitLaw<NX, NU, Real = R>,
+    L: ControlLaw<NX, NU, Real = R>,
     R: Scalar,
 {
     let far = outside::<L, R, NX, NU>();
@@ -45,7 +45,7 @@ where
     let u_near = make()
         .control(&near)
         .unwrap_or_else(|| panic!("{name}: infeasible near 0"));
-    let unbounded = Bounds::<R, NU>::unbounded();
+    let unbounded = InputBounds::<R, NU>::unbounded();
 
     // Zero.
     let mut c = Controller::new(make(), unbounded, Fallback::Zero);
@@ -74,7 +74,7 @@ where
     for (i, l) in limit.iter_mut().enumerate() {
         *l = R::from_f64(0.5 * L::X_MAX[i % NX].to_f64().abs());
     }
-    let bounds = Bounds::symmetric(limit).expect("limits");
+    let bounds = InputBounds::symmetric(limit).expect("limits");
     let mut c = Controller::new(make(), bounds, Fallback::Linear { gain });
     let out = c.step(&far);
     assert_eq!(out.source, Source::Linear, "{name}");
@@ -162,7 +162,7 @@ fn state_constrained_module_falls_back_inside_its_box() {
     assert!(generated::double_integrator::control(&x).is_none());
     let mut c = Controller::new(
         conformance::laws::double_integrator::Law,
-        Bounds::symmetric([1.0]).expect("limits"),
+        InputBounds::symmetric([1.0]).expect("limits"),
         Fallback::HoldLast,
     );
     let applied = c.step(&[1.0, 0.0]);
@@ -173,10 +173,10 @@ fn state_constrained_module_falls_back_inside_its_box() {
 
 #[test]
 fn unicycle_controller_stops_on_non_finite_feedforward() {
-    let robot = Bounds::new([-0.5, -1.0], [0.5, 1.0]).expect("limits");
+    let robot = InputBounds::new([-0.5, -1.0], [0.5, 1.0]).expect("limits");
     let mut c = UnicycleController::new(
         conformance::laws::unicycle_paper::Law,
-        Bounds::unbounded(),
+        InputBounds::unbounded(),
         Fallback::Zero,
         robot,
     );

@@ -10,7 +10,7 @@
 //! stays within the rate bounds and every input within its bounds (the
 //! spec's constraints, hard); the input is the law's at every step.
 
-runtime::impl_explicit_law!(pub mod law = generated::spring_tracking);
+runtime::impl_control_law!(pub mod law = generated::spring_tracking);
 
 use runtime::{input_bounds, Controller, Fallback, Source, TrackingController};
 

@@ -5,7 +5,9 @@
 use clap::Args;
 
 use crate::cli::{OutputArgs, PlatoonArgs};
-use crate::controller::{ControllerKind, GeneratedController, LinearFeedback, LocalController};
+use crate::controller::{
+    GeneratedController, LinearFeedback, LocalController, LocalControllerKind,
+};
 use crate::error::FormationError;
 use crate::log::MessageStats;
 use crate::report::write_atomic;
@@ -291,7 +293,7 @@ fn reference_law() -> Box<dyn LocalController + Send> {
 
 /// The generated controller of `kind` for one robot.
 fn generated_controller(
-    kind: ControllerKind,
+    kind: LocalControllerKind,
     robot: &RobotParams,
 ) -> Result<Box<dyn LocalController + Send>, FormationError> {
     Ok(Box::new(GeneratedController::new(kind, robot)?))

@@ -23,18 +23,18 @@ pub struct HullIndex {
 }
 
 impl HullIndex {
-    /// An empty index over the box.
-    pub fn new(bx: &Bounds) -> Self {
-        let width = bx
+    /// An empty index over the region box.
+    pub fn new(region: &Bounds) -> Self {
+        let width = region
             .lo
             .iter()
-            .zip(&bx.hi)
+            .zip(&region.hi)
             .map(|(l, h)| (h - l) / AXIS_CELLS as f64)
             .collect();
         HullIndex {
-            lo: bx.lo.clone(),
+            lo: region.lo.clone(),
             width,
-            cells: vec![vec![Vec::new(); AXIS_CELLS]; bx.lo.len()],
+            cells: vec![vec![Vec::new(); AXIS_CELLS]; region.lo.len()],
             hulls: Vec::new(),
         }
     }

@@ -138,7 +138,8 @@ struct Context<'a> {
     ld: LeastDistance,
     /// The rows of `ld` for the exact active-set QP of a seed.
     ldp: LeastDistanceRows,
-    bx: Bounds,
+    /// The region box (the mpQP's).
+    region: Bounds,
 }
 
 /// A built region with the rows of its facets and their witness points.
@@ -246,7 +247,7 @@ pub fn explore(
             .map_err(|e| SolveError::Numerical(format!("thread pool: {e}")))?;
         pool.install(|| explore_in_pool(&scaled, make_backend, opts, progress))?
     };
-    Ok(scaling.partition(part, &mp.theta_min, &mp.theta_max))
+    Ok(scaling.partition(part, &mp.region))
 }
 
 fn explore_in_pool(
@@ -267,19 +268,16 @@ impl<'a> Explorer<'a> {
         make_backend: BackendFactory<'a>,
         opts: &'a ExploreOptions,
     ) -> Result<Self, SolveError> {
-        let bx = Bounds {
-            lo: mp.theta_min.clone(),
-            hi: mp.theta_max.clone(),
-        };
+        let region = mp.region.clone();
         Ok(Explorer {
-            index: index::HullIndex::new(&bx),
+            index: index::HullIndex::new(&region),
             cx: {
                 let ld = LeastDistance::new(mp)?;
                 Context {
                     mp,
                     ldp: LeastDistanceRows::new(ld.m.clone()),
                     ld,
-                    bx,
+                    region,
                 }
             },
             make_backend,
@@ -315,13 +313,15 @@ impl<'a> Explorer<'a> {
             }
         }
         if self.regions.is_empty() {
-            return Err(if depth <= geometry::FULL_DIM_REL * self.cx.bx.diameter() {
-                SolveError::NoInterior
-            } else {
-                SolveError::Numerical(
-                    "no full-dimensional critical region found from 65 seed points".into(),
-                )
-            });
+            return Err(
+                if depth <= geometry::FULL_DIM_REL * self.cx.region.diameter() {
+                    SolveError::NoInterior
+                } else {
+                    SolveError::Numerical(
+                        "no full-dimensional critical region found from 65 seed points".into(),
+                    )
+                },
+            );
         }
         self.drain(progress)?;
         if opts.repair {
@@ -361,8 +361,7 @@ impl<'a> Explorer<'a> {
         Partition {
             n_theta: mp.n_theta(),
             n_out: mp.n_out,
-            theta_min: mp.theta_min.clone(),
-            theta_max: mp.theta_max.clone(),
+            region: mp.region.clone(),
             regions: self.regions,
             boundary,
             stats: self.stats,
@@ -382,23 +381,23 @@ fn build_region(
         counts.licq_rejected += 1;
         return Ok(None);
     };
-    let rows = match geometry::precheck(data.rows, &cx.bx) {
+    let rows = match geometry::precheck(data.rows, &cx.region) {
         Precheck::Empty => {
             counts.lower_dimensional += 1;
             return Ok(None);
         }
         Precheck::Rows(r) => r,
     };
-    let full_dim = geometry::FULL_DIM_REL * cx.bx.diameter();
+    let full_dim = geometry::FULL_DIM_REL * cx.region.diameter();
     // A ball found without an LP, about a point centred on the chord that
     // crosses the facet the candidate came from, proves full dimension;
     // otherwise (thin, or not across that facet) the Chebyshev LP decides.
     let ball = probe
-        .and_then(|p| geometry::centred_point(&rows, &cx.bx, &p.witness, &p.normal))
+        .and_then(|p| geometry::centred_point(&rows, &cx.region, &p.witness, &p.normal))
         .filter(|(_, r)| *r > full_dim);
     let ball = match ball {
         Some(b) => Some(b),
-        None => geometry::chebyshev(backend, &rows, &cx.bx, &mut counts.lps)?,
+        None => geometry::chebyshev(backend, &rows, &cx.region, &mut counts.lps)?,
     };
     let Some((center, radius)) = ball else {
         counts.lower_dimensional += 1;
@@ -408,12 +407,12 @@ fn build_region(
         counts.lower_dimensional += 1;
         return Ok(None);
     }
-    let found = geometry::facets(backend, &rows, &cx.bx, &center, &mut counts.lps)?;
+    let found = geometry::facets(backend, &rows, &cx.region, &center, &mut counts.lps)?;
     let bounds = found.hull.as_ref().map(|h| RegionBounds {
         lo: h.lo.clone(),
         hi: h.hi.clone(),
     });
-    let hull = found.hull.unwrap_or_else(|| cx.bx.clone());
+    let hull = found.hull.unwrap_or_else(|| cx.region.clone());
     let kept: Vec<(Row, Vec<f64>)> = found
         .facets
         .into_iter()
@@ -571,10 +570,10 @@ impl Explorer<'_> {
 
     fn random_point(&self, rng: &mut ChaCha8Rng) -> Vec<f64> {
         self.cx
-            .bx
+            .region
             .lo
             .iter()
-            .zip(&self.cx.bx.hi)
+            .zip(&self.cx.region.hi)
             .map(|(l, h)| l + (h - l) * rng.random::<f64>())
             .collect()
     }
@@ -599,7 +598,7 @@ impl Explorer<'_> {
     fn deep_point(&mut self) -> Result<(Vec<f64>, f64), SolveError> {
         let (m, nt) = (self.cx.ld.n_constraints(), self.cx.ld.dm.ncols());
         let sens: Vec<f64> = (0..m).map(|i| self.cx.ld.dm.row(i).norm()).collect();
-        let bx = self.cx.bx.clone();
+        let bx = self.cx.region.clone();
         let cap = 0.5
             * bx.lo
                 .iter()
@@ -679,7 +678,7 @@ impl Explorer<'_> {
     /// active-set solver stalls.
     fn deep_point_lp(&mut self) -> Result<Vec<f64>, SolveError> {
         let mp = self.cx.mp;
-        let bx = &self.cx.bx;
+        let bx = &self.cx.region;
         let (nz, nt, m) = (mp.n_z(), mp.n_theta(), mp.n_constraints());
         let cols = nz + nt + 1;
         let mut a = DMatrix::zeros(m + 2 * nt + 1, cols);
@@ -978,7 +977,7 @@ impl Explorer<'_> {
                 self.insert(set, b)?;
             }
             // 3. Coverage: the point just across each facet must lie in a region.
-            let step = FACET_STEP_REL * self.cx.bx.diameter();
+            let step = FACET_STEP_REL * self.cx.region.diameter();
             let mut uncovered = Vec::new();
             for (r, k, cands) in &per_facet {
                 let (row, witness) = &self.facet_rows[*r][*k];
@@ -987,7 +986,7 @@ impl Explorer<'_> {
                     .zip(&row.a)
                     .map(|(w, a)| w + step * a)
                     .collect();
-                if !self.cx.bx.contains(&out) {
+                if !self.cx.region.contains(&out) {
                     continue;
                 }
                 let covered = cands.iter().any(|c| {

@@ -6,6 +6,7 @@
 //! implied and never stored as rows.
 
 use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
 
 mod vertices;
 
@@ -98,7 +99,7 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// The region box.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Bounds {
     /// Lower corner.
     pub lo: Vec<f64>,
@@ -144,7 +145,7 @@ pub enum Precheck {
 
 /// Normalises raw rows, drops rows redundant against the box, merges equal
 /// hyperplanes, and detects a row that empties the box. No LP.
-pub fn precheck(raw: Vec<(Vec<f64>, f64, Label)>, bx: &Bounds) -> Precheck {
+pub fn precheck(raw: Vec<(Vec<f64>, f64, Label)>, region: &Bounds) -> Precheck {
     let mut rows: Vec<Row> = Vec::with_capacity(raw.len());
     for (a, b, label) in raw {
         let norm = dot(&a, &a).sqrt();
@@ -156,7 +157,7 @@ pub fn precheck(raw: Vec<(Vec<f64>, f64, Label)>, bx: &Bounds) -> Precheck {
         }
         let a: Vec<f64> = a.iter().map(|x| x / norm).collect();
         let b = b / norm;
-        let (mn, mx) = bx.range(&a);
+        let (mn, mx) = region.range(&a);
         if mn > b + BOX_EMPTY {
             return Precheck::Empty;
         }
@@ -183,10 +184,10 @@ pub fn precheck(raw: Vec<(Vec<f64>, f64, Label)>, bx: &Bounds) -> Precheck {
 fn lp_rows(
     rows: &[Row],
     skip: Option<usize>,
-    bx: &Bounds,
+    region: &Bounds,
     radius: bool,
 ) -> (DMatrix<f64>, Vec<f64>) {
-    let n = bx.lo.len();
+    let n = region.lo.len();
     let cols = n + usize::from(radius);
     let kept: Vec<&Row> = rows
         .iter()
@@ -209,9 +210,9 @@ fn lp_rows(
     let base = kept.len();
     for j in 0..n {
         a[(base + 2 * j, j)] = 1.0;
-        b.push(bx.hi[j]);
+        b.push(region.hi[j]);
         a[(base + 2 * j + 1, j)] = -1.0;
-        b.push(-bx.lo[j]);
+        b.push(-region.lo[j]);
         if radius {
             a[(base + 2 * j, n)] = 1.0;
             a[(base + 2 * j + 1, n)] = 1.0;
@@ -220,7 +221,7 @@ fn lp_rows(
     if radius {
         // r ≤ diameter keeps the LP bounded even with no rows.
         a[(m - 1, n)] = 1.0;
-        b.push(bx.diameter());
+        b.push(region.diameter());
     }
     (a, b)
 }
@@ -232,11 +233,11 @@ fn lp_rows(
 pub fn chebyshev(
     backend: &mut dyn QpBackend,
     rows: &[Row],
-    bx: &Bounds,
+    region: &Bounds,
     lps: &mut usize,
 ) -> Result<Option<(Vec<f64>, f64)>, SolveError> {
-    let n = bx.lo.len();
-    let (a, b) = lp_rows(rows, None, bx, true);
+    let n = region.lo.len();
+    let (a, b) = lp_rows(rows, None, region, true);
     let mut q = vec![0.0; n + 1];
     q[n] = -1.0;
     *lps += 1;
@@ -244,7 +245,7 @@ pub fn chebyshev(
     match sol.status {
         QpStatus::Optimal => {
             let (x, r) = (sol.x[..n].to_vec(), sol.x[n]);
-            if r < POLISH_BELOW_REL * bx.diameter() {
+            if r < POLISH_BELOW_REL * region.diameter() {
                 if let Some(p) = polish_vertex(&a, &b, &sol.x) {
                     return Ok(Some((p[..n].to_vec(), p[n])));
                 }
@@ -291,7 +292,7 @@ fn polish_vertex(a: &DMatrix<f64>, b: &[f64], y: &[f64]) -> Option<Vec<f64>> {
 
 /// The part `[t_lo, t_hi]` of the line `p + t d` inside rows ∩ box, or None
 /// when the line misses it.
-fn chord(rows: &[Row], bx: &Bounds, p: &[f64], d: &[f64]) -> Option<(f64, f64)> {
+fn chord(rows: &[Row], region: &Bounds, p: &[f64], d: &[f64]) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
     let mut clip = |slack: f64, rate: f64| {
         if rate > 0.0 {
@@ -306,8 +307,8 @@ fn chord(rows: &[Row], bx: &Bounds, p: &[f64], d: &[f64]) -> Option<(f64, f64)> 
         clip(r.slack(p), dot(&r.a, d));
     }
     for j in 0..p.len() {
-        clip(bx.hi[j] - p[j], d[j]);
-        clip(p[j] - bx.lo[j], -d[j]);
+        clip(region.hi[j] - p[j], d[j]);
+        clip(p[j] - region.lo[j], -d[j]);
     }
     (lo < hi && lo.is_finite() && hi.is_finite()).then_some((lo, hi))
 }
@@ -319,9 +320,14 @@ fn chord(rows: &[Row], bx: &Bounds, p: &[f64], d: &[f64]) -> Option<(f64, f64)> 
 /// normals). None when a chord misses the polytope. The ball is a lower
 /// bound of the Chebyshev ball, so a radius above the full-dimensionality
 /// tolerance proves the polytope full-dimensional.
-pub fn centred_point(rows: &[Row], bx: &Bounds, p: &[f64], d: &[f64]) -> Option<(Vec<f64>, f64)> {
+pub fn centred_point(
+    rows: &[Row],
+    region: &Bounds,
+    p: &[f64],
+    d: &[f64],
+) -> Option<(Vec<f64>, f64)> {
     let n = p.len();
-    let (lo, hi) = chord(rows, bx, p, d)?;
+    let (lo, hi) = chord(rows, region, p, d)?;
     let mut x: Vec<f64> = p
         .iter()
         .zip(d)
@@ -330,11 +336,11 @@ pub fn centred_point(rows: &[Row], bx: &Bounds, p: &[f64], d: &[f64]) -> Option<
     let mut e = vec![0.0; n];
     for j in 0..n {
         e[j] = 1.0;
-        let (lo, hi) = chord(rows, bx, &x, &e)?;
+        let (lo, hi) = chord(rows, region, &x, &e)?;
         x[j] += 0.5 * (lo + hi);
         e[j] = 0.0;
     }
-    let box_slack = (0..n).map(|j| (bx.hi[j] - x[j]).min(x[j] - bx.lo[j]));
+    let box_slack = (0..n).map(|j| (region.hi[j] - x[j]).min(x[j] - region.lo[j]));
     let radius = rows
         .iter()
         .map(|r| r.slack(&x))
@@ -369,7 +375,7 @@ pub struct Facet {
 fn first_hit(
     rows: &[Row],
     active: &[bool],
-    bx: &Bounds,
+    region: &Bounds,
     c: &[f64],
     d: &[f64],
 ) -> (f64, Blocker, bool) {
@@ -394,9 +400,9 @@ fn first_hit(
     }
     for j in 0..c.len() {
         if d[j] > 0.0 {
-            consider((bx.hi[j] - c[j]) / d[j], Blocker::Box(j));
+            consider((region.hi[j] - c[j]) / d[j], Blocker::Box(j));
         } else if d[j] < 0.0 {
-            consider((bx.lo[j] - c[j]) / d[j], Blocker::Box(j));
+            consider((region.lo[j] - c[j]) / d[j], Blocker::Box(j));
         }
     }
     let unique = second > best.0 * (1.0 + RAY_MARGIN) + RAY_MARGIN * 1e-3;
@@ -411,7 +417,7 @@ fn first_hit(
 fn ray_certificate(
     rows: &[Row],
     alive: &[bool],
-    bx: &Bounds,
+    region: &Bounds,
     c: &[f64],
     i: usize,
     attempts: usize,
@@ -423,7 +429,7 @@ fn ray_certificate(
         if dot(&rows[i].a, &d) <= RAY_MARGIN {
             return None; // bent away from row i: it can no longer be hit
         }
-        let (t, who, unique) = first_hit(rows, alive, bx, c, &d);
+        let (t, who, unique) = first_hit(rows, alive, region, c, &d);
         match who {
             Blocker::Row(k) if k == i => {
                 return (unique && t.is_finite())
@@ -482,23 +488,23 @@ enum Blocker {
 pub fn facets(
     backend: &mut dyn QpBackend,
     rows: &[Row],
-    bx: &Bounds,
+    region: &Bounds,
     c: &[f64],
     lps: &mut usize,
 ) -> Result<Facets, SolveError> {
-    let n = bx.lo.len();
+    let n = region.lo.len();
     let alive = vec![true; rows.len()];
     let mut witness: Vec<Option<Vec<f64>>> = vec![None; rows.len()];
     let mut redundant = vec![false; rows.len()];
     // Vertices of (known facets) ∩ box, cut by each facet as it is found;
     // None once too large (then LPs decide).
-    let mut vertices = Vertices::of_box(bx);
+    let mut vertices = Vertices::of_box(region);
     // With vertices, a straight ray per row is enough: the rows it misses
     // are decided by the vertices (redundant) or found by the ray towards
     // the maximising vertex. Without, bent rays save LPs.
     let attempts = if vertices.is_some() { 1 } else { n };
     for (i, w) in witness.iter_mut().enumerate() {
-        *w = ray_certificate(rows, &alive, bx, c, i, attempts);
+        *w = ray_certificate(rows, &alive, region, c, i, attempts);
     }
     for (r, w) in rows.iter().zip(&witness) {
         if w.is_some() {
@@ -544,7 +550,7 @@ pub fn facets(
                         .map(|(_, r)| r.clone())
                         .chain(std::iter::once(cap))
                         .collect();
-                    let (a, b) = lp_rows(&lp_set, None, bx, false);
+                    let (a, b) = lp_rows(&lp_set, None, region, false);
                     let q: Vec<f64> = r.a.iter().map(|x| -x).collect();
                     *lps += 1;
                     let sol = backend.solve(None, &q, &a, &b)?;
@@ -567,7 +573,7 @@ pub fn facets(
             let top = dot(&r.a, &x);
             let d: Vec<f64> = x.iter().zip(c).map(|(p, q)| p - q).collect();
             let live: Vec<bool> = (0..rows.len()).map(|k| !redundant[k]).collect();
-            let (t, who, unique) = first_hit(rows, &live, bx, c, &d);
+            let (t, who, unique) = first_hit(rows, &live, region, c, &d);
             match who {
                 Blocker::Row(j) if unique && t.is_finite() && witness[j].is_none() => {
                     witness[j] = Some(c.iter().zip(&d).map(|(p, q)| p + t * q).collect());
@@ -619,17 +625,17 @@ mod tests {
     /// 0.5 is the Chebyshev ball.
     #[test]
     fn centred_point_of_a_half_square() {
-        let bx = Bounds {
+        let region = Bounds {
             lo: vec![-1.0, -1.0],
             hi: vec![1.0, 1.0],
         };
         let rows = [row(&[1.0, 0.0], 0.0)];
-        let (x, r) = centred_point(&rows, &bx, &[-0.5, 0.9], &[1.0, 0.0]).unwrap();
+        let (x, r) = centred_point(&rows, &region, &[-0.5, 0.9], &[1.0, 0.0]).unwrap();
         assert!((x[0] + 0.5).abs() < 1e-15 && x[1].abs() < 1e-15, "{x:?}");
         assert!((r - 0.5).abs() < 1e-15);
         // A start whose chord misses the polytope gives nothing.
         let rows = [row(&[1.0, 0.0], 0.0), row(&[0.0, 1.0], 0.0)];
-        assert!(centred_point(&rows, &bx, &[0.5, 0.5], &[0.0, 1.0]).is_none());
+        assert!(centred_point(&rows, &region, &[0.5, 0.5], &[0.0, 1.0]).is_none());
     }
 
     /// Random polytopes around the origin in 3-D: the chord-centred ball
@@ -643,7 +649,7 @@ mod tests {
             s ^= s << 17;
             (s >> 11) as f64 / (1u64 << 52) as f64 - 1.0
         };
-        let bx = Bounds {
+        let region = Bounds {
             lo: vec![-1.0; 3],
             hi: vec![1.0; 3],
         };
@@ -653,11 +659,11 @@ mod tests {
                 .map(|_| row(&[next(), next(), next()], 0.2 + 0.5 * next().abs()))
                 .collect();
             let d = [next(), next(), next()];
-            let (x, r) = centred_point(&rows, &bx, &[0.0; 3], &d).unwrap();
+            let (x, r) = centred_point(&rows, &region, &[0.0; 3], &d).unwrap();
             assert!(r > 0.0);
             assert!(rows.iter().all(|row| row.slack(&x) >= r - 1e-12));
             let mut lps = 0;
-            let (_, cheb) = chebyshev(&mut backend, &rows, &bx, &mut lps)
+            let (_, cheb) = chebyshev(&mut backend, &rows, &region, &mut lps)
                 .unwrap()
                 .unwrap();
             assert!(r <= cheb + 1e-8, "{r} > {cheb}");

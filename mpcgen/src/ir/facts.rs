@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::check::{LawError, LawProblem};
 use crate::pipeline::Problem;
-use crate::spec::{ModelSpec, Parameters, Problem as SpecProblem};
+use crate::spec::{Formulation, ModelSpec, Parameters};
 
 /// The spec's facts that the emitted module carries (module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -46,8 +46,8 @@ impl SpecFacts {
                 .flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)]))
                 .collect()
         };
-        let (u_min, u_max, ts) = match &problem.spec.problem {
-            SpecProblem::Mpc(m) => {
+        let (u_min, u_max, ts) = match &problem.spec.formulation {
+            Formulation::Mpc(m) => {
                 let ts = match &m.model {
                     ModelSpec::Discrete { .. } => None,
                     ModelSpec::Continuous { ts, .. } | ModelSpec::UnicycleError { ts, .. } => {
@@ -61,7 +61,7 @@ impl SpecFacts {
                     (Vec::new(), Vec::new(), ts)
                 }
             }
-            SpecProblem::Mpqp(_) => (Vec::new(), Vec::new(), None),
+            Formulation::Mpqp(_) => (Vec::new(), Vec::new(), None),
         };
         let gain = problem.lqr().map(|lqr| row_major(&lqr.k));
         let layout = problem.spec.parameters();

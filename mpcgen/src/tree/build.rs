@@ -13,6 +13,7 @@ use super::store::PolyStore;
 use super::{
     Child, Leaf, Node, SearchTree, TreeBudget, TreeMethod, TreeStats, TreeStop, MAX_DEPTH,
 };
+use crate::geometry::Bounds;
 use crate::partition::Halfspace;
 
 /// One region's halfspaces `a_i·x <= b_i` (unit rows, box excluded).
@@ -97,26 +98,26 @@ struct Builder<'s> {
 /// shipped specs need at most 5.5k, the tests 2.8k.
 const DEEP_SEARCH_MAX_GREEDY_WORK: usize = 50_000;
 
-/// Builds the search tree of a partition of the box `x_min <= x <= x_max`
-/// into `regions`, whose laws index a table of `n_laws` unique laws, within
+/// Builds the search tree of a partition of the region box `region` into
+/// `regions`, whose laws index a table of `n_laws` unique laws, within
 /// `budget` (else why it stopped). `boundary` holds proved valid
 /// inequalities of the feasible set (the partition's
 /// [`crate::partition::Partition::boundary`]): the leaves' feasibility
 /// guards are taken from them and from nothing else.
 pub fn build_tree(
-    x_min: &[f64],
-    x_max: &[f64],
+    region: &Bounds,
     regions: &[RegionInput<'_>],
     boundary: &[Halfspace],
     n_laws: usize,
     budget: &TreeBudget,
 ) -> Result<SearchTree, TreeStop> {
-    let n = x_min.len();
+    let n = region.lo.len();
     // The vertex tree's side tolerance is SIDE_TOL times this scale: a
     // region not ten times wider cannot be told from its neighbours there.
-    let scale = x_min
+    let scale = region
+        .lo
         .iter()
-        .chain(x_max)
+        .chain(&region.hi)
         .fold(1.0_f64, |m, v| m.max(v.abs()));
     let thin = regions
         .iter()
@@ -138,7 +139,7 @@ pub fn build_tree(
             },
             ..*budget
         };
-        match build_tree_ranked(x_min, x_max, regions, boundary, n_laws, None, &capped) {
+        match build_tree_ranked(region, regions, boundary, n_laws, None, &capped) {
             // Pieces that could not be separated, or a region thinner than
             // the clipping's tolerance: classification resolves both.
             Ok(t) if t.stats.resolved_overlaps == 0 && t.stats.empty_regions == 0 => return Ok(t),
@@ -146,21 +147,21 @@ pub fn build_tree(
             Err(stop) => return Err(stop),
         }
     }
-    build_tree_classified(x_min, x_max, regions, boundary, budget)
+    build_tree_classified(region, regions, boundary, budget)
 }
 
 /// The tree by LP classification ([`super::classify`]).
 pub(crate) fn build_tree_classified(
-    x_min: &[f64],
-    x_max: &[f64],
+    region: &Bounds,
     regions: &[RegionInput<'_>],
     boundary: &[Halfspace],
     budget: &TreeBudget,
 ) -> Result<SearchTree, TreeStop> {
-    let n = x_min.len();
-    let scale = x_min
+    let n = region.lo.len();
+    let scale = region
+        .lo
         .iter()
-        .chain(x_max)
+        .chain(&region.hi)
         .fold(1.0_f64, |m, v| m.max(v.abs()));
     let mut planes = PlaneTable::new(n, scale);
     let region_facets: Vec<Vec<FacetRef>> = regions
@@ -186,11 +187,11 @@ pub(crate) fn build_tree_classified(
             let (centre, radius) = if r.interior.len() == n {
                 (r.interior.to_vec(), r.radius)
             } else {
-                inscribed_ball(r, x_min, x_max)
+                inscribed_ball(r, region)
             };
             let (bb_lo, bb_hi) = match r.bounds {
                 Some(b) if b.lo.len() == n && b.hi.len() == n => (b.lo.clone(), b.hi.clone()),
-                _ => (x_min.to_vec(), x_max.to_vec()),
+                _ => (region.lo.clone(), region.hi.clone()),
             };
             classify::Region {
                 a: r.a,
@@ -204,7 +205,7 @@ pub(crate) fn build_tree_classified(
             }
         })
         .collect();
-    let built = classify::build(&planes, &inputs, &guards, x_min, x_max, budget)?;
+    let built = classify::build(&planes, &inputs, &guards, region, budget)?;
     Ok(SearchTree {
         plane_a: planes.a.clone(),
         plane_b: planes.b.clone(),
@@ -217,10 +218,10 @@ pub(crate) fn build_tree_classified(
     })
 }
 
-/// The Chebyshev ball of a region within the box (for law files written
-/// without interior points); the box centre when the LP fails.
-fn inscribed_ball(r: &RegionInput<'_>, lo: &[f64], hi: &[f64]) -> (Vec<f64>, f64) {
-    let n = lo.len();
+/// The Chebyshev ball of a region within the region box (for law files
+/// written without interior points); the box centre when the LP fails.
+fn inscribed_ball(r: &RegionInput<'_>, region: &Bounds) -> (Vec<f64>, f64) {
+    let n = region.lo.len();
     let rows: Vec<crate::geometry::Row> =
         r.b.iter()
             .enumerate()
@@ -230,33 +231,37 @@ fn inscribed_ball(r: &RegionInput<'_>, lo: &[f64], hi: &[f64]) -> (Vec<f64>, f64
                 labels: Vec::new(),
             })
             .collect();
-    let bx = crate::geometry::Bounds {
-        lo: lo.to_vec(),
-        hi: hi.to_vec(),
-    };
     let mut backend = crate::qp::default_backend();
     let mut lps = 0;
-    match crate::geometry::chebyshev(&mut backend, &rows, &bx, &mut lps) {
+    match crate::geometry::chebyshev(&mut backend, &rows, region, &mut lps) {
         Ok(Some(ball)) => ball,
-        _ => (lo.iter().zip(hi).map(|(l, h)| 0.5 * (l + h)).collect(), 0.0),
+        _ => (
+            region
+                .lo
+                .iter()
+                .zip(&region.hi)
+                .map(|(l, h)| 0.5 * (l + h))
+                .collect(),
+            0.0,
+        ),
     }
 }
 
 /// [`build_tree`], ranking only the pieces' own facets when `own_facets`
 /// says so (by default: above [`RANK_ALL_PLANES`] region-facet planes).
 pub(crate) fn build_tree_ranked(
-    x_min: &[f64],
-    x_max: &[f64],
+    region: &Bounds,
     regions: &[RegionInput<'_>],
     boundary: &[Halfspace],
     n_laws: usize,
     own_facets: Option<bool>,
     budget: &TreeBudget,
 ) -> Result<SearchTree, TreeStop> {
-    let n = x_min.len();
-    let scale = x_min
+    let n = region.lo.len();
+    let scale = region
+        .lo
         .iter()
-        .chain(x_max)
+        .chain(&region.hi)
         .fold(1.0_f64, |m, v| m.max(v.abs()));
     let tol = SIDE_TOL * scale;
     let mut planes = PlaneTable::new(n, scale);
@@ -282,7 +287,7 @@ pub(crate) fn build_tree_ranked(
         f
     };
     let n_facet_planes = planes.len();
-    let boxed = Polytope::from_box(&mut planes, x_min, x_max);
+    let boxed = Polytope::from_box(&mut planes, &region.lo, &region.hi);
     let mut stats = TreeStats::default();
 
     let mut store = PolyStore::new(planes, n_facet_planes, tol, *budget);
@@ -461,8 +466,7 @@ mod tests {
         let mut law: ExplicitLaw = serde_json::from_str(&text).expect("law json");
         let inputs = crate::ir::tree_inputs(&law.regions);
         let tree = build_tree_ranked(
-            &law.x_min,
-            &law.x_max,
+            &law.region(),
             &inputs,
             &law.boundary,
             law.laws.len(),
@@ -484,23 +488,23 @@ mod tests {
     fn the_work_budget_gives_way_to_the_classified_tree() {
         let law = coupled();
         let inputs = crate::ir::tree_inputs(&law.regions);
-        let (lo, hi, bd, nl) = (&law.x_min, &law.x_max, &law.boundary, law.laws.len());
+        let (region, bd, nl) = (&law.region(), &law.boundary, law.laws.len());
         let capped = TreeBudget {
             method: TreeMethod::Vertex,
             max_side_tests: Some(1000),
             ..TreeBudget::default()
         };
         let stops: Vec<_> = (0..2)
-            .map(|_| build_tree_ranked(lo, hi, &inputs, bd, nl, None, &capped).err())
+            .map(|_| build_tree_ranked(region, &inputs, bd, nl, None, &capped).err())
             .collect();
         match stops[0] {
             Some(TreeStop::Work(tests)) => assert!(tests > 1000),
             other => panic!("expected a work stop, got {other:?}"),
         }
         assert_eq!(stops[0], stops[1]);
-        let fallback = build_tree(lo, hi, &inputs, bd, nl, &capped).expect("classified");
+        let fallback = build_tree(region, &inputs, bd, nl, &capped).expect("classified");
         assert!(fallback.stats.classified);
-        let tree = build_tree(lo, hi, &inputs, bd, nl, &TreeBudget::default()).expect("auto");
+        let tree = build_tree(region, &inputs, bd, nl, &TreeBudget::default()).expect("auto");
         assert!(!tree.stats.classified);
         assert_eq!(tree, law.tree);
     }
@@ -514,12 +518,12 @@ mod tests {
     fn a_spent_reach_budget_leaves_an_exact_tree() {
         let mut law = coupled();
         let inputs = crate::ir::tree_inputs(&law.regions);
-        let (lo, hi, bd, nl) = (&law.x_min, &law.x_max, &law.boundary, law.laws.len());
+        let (region, bd, nl) = (&law.region(), &law.boundary, law.laws.len());
         let full = TreeBudget {
             method: TreeMethod::Classified,
             ..TreeBudget::default()
         };
-        let free = build_tree(lo, hi, &inputs, bd, nl, &full).expect("classified");
+        let free = build_tree(region, &inputs, bd, nl, &full).expect("classified");
         assert_eq!(free.stats.budget_leaves, 0);
         assert!(free.stats.reaches > 100, "{} reaches", free.stats.reaches);
         let tight = TreeBudget {
@@ -527,7 +531,7 @@ mod tests {
             ..full
         };
         let cut: Vec<_> = (0..2)
-            .map(|_| build_tree(lo, hi, &inputs, bd, nl, &tight).expect("budgeted"))
+            .map(|_| build_tree(region, &inputs, bd, nl, &tight).expect("budgeted"))
             .collect();
         assert_eq!(cut[0], cut[1]);
         assert!(cut[0].stats.budget_leaves > 0);
@@ -585,22 +589,22 @@ mod tests {
             max_bytes: 100_000,
             ..TreeBudget::default()
         };
-        let (lo, hi, bd, nl) = (&law.x_min, &law.x_max, &law.boundary, law.laws.len());
-        match build_tree_ranked(lo, hi, &inputs, bd, nl, None, &small) {
+        let (region, bd, nl) = (&law.region(), &law.boundary, law.laws.len());
+        match build_tree_ranked(region, &inputs, bd, nl, None, &small) {
             Err(TreeStop::Memory(bytes)) => assert!(bytes > 100_000),
             other => panic!("expected a memory stop, got {:?}", other.map(|t| t.depth)),
         }
-        let classified = build_tree(lo, hi, &inputs, bd, nl, &small).expect("classified tree");
+        let classified = build_tree(region, &inputs, bd, nl, &small).expect("classified tree");
         let late = TreeBudget {
             max_bytes: usize::MAX,
             deadline: Some(std::time::Instant::now()),
             ..TreeBudget::default()
         };
         assert_eq!(
-            build_tree(lo, hi, &inputs, bd, nl, &late).err(),
+            build_tree(region, &inputs, bd, nl, &late).err(),
             Some(TreeStop::Time)
         );
-        let tree = build_tree(lo, hi, &inputs, bd, nl, &TreeBudget::default()).expect("default");
+        let tree = build_tree(region, &inputs, bd, nl, &TreeBudget::default()).expect("default");
         assert_eq!(tree, law.tree);
         drop(inputs);
         law.tree = classified;
@@ -620,7 +624,10 @@ mod high_dim_tests {
     #[test]
     fn a_thirty_dimensional_partition_builds_without_vertices() {
         let n = 30;
-        let (lo, hi) = (vec![-1.0; n], vec![1.0; n]);
+        let region = Bounds {
+            lo: vec![-1.0; n],
+            hi: vec![1.0; n],
+        };
         let a: Vec<f64> = (0..n).map(|j| if j == 0 { 1.0 } else { 0.0 }).collect();
         let neg: Vec<f64> = a.iter().map(|v| -v).collect();
         let (left, right) = (vec![-0.5; n], vec![0.5; n]);
@@ -642,7 +649,7 @@ mod high_dim_tests {
                 bounds: None,
             },
         ];
-        let tree = build_tree(&lo, &hi, &regions, &[], 2, &TreeBudget::default()).expect("builds");
+        let tree = build_tree(&region, &regions, &[], 2, &TreeBudget::default()).expect("builds");
         assert!(tree.stats.classified);
         assert_eq!(
             (tree.depth, tree.nodes.len(), tree.stats.scan_leaves),

@@ -38,6 +38,7 @@ use rayon::prelude::*;
 use super::lp::{dot, reach, Rows};
 use super::planes::{FacetRef, PlaneTable};
 use super::{Child, Leaf, Node, TreeBudget, TreeStats, TreeStop, MAX_DEPTH};
+use crate::geometry::Bounds;
 
 /// A region passes a plane (reaches its other side) when region ∩ cell
 /// holds a point beyond the plane by more than this, relative to the box's
@@ -142,8 +143,8 @@ pub(crate) struct Region<'a> {
 
 impl Region<'_> {
     /// Whether the region box was all that is known of its extent.
-    fn bounded_by(&self, lo: &[f64], hi: &[f64]) -> bool {
-        self.bb_lo.as_slice() != lo || self.bb_hi.as_slice() != hi
+    fn bounded_by(&self, region: &Bounds) -> bool {
+        self.bb_lo != region.lo || self.bb_hi != region.hi
     }
 }
 
@@ -185,8 +186,8 @@ struct Cut {
 struct Builder<'a> {
     planes: &'a PlaneTable,
     regions: &'a [Region<'a>],
-    lo: &'a [f64],
-    hi: &'a [f64],
+    /// The region box.
+    region: &'a Bounds,
     tol: f64,
     /// The box's largest coordinate: the unit of the reach problems.
     scale: f64,
@@ -274,11 +275,10 @@ pub(crate) fn build(
     planes: &PlaneTable,
     regions: &[Region<'_>],
     guards: &[FacetRef],
-    lo: &[f64],
-    hi: &[f64],
+    region: &Bounds,
     budget: &TreeBudget,
 ) -> Result<Built, TreeStop> {
-    let scale = box_scale(lo, hi);
+    let scale = box_scale(region);
     let cluster = clusters(planes);
     let own = regions
         .iter()
@@ -287,8 +287,7 @@ pub(crate) fn build(
     let mut b = Builder {
         planes,
         regions,
-        lo,
-        hi,
+        region,
         tol: CLASSIFY_TOL * scale,
         scale,
         deadline: budget.deadline,
@@ -350,9 +349,11 @@ fn score(below: &mut Vec<usize>, above: &mut Vec<usize>) -> [usize; 3] {
 }
 
 /// The box's largest coordinate magnitude (positive).
-fn box_scale(lo: &[f64], hi: &[f64]) -> f64 {
-    lo.iter()
-        .chain(hi)
+fn box_scale(region: &Bounds) -> f64 {
+    region
+        .lo
+        .iter()
+        .chain(&region.hi)
         .fold(0.0_f64, |m, v| m.max(v.abs()))
         .max(f64::MIN_POSITIVE)
 }
@@ -671,7 +672,7 @@ impl Builder<'_> {
                 rows.push_neg(a, b);
             }
         }
-        rows.push_box(self.lo, self.hi);
+        rows.push_box(&self.region.lo, &self.region.hi);
         rows
     }
 
@@ -718,7 +719,7 @@ impl Builder<'_> {
                 sample.mid.push(0.5 * (l + h));
                 sample.half.push(0.5 * (h - l));
             }
-            let bounded = reg.bounded_by(self.lo, self.hi);
+            let bounded = reg.bounded_by(self.region);
             sample.bounded.push(bounded);
             if bounded {
                 sample.guess.extend(std::iter::repeat_n(0.0, 2 * n));

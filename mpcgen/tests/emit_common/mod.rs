@@ -3,6 +3,7 @@
 
 #![allow(dead_code)]
 
+use mpcgen::geometry::Bounds;
 use mpcgen::ir::{ControllerKind, ExplicitLaw, FloatKind, Provenance};
 use mpcgen::partition::{AffineLaw, CriticalRegion, Halfspace, Partition, SolveStats};
 
@@ -40,8 +41,10 @@ pub fn one_region() -> ExplicitLaw {
     let p = Partition {
         n_theta: 2,
         n_out: 1,
-        theta_min: vec![-1.0, -1.0],
-        theta_max: vec![2.0, 1.0],
+        region: Bounds {
+            lo: vec![-1.0, -1.0],
+            hi: vec![2.0, 1.0],
+        },
         regions: vec![region(vec![], vec![-0.5, -1.0], vec![0.25])],
         boundary: vec![],
         stats: SolveStats::default(),
@@ -86,8 +89,10 @@ pub fn saturated(float: FloatKind, name: &str) -> ExplicitLaw {
     let p = Partition {
         n_theta: 2,
         n_out: 1,
-        theta_min: vec![-1.0, -1.0],
-        theta_max: vec![1.0, 1.0],
+        region: Bounds {
+            lo: vec![-1.0, -1.0],
+            hi: vec![1.0, 1.0],
+        },
         regions,
         boundary,
         stats: SolveStats::default(),
