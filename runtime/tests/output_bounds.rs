@@ -8,7 +8,7 @@
 //! same answer), whose unclamped variant shows that the clamp acts: the
 //! law of `coupled_masses` passes its bound by a rounding step.
 
-use mpcgen::geometry::{vertices_of, Bounds as GeoBounds};
+use mpcgen::geometry::vertices_of;
 use mpcgen::ir::ExplicitLaw;
 
 /// Seeded random states per module (issue 14: at least 10^6).
@@ -33,13 +33,9 @@ fn law(name: &str) -> ExplicitLaw {
 fn region_points(law: &ExplicitLaw, r: usize) -> Vec<Vec<f64>> {
     let n = law.n_x;
     let region = &law.regions[r];
-    let bx = GeoBounds {
-        lo: law.x_min.clone(),
-        hi: law.x_max.clone(),
-    };
     let mut points = vec![region.interior.clone()];
     let halfspaces = region.a.chunks_exact(n).zip(region.b.iter().copied());
-    let Ok(v) = vertices_of(&bx, halfspaces) else {
+    let Ok(v) = vertices_of(&law.region(), halfspaces) else {
         return points;
     };
     for i in 0..v.len() {
