@@ -147,6 +147,12 @@ pub enum AdmissibleError {
     /// strictly inside every row).
     #[error("LP failed: {0}")]
     Lp(String),
+    /// The deadline passed before the set was determined.
+    #[error("the time limit passed after {steps} steps of the admissible set")]
+    TimeLimit {
+        /// Steps done.
+        steps: usize,
+    },
 }
 
 /// O∞ = { x : H A_clᵏ x ≤ b for all k ≥ 0 } for `x⁺ = a_cl x` and output
@@ -179,7 +185,18 @@ pub fn maximal_admissible(
     h: &DMatrix<f64>,
     b: &DVector<f64>,
 ) -> Result<Polyhedron, AdmissibleError> {
-    gilbert_tan(a_cl, h, b, MAX_STEPS).map(|(set, _)| set)
+    maximal_admissible_within(a_cl, h, b, None)
+}
+
+/// [`maximal_admissible`], stopping with [`AdmissibleError::TimeLimit`]
+/// when `deadline` passes (checked once per step).
+pub fn maximal_admissible_within(
+    a_cl: &DMatrix<f64>,
+    h: &DMatrix<f64>,
+    b: &DVector<f64>,
+    deadline: Option<std::time::Instant>,
+) -> Result<Polyhedron, AdmissibleError> {
+    gilbert_tan(a_cl, h, b, MAX_STEPS, deadline).map(|(set, _)| set)
 }
 
 /// One row `h · x ≤ d` with `|h| = 1`.
@@ -197,12 +214,13 @@ struct Observable {
 }
 
 /// The set and its index `t` (`O∞ = O_t`; the first `t ≥ r - 1` with
-/// `O_t = O_{t+1}`), with at most `max_steps` steps.
+/// `O_t = O_{t+1}`), with at most `max_steps` steps and until `deadline`.
 fn gilbert_tan(
     a_cl: &DMatrix<f64>,
     h: &DMatrix<f64>,
     b: &DVector<f64>,
     max_steps: usize,
+    deadline: Option<std::time::Instant>,
 ) -> Result<(Polyhedron, usize), AdmissibleError> {
     check_input(a_cl, h, b)?;
     let n = a_cl.nrows();
@@ -233,6 +251,9 @@ fn gilbert_tan(
     }
     let mut determined = None;
     for k in r..=max_steps {
+        if deadline.is_some_and(|d| std::time::Instant::now() > d) {
+            return Err(AdmissibleError::TimeLimit { steps: k });
+        }
         g = next_step(&g, &obs.a)?;
         let current: Vec<&Row> = rows.iter().collect();
         let mut new = Vec::new();
@@ -721,7 +742,7 @@ mod tests {
     fn admissible_scalar_loops() {
         let h = mat(&[&[1.0], &[-1.0]]);
         let (set, index) =
-            gilbert_tan(&mat(&[&[0.5]]), &h, &vector(&[1.0, 1.0]), MAX_STEPS).unwrap();
+            gilbert_tan(&mat(&[&[0.5]]), &h, &vector(&[1.0, 1.0]), MAX_STEPS, None).unwrap();
         assert_eq!(index, 0);
         assert_eq!(interval(&set), vec![(-1.0, 1.0), (1.0, 1.0)]);
 
@@ -748,7 +769,7 @@ mod tests {
         let a = mat(&[&[0.5, 0.0], &[0.0, 0.8]]);
         let h = mat(&[&[1.0, 1.0], &[-1.0, -1.0]]);
         let b = vector(&[1.0, 1.0]);
-        let (set, index) = gilbert_tan(&a, &h, &b, MAX_STEPS).unwrap();
+        let (set, index) = gilbert_tan(&a, &h, &b, MAX_STEPS, None).unwrap();
         assert_eq!(index, 3);
         assert_eq!(set.h.nrows(), 8);
         for k in 0..4 {
@@ -773,7 +794,7 @@ mod tests {
         let a = mat(&[&[0.0, 1.0], &[0.0, 0.0]]);
         let h = mat(&[&[1.0, 0.0], &[-1.0, 0.0]]);
         let b = vector(&[1.0, 1.0]);
-        let (set, index) = gilbert_tan(&a, &h, &b, MAX_STEPS).unwrap();
+        let (set, index) = gilbert_tan(&a, &h, &b, MAX_STEPS, None).unwrap();
         assert_eq!(index, 1);
         assert_eq!(set.h.nrows(), 4);
         for row in [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]] {
@@ -827,7 +848,7 @@ mod tests {
             &[0.0, -1.0],
         ]);
         let b = vector(&[1.0, 1.0, 5.0, 5.0, 5.0, 5.0]);
-        let (set, index) = gilbert_tan(&a_cl, &h, &b, MAX_STEPS).unwrap();
+        let (set, index) = gilbert_tan(&a_cl, &h, &b, MAX_STEPS, None).unwrap();
         eprintln!(
             "double integrator: K = {k}, {} facets, index {index}",
             set.h.nrows()
@@ -881,7 +902,7 @@ mod tests {
             }
             b[2 * n] = rng.uniform(0.2, 1.0);
             b[2 * n + 1] = rng.uniform(0.2, 1.0);
-            let (set, index) = gilbert_tan(&a_cl, &h, &b, MAX_STEPS)
+            let (set, index) = gilbert_tan(&a_cl, &h, &b, MAX_STEPS, None)
                 .unwrap_or_else(|e| panic!("case {case} (n = {n}, ρ = {target:.3}): {e}"));
             check_is_o_inf(&a_cl, &h, &b, &set, &mut rng);
             summary.push(format!(
@@ -909,7 +930,7 @@ mod tests {
             let d = rng.uniform(0.2, 1.0);
             let h = DMatrix::from_fn(2, n, |i, j| if i == 0 { c[j] } else { -c[j] });
             let b = vector(&[d, d]);
-            let (set, index) = gilbert_tan(&a_cl, &h, &b, MAX_STEPS)
+            let (set, index) = gilbert_tan(&a_cl, &h, &b, MAX_STEPS, None)
                 .unwrap_or_else(|e| panic!("case {case} (n = {n}, ρ = {target:.3}): {e}"));
             check_is_o_inf(&a_cl, &h, &b, &set, &mut rng);
             summary.push(format!(
@@ -941,7 +962,7 @@ mod tests {
         );
         let h = mat(&[&[1.0, 1.0], &[-1.0, -1.0]]);
         assert_eq!(
-            gilbert_tan(&a, &h, &vector(&[1.0, 1.0]), 2),
+            gilbert_tan(&a, &h, &vector(&[1.0, 1.0]), 2, None),
             Err(AdmissibleError::NotFinitelyDetermined { steps: 2 })
         );
     }

@@ -52,8 +52,8 @@ pub struct SolveArgs {
     #[arg(long, default_value_t = 200_000)]
     pub max_regions: usize,
     /// Stop with exit code 3 after this many seconds of the command's work
-    /// (solve, search tree, check, grid and emission; for `verify` the
-    /// sampling too).
+    /// (the terminal set, solve, search tree, check, grid and emission; for
+    /// `verify` the sampling too).
     #[arg(long, default_value_t = 3600.0)]
     pub time_limit: f64,
     /// Skip the seeded coverage pass after exploration.
@@ -430,7 +430,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 // Each spec's build (condensing, solve, tree, check, grid,
                 // emission) is held to the time limit.
                 let deadline = pipeline::deadline_after(limit);
-                let problem = pipeline::problem_of(spec)?;
+                let problem = pipeline::problem_of_within(spec, deadline.map(|d| (d, limit)))?;
                 let mut law = solve_with_progress(&problem, solve)?;
                 // As `regen` writes it, so that the files are the same
                 // bytes wherever the build runs from; the timings go to
@@ -464,7 +464,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             law,
             solve,
         } => {
-            solve.options()?;
+            let limit = solve.options()?.time_limit;
             let pname = points.display().to_string();
             let text =
                 crate::input::read_regular(points, crate::input::MAX_POINTS_BYTES, "a points file")
@@ -477,7 +477,10 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             })?;
             let law = match law {
                 Some(l) => read_law_for(l, &crate::spec::load(spec)?)?,
-                None => solve_with_progress(&pipeline::load_problem(spec)?, solve)?,
+                None => {
+                    let within = pipeline::deadline_after(limit).map(|d| (d, limit));
+                    solve_with_progress(&pipeline::load_problem_within(spec, within)?, solve)?
+                }
             };
             for (i, p) in pts.iter().enumerate() {
                 if p.len() != law.n_x {
@@ -505,7 +508,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             // to the limit.
             let limit = solve.options()?.time_limit;
             let deadline = pipeline::deadline_after(limit).map(|d| (d, limit));
-            let problem = pipeline::load_problem(spec)?;
+            let problem = pipeline::load_problem_within(spec, deadline)?;
             let certify_error = |source| Error::Certify {
                 file: spec.display().to_string(),
                 source,

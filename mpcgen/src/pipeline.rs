@@ -250,8 +250,18 @@ fn non_finite_part(mp: &Mpqp) -> Option<&'static str> {
 
 /// Reads, validates and condenses the spec at `path`.
 pub fn load_problem(path: &Path) -> Result<Problem, Error> {
+    load_problem_within(path, None)
+}
+
+/// [`load_problem`] held to a deadline and its limit in seconds (`--time-limit`):
+/// the terminal set's computation stops with [`SolveError::TimeLimit`] when
+/// the deadline passes.
+pub fn load_problem_within(
+    path: &Path,
+    within: Option<(std::time::Instant, f64)>,
+) -> Result<Problem, Error> {
     let spec = spec::load(path)?;
-    problem_of(spec)
+    problem_of_within(spec, within)
 }
 
 /// The terminal weight P that an MPC spec's `weights.terminal` names, for
@@ -276,10 +286,14 @@ pub fn terminal_weight<'a>(
 /// for `"lqr_admissible"`, the maximal output-admissible set of the LQR
 /// closed loop `x⁺ = (A − BK) x` (gain of A, B, the state weight and R)
 /// under the state bounds, the input bounds (u = −Kx) and the mixed rows.
+///
+/// The computation stops with [`SolveError::TimeLimit`] when the deadline of
+/// `within` (a deadline and its limit in seconds) passes.
 pub fn terminal_constraint(
     spec: &Spec,
     mpc: &MpcSpec,
     model: &DiscreteModel,
+    within: Option<(std::time::Instant, f64)>,
 ) -> Result<Option<mpqp::TerminalConstraint>, Error> {
     let Some(spec::TerminalSet::LqrAdmissible) = mpc.terminal_set else {
         return Ok(None);
@@ -340,23 +354,42 @@ pub fn terminal_constraint(
         rows.get(row)
             .map_or("a constraint".to_string(), |r| r.2.clone())
     };
-    let set = crate::admissible::maximal_admissible(&a_cl, &h, &b).map_err(|e| match e {
-        crate::admissible::AdmissibleError::OutputUnbounded { row } => fail(format!(
-            "{} bounds its quantity on one side only: the LQR admissible set needs both \
+    let deadline = within.map(|(d, _)| d);
+    let set = crate::admissible::maximal_admissible_within(&a_cl, &h, &b, deadline).map_err(
+        |e| match e {
+            crate::admissible::AdmissibleError::TimeLimit { .. } => Error::Solve {
+                file: spec.file.clone(),
+                source: SolveError::TimeLimit {
+                    seconds: within.map_or(0.0, |(_, limit)| limit),
+                    regions: 0,
+                },
+            },
+            crate::admissible::AdmissibleError::OutputUnbounded { row } => fail(format!(
+                "{} bounds its quantity on one side only: the LQR admissible set needs both \
              bounds of every constrained state, input and mixed row",
-            name(row)
-        )),
-        crate::admissible::AdmissibleError::OriginNotInterior { row, .. } => fail(format!(
-            "the origin must lie strictly inside the constraints ({} excludes it)",
-            name(row)
-        )),
-        other => fail(other.to_string()),
-    })?;
+                name(row)
+            )),
+            crate::admissible::AdmissibleError::OriginNotInterior { row, .. } => fail(format!(
+                "the origin must lie strictly inside the constraints ({} excludes it)",
+                name(row)
+            )),
+            other => fail(other.to_string()),
+        },
+    )?;
     Ok((set.h.nrows() > 0).then_some(mpqp::TerminalConstraint { h: set.h, b: set.b }))
 }
 
 /// Condenses a validated spec.
 pub fn problem_of(spec: Spec) -> Result<Problem, Error> {
+    problem_of_within(spec, None)
+}
+
+/// [`problem_of`] held to a deadline and its limit in seconds
+/// ([`load_problem_within`]).
+pub fn problem_of_within(
+    spec: Spec,
+    within: Option<(std::time::Instant, f64)>,
+) -> Result<Problem, Error> {
     let solvable = match &spec.formulation {
         Formulation::Mpqp(mpqp) => Solvable::Mpqp(mpqp.clone()),
         Formulation::Mpc(m) => {
@@ -369,7 +402,7 @@ pub fn problem_of(spec: Spec) -> Result<Problem, Error> {
                 Solvable::Dlqr { model, lqr }
             } else {
                 let p = terminal_weight(m, &model).map_err(|e| model_error(&spec, e))?;
-                let terminal = terminal_constraint(&spec, m, &model)?;
+                let terminal = terminal_constraint(&spec, m, &model, within)?;
                 let mpqp = mpqp::condense(m, &model, &p, terminal.as_ref(), spec.region.clone());
                 if let Some(part) = non_finite_part(&mpqp) {
                     return Err(Error::Spec(spec.error(
@@ -542,7 +575,8 @@ pub fn law_from_partition_within(
 
 /// Spec file → explicit law.
 pub fn build_law(path: &Path, opts: &SolveOptions) -> Result<ExplicitLaw, Error> {
-    let problem = load_problem(path)?;
+    let within = deadline_after(opts.time_limit).map(|d| (d, opts.time_limit));
+    let problem = load_problem_within(path, within)?;
     law_of(&problem, opts, None)
 }
 

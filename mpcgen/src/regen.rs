@@ -159,7 +159,8 @@ pub fn regen(
     let mut modules = Vec::new();
     for spec in spec_files(specs_dir)? {
         let deadline = pipeline::deadline_after(opts.time_limit);
-        let problem = pipeline::load_problem(&spec)?;
+        let within = deadline.map(|d| (d, opts.time_limit));
+        let problem = pipeline::load_problem_within(&spec, within)?;
         let mut law = pipeline::law_of(&problem, opts, None)?;
         law.spec_facts = Some(crate::ir::SpecFacts::of(&problem));
         law.provenance.spec_file = canonical_spec_file(&spec);

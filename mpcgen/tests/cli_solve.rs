@@ -266,3 +266,40 @@ fn a_problem_too_large_for_the_time_limit_is_refused_at_once() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The LQR admissible set of a loop with a double pole at 0.9995 needs more
+/// than the 1000-step cap of Gilbert and Tan's iteration (tens of seconds
+/// of LPs): under `--time-limit 1` it stops with exit 3 within the limit,
+/// held to it like the solve, and writes nothing.
+#[test]
+fn the_terminal_set_is_held_to_the_time_limit() {
+    let dir = tmp_dir("slow-terminal");
+    let text = r#"{"format":1,"name":"slow_terminal",
+        "model":{"discrete":{"a":[[0.9995,1],[0,0.9995]],"b":[[0],[0.0001]]}},
+        "horizon":3,"weights":{"q":[1,1],"r":[1e6],"terminal":"lqr"},
+        "constraints":{"u_min":[-1],"u_max":[1],"x_min":[-10,-10],"x_max":[10,10]},
+        "terminal_set":"lqr_admissible",
+        "region":{"x_min":[-1,-1],"x_max":[1,1]},"codegen":{"float":"f64"}}"#;
+    let path = dir.join("slow_terminal.json");
+    std::fs::write(&path, text).unwrap();
+    let start = std::time::Instant::now();
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["build", "--quiet", "--time-limit", "1", "--out-dir"])
+        .arg(&dir)
+        .arg(&path)
+        .output()
+        .unwrap();
+    let seconds = start.elapsed().as_secs_f64();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(res.status.code(), Some(3), "{err}");
+    assert!(err.contains("time limit reached"), "{err}");
+    // Generous: one step of the iteration past the deadline on a loaded machine.
+    assert!(seconds < 30.0, "took {seconds} s");
+    let written: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path() != path)
+        .collect();
+    assert!(written.is_empty(), "{written:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
