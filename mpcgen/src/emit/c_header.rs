@@ -57,6 +57,23 @@ pub fn emit_c_header(law: &ExplicitLaw, plan: &EmitPlan) -> String {
             }
         })
     };
+    // The parameter layout, where θ is more than the state (as the Rust
+    // module's N_STATES, N_PREV, N_REF).
+    let layout = law
+        .spec_facts
+        .as_ref()
+        .and_then(|f| f.parameters)
+        .map_or(String::new(), |p| {
+            format!(
+                "/* x is theta = (states, previous input, reference), in that order: the\n\
+                 \x20* plant's N_STATES states, the N_PREV entries of the input applied at\n\
+                 \x20* the previous step, and the N_REF entries of the reference. */\n\
+                 #define {name}_N_STATES {}\n\
+                 #define {name}_N_PREV {}\n\
+                 #define {name}_N_REF {}\n",
+                p.states, p.previous_input, p.reference
+            )
+        });
     let x_min = c_array(law.x_min.iter().copied(), law.float);
     let x_max = c_array(law.x_max.iter().copied(), law.float);
     let u_min = c_array(bounds(false), law.float);
@@ -84,6 +101,7 @@ pub fn emit_c_header(law: &ExplicitLaw, plan: &EmitPlan) -> String {
          /* State and input dimensions. */\n\
          #define {name}_N_X {n_x}\n\
          #define {name}_N_U {n_u}\n\
+         {layout}\
          /* Critical regions of the partition. */\n\
          #define {name}_N_REGIONS {regions}\n\
          /* A static bound on the float operations of one call (the Rust\n\
@@ -141,5 +159,37 @@ mod tests {
         }
         assert_eq!(c_float(f64::NEG_INFINITY, FloatKind::F32), "-INFINITY");
         assert_eq!(c_float(f64::INFINITY, FloatKind::F64), "INFINITY");
+    }
+
+    fn shipped(name: &str) -> ExplicitLaw {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../generated/src");
+        let text = std::fs::read_to_string(format!("{dir}/{name}.law.json")).unwrap();
+        serde_json::from_str(&text).unwrap()
+    }
+
+    /// The parameter layout of a tracking law is declared (and adds up to
+    /// N_X); a law of the state alone declares none, as its Rust module.
+    #[test]
+    fn the_header_declares_the_parameter_layout_of_a_tracking_law() {
+        let law = shipped("spring_tracking");
+        let p = law
+            .spec_facts
+            .as_ref()
+            .and_then(|f| f.parameters)
+            .expect("θ = (x, u₋₁, r)");
+        assert_eq!(p.states + p.previous_input + p.reference, law.n_x);
+        let header = emit_c_header(&law, &law.emit_plan());
+        for (key, value) in [
+            ("N_STATES", p.states),
+            ("N_PREV", p.previous_input),
+            ("N_REF", p.reference),
+            ("N_X", law.n_x),
+        ] {
+            let line = format!("#define spring_tracking_{key} {value}\n");
+            assert!(header.contains(&line), "{line} missing:\n{header}");
+        }
+        let plain = shipped("double_integrator_terminal");
+        let header = emit_c_header(&plain, &plain.emit_plan());
+        assert!(!header.contains("N_STATES"), "{header}");
     }
 }
