@@ -162,9 +162,8 @@ mod tests {
     }
 
     fn shipped(name: &str) -> ExplicitLaw {
-        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../generated/src");
-        let text = std::fs::read_to_string(format!("{dir}/{name}.law.json")).unwrap();
-        serde_json::from_str(&text).unwrap()
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/src");
+        crate::inspect::read_law(&dir.join(format!("{name}.law.json"))).expect("shipped law")
     }
 
     /// The parameter layout of a tracking law is declared (and adds up to
