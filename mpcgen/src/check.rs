@@ -71,7 +71,7 @@ pub fn check_law_within(
     problem: &Problem,
     partition: &Partition,
     law: &ExplicitLaw,
-    deadline: Option<(std::time::Instant, f64)>,
+    deadline: crate::verify::Deadline,
 ) -> Result<CheckReport, Error> {
     let out_of_time = || -> Result<(), Error> {
         match deadline {

@@ -537,9 +537,6 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                     .map_err(solve_error)?;
                 (law.provenance.name.clone(), rep, Solved::Law(Box::new(law)))
             };
-            let mut rep = rep;
-            rep.exact_penalty = crate::exact_penalty::exact_penalty(&problem, *samples, *seed)
-                .map_err(solve_error)?;
             let cert = if *closed_loop {
                 let regions = match &solved {
                     Solved::Partition(p) => crate::certify::regions_of_partition(p),

@@ -256,10 +256,7 @@ pub fn load_problem(path: &Path) -> Result<Problem, Error> {
 /// [`load_problem`] held to a deadline and its limit in seconds (`--time-limit`):
 /// the terminal set's computation stops with [`SolveError::TimeLimit`] when
 /// the deadline passes.
-pub fn load_problem_within(
-    path: &Path,
-    within: Option<(std::time::Instant, f64)>,
-) -> Result<Problem, Error> {
+pub fn load_problem_within(path: &Path, within: crate::verify::Deadline) -> Result<Problem, Error> {
     let spec = spec::load(path)?;
     problem_of_within(spec, within)
 }
@@ -293,7 +290,7 @@ pub fn terminal_constraint(
     spec: &Spec,
     mpc: &MpcSpec,
     model: &DiscreteModel,
-    within: Option<(std::time::Instant, f64)>,
+    within: crate::verify::Deadline,
 ) -> Result<Option<mpqp::TerminalConstraint>, Error> {
     let Some(spec::TerminalSet::LqrAdmissible) = mpc.terminal_set else {
         return Ok(None);
@@ -386,10 +383,7 @@ pub fn problem_of(spec: Spec) -> Result<Problem, Error> {
 
 /// [`problem_of`] held to a deadline and its limit in seconds
 /// ([`load_problem_within`]).
-pub fn problem_of_within(
-    spec: Spec,
-    within: Option<(std::time::Instant, f64)>,
-) -> Result<Problem, Error> {
+pub fn problem_of_within(spec: Spec, within: crate::verify::Deadline) -> Result<Problem, Error> {
     let solvable = match &spec.formulation {
         Formulation::Mpqp(mpqp) => Solvable::Mpqp(mpqp.clone()),
         Formulation::Mpc(m) => {

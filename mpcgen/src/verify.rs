@@ -477,6 +477,7 @@ fn sample(
             update(&mut rep.emitted, &emitted, &u, near, scale);
         }
     }
+    rep.exact_penalty = crate::exact_penalty::exact_penalty(problem, samples, seed)?;
     Ok(rep)
 }
 

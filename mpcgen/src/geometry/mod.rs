@@ -11,7 +11,8 @@ use serde::{Deserialize, Serialize};
 mod polytope;
 
 pub use polytope::{
-    vertices_of, Halfspaces, Hyperplanes, Polytope, Side, VertexFailure, SIDE_TOL, VERTEX_MAX,
+    box_corners_fit, vertices_of, Halfspaces, Hyperplanes, Polytope, Side, VertexFailure, SIDE_TOL,
+    VERTEX_MAX,
 };
 
 use crate::error::SolveError;
@@ -501,8 +502,8 @@ pub fn facets(
     // Vertices of (known facets) ∩ box, cut by each facet as it is found;
     // None once too large or thin (then LPs decide).
     let mut planes = Halfspaces::new(n);
-    let mut vertices = (n > 0 && n < usize::BITS as usize && (1usize << n) <= VERTEX_MAX)
-        .then(|| Polytope::from_box(&mut planes, &region.lo, &region.hi));
+    let mut vertices =
+        box_corners_fit(n).then(|| Polytope::from_box(&mut planes, &region.lo, &region.hi));
     let mut cut = |v: Option<Polytope>, r: &Row| {
         let k = planes.add(&r.a, r.b);
         v.and_then(|v| v.clip(&planes, k, false, SIDE_TOL))

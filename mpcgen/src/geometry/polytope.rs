@@ -119,6 +119,12 @@ pub enum VertexFailure {
     Thin,
 }
 
+/// Whether a box of dimension `n` has at least one and at most
+/// [`VERTEX_MAX`] corners.
+pub fn box_corners_fit(n: usize) -> bool {
+    n > 0 && n < usize::BITS as usize && (1usize << n) <= VERTEX_MAX
+}
+
 /// The vertices of `{x : a_k·x ≤ b_k} ∩ box` (unit normals), from the box
 /// corners cut by one halfspace at a time.
 pub fn vertices_of<'a>(
@@ -126,7 +132,7 @@ pub fn vertices_of<'a>(
     halfspaces: impl IntoIterator<Item = (&'a [f64], f64)>,
 ) -> Result<Polytope, VertexFailure> {
     let n = bx.lo.len();
-    if n == 0 || n >= usize::BITS as usize || (1usize << n) > VERTEX_MAX {
+    if !box_corners_fit(n) {
         return Err(VertexFailure::TooMany);
     }
     let mut planes = Halfspaces::new(n);
