@@ -171,11 +171,26 @@ pub fn region_table(partition: &Partition) -> (Vec<RegionEntry>, Vec<AffineLaw>)
         .zip(&partition.region.hi)
         .map(|(l, h)| l.abs().max(h.abs()))
         .collect();
+    // The laws by their first offset: an equal law's lies within
+    // `first_offset_window` of it, so only those are compared (the first
+    // equal law by index wins, as in a scan of the table).
+    let mut by_offset: std::collections::BTreeMap<i64, Vec<usize>> = Default::default();
     for r in &partition.regions {
-        let idx = match laws.iter().position(|l| laws_equal(l, &r.law, &reach)) {
+        let g0 = r.law.g.first().copied().unwrap_or(0.0);
+        let w = first_offset_window(g0);
+        let found = by_offset
+            .range(ordered_key(g0 - w)..=ordered_key(g0 + w))
+            .flat_map(|(_, ids)| ids.iter().copied())
+            .filter(|&i| laws_equal(&laws[i], &r.law, &reach))
+            .min();
+        let idx = match found {
             Some(i) => i,
             None => {
                 laws.push(r.law.clone());
+                by_offset
+                    .entry(ordered_key(g0))
+                    .or_default()
+                    .push(laws.len() - 1);
                 laws.len() - 1
             }
         };
@@ -332,6 +347,19 @@ impl ExplicitLaw {
     }
 }
 
+/// How far the first offset of a law equal to one with first offset `g0`
+/// can lie ([`laws_equal`]: |Δg| ≤ tol·max(1, |g|, |g'|) gives
+/// |Δg| ≤ tol·(1 + |g|)/(1 − tol)), with room to spare.
+fn first_offset_window(g0: f64) -> f64 {
+    2.0 * LAW_DEDUP_TOL * (1.0 + g0.abs())
+}
+
+/// A key that orders finite floats as they compare (`f64::total_cmp`).
+fn ordered_key(x: f64) -> i64 {
+    let bits = x.to_bits() as i64;
+    bits ^ (((bits >> 63) as u64) >> 1) as i64
+}
+
 fn laws_equal(p: &AffineLaw, q: &AffineLaw, reach: &[f64]) -> bool {
     let n = reach.len();
     p.f.len() == q.f.len()
@@ -348,4 +376,106 @@ fn laws_equal(p: &AffineLaw, q: &AffineLaw, reach: &[f64]) -> bool {
             let d = (p.g[i] - q.g[i]).abs() + df;
             d <= LAW_DEDUP_TOL * p.g[i].abs().max(q.g[i].abs()).max(1.0)
         })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Bounds;
+    use crate::partition::CriticalRegion;
+    use rand::{Rng, SeedableRng};
+
+    /// The region table's law indices are those of a scan of the growing
+    /// law table (the first equal law wins), on seeded laws of offsets from
+    /// -1e6 to 1e6 (zero and its sign included), with near-copies within
+    /// and just beyond the merge tolerance and laws that share an offset
+    /// but not their gains.
+    #[test]
+    fn law_sharing_is_that_of_a_scan() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let (n, n_out) = (3, 2);
+        let region = Bounds {
+            lo: vec![-2.0; n],
+            hi: vec![1.0; n],
+        };
+        let mut laws: Vec<AffineLaw> = Vec::new();
+        for _ in 0..600 {
+            let law = match (laws.len(), rng.random_range(0..4)) {
+                (0, _) | (_, 0) => {
+                    let scale = 10f64.powi(rng.random_range(-3..=6));
+                    let mut g: Vec<f64> = (0..n_out)
+                        .map(|_| rng.random_range(-scale..scale))
+                        .collect();
+                    if rng.random_range(0..8) == 0 {
+                        g[0] = if rng.random() { 0.0 } else { -0.0 };
+                    }
+                    AffineLaw {
+                        f: (0..n * n_out)
+                            .map(|_| rng.random_range(-5.0..5.0))
+                            .collect(),
+                        g,
+                    }
+                }
+                (k, kind) => {
+                    let mut law = laws[rng.random_range(0..k)].clone();
+                    // 1: a near-copy within the tolerance; 2: beyond it; 3:
+                    // the same offsets, other gains.
+                    let rel = match kind {
+                        1 => 1e-11,
+                        2 => 1e-7,
+                        _ => 0.0,
+                    };
+                    for g in &mut law.g {
+                        *g += rel * g.abs().max(1.0) * rng.random_range(-1.0..1.0);
+                    }
+                    if kind == 3 {
+                        law.f[0] += 1.0;
+                    }
+                    law
+                }
+            };
+            laws.push(law);
+        }
+        let partition = Partition {
+            n_theta: n,
+            n_out,
+            region: region.clone(),
+            regions: laws
+                .iter()
+                .map(|law| CriticalRegion {
+                    active_set: Vec::new(),
+                    halfspaces: Vec::new(),
+                    law: law.clone(),
+                    interior_point: vec![0.0; n],
+                    inscribed_radius: 0.1,
+                    bounds: None,
+                })
+                .collect(),
+            boundary: Vec::new(),
+            stats: SolveStats::default(),
+        };
+        let (entries, table) = region_table(&partition);
+        let reach = [2.0; 3];
+        let mut scan: Vec<AffineLaw> = Vec::new();
+        let mut merged = 0;
+        for (entry, law) in entries.iter().zip(&laws) {
+            let idx = match scan.iter().position(|l| laws_equal(l, law, &reach)) {
+                Some(i) => {
+                    merged += 1;
+                    i
+                }
+                None => {
+                    scan.push(law.clone());
+                    scan.len() - 1
+                }
+            };
+            assert_eq!(entry.law, idx);
+        }
+        assert_eq!(table, scan);
+        assert!(
+            merged > 50 && table.len() > 200,
+            "{merged} merged, {} laws",
+            table.len()
+        );
+    }
 }

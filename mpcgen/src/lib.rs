@@ -35,6 +35,7 @@ pub mod certify;
 pub mod check;
 #[cfg(feature = "cli")]
 pub mod cli;
+pub mod deadline;
 pub mod emit;
 pub mod error;
 pub mod exact_penalty;

@@ -79,6 +79,11 @@ pub struct RegionBounds {
     pub lo: Vec<f64>,
     /// Upper corner.
     pub hi: Vec<f64>,
+    /// The region's vertices within the region box, `count × n` row-major,
+    /// as the solver enumerated them (the search tree's exact side tests
+    /// without an LP). Not stored in files: empty after a load.
+    #[serde(skip)]
+    pub vertices: Vec<f64>,
 }
 
 impl CriticalRegion {

@@ -249,6 +249,12 @@ impl Scaling {
                 bounds: r.bounds.map(|b| RegionBounds {
                     lo: self.theta(&b.lo),
                     hi: self.theta(&b.hi),
+                    // θ(t) is affine and diagonal: vertices map to vertices.
+                    vertices: b
+                        .vertices
+                        .chunks_exact(self.half.len().max(1))
+                        .flat_map(|v| self.theta(v))
+                        .collect(),
                 }),
             })
             .collect();

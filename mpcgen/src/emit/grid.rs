@@ -41,11 +41,11 @@
 //! the whole cell.
 
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
 
+use crate::deadline::Latch;
 use crate::ir::walk::Real;
 use crate::ir::ExplicitLaw;
 use crate::tree::{Child, FacetRef, Leaf, Node, SearchTree};
@@ -274,10 +274,8 @@ struct Ctx<'a> {
     height: Vec<usize>,
     /// Per node: the guards of the leaves below it (sorted, unique).
     node_guards: Vec<Vec<FacetRef>>,
-    /// The instant the search must stop by, if any.
-    deadline: Option<Instant>,
-    /// The deadline has been seen passed (by any thread).
-    late: AtomicBool,
+    /// The instant the search must stop by, if any, read by every thread.
+    deadline: Latch,
 }
 
 impl<'a> Ctx<'a> {
@@ -341,22 +339,14 @@ impl<'a> Ctx<'a> {
             unit: R::UNIT,
             height,
             node_guards,
-            deadline,
-            late: AtomicBool::new(false),
+            deadline: Latch::new(deadline),
         }
     }
 
     /// Whether the deadline has passed (then every later call says so too,
     /// and the search unwinds without a grid).
     fn out_of_time(&self) -> bool {
-        if self.late.load(Ordering::Relaxed) {
-            return true;
-        }
-        let late = self.deadline.is_some_and(|d| Instant::now() > d);
-        if late {
-            self.late.store(true, Ordering::Relaxed);
-        }
-        late
+        self.deadline.passed()
     }
 
     fn height_of(&self, c: Child) -> usize {

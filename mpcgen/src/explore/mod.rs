@@ -407,10 +407,12 @@ fn build_region(
         counts.lower_dimensional += 1;
         return Ok(None);
     }
-    let found = geometry::facets(backend, &rows, &cx.region, &center, &mut counts.lps)?;
+    let mut found = geometry::facets(backend, &rows, &cx.region, &center, &mut counts.lps)?;
+    let vertices = std::mem::take(&mut found.vertices);
     let bounds = found.hull.as_ref().map(|h| RegionBounds {
         lo: h.lo.clone(),
         hi: h.hi.clone(),
+        vertices,
     });
     let hull = found.hull.unwrap_or_else(|| cx.region.clone());
     let kept: Vec<(Row, Vec<f64>)> = found

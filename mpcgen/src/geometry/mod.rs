@@ -361,6 +361,9 @@ pub struct Facets {
     /// Smallest box around the polytope (None when the vertices exceeded
     /// their budget).
     pub hull: Option<Bounds>,
+    /// The polytope's vertices, `count × n` row-major, when `hull` is known
+    /// (empty otherwise).
+    pub vertices: Vec<f64>,
 }
 
 /// A facet: its row index and a point on it (relative interior when the ray
@@ -605,7 +608,11 @@ pub fn facets(
         }
     }
     // All facets are known: the vertices are the polytope's own.
-    let hull = vertices.filter(|v| !v.is_empty()).map(|v| v.bounding_box());
+    let vertices = vertices.filter(|v| !v.is_empty());
+    let hull = vertices.as_ref().map(|v| v.bounding_box());
+    let vertices = vertices.map_or_else(Vec::new, |v| {
+        (0..v.len()).flat_map(|i| v.vertex(i).to_vec()).collect()
+    });
     Ok(Facets {
         facets: witness
             .into_iter()
@@ -613,6 +620,7 @@ pub fn facets(
             .filter_map(|(row, w)| w.map(|witness| Facet { row, witness }))
             .collect(),
         hull,
+        vertices,
     })
 }
 

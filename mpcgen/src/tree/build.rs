@@ -84,11 +84,22 @@ struct Builder<'s> {
     search: &'s mut Search,
     /// Facets of the feasible set `K` (the region's side as in a facet).
     feasible_facets: &'s [FacetRef],
+    /// Planes of the table that are region facets (the split candidates
+    /// of a leaf's guards).
+    facet_planes: usize,
     nodes: Vec<Node>,
     leaves: BTreeMap<Leaf, usize>,
     depth: usize,
     stats: TreeStats,
 }
+
+/// A one-law leaf of the vertex tree keeps at most this many guards when a
+/// split can share them out ([`Builder::guard_split`]): a call tests every
+/// guard of its leaf after the walk, so a leaf cut by many facets of the
+/// feasible set sets the worst case (coupled_masses: 14 guards, five times
+/// the median call on a Cortex-M4F), while a few cost less than the test
+/// that would remove them.
+const LEAF_GUARDS: usize = 3;
 
 /// The most greedy-tree work (pieces ranked and split) for which the deep
 /// search runs at all: each of its trial splits estimates both halves by a
@@ -201,9 +212,18 @@ pub(crate) fn build_tree_classified(
                 radius,
                 bb_lo,
                 bb_hi,
+                vertices: Vec::new(),
             }
         })
         .collect();
+    // The solver's vertices where it kept them, else enumerated here.
+    let mut inputs = inputs;
+    inputs.par_iter_mut().zip(regions).for_each(|(input, r)| {
+        input.vertices = match r.bounds {
+            Some(b) if !b.vertices.is_empty() && b.vertices.len() % n == 0 => b.vertices.clone(),
+            _ => region_vertices(r, region),
+        };
+    });
     let built = classify::build(&planes, &inputs, &guards, region, budget)?;
     Ok(SearchTree {
         plane_a: planes.a.clone(),
@@ -215,6 +235,23 @@ pub(crate) fn build_tree_classified(
         depth: built.depth,
         stats: built.stats,
     })
+}
+
+/// A region's vertices within the region box, flat (`count × n`), for the
+/// classified tree's exact side tests without an LP; empty when the clip
+/// fails (more than [`crate::geometry::VERTEX_MAX`], or too thin).
+fn region_vertices(r: &RegionInput<'_>, region: &Bounds) -> Vec<f64> {
+    let n = region.lo.len();
+    let rows =
+        r.b.iter()
+            .enumerate()
+            .map(|(i, b)| (&r.a[i * n..(i + 1) * n], *b));
+    match crate::geometry::vertices_of(region, rows) {
+        Ok(poly) => (0..poly.len())
+            .flat_map(|i| poly.vertex(i).to_vec())
+            .collect(),
+        Err(_) => Vec::new(),
+    }
 }
 
 /// The Chebyshev ball of a region within the region box (for law files
@@ -340,6 +377,7 @@ pub(crate) fn build_tree_ranked(
     let mut b = Builder {
         search: &mut search,
         feasible_facets: &feasible_facets,
+        facet_planes: n_facet_planes,
         nodes: Vec::new(),
         leaves: BTreeMap::new(),
         depth: 0,
@@ -371,14 +409,27 @@ impl Builder<'_> {
     fn build(&mut self, pieces: Vec<Piece>, cell: Option<Polytope>, depth: usize) -> Child {
         self.depth = self.depth.max(depth);
         // Past the budget any leaf will do: the tree is discarded.
-        if self.search.distinct_labels(&pieces) <= 1 || self.search.store.stopped().is_some() {
+        let plane = if self.search.store.stopped().is_some() {
             return self.leaf(&pieces, cell.as_ref(), false);
-        }
-        if depth >= MAX_DEPTH {
+        } else if self.search.distinct_labels(&pieces) <= 1 {
+            // One law: a leaf, unless the feasible set's facets cut its
+            // cell so many times that a split sharing them out is cheaper.
+            match cell
+                .as_ref()
+                .filter(|_| depth < MAX_DEPTH && !pieces.is_empty())
+            {
+                Some(c) => match self.guard_split(c) {
+                    Some(plane) => plane,
+                    None => return self.leaf(&pieces, cell.as_ref(), false),
+                },
+                None => return self.leaf(&pieces, cell.as_ref(), false),
+            }
+        } else if depth >= MAX_DEPTH {
             self.stats.resolved_overlaps += 1;
             return self.leaf(&pieces, cell.as_ref(), true);
-        }
-        let Some(plane) = self.search.plane(&pieces) else {
+        } else if let Some(plane) = self.search.plane(&pieces) {
+            plane
+        } else {
             self.stats.resolved_overlaps += 1;
             return self.leaf(&pieces, cell.as_ref(), true);
         };
@@ -404,6 +455,74 @@ impl Builder<'_> {
         Child::Node(id)
     }
 
+    /// The guards of a cell: the facets of `K` that cut it and that the
+    /// others do not make redundant there (the cell cut by the others lies
+    /// beyond the facet somewhere), so that x in the cell is in `K` iff it
+    /// satisfies them.
+    fn cell_guards(&self, cell: &Polytope) -> Vec<FacetRef> {
+        let (planes, tol) = (&self.search.store.planes, self.search.store.tol());
+        let inside = |f: &FacetRef| if f.flip { Side::Above } else { Side::Below };
+        let mut guards: Vec<FacetRef> = self
+            .feasible_facets
+            .iter()
+            .filter(|f| cell.side(planes, f.plane, tol) != inside(f))
+            .copied()
+            .collect();
+        let mut k = 0;
+        while k < guards.len() {
+            let mut rest = Some(cell.clone());
+            for (j, g) in guards.iter().enumerate() {
+                if j != k {
+                    rest = rest.and_then(|p| p.clip(planes, g.plane, g.flip, tol));
+                }
+            }
+            // Nothing of the cell within the others beyond this one (or
+            // nothing left at all: the cell is outside K but for slivers).
+            let redundant =
+                rest.is_none_or(|p| p.side(planes, guards[k].plane, tol) == inside(&guards[k]));
+            if redundant {
+                guards.remove(k);
+            } else {
+                k += 1;
+            }
+        }
+        guards
+    }
+
+    /// A plane that shares out the guards of a one-law cell cut by more
+    /// than [`LEAF_GUARDS`] of them: the region facet whose two sides of
+    /// the cell are cut by the fewest guards at most (then in all), when
+    /// that is fewer than the cell's. A call then tests one plane and the
+    /// guards of its side instead of all of them (the walk a test longer,
+    /// the worst case shorter).
+    fn guard_split(&self, cell: &Polytope) -> Option<usize> {
+        let guards = self.cell_guards(cell);
+        if guards.len() <= LEAF_GUARDS {
+            return None;
+        }
+        let (planes, tol) = (&self.search.store.planes, self.search.store.tol());
+        let crossing = |c: &Polytope| {
+            guards
+                .iter()
+                .filter(|f| {
+                    let inside = if f.flip { Side::Above } else { Side::Below };
+                    c.side(planes, f.plane, tol) != inside
+                })
+                .count()
+        };
+        let best = (0..self.facet_planes)
+            .into_par_iter()
+            .filter_map(|k| match cell.split(planes, k, tol) {
+                [Some(b), Some(a)] => {
+                    let (gb, ga) = (crossing(&b), crossing(&a));
+                    Some(((gb.max(ga), gb + ga), k))
+                }
+                _ => None,
+            })
+            .min()?;
+        (best.0 .0 < guards.len()).then_some(best.1)
+    }
+
     /// A leaf of the pieces' label; with `resolve`, the label of the
     /// highest-priority piece (the pieces carry several labels). Its guards
     /// are the facets of `K` that the cell does not lie inside of; a cell
@@ -421,17 +540,8 @@ impl Builder<'_> {
             .collect();
         regions.sort_unstable();
         regions.dedup();
-        let (planes, tol) = (&self.search.store.planes, self.search.store.tol());
         let guards = match (label, cell) {
-            (Some(_), Some(cell)) => self
-                .feasible_facets
-                .iter()
-                .filter(|f| {
-                    let inside = if f.flip { Side::Above } else { Side::Below };
-                    cell.side(planes, f.plane, tol) != inside
-                })
-                .copied()
-                .collect(),
+            (Some(_), Some(cell)) => self.cell_guards(cell),
             (Some(_), None) => self.feasible_facets.to_vec(),
             (None, _) => Vec::new(),
         };
@@ -539,6 +649,51 @@ mod tests {
         law.tree = cut[0].clone();
         law.validate().expect("consistent tables");
         assert_answers_as_scan(&law, 5);
+    }
+
+    /// The classified tree does not depend on the threads that build it
+    /// (its waves' nodes and large nodes' regions are classified in
+    /// parallel; the budget is shared out before each wave), with a tight
+    /// budget as without one; and it answers as the region scan.
+    #[test]
+    fn the_classified_tree_is_the_same_on_any_number_of_threads() {
+        let mut law = coupled();
+        let inputs = crate::ir::tree_inputs(&law.regions);
+        let (region, bd, nl) = (&law.region(), &law.boundary, law.laws.len());
+        let mut trees: Vec<SearchTree> = Vec::new();
+        for tight in [false, true] {
+            let budget = TreeBudget {
+                method: TreeMethod::Classified,
+                max_reaches: trees.first().map(|t| t.stats.reaches / 3).filter(|_| tight),
+                ..TreeBudget::default()
+            };
+            let built: Vec<SearchTree> = [1, 2, 3]
+                .iter()
+                .map(|&threads| {
+                    rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads)
+                        .build()
+                        .expect("pool")
+                        .install(|| build_tree(region, &inputs, bd, nl, &budget))
+                        .expect("classified")
+                })
+                .collect();
+            assert!(
+                tight || built[0].nodes.len() > 4,
+                "{} nodes",
+                built[0].nodes.len()
+            );
+            assert_eq!(built[0], built[1]);
+            assert_eq!(built[0], built[2]);
+            trees.push(built[0].clone());
+        }
+        assert!(trees[1].stats.budget_leaves > 0);
+        drop(inputs);
+        for tree in trees {
+            law.tree = tree;
+            law.validate().expect("consistent tables");
+            assert_answers_as_scan(&law, 11);
+        }
     }
 
     /// The law's tree answers as its region scan (feasibility, and u to

@@ -8,10 +8,12 @@
 //! each region's point, or both sides when the plane crosses the region's
 //! inscribed ball; the side of its own facets, and of planes the path
 //! already classified it against, exactly), and then each region is
-//! classified exactly: the small LP ([`super::lp`]) maximises (or
-//! minimises) the plane's normal over region ∩ cell from the region's
-//! point; a region reaches a side when it passes the plane by more than
-//! [`CLASSIFY_TOL`] there, and the LP's optimum is its point in that child.
+//! classified exactly: by its box or its vertices (the solver's, when it
+//! enumerated them) when those lie on one side, else by the small LP
+//! ([`super::lp`]) that maximises (or minimises) the plane's normal over
+//! region ∩ cell from the region's point; a region reaches a side when it
+//! passes the plane by more than [`CLASSIFY_TOL`] there, and the LP's
+//! optimum is its point in that child.
 //! What a classification proves is kept with the region for its
 //! descendants (a side it does not reach, points of it that spare later
 //! LPs), since a child's cell lies in its parent's.
@@ -23,21 +25,24 @@
 //! facets, or that no candidate splits, or past [`MAX_DEPTH`], or beyond
 //! the work budget, is a scan leaf: exact whatever its regions.
 //!
-//! Nodes are built largest first, so that where the work budget binds it
-//! runs out at the smallest nodes. The deadline is read at every node, and
-//! the classification of a node's regions runs in parallel.
+//! Nodes are built in waves (a wave: the children of the last), the nodes
+//! of a wave in parallel, and the work budget shared out at a wave's start
+//! largest node first, so that where it binds it runs out at the smallest
+//! nodes and the tree is the same on any number of threads. The deadline
+//! is read at every node, and the classification of a large node's
+//! regions runs in parallel too.
 
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
-use std::time::Instant;
 
 use rayon::prelude::*;
 
 use super::lp::{dot, reach, Rows};
 use super::planes::{FacetRef, PlaneTable};
 use super::{Child, Leaf, Node, TreeBudget, TreeStats, TreeStop, MAX_DEPTH};
+use crate::deadline::Latch;
 use crate::geometry::{Bounds, Hyperplanes};
 
 /// A region passes a plane (reaches its other side) when region ∩ cell
@@ -79,6 +84,24 @@ pub const REACHES_PER_REGION: usize = 75;
 /// Reach problems every tree may spend, however few its regions.
 pub const REACHES_BASE: usize = 100_000;
 
+/// Reach problems no tree spends more of, however many its regions: about
+/// five seconds of construction on two cores for six-dimensional
+/// partitions (a reach problem and its share of the estimates cost ~10 µs
+/// there), so that the tree of a partition that solves in seconds is
+/// built in seconds too (issue 12). Past it the nodes still to be built
+/// are scan leaves (exact, slower to evaluate); the shipped specs' trees
+/// stay well within it.
+pub const REACHES_MAX: usize = 400_000;
+
+/// The work budget of a tree of `regions` regions: [`REACHES_PER_REGION`]
+/// each plus [`REACHES_BASE`], at most [`REACHES_MAX`].
+pub fn default_reaches(regions: usize) -> usize {
+    REACHES_PER_REGION
+        .saturating_mul(regions)
+        .saturating_add(REACHES_BASE)
+        .min(REACHES_MAX)
+}
+
 /// Regions whose facets are proposed as split candidates at a node: a
 /// sample spread over the node's regions (all of them below this count).
 const CANDIDATE_REGIONS: usize = 24;
@@ -110,6 +133,10 @@ const EXACT_MAX: usize = 6;
 /// products at most.
 pub const SCAN_LEAF_FACETS: usize = 256;
 
+/// Nodes built at once in a wave, at most: enough for two cores to share
+/// small nodes, few enough that the budget is shared out often.
+const WAVE_NODES: usize = 64;
+
 /// Points of region ∩ cell an item keeps besides its own (the latest
 /// reach optima): each spares the LP of a later side it lies beyond, at
 /// the cost of a dot product per side asked.
@@ -139,6 +166,9 @@ pub(crate) struct Region<'a> {
     /// A box around it (the region box when no tighter one is known).
     pub bb_lo: Vec<f64>,
     pub bb_hi: Vec<f64>,
+    /// Its vertices within the region box, `count × n` row-major (empty
+    /// when they were not enumerated: too many, or too thin to clip).
+    pub vertices: Vec<f64>,
 }
 
 impl Region<'_> {
@@ -191,7 +221,10 @@ struct Builder<'a> {
     tol: f64,
     /// The box's largest coordinate: the unit of the reach problems.
     scale: f64,
-    deadline: Option<Instant>,
+    /// The deadline, read at every node and by every item's
+    /// classification (so that a node of thousands of regions stops within
+    /// milliseconds too).
+    deadline: Latch,
     stopped: bool,
     nodes: Vec<Node>,
     leaves: BTreeMap<Leaf, usize>,
@@ -241,8 +274,14 @@ struct Sample {
 }
 
 /// What [`Builder::node`] makes of a node.
-enum Outcome {
-    Leaf(Child),
+enum Made {
+    /// The deadline passed before the node was built.
+    Stopped,
+    /// A leaf of the items' one law (none: outside the feasible set), with
+    /// its guards.
+    Leaf(Vec<Item>, Vec<FacetRef>),
+    /// A scan leaf; `true` when the work budget made it one.
+    Scan(Vec<Item>, Vec<FacetRef>, bool),
     Split {
         plane: usize,
         below: Vec<Item>,
@@ -290,7 +329,7 @@ pub(crate) fn build(
         region,
         tol: CLASSIFY_TOL * scale,
         scale,
-        deadline: budget.deadline,
+        deadline: Latch::new(budget.deadline),
         stopped: false,
         nodes: Vec::new(),
         leaves: BTreeMap::new(),
@@ -304,11 +343,9 @@ pub(crate) fn build(
         own,
         cluster,
         reaches: AtomicUsize::new(0),
-        work: budget.max_reaches.unwrap_or_else(|| {
-            REACHES_PER_REGION
-                .saturating_mul(regions.len())
-                .saturating_add(REACHES_BASE)
-        }),
+        work: budget
+            .max_reaches
+            .unwrap_or_else(|| default_reaches(regions.len())),
     };
     let items: Vec<Item> = regions
         .iter()
@@ -332,9 +369,12 @@ pub(crate) fn build(
 }
 
 /// The score of a split from the laws of the regions on each side (with
-/// repeats, any order): max distinct laws on a side, distinct laws on both
-/// sides together, max regions on a side; lower is better (a balanced
-/// split of the laws first, then of the regions).
+/// repeats, any order): max regions on a side, max distinct laws on a
+/// side, distinct laws on both sides together; lower is better. Regions
+/// first (Tøndel, Johansen and Bemporad's balance): in five and six
+/// dimensions a split by the balance of laws leaves one side with most
+/// regions again and again, so that trees grow deep (three_masses: depth
+/// 41 against 29 for the same exact tree; BENCHMARKS.md).
 fn score(below: &mut Vec<usize>, above: &mut Vec<usize>) -> [usize; 3] {
     let items = below.len().max(above.len());
     below.sort_unstable();
@@ -342,9 +382,9 @@ fn score(below: &mut Vec<usize>, above: &mut Vec<usize>) -> [usize; 3] {
     above.sort_unstable();
     above.dedup();
     [
+        items,
         below.len().max(above.len()),
         below.len() + above.len(),
-        items,
     ]
 }
 
@@ -455,16 +495,39 @@ impl Builder<'_> {
         }
     }
 
+    /// The side of a plane the region's vertices lie on (none beyond the
+    /// tolerance on the other side), if they lie on one: then so does
+    /// region ∩ cell, a subset of the region, and no LP is needed.
+    fn vertex_side(&self, reg: &Region<'_>, plane: usize) -> Option<Side> {
+        let n = self.planes.n;
+        if reg.vertices.is_empty() {
+            return None;
+        }
+        let (mut up, mut down) = (false, false);
+        for v in reg.vertices.chunks_exact(n) {
+            let d = self.planes.value(plane, v);
+            up |= d > self.tol;
+            down |= d < -self.tol;
+            if up && down {
+                return None;
+            }
+        }
+        Some(if up { Side::Above } else { Side::Below })
+    }
+
     /// [`reach`] in the box's unit, counted against the work budget.
     fn reach(&self, rows: &Rows, p: &[f64], h: &[f64], beta: f64) -> Result<Option<Vec<f64>>, ()> {
         self.reaches.fetch_add(1, Ordering::Relaxed);
         reach(rows, p, h, beta, self.scale)
     }
 
+    /// Whether the deadline has passed (once seen, remembered).
+    fn is_late(&self) -> bool {
+        self.deadline.passed()
+    }
+
     fn out_of_time(&mut self) -> bool {
-        if !self.stopped {
-            self.stopped = self.deadline.is_some_and(|d| Instant::now() > d);
-        }
+        self.stopped |= self.deadline.passed();
         self.stopped
     }
 
@@ -474,21 +537,20 @@ impl Builder<'_> {
     }
 
     /// Builds the tree from the root, largest pending node first (most
-    /// regions, then the earliest made): where the work budget binds, it
-    /// runs out at the smallest nodes, whatever the order of a depth-first
-    /// walk would have been. Where it does not bind, each node's answer is
-    /// the same in any order.
+    /// regions, then the earliest made), in waves: the largest pending node
+    /// and those at least half its size (at most [`WAVE_NODES`]) are built
+    /// at once, in parallel, with the work budget shared out at the wave's
+    /// start, so that where it binds it runs out at the smallest nodes and
+    /// the tree does not depend on the threads.
     fn grow(&mut self, root: Vec<Item>, guards: Vec<FacetRef>) -> Child {
         let mut pending: Vec<Option<Pending>> = Vec::new();
         let mut queue: BinaryHeap<(usize, Reverse<usize>)> = BinaryHeap::new();
-        fn enqueue(
-            pending: &mut Vec<Option<Pending>>,
-            queue: &mut BinaryHeap<(usize, Reverse<usize>)>,
-            node: Pending,
-        ) {
+        let enqueue = |pending: &mut Vec<Option<Pending>>,
+                       queue: &mut BinaryHeap<(usize, Reverse<usize>)>,
+                       node: Pending| {
             queue.push((node.items.len(), Reverse(pending.len())));
             pending.push(Some(node));
-        }
+        };
         enqueue(
             &mut pending,
             &mut queue,
@@ -501,88 +563,139 @@ impl Builder<'_> {
             },
         );
         let mut root = Child::Leaf(0);
-        while let Some((_, Reverse(k))) = queue.pop() {
-            let Some(node) = pending[k].take() else {
-                continue;
-            };
-            self.depth = self.depth.max(node.depth);
+        while let Some((top, Reverse(first))) = queue.pop() {
             if self.out_of_time() {
                 break;
             }
-            let child = match self.node(node.items, &node.path, node.guards, node.depth) {
-                Outcome::Leaf(child) => child,
-                Outcome::Split {
-                    plane,
-                    below,
-                    above,
-                    guards,
-                } => {
-                    let id = self.nodes.len();
-                    self.nodes.push(Node {
-                        plane,
-                        below: Child::Leaf(0),
-                        above: Child::Leaf(0),
-                    });
-                    for (items, is_below) in [(below, true), (above, false)] {
-                        let mut path = node.path.clone();
-                        path.push(Cut {
-                            plane,
-                            below: is_below,
-                        });
-                        enqueue(
-                            &mut pending,
-                            &mut queue,
-                            Pending {
-                                items,
-                                path,
-                                guards: guards.clone(),
-                                depth: node.depth + 1,
-                                slot: Some((id, is_below)),
-                            },
-                        );
-                    }
-                    Child::Node(id)
+            let mut wave: Vec<Pending> = pending[first].take().into_iter().collect();
+            while let Some(&(size, Reverse(k))) = queue.peek() {
+                if wave.len() >= WAVE_NODES || 2 * size < top {
+                    break;
+                }
+                queue.pop();
+                wave.extend(pending[k].take());
+            }
+            // A node may split while the budget left at the wave's start
+            // pays two reach problems per region of it and of every larger
+            // node of the wave.
+            let left = self.work.saturating_sub(self.spent());
+            let mut reserved = 0usize;
+            let affordable: Vec<bool> = wave
+                .iter()
+                .map(|p| {
+                    reserved = reserved.saturating_add(2 * p.items.len());
+                    reserved <= left
+                })
+                .collect();
+            let made: Vec<Made> = {
+                let this = &*self;
+                let work = |(p, afford): (&mut Pending, &bool)| {
+                    this.node(
+                        std::mem::take(&mut p.items),
+                        &p.path,
+                        std::mem::take(&mut p.guards),
+                        p.depth,
+                        *afford,
+                    )
+                };
+                if wave.len() > 1 {
+                    wave.par_iter_mut().zip(&affordable).map(work).collect()
+                } else {
+                    wave.iter_mut().zip(&affordable).map(work).collect()
                 }
             };
-            match node.slot {
-                None => root = child,
-                Some((id, true)) => self.nodes[id].below = child,
-                Some((id, false)) => self.nodes[id].above = child,
+            for (node, made) in wave.into_iter().zip(made) {
+                self.depth = self.depth.max(node.depth);
+                let child = match made {
+                    Made::Stopped => {
+                        self.stopped = true;
+                        Child::Leaf(0)
+                    }
+                    Made::Leaf(items, guards) => self.leaf(&items, guards),
+                    Made::Scan(items, guards, budget) => {
+                        self.stats.budget_leaves += usize::from(budget);
+                        self.scan_leaf(&items, guards)
+                    }
+                    Made::Split {
+                        plane,
+                        below,
+                        above,
+                        guards,
+                    } => {
+                        let id = self.nodes.len();
+                        self.nodes.push(Node {
+                            plane,
+                            below: Child::Leaf(0),
+                            above: Child::Leaf(0),
+                        });
+                        for (items, is_below) in [(below, true), (above, false)] {
+                            let mut path = node.path.clone();
+                            path.push(Cut {
+                                plane,
+                                below: is_below,
+                            });
+                            enqueue(
+                                &mut pending,
+                                &mut queue,
+                                Pending {
+                                    items,
+                                    path,
+                                    guards: guards.clone(),
+                                    depth: node.depth + 1,
+                                    slot: Some((id, is_below)),
+                                },
+                            );
+                        }
+                        Child::Node(id)
+                    }
+                };
+                match node.slot {
+                    None => root = child,
+                    Some((id, true)) => self.nodes[id].below = child,
+                    Some((id, false)) => self.nodes[id].above = child,
+                }
+            }
+            if self.stopped {
+                break;
             }
         }
         root
     }
 
-    /// A leaf for the node, or its split (the children's items and the
-    /// live guards they inherit).
+    /// What the node is: a leaf of one law (or none), a scan leaf, or its
+    /// split (the children's items and the live guards they inherit);
+    /// `affordable`: the work budget pays for a split.
     fn node(
-        &mut self,
+        &self,
         items: Vec<Item>,
         path: &[Cut],
         guards: Vec<FacetRef>,
         depth: usize,
-    ) -> Outcome {
+        affordable: bool,
+    ) -> Made {
+        if self.is_late() {
+            return Made::Stopped;
+        }
         let guards = self.live_guards(&items, path, guards);
         if self.labels(&items) <= 1 {
-            return Outcome::Leaf(self.leaf(&items, guards));
+            return Made::Leaf(items, guards);
         }
         let facets: usize = items
             .iter()
             .map(|i| self.regions[i.region].facets.len())
             .sum();
         if facets <= SCAN_LEAF_FACETS {
-            return Outcome::Leaf(self.scan_leaf(&items, guards));
+            return Made::Scan(items, guards, false);
         }
         // A path this long, or a node that no candidate splits (regions
         // that overlap within the tolerance): the scan decides exactly.
         if depth >= MAX_DEPTH {
-            return Outcome::Leaf(self.scan_leaf(&items, guards));
+            return Made::Scan(items, guards, false);
         }
         // Too little of the budget left for an exact split of these regions
         // (two reach problems each at most): a scan leaf.
-        if self.work.saturating_sub(self.spent()) < 2 * items.len() {
-            self.stats.budget_leaves += 1;
-            return Outcome::Leaf(self.scan_leaf(&items, guards));
+        if !affordable {
+            return Made::Scan(items, guards, true);
         }
         // The best of the estimate's first candidates by the score of
         // their exact split; a split must leave some region out of a child.
@@ -599,11 +712,17 @@ impl Builder<'_> {
         // on the order).
         let first = exact.min(candidates.len());
         let per_item = self.for_items(&mut items, &cached, first, |it, rows| {
+            if self.is_late() {
+                return Vec::new();
+            }
             candidates[..first]
                 .iter()
                 .map(|&plane| self.classify(it, rows, path, plane))
                 .collect::<Vec<Sides>>()
         });
+        if self.is_late() {
+            return Made::Stopped;
+        }
         let mut columns: Vec<Vec<Sides>> = (0..first)
             .map(|_| Vec::with_capacity(per_item.len()))
             .collect();
@@ -624,11 +743,14 @@ impl Builder<'_> {
             every.retain(|p| !candidates.contains(p));
             self.until_split(&mut split, &mut items, &cached, path, &every);
         }
+        if self.is_late() {
+            return Made::Stopped;
+        }
         let Some((_, plane, sides)) = split else {
-            return Outcome::Leaf(self.scan_leaf(&items, guards));
+            return Made::Scan(items, guards, false);
         };
         let (below, above) = self.children(&items, sides, plane);
-        Outcome::Split {
+        Made::Split {
             plane,
             below,
             above,
@@ -834,10 +956,11 @@ impl Builder<'_> {
         let count = |set: &[u64]| set.iter().map(|w| w.count_ones() as usize).sum::<usize>();
         let (l_below, l_above) = (count(&below), count(&above));
         // As `score`: max laws on a side, laws on both sides, max regions.
+        // As `score`: max regions on a side, max laws, laws on both sides.
         [
+            n_below.max(n_above),
             l_below.max(l_above),
             l_below + l_above,
-            n_below.max(n_above),
         ]
     }
 
@@ -873,7 +996,7 @@ impl Builder<'_> {
         planes: &[usize],
     ) {
         for &plane in planes {
-            if split.is_some() {
+            if split.is_some() || self.is_late() {
                 return;
             }
             let sides = self.for_items(items, rows, 1, |it, rows| {
@@ -958,7 +1081,10 @@ impl Builder<'_> {
             Some(_) => return (Some(it.point.clone()), None),
             None => {}
         }
-        match self.box_side(reg, plane) {
+        match self
+            .box_side(reg, plane)
+            .or_else(|| self.vertex_side(reg, plane))
+        {
             Some(Side::Below) => return (Some(it.point.clone()), None),
             Some(Side::Above) => return (None, Some(it.point.clone())),
             _ => {}

@@ -23,9 +23,11 @@
 //!   projection of a polyhedron), and the solver proves valid inequalities
 //!   of it (Farkas certificates, parameter-only constraints:
 //!   [`crate::partition::Partition::boundary`]). Those, and only those,
-//!   are the guards: each leaf keeps the ones that cut its cell, so
-//!   `control()` tests only those, typically none or a few, and returns
-//!   `None` outside `K`. (A facet that no other region shares is not a
+//!   are the guards: each leaf keeps the ones that cut its cell and that
+//!   the others do not make redundant there, so `control()` tests only
+//!   those, typically none or a few, and returns `None` outside `K`; a
+//!   one-law cell cut by more than a few is split by the region facet that
+//!   shares them out best (`build::LEAF_GUARDS`). (A facet that no other region shares is not a
 //!   proof: in a partition that is not facet-to-facet it may lie inside
 //!   `K`.)
 //! * **Labels**: a piece's label is its (deduplicated) law. A node whose
@@ -73,7 +75,7 @@ pub use crate::geometry::SIDE_TOL;
 pub use build::{
     build_tree, RegionInput, VERTEX_TREE_MAX_DIM, VERTEX_TREE_MAX_REGIONS, VERTEX_TREE_MIN_RADIUS,
 };
-pub use classify::{CLASSIFY_TOL, REACHES_BASE, REACHES_PER_REGION};
+pub use classify::{default_reaches, CLASSIFY_TOL, REACHES_BASE, REACHES_MAX, REACHES_PER_REGION};
 pub use planes::{FacetRef, HYPERPLANE_DEDUP_TOL};
 
 /// Memory the vertex tree's stored polytopes may take before it stops
@@ -99,7 +101,8 @@ pub struct TreeBudget {
     /// chosen is the same on any machine.
     pub max_side_tests: Option<usize>,
     /// Reach problems the classified tree may solve; `None`: the default,
-    /// [`REACHES_PER_REGION`] per region plus [`REACHES_BASE`].
+    /// [`default_reaches`] ([`REACHES_PER_REGION`] per region plus
+    /// [`REACHES_BASE`], at most [`REACHES_MAX`]).
     pub max_reaches: Option<usize>,
 }
 
