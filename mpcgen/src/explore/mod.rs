@@ -966,13 +966,29 @@ impl Explorer<'_> {
             let fresh: Vec<(Vec<usize>, Probe)> = fresh.into_iter().collect();
             let cx = &self.cx;
             let make = self.make_backend;
+            // A wave of thousands of candidates takes longer than the time
+            // limit's slack: each candidate reads the deadline first.
+            let deadline = crate::deadline::Latch::new(
+                std::time::Duration::try_from_secs_f64(self.opts.time_limit)
+                    .ok()
+                    .and_then(|d| self.start.checked_add(d)),
+            );
             let built: Vec<Result<(Option<Built>, Counts), SolveError>> = fresh
                 .par_iter()
                 .map_init(make, |backend, (set, probe)| {
                     let mut c = Counts::default();
+                    if deadline.passed() {
+                        return Ok((None, c));
+                    }
                     build_region(cx, &mut **backend, set, Some(probe), &mut c).map(|b| (b, c))
                 })
                 .collect();
+            if deadline.passed() {
+                return Err(SolveError::TimeLimit {
+                    seconds: self.start.elapsed().as_secs_f64(),
+                    regions: self.regions.len(),
+                });
+            }
             for ((set, _), res) in fresh.into_iter().zip(built) {
                 let (b, c) = res?;
                 c.add_to(&mut self.stats);
