@@ -19,11 +19,13 @@
 //! LPs), since a child's cell lies in its parent's.
 //!
 //! A node whose regions carry one law is a leaf; its guards are the proved
-//! inequalities of the feasible set that the cell crosses (an LP over the
-//! cell decides, parents' answers are inherited), and a cell that no region
-//! meets is outside the feasible set (a leaf without law). A node of few
-//! facets, or that no candidate splits, or past [`MAX_DEPTH`], or beyond
-//! the work budget, is a scan leaf: exact whatever its regions.
+//! inequalities of the feasible set that the cell crosses and that the
+//! others do not make redundant there (LPs over the cell decide, parents'
+//! answers are inherited), and a cell that no region meets is outside the
+//! feasible set (a leaf without law). A node of few facets (above
+//! [`SCAN_LEAF_MIN_DIM`] dimensions), or that no candidate splits, or past
+//! [`MAX_DEPTH`], or beyond the work budget, is a scan leaf: exact whatever
+//! its regions.
 //!
 //! Nodes are built in waves (a wave: the children of the last), the nodes
 //! of a wave in parallel, and the work budget shared out at a wave's start
@@ -130,8 +132,16 @@ const EXACT_MAX: usize = 6;
 /// applied) rather than a subtree: in many dimensions a facet of one region
 /// cuts through its neighbours, so that the subtree below a handful of
 /// regions has hundreds of nodes, while the scan costs this many dot
-/// products at most.
+/// products at most. Above [`SCAN_LEAF_MIN_DIM`] dimensions only.
 pub const SCAN_LEAF_FACETS: usize = 256;
+
+/// Up to this dimension a node of several laws is always split (a scan
+/// leaf only where no candidate splits, past [`MAX_DEPTH`] or the budget):
+/// there a facet cuts few neighbours, so the single-law tree stays small
+/// (spring_tracking, four dimensions: 164 KB of tables against 136 KB with
+/// scan leaves, for a worst case of 234 operations against 2,484 and a
+/// mean of 11 dot products against 181; BENCHMARKS.md).
+pub const SCAN_LEAF_MIN_DIM: usize = 4;
 
 /// Nodes built at once in a wave, at most: enough for two cores to share
 /// small nodes, few enough that the budget is shared out often.
@@ -684,7 +694,7 @@ impl Builder<'_> {
             .iter()
             .map(|i| self.regions[i.region].facets.len())
             .sum();
-        if facets <= SCAN_LEAF_FACETS {
+        if self.planes.n > SCAN_LEAF_MIN_DIM && facets <= SCAN_LEAF_FACETS {
             return Made::Scan(items, guards, false);
         }
         // A path this long, or a node that no candidate splits (regions
@@ -1160,28 +1170,56 @@ impl Builder<'_> {
 
     /// Drops the guards that the cell lies inside of (an LP over the cell
     /// from any item's point, which is in the cell).
+    /// Then drops, one at a time, the live guards that the others make
+    /// redundant in the cell (the cell cut by the others does not pass
+    /// beyond it), so that x in the cell is in `K` iff it satisfies those
+    /// kept. The children start from the guards kept: a guard redundant in
+    /// a cell given the others stays so in a part of it.
     fn live_guards(&self, items: &[Item], path: &[Cut], guards: Vec<FacetRef>) -> Vec<FacetRef> {
         let Some(start) = items.first().map(|i| i.point.clone()) else {
             return Vec::new();
         };
         let rows = self.rows(None, path);
-        guards
+        let mut live: Vec<FacetRef> = guards
             .into_iter()
-            .filter(|g| {
-                // The guard's feasible side is a·x ≤ b (a·x ≥ b if flipped):
-                // it is live when the cell passes beyond it.
-                let a = self.planes.normal(g.plane);
-                let b = self.planes.b[g.plane];
-                let found = if g.flip {
-                    let neg: Vec<f64> = a.iter().map(|x| -x).collect();
-                    self.reach(&rows, &start, &neg, -(b - self.tol))
-                } else {
-                    self.reach(&rows, &start, a, b + self.tol)
-                };
-                // Undecided: kept (a guard too many only costs a test).
-                found.map_or(true, |x| x.is_some())
-            })
-            .collect()
+            .filter(|g| self.passes_guard(&rows, &start, g))
+            .collect();
+        let mut k = 0;
+        while live.len() > 1 && k < live.len() {
+            let mut within = rows.clone();
+            for (j, g) in live.iter().enumerate() {
+                if j != k {
+                    let (a, b) = (self.planes.normal(g.plane), self.planes.b[g.plane]);
+                    if g.flip {
+                        within.push_neg(a, b);
+                    } else {
+                        within.push(a, b);
+                    }
+                }
+            }
+            if self.passes_guard(&within, &start, &live[k]) {
+                k += 1;
+            } else {
+                live.remove(k);
+            }
+        }
+        live
+    }
+
+    /// Whether the polytope `rows` (holding `start`) passes beyond the
+    /// guard by more than the tolerance. The guard's feasible side is
+    /// a·x ≤ b (a·x ≥ b if flipped). Undecided: yes (a guard too many only
+    /// costs a test).
+    fn passes_guard(&self, rows: &Rows, start: &[f64], g: &FacetRef) -> bool {
+        let a = self.planes.normal(g.plane);
+        let b = self.planes.b[g.plane];
+        let found = if g.flip {
+            let neg: Vec<f64> = a.iter().map(|x| -x).collect();
+            self.reach(rows, start, &neg, -(b - self.tol))
+        } else {
+            self.reach(rows, start, a, b + self.tol)
+        };
+        found.map_or(true, |x| x.is_some())
     }
 
     /// A leaf of the items' law (they carry one). No items: outside the

@@ -75,7 +75,10 @@ pub use crate::geometry::SIDE_TOL;
 pub use build::{
     build_tree, RegionInput, VERTEX_TREE_MAX_DIM, VERTEX_TREE_MAX_REGIONS, VERTEX_TREE_MIN_RADIUS,
 };
-pub use classify::{default_reaches, CLASSIFY_TOL, REACHES_BASE, REACHES_MAX, REACHES_PER_REGION};
+pub use classify::{
+    default_reaches, CLASSIFY_TOL, REACHES_BASE, REACHES_MAX, REACHES_PER_REGION, SCAN_LEAF_FACETS,
+    SCAN_LEAF_MIN_DIM,
+};
 pub use planes::{FacetRef, HYPERPLANE_DEDUP_TOL};
 
 /// Memory the vertex tree's stored polytopes may take before it stops
