@@ -204,6 +204,12 @@ impl Search {
             }
         };
         for (i, piece) in pieces.iter().enumerate() {
+            // Past the budget (or the deadline) the tree is discarded: no
+            // more side rows (at the root of a large partition they are
+            // most of a tenth of a second).
+            if self.store.stopped().is_some() {
+                return Vec::new();
+            }
             let row = self.store.full_row(piece.poly);
             for (m, byte) in meets.iter_mut().zip(row) {
                 *m |= byte;
