@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::partition::{AffineLaw, Halfspace, Partition, SolveStats};
 use crate::tree::{RegionInput, SearchTree};
+use walk::Real;
 
 mod bound;
 mod check;
@@ -179,7 +180,7 @@ pub fn region_table(partition: &Partition) -> (Vec<RegionEntry>, Vec<AffineLaw>)
         let g0 = r.law.g.first().copied().unwrap_or(0.0);
         let w = first_offset_window(g0);
         let found = by_offset
-            .range(ordered_key(g0 - w)..=ordered_key(g0 + w))
+            .range((g0 - w).to_key()..=(g0 + w).to_key())
             .flat_map(|(_, ids)| ids.iter().copied())
             .filter(|&i| laws_equal(&laws[i], &r.law, &reach))
             .min();
@@ -188,7 +189,7 @@ pub fn region_table(partition: &Partition) -> (Vec<RegionEntry>, Vec<AffineLaw>)
             None => {
                 laws.push(r.law.clone());
                 by_offset
-                    .entry(ordered_key(g0))
+                    .entry(g0.to_key())
                     .or_default()
                     .push(laws.len() - 1);
                 laws.len() - 1
@@ -352,12 +353,6 @@ impl ExplicitLaw {
 /// |Δg| ≤ tol·(1 + |g|)/(1 − tol)), with room to spare.
 fn first_offset_window(g0: f64) -> f64 {
     2.0 * LAW_DEDUP_TOL * (1.0 + g0.abs())
-}
-
-/// A key that orders finite floats as they compare (`f64::total_cmp`).
-fn ordered_key(x: f64) -> i64 {
-    let bits = x.to_bits() as i64;
-    bits ^ (((bits >> 63) as u64) >> 1) as i64
 }
 
 fn laws_equal(p: &AffineLaw, q: &AffineLaw, reach: &[f64]) -> bool {

@@ -231,6 +231,24 @@ fn verify_command_passes_on_coupled_masses() {
     assert!(rep["partition"]["max_error"].as_f64().unwrap() <= 1e-6);
 }
 
+/// Writes the spec `text` to `path` and runs `mpcgen build --time-limit 1`
+/// on it into `dir`: its output and wall-clock seconds.
+fn build_within_one_second(
+    dir: &std::path::Path,
+    path: &std::path::Path,
+    text: &str,
+) -> (std::process::Output, f64) {
+    std::fs::write(path, text).unwrap();
+    let start = std::time::Instant::now();
+    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(["build", "--quiet", "--time-limit", "1", "--out-dir"])
+        .arg(dir)
+        .arg(path)
+        .output()
+        .unwrap();
+    (res, start.elapsed().as_secs_f64())
+}
+
 /// A condensed problem too large to factor within the time limit (50
 /// inputs over a horizon of 40: 2000 variables, some 4 s of factoring
 /// against a limit of 1 s) is refused at once with exit 3 and the
@@ -248,22 +266,11 @@ fn a_problem_too_large_for_the_time_limit_is_refused_at_once() {
         b(1.0)
     );
     let path = dir.join("too_large.json");
-    std::fs::write(&path, text).unwrap();
-    let start = std::time::Instant::now();
-    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
-        .args(["build", "--quiet", "--time-limit", "1", "--out-dir"])
-        .arg(&dir)
-        .arg(&path)
-        .output()
-        .unwrap();
+    let (res, seconds) = build_within_one_second(&dir, &path, &text);
     let err = String::from_utf8_lossy(&res.stderr);
     assert_eq!(res.status.code(), Some(3), "{err}");
     assert!(err.contains("2000 decision variables"), "{err}");
-    assert!(
-        start.elapsed().as_secs_f64() < 30.0,
-        "took {:?}",
-        start.elapsed()
-    );
+    assert!(seconds < 30.0, "took {seconds} s");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -281,15 +288,7 @@ fn the_terminal_set_is_held_to_the_time_limit() {
         "terminal_set":"lqr_admissible",
         "region":{"x_min":[-1,-1],"x_max":[1,1]},"codegen":{"float":"f64"}}"#;
     let path = dir.join("slow_terminal.json");
-    std::fs::write(&path, text).unwrap();
-    let start = std::time::Instant::now();
-    let res = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
-        .args(["build", "--quiet", "--time-limit", "1", "--out-dir"])
-        .arg(&dir)
-        .arg(&path)
-        .output()
-        .unwrap();
-    let seconds = start.elapsed().as_secs_f64();
+    let (res, seconds) = build_within_one_second(&dir, &path, text);
     let err = String::from_utf8_lossy(&res.stderr);
     assert_eq!(res.status.code(), Some(3), "{err}");
     assert!(err.contains("time limit reached"), "{err}");

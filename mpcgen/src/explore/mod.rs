@@ -560,14 +560,18 @@ impl Explorer<'_> {
                 limit: self.opts.max_regions,
             });
         }
-        let t = self.start.elapsed().as_secs_f64();
-        if t > self.opts.time_limit {
-            return Err(SolveError::TimeLimit {
-                seconds: t,
-                regions: self.regions.len(),
-            });
+        if self.start.elapsed().as_secs_f64() > self.opts.time_limit {
+            return Err(self.time_limit_reached());
         }
         Ok(())
+    }
+
+    /// The time limit's error, now.
+    fn time_limit_reached(&self) -> SolveError {
+        SolveError::TimeLimit {
+            seconds: self.start.elapsed().as_secs_f64(),
+            regions: self.regions.len(),
+        }
     }
 
     fn random_point(&self, rng: &mut ChaCha8Rng) -> Vec<f64> {
@@ -984,10 +988,7 @@ impl Explorer<'_> {
                 })
                 .collect();
             if deadline.passed() {
-                return Err(SolveError::TimeLimit {
-                    seconds: self.start.elapsed().as_secs_f64(),
-                    regions: self.regions.len(),
-                });
+                return Err(self.time_limit_reached());
             }
             for ((set, _), res) in fresh.into_iter().zip(built) {
                 let (b, c) = res?;

@@ -610,9 +610,7 @@ pub fn facets(
     // All facets are known: the vertices are the polytope's own.
     let vertices = vertices.filter(|v| !v.is_empty());
     let hull = vertices.as_ref().map(|v| v.bounding_box());
-    let vertices = vertices.map_or_else(Vec::new, |v| {
-        (0..v.len()).flat_map(|i| v.vertex(i).to_vec()).collect()
-    });
+    let vertices = vertices.map_or_else(Vec::new, Polytope::into_coordinates);
     Ok(Facets {
         facets: witness
             .into_iter()

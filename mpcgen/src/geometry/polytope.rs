@@ -291,6 +291,12 @@ impl Polytope {
         &self.plane_ids
     }
 
+    /// Every vertex's coordinates, `len() × n`, row-major.
+    pub fn into_coordinates(mut self) -> Vec<f64> {
+        self.x.truncate(self.len() * self.n);
+        self.x
+    }
+
     /// Coordinates of vertex `i`.
     pub fn vertex(&self, i: usize) -> &[f64] {
         &self.x[i * self.n..(i + 1) * self.n]

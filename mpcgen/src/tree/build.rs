@@ -93,6 +93,13 @@ struct Builder<'s> {
     stats: TreeStats,
 }
 
+/// Whether a polytope reaches beyond the feasible side of a facet `f` of
+/// `K` (the region's side as in a facet), to the side tolerance `tol`.
+fn cuts(planes: &PlaneTable, tol: f64, p: &Polytope, f: &FacetRef) -> bool {
+    let inside = if f.flip { Side::Above } else { Side::Below };
+    p.side(planes, f.plane, tol) != inside
+}
+
 /// A one-law leaf of the vertex tree keeps at most this many guards when a
 /// split can share them out ([`Builder::guard_split`]): a call tests every
 /// guard of its leaf after the walk, so a leaf cut by many facets of the
@@ -247,9 +254,7 @@ fn region_vertices(r: &RegionInput<'_>, region: &Bounds) -> Vec<f64> {
             .enumerate()
             .map(|(i, b)| (&r.a[i * n..(i + 1) * n], *b));
     match crate::geometry::vertices_of(region, rows) {
-        Ok(poly) => (0..poly.len())
-            .flat_map(|i| poly.vertex(i).to_vec())
-            .collect(),
+        Ok(poly) => poly.into_coordinates(),
         Err(_) => Vec::new(),
     }
 }
@@ -418,10 +423,13 @@ impl Builder<'_> {
                 .as_ref()
                 .filter(|_| depth < MAX_DEPTH && !pieces.is_empty())
             {
-                Some(c) => match self.guard_split(c) {
-                    Some(plane) => plane,
-                    None => return self.leaf(&pieces, cell.as_ref(), false),
-                },
+                Some(c) => {
+                    let guards = self.cell_guards(c);
+                    match self.guard_split(c, &guards) {
+                        Some(plane) => plane,
+                        None => return self.leaf_guarded(&pieces, false, guards),
+                    }
+                }
                 None => return self.leaf(&pieces, cell.as_ref(), false),
             }
         } else if depth >= MAX_DEPTH {
@@ -461,11 +469,10 @@ impl Builder<'_> {
     /// satisfies them.
     fn cell_guards(&self, cell: &Polytope) -> Vec<FacetRef> {
         let (planes, tol) = (&self.search.store.planes, self.search.store.tol());
-        let inside = |f: &FacetRef| if f.flip { Side::Above } else { Side::Below };
         let mut guards: Vec<FacetRef> = self
             .feasible_facets
             .iter()
-            .filter(|f| cell.side(planes, f.plane, tol) != inside(f))
+            .filter(|f| cuts(planes, tol, cell, f))
             .copied()
             .collect();
         let mut k = 0;
@@ -478,8 +485,7 @@ impl Builder<'_> {
             }
             // Nothing of the cell within the others beyond this one (or
             // nothing left at all: the cell is outside K but for slivers).
-            let redundant =
-                rest.is_none_or(|p| p.side(planes, guards[k].plane, tol) == inside(&guards[k]));
+            let redundant = rest.is_none_or(|p| !cuts(planes, tol, &p, &guards[k]));
             if redundant {
                 guards.remove(k);
             } else {
@@ -495,21 +501,12 @@ impl Builder<'_> {
     /// that is fewer than the cell's. A call then tests one plane and the
     /// guards of its side instead of all of them (the walk a test longer,
     /// the worst case shorter).
-    fn guard_split(&self, cell: &Polytope) -> Option<usize> {
-        let guards = self.cell_guards(cell);
+    fn guard_split(&self, cell: &Polytope, guards: &[FacetRef]) -> Option<usize> {
         if guards.len() <= LEAF_GUARDS {
             return None;
         }
         let (planes, tol) = (&self.search.store.planes, self.search.store.tol());
-        let crossing = |c: &Polytope| {
-            guards
-                .iter()
-                .filter(|f| {
-                    let inside = if f.flip { Side::Above } else { Side::Below };
-                    c.side(planes, f.plane, tol) != inside
-                })
-                .count()
-        };
+        let crossing = |c: &Polytope| guards.iter().filter(|f| cuts(planes, tol, c, f)).count();
         let best = (0..self.facet_planes)
             .into_par_iter()
             .filter_map(|k| match cell.split(planes, k, tol) {
@@ -528,6 +525,17 @@ impl Builder<'_> {
     /// are the facets of `K` that the cell does not lie inside of; a cell
     /// that no piece meets is outside `K` (no law).
     fn leaf(&mut self, pieces: &[Piece], cell: Option<&Polytope>, resolve: bool) -> Child {
+        let guards = match (pieces.is_empty(), cell) {
+            (false, Some(cell)) => self.cell_guards(cell),
+            (false, None) => self.feasible_facets.to_vec(),
+            (true, _) => Vec::new(),
+        };
+        self.leaf_guarded(pieces, resolve, guards)
+    }
+
+    /// [`Self::leaf`] with the guards of its cell known (ignored when no
+    /// piece meets the cell: outside `K`).
+    fn leaf_guarded(&mut self, pieces: &[Piece], resolve: bool, guards: Vec<FacetRef>) -> Child {
         let label = if resolve {
             pieces.iter().min_by_key(|p| p.region).map(|p| p.label)
         } else {
@@ -540,11 +548,7 @@ impl Builder<'_> {
             .collect();
         regions.sort_unstable();
         regions.dedup();
-        let guards = match (label, cell) {
-            (Some(_), Some(cell)) => self.cell_guards(cell),
-            (Some(_), None) => self.feasible_facets.to_vec(),
-            (None, _) => Vec::new(),
-        };
+        let guards = if label.is_some() { guards } else { Vec::new() };
         let leaf = Leaf {
             law: label,
             regions,

@@ -27,12 +27,13 @@
 //! [`MAX_DEPTH`], or beyond the work budget, is a scan leaf: exact whatever
 //! its regions.
 //!
-//! Nodes are built in waves (a wave: the children of the last), the nodes
-//! of a wave in parallel, and the work budget shared out at a wave's start
-//! largest node first, so that where it binds it runs out at the smallest
-//! nodes and the tree is the same on any number of threads. The deadline
-//! is read at every node, and the classification of a large node's
-//! regions runs in parallel too.
+//! Nodes are built largest first, in waves (the largest pending node and
+//! those at least half its size) whose nodes are built in parallel, with
+//! the work budget shared out at a wave's start, so that where it binds it
+//! runs out at the smallest nodes and the tree is the same on any number
+//! of threads. The deadline is read at every node and by every region's
+//! classification, and a large node's regions are classified in parallel
+//! too.
 
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
@@ -525,15 +526,25 @@ impl Builder<'_> {
         Some(if up { Side::Above } else { Side::Below })
     }
 
-    /// [`reach`] in the box's unit, counted against the work budget.
-    fn reach(&self, rows: &Rows, p: &[f64], h: &[f64], beta: f64) -> Result<Option<Vec<f64>>, ()> {
+    /// A point of the polytope `rows` (which holds `p`) beyond `plane` by
+    /// more than the tolerance, above it or below it: [`reach`] in the
+    /// box's unit, counted against the work budget.
+    fn reach_beyond(
+        &self,
+        rows: &Rows,
+        p: &[f64],
+        plane: usize,
+        above: bool,
+    ) -> Result<Option<Vec<f64>>, ()> {
         self.reaches.fetch_add(1, Ordering::Relaxed);
-        reach(rows, p, h, beta, self.scale)
-    }
-
-    /// Whether the deadline has passed (once seen, remembered).
-    fn is_late(&self) -> bool {
-        self.deadline.passed()
+        let (a, b) = (self.planes.normal(plane), self.planes.b[plane]);
+        // Above: a·x ≥ b + tol; below: −a·x ≥ −(b − tol).
+        if above {
+            reach(rows, p, a, b + self.tol, self.scale)
+        } else {
+            let neg: Vec<f64> = a.iter().map(|x| -x).collect();
+            reach(rows, p, &neg, -(b - self.tol), self.scale)
+        }
     }
 
     fn out_of_time(&mut self) -> bool {
@@ -683,7 +694,7 @@ impl Builder<'_> {
         depth: usize,
         affordable: bool,
     ) -> Made {
-        if self.is_late() {
+        if self.deadline.passed() {
             return Made::Stopped;
         }
         let guards = self.live_guards(&items, path, guards);
@@ -722,7 +733,7 @@ impl Builder<'_> {
         // on the order).
         let first = exact.min(candidates.len());
         let per_item = self.for_items(&mut items, &cached, first, |it, rows| {
-            if self.is_late() {
+            if self.deadline.passed() {
                 return Vec::new();
             }
             candidates[..first]
@@ -730,7 +741,7 @@ impl Builder<'_> {
                 .map(|&plane| self.classify(it, rows, path, plane))
                 .collect::<Vec<Sides>>()
         });
-        if self.is_late() {
+        if self.deadline.passed() {
             return Made::Stopped;
         }
         let mut columns: Vec<Vec<Sides>> = (0..first)
@@ -753,7 +764,7 @@ impl Builder<'_> {
             every.retain(|p| !candidates.contains(p));
             self.until_split(&mut split, &mut items, &cached, path, &every);
         }
-        if self.is_late() {
+        if self.deadline.passed() {
             return Made::Stopped;
         }
         let Some((_, plane, sides)) = split else {
@@ -965,7 +976,6 @@ impl Builder<'_> {
         }
         let count = |set: &[u64]| set.iter().map(|w| w.count_ones() as usize).sum::<usize>();
         let (l_below, l_above) = (count(&below), count(&above));
-        // As `score`: max laws on a side, laws on both sides, max regions.
         // As `score`: max regions on a side, max laws, laws on both sides.
         [
             n_below.max(n_above),
@@ -1006,7 +1016,7 @@ impl Builder<'_> {
         planes: &[usize],
     ) {
         for &plane in planes {
-            if split.is_some() || self.is_late() {
+            if split.is_some() || self.deadline.passed() {
                 return;
             }
             let sides = self.for_items(items, rows, 1, |it, rows| {
@@ -1143,16 +1153,7 @@ impl Builder<'_> {
         }
         let region = it.region;
         let rows = rows.get_or_init(|| self.rows(Some(region), path));
-        let a = self.planes.normal(plane);
-        let b = self.planes.b[plane];
-        // Above: a·x ≥ b + tol; below: −a·x ≥ −(b − tol).
-        let found = if above {
-            self.reach(rows, &it.point, a, b + tol)
-        } else {
-            let neg: Vec<f64> = a.iter().map(|x| -x).collect();
-            self.reach(rows, &it.point, &neg, -(b - tol))
-        };
-        match found {
+        match self.reach_beyond(rows, &it.point, plane, above) {
             Ok(Some(x)) => {
                 if it.witnesses.len() >= WITNESSES {
                     it.witnesses.remove(0);
@@ -1168,12 +1169,11 @@ impl Builder<'_> {
         }
     }
 
-    /// Drops the guards that the cell lies inside of (an LP over the cell
-    /// from any item's point, which is in the cell).
-    /// Then drops, one at a time, the live guards that the others make
-    /// redundant in the cell (the cell cut by the others does not pass
-    /// beyond it), so that x in the cell is in `K` iff it satisfies those
-    /// kept. The children start from the guards kept: a guard redundant in
+    /// The guards the cell passes beyond (an LP over the cell from any
+    /// item's point, which is in the cell), less those that the others make
+    /// redundant there (dropped one at a time: the cell cut by the others
+    /// does not pass beyond it), so that x in the cell is in `K` iff it
+    /// satisfies those kept. The children start from the guards kept: a guard redundant in
     /// a cell given the others stays so in a part of it.
     fn live_guards(&self, items: &[Item], path: &[Cut], guards: Vec<FacetRef>) -> Vec<FacetRef> {
         let Some(start) = items.first().map(|i| i.point.clone()) else {
@@ -1211,15 +1211,8 @@ impl Builder<'_> {
     /// a·x ≤ b (a·x ≥ b if flipped). Undecided: yes (a guard too many only
     /// costs a test).
     fn passes_guard(&self, rows: &Rows, start: &[f64], g: &FacetRef) -> bool {
-        let a = self.planes.normal(g.plane);
-        let b = self.planes.b[g.plane];
-        let found = if g.flip {
-            let neg: Vec<f64> = a.iter().map(|x| -x).collect();
-            self.reach(rows, start, &neg, -(b - self.tol))
-        } else {
-            self.reach(rows, start, a, b + self.tol)
-        };
-        found.map_or(true, |x| x.is_some())
+        self.reach_beyond(rows, start, g.plane, !g.flip)
+            .map_or(true, |x| x.is_some())
     }
 
     /// A leaf of the items' law (they carry one). No items: outside the
