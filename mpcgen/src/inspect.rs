@@ -152,12 +152,18 @@ pub fn control_worst_case_with(law: &ExplicitLaw, stats: &crate::emit::TableStat
                 };
                 // A scan leaf also tests its regions' facets.
                 let guards = leaf.guards.len() + tree.scanned_facets(leaf);
-                let (macs, adds) = if leaf.law.is_some() || leaf.scan {
-                    (m * n, m)
-                } else {
-                    (0, 0)
+                // A lattice leaf applies each of its laws, then compares
+                // each term's laws and the terms.
+                let (macs, adds, picks) = match (&leaf.lattice, leaf.law.is_some() || leaf.scan) {
+                    (Some(lat), _) => (
+                        m * n * lat.laws.len(),
+                        m * lat.laws.len(),
+                        lat.term_entries(),
+                    ),
+                    (None, true) => (m * n, m, 0),
+                    (None, false) => (0, 0, 0),
                 };
-                worst.comparisons = worst.comparisons.max(2 * n + tests + guards);
+                worst.comparisons = worst.comparisons.max(2 * n + tests + guards + picks);
                 worst.multiply_adds = worst.multiply_adds.max((tests + guards) * n + macs + grid);
                 worst.additions = worst.additions.max(guards + adds + grid);
             }

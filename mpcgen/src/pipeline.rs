@@ -540,7 +540,7 @@ pub fn law_from_partition_within(
         &partition.region,
         &ir::tree_inputs(&regions),
         &partition.boundary,
-        laws.len(),
+        &laws,
         budget,
     )
     .map_err(|stop| match stop {

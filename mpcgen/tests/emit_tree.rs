@@ -255,3 +255,131 @@ fn overlapping_regions_resolve_to_the_first_and_are_counted() {
     assert_eq!(law.evaluate(&[0.75]).u, Some(vec![2.0]));
     assert_eq!(law.evaluate_scan(&[0.25]).region, Some(0));
 }
+
+/// A five-dimensional Voronoi partition with four random laws (a step at
+/// most bisectors: no max-min of its pieces there): the tree's lattice
+/// leaves, where the proof admits any, and its scan leaves answer as the
+/// construction at seeded points.
+#[test]
+fn voronoi_5d_with_discontinuous_laws_is_exact() {
+    let (p, s) = voronoi(5, 40, 4, None, 31);
+    let law = law_of(&p);
+    let (compared, _) = check(&p, &law, &s, &None, 32);
+    assert!(compared > 2900);
+    assert!(law.tree.leaves.iter().any(|l| l.scan));
+}
+
+/// `u(x) = min(max_i ℓ_i(x), c)` on `[-1, 1]^5` (six random affine
+/// functions): a continuous piecewise-affine law like a saturated MPC
+/// input, whose regions (where `ℓ_i` is the largest, below or above `c`)
+/// are convex and whose saturated ones, all of the one law `c`, are not
+/// connected. Regions without a seeded point are dropped (then the
+/// partition has tiny holes, where only the law is compared). The tree
+/// has lattice leaves, and at seeded points its input is the formula's.
+#[test]
+fn a_saturated_max_law_in_five_dimensions_gets_lattice_leaves() {
+    let n = 5;
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    let pieces: Vec<(Vec<f64>, f64)> = (0..6)
+        .map(|_| {
+            let f: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            (f, rng.random_range(-0.5..0.5))
+        })
+        .collect();
+    let cap = 0.8;
+    let value = |i: usize, x: &[f64]| {
+        pieces[i].0.iter().zip(x).map(|(a, b)| a * b).sum::<f64>() + pieces[i].1
+    };
+    let truth = |x: &[f64]| {
+        (0..pieces.len())
+            .map(|i| value(i, x))
+            .fold(f64::NEG_INFINITY, f64::max)
+            .min(cap)
+    };
+    // Region (i, saturated): ℓ_i ≥ ℓ_j for all j, and ℓ_i ≥ cap or ≤ cap.
+    let samples: Vec<Vec<f64>> = (0..20_000)
+        .map(|_| (0..n).map(|_| rng.random_range(-1.0..1.0)).collect())
+        .collect();
+    let mut regions = Vec::new();
+    for i in 0..pieces.len() {
+        for saturated in [false, true] {
+            let inside = |x: &[f64]| {
+                (0..pieces.len()).all(|j| j == i || value(j, x) <= value(i, x) - 1e-3)
+                    && (value(i, x) - cap).abs() > 1e-3
+                    && (value(i, x) > cap) == saturated
+            };
+            if !samples.iter().any(|x| inside(x)) {
+                continue;
+            }
+            let mut halfspaces: Vec<Halfspace> = (0..pieces.len())
+                .filter(|&j| j != i)
+                .map(|j| {
+                    // ℓ_j − ℓ_i ≤ 0.
+                    let a: Vec<f64> = (0..n).map(|k| pieces[j].0[k] - pieces[i].0[k]).collect();
+                    emit_common::half(&a, pieces[i].1 - pieces[j].1)
+                })
+                .collect();
+            let (sign, law) = if saturated {
+                (
+                    -1.0,
+                    AffineLaw {
+                        f: vec![0.0; n],
+                        g: vec![cap],
+                    },
+                )
+            } else {
+                (
+                    1.0,
+                    AffineLaw {
+                        f: pieces[i].0.clone(),
+                        g: vec![pieces[i].1],
+                    },
+                )
+            };
+            // ℓ_i ≤ cap (sign 1) or ℓ_i ≥ cap (sign −1).
+            let a: Vec<f64> = pieces[i].0.iter().map(|v| sign * v).collect();
+            halfspaces.push(emit_common::half(&a, sign * (cap - pieces[i].1)));
+            regions.push(CriticalRegion {
+                active_set: vec![],
+                halfspaces,
+                law,
+                interior_point: vec![],
+                inscribed_radius: 0.1,
+                bounds: None,
+            });
+        }
+    }
+    let p = Partition {
+        n_theta: n,
+        n_out: 1,
+        region: Bounds {
+            lo: vec![-1.0; n],
+            hi: vec![1.0; n],
+        },
+        regions,
+        boundary: Vec::new(),
+        stats: SolveStats::default(),
+    };
+    let law = law_of(&p);
+    let lattices = law
+        .tree
+        .leaves
+        .iter()
+        .filter(|l| l.lattice.is_some())
+        .count();
+    assert!(lattices > 0, "no lattice leaf: {:?}", law.tree.stats);
+    let mut checked = 0;
+    for x in samples.iter().take(5000) {
+        let e = law.evaluate(x);
+        if let Some(u) = e.u {
+            assert!(
+                (u[0] - truth(x)).abs() < 1e-8,
+                "x {x:?}: {} vs {}",
+                u[0],
+                truth(x)
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 4900, "{checked} points answered");
+}

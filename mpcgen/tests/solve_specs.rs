@@ -59,8 +59,8 @@ fn coupled_masses_matches_online_mpc() {
     check("coupled_masses");
 }
 
-/// Six states: the LP-classified tree with scan leaves (checked to be
-/// there, so that this covers their law choice).
+/// Six states: the LP-classified tree with lattice leaves (checked to be
+/// there, so that the online comparison covers their max-min).
 #[test]
 fn three_masses_matches_online_mpc() {
     check("three_masses");
@@ -68,7 +68,7 @@ fn three_masses_matches_online_mpc() {
     let problem = pipeline::load_problem(&path).expect("spec loads");
     let law = pipeline::law_of(&problem, &SolveOptions::default(), None).expect("solves");
     assert!(law.tree.stats.classified);
-    assert!(law.tree.stats.scan_leaves > 1, "{:?}", law.tree.stats);
+    assert!(law.tree.stats.lattice_leaves > 1, "{:?}", law.tree.stats);
     assert!(!law.tree.nodes.is_empty());
 }
 

@@ -31,6 +31,14 @@ pub(crate) enum Run {
     ScanConst,
     /// `REGION_LAW`: each region's law (modules with scan leaves).
     RegionLaw,
+    /// The lattice leaves' constants and `lattice()`.
+    LatticeFns,
+    /// `LATTICES`: per lattice leaf, the ends of its slices.
+    Lattices,
+    /// `LATTICE_LAWS`: the lattice leaves' laws.
+    LatticeLaws,
+    /// `LATTICE_TERMS`: their terms (bit masks).
+    LatticeTerms,
     /// The walk of a tree that is one leaf.
     SingleLeafFns,
     /// `N_LEAVES` and the leaf codes' constants.
@@ -78,6 +86,8 @@ pub(crate) enum Entry {
     Index,
     /// A grid cell's start.
     Cell,
+    /// A lattice term's bit mask (`u8`).
+    Mask,
 }
 
 /// The counts that the module's runs depend on.
@@ -91,6 +101,8 @@ pub(crate) struct Shape {
     pub extra_planes: usize,
     /// Unique laws times inputs.
     pub law_rows: usize,
+    /// Inputs.
+    pub inputs: usize,
     /// Regions.
     pub regions: usize,
     /// Leaves.
@@ -105,6 +117,10 @@ pub(crate) struct Shape {
     pub grid_cells: Option<usize>,
     /// Some leaf is a scan leaf.
     pub scan: bool,
+    /// Lattice leaves, their laws and their terms (all inputs).
+    pub lattices: usize,
+    pub lattice_laws: usize,
+    pub lattice_terms: usize,
     /// The tree is one leaf.
     pub single_leaf: bool,
     /// Some leaf holds several regions (`region()` compares slacks).
@@ -126,6 +142,7 @@ impl Shape {
             nodes,
             extra_planes,
             law_rows: law.laws.len() * law.n_u,
+            inputs: law.n_u,
             regions: law.regions.len(),
             leaves: tree.leaves.len(),
             leaf_regions: tree.leaves.iter().map(|l| l.regions.len()).sum(),
@@ -133,6 +150,19 @@ impl Shape {
             facets: tree.region_facets.iter().map(Vec::len).sum(),
             grid_cells,
             scan: tree.has_scan_leaves(),
+            lattices: tree.leaves.iter().filter(|l| l.lattice.is_some()).count(),
+            lattice_laws: tree
+                .leaves
+                .iter()
+                .filter_map(|l| l.lattice.as_ref())
+                .map(|lat| lat.laws.len())
+                .sum(),
+            lattice_terms: tree
+                .leaves
+                .iter()
+                .filter_map(|l| l.lattice.as_ref())
+                .map(|lat| lat.term_count())
+                .sum(),
             single_leaf: matches!(tree.root, Child::Leaf(_)),
             needs_slack: tree.leaves.iter().any(|l| l.regions.len() > 1),
         }
@@ -142,7 +172,7 @@ impl Shape {
 /// The module's runs in order, each table with its entry type and length
 /// (None for code).
 pub(crate) fn runs(s: &Shape) -> Vec<(Run, Option<(Entry, usize)>)> {
-    use Entry::{Cell, Index, Real};
+    use Entry::{Cell, Index, Mask, Real};
     let table = |run, entry, len| (run, Some((entry, len)));
     let code = |run| (run, None);
     let mut r = vec![
@@ -160,6 +190,14 @@ pub(crate) fn runs(s: &Shape) -> Vec<(Run, Option<(Entry, usize)>)> {
         r.extend([
             code(Run::ScanConst),
             table(Run::RegionLaw, Index, s.regions),
+        ]);
+    }
+    if s.lattices > 0 {
+        r.extend([
+            code(Run::LatticeFns),
+            table(Run::Lattices, Index, s.lattices * (1 + s.inputs)),
+            table(Run::LatticeLaws, Index, s.lattice_laws),
+            table(Run::LatticeTerms, Mask, s.lattice_terms),
         ]);
     }
     if s.single_leaf {
@@ -211,6 +249,7 @@ pub(crate) fn table_bytes(s: &Shape, real: usize, index: usize, grid_entry: usiz
                 Entry::Real => real,
                 Entry::Index => index,
                 Entry::Cell => grid_entry,
+                Entry::Mask => 1,
             }
         })
         .sum()

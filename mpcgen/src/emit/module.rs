@@ -142,6 +142,10 @@ fn pieces(c: &Ctx) -> Vec<(Piece, usize)> {
                 Run::SharedFns => (shared_fns, code),
                 Run::ScanConst => (scan_const, 0),
                 Run::RegionLaw => (region_law, entries),
+                Run::LatticeFns => (lattice_fns, code),
+                Run::Lattices => (lattices, entries),
+                Run::LatticeLaws => (lattice_laws, entries),
+                Run::LatticeTerms => (lattice_terms, entries),
                 Run::SingleLeafFns => (single_leaf_fns, code),
                 Run::LeavesConst => (leaves_const, 0),
                 Run::NodeNext => (node_next, entries),
@@ -168,11 +172,41 @@ fn pieces(c: &Ctx) -> Vec<(Piece, usize)> {
 
 /// A leaf's law code in `LEAVES`: its law, `N_LAWS` outside the feasible
 /// set, `N_LAWS + 1` (`SCAN_LEAF`) for a scan leaf.
-fn law_code(leaf: &Leaf, law: &ExplicitLaw) -> usize {
-    match (leaf.scan, leaf.law) {
-        (true, _) => law.laws.len() + 1,
-        (false, Some(l)) => l,
-        (false, None) => law.laws.len(),
+fn law_code(leaf: &Leaf, law: &ExplicitLaw, lattice: usize) -> usize {
+    match (&leaf.lattice, leaf.scan, leaf.law) {
+        (Some(_), _, _) => law.laws.len() + 2 + lattice,
+        (None, true, _) => law.laws.len() + 1,
+        (None, false, Some(l)) => l,
+        (None, false, None) => law.laws.len(),
+    }
+}
+
+/// The lattice tables: per lattice leaf (in leaf order) the end of its
+/// slice of `LATTICE_LAWS` and, per input, of `LATTICE_TERMS`; the laws;
+/// the terms as bit masks over the leaf's laws.
+#[derive(Default)]
+struct LatticeTables {
+    ends: Vec<Vec<usize>>,
+    laws: Vec<usize>,
+    terms: Vec<u8>,
+}
+
+impl LatticeTables {
+    /// Appends `lat`; its index among the lattices.
+    fn push(&mut self, lat: &crate::tree::Lattice) -> usize {
+        self.laws.extend(&lat.laws);
+        let mut ends = vec![self.laws.len()];
+        for terms in &lat.terms {
+            // Positions below LATTICE_MAX_LAWS (8, the law file's check).
+            self.terms.extend(
+                terms
+                    .iter()
+                    .map(|t| t.iter().fold(0u8, |m, &j| m | 1u8 << (j & 7))),
+            );
+            ends.push(self.terms.len());
+        }
+        self.ends.push(ends);
+        self.ends.len() - 1
     }
 }
 
@@ -193,6 +227,8 @@ struct Ctx<'a> {
     region_facets: Vec<usize>,
     /// `FACETS` (facet codes).
     facets: Vec<usize>,
+    /// `LATTICES`, `LATTICE_LAWS` and `LATTICE_TERMS`.
+    lattices: LatticeTables,
 }
 
 impl<'a> Ctx<'a> {
@@ -201,10 +237,16 @@ impl<'a> Ctx<'a> {
         let tree = &law.tree;
         let facet_code = |f: &FacetRef| plan.layout.slot[f.plane] << 1 | usize::from(f.flip);
         let (mut leaves, mut leaf_regions, mut guards) = (Vec::new(), Vec::new(), Vec::new());
+        let mut lattices = LatticeTables::default();
         for leaf in &tree.leaves {
             leaf_regions.extend(leaf.regions.iter().copied());
             guards.extend(leaf.guards.iter().map(facet_code));
-            leaves.push([law_code(leaf, law), leaf_regions.len(), guards.len()]);
+            let lattice = leaf.lattice.as_ref().map_or(0, |lat| lattices.push(lat));
+            leaves.push([
+                law_code(leaf, law, lattice),
+                leaf_regions.len(),
+                guards.len(),
+            ]);
         }
         let (mut region_facets, mut facets) = (Vec::new(), Vec::new());
         for rf in &tree.region_facets {
@@ -219,6 +261,7 @@ impl<'a> Ctx<'a> {
             guards,
             region_facets,
             facets,
+            lattices,
         }
     }
 
@@ -597,9 +640,19 @@ fn law_g(c: &Ctx) -> Result<syn::File, Error> {
 /// `control()`, `dot()` and `facet_slack()`.
 fn shared_fns(c: &Ctx) -> Result<syn::File, Error> {
     let dot_expr = pairwise_dot(0, c.law.n_x);
+    let lattice = if c.lattices.ends.is_empty() {
+        quote! {}
+    } else {
+        quote! {
+            if let Some(k) = law.checked_sub(LATTICE_LEAF) {
+                return lattice(k, x);
+            }
+        }
+    };
     let law_of_leaf = if c.law.tree.has_scan_leaves() {
         quote! {
             let (mut law, l) = leaf(x)?;
+            #lattice
             if law == SCAN_LEAF {
                 law = *REGION_LAW.get(leaf_region(l, x)?)? as usize;
             }
@@ -667,10 +720,105 @@ fn region_law(c: &Ctx) -> Result<syn::File, Error> {
     c.table("REGION_LAW", quote! { [Idx; N_REGIONS] }, rows)
 }
 
+/// `LATTICE_LEAF`, `LATTICE_MAX_LAWS` and `lattice()`.
+fn lattice_fns(c: &Ctx) -> Result<syn::File, Error> {
+    let max_laws = index(crate::tree::LATTICE_MAX_LAWS);
+    let t = &c.lattices;
+    let (n_lattices, n_laws, n_terms) = (
+        index(t.ends.len()),
+        index(t.laws.len()),
+        index(t.terms.len()),
+    );
+    c.code_file(quote! {
+        const N_LATTICES: usize = #n_lattices;
+        const N_LATTICE_LAWS: usize = #n_laws;
+        const N_LATTICE_TERMS: usize = #n_terms;
+        /// The law code of the first lattice leaf; lattice `k` has code
+        /// `LATTICE_LEAF + k`.
+        const LATTICE_LEAF: usize = N_LAWS + 2;
+        /// Laws of a lattice leaf, at most.
+        const LATTICE_MAX_LAWS: usize = #max_laws;
+
+        /// The input of lattice leaf `k`, per input the largest of its
+        /// terms' smallest law values (a term is a bit mask over the
+        /// leaf's laws), within `[U_MIN, U_MAX]`: proved equal to the law
+        /// of x's region on the leaf's cell (`mpcgen` module `lattice`).
+        fn lattice(k: usize, x: &[Real; N_X]) -> Option<[Real; N_U]> {
+            let (first_law, mut term) = match k.checked_sub(1) {
+                Some(p) => {
+                    let e = LATTICES.get(p)?;
+                    (e[0] as usize, e[N_U] as usize)
+                }
+                None => (0, 0),
+            };
+            let ends = LATTICES.get(k)?;
+            let laws = LATTICE_LAWS.get(first_law..ends[0] as usize)?;
+            let mut u: [Real; N_U] = [0.0; N_U];
+            for (i, ui) in u.iter_mut().enumerate() {
+                let mut v: [Real; LATTICE_MAX_LAWS] = [0.0; LATTICE_MAX_LAWS];
+                for (vj, &l) in v.iter_mut().zip(laws) {
+                    let l = l as usize;
+                    *vj = *LAW_G.get(l)?.get(i)? + dot(LAW_F.get(l)?.get(i)?, x);
+                }
+                let end = *ends.get(i + 1)? as usize;
+                let mut best = Real::MIN;
+                for &mask in LATTICE_TERMS.get(term..end)? {
+                    let mut m = mask;
+                    let mut low = Real::MAX;
+                    while m != 0 {
+                        let vj = *v.get(m.trailing_zeros() as usize)?;
+                        m &= m - 1;
+                        if vj < low {
+                            low = vj;
+                        }
+                    }
+                    if low > best {
+                        best = low;
+                    }
+                }
+                term = end;
+                let (lo, hi) = (*U_MIN.get(i)?, *U_MAX.get(i)?);
+                *ui = if best < lo {
+                    lo
+                } else if best > hi {
+                    hi
+                } else {
+                    best
+                };
+            }
+            Some(u)
+        }
+    })
+}
+
+/// `LATTICES`: per lattice leaf, the ends of its laws' and (per input)
+/// its terms' slices.
+fn lattices(c: &Ctx) -> Result<syn::File, Error> {
+    let mut ints = Memo::default();
+    let rows = c
+        .lattices
+        .ends
+        .iter()
+        .map(|e| array(e.iter().map(|v| ints.index(*v)).collect::<Vec<_>>()));
+    c.table("LATTICES", quote! { [[Idx; N_U + 1]; N_LATTICES] }, rows)
+}
+
+/// `LATTICE_LAWS`: the lattice leaves' laws.
+fn lattice_laws(c: &Ctx) -> Result<syn::File, Error> {
+    let mut ints = Memo::default();
+    let rows = c.lattices.laws.iter().map(|v| ints.index(*v));
+    c.table("LATTICE_LAWS", quote! { [Idx; N_LATTICE_LAWS] }, rows)
+}
+
+/// `LATTICE_TERMS`: the terms, bit masks over their leaf's laws.
+fn lattice_terms(c: &Ctx) -> Result<syn::File, Error> {
+    let rows = c.lattices.terms.iter().map(|m| index_expr(usize::from(*m)));
+    c.table("LATTICE_TERMS", quote! { [u8; N_LATTICE_TERMS] }, rows)
+}
+
 /// One leaf: the box test, its guards, its law.
 fn single_leaf_fns(c: &Ctx) -> Result<syn::File, Error> {
-    let leaf0 = c.law.tree.leaves.first();
-    let leaf_law = index(leaf0.map_or(c.law.laws.len(), |l| law_code(l, c.law)));
+    let leaf_law = index(c.leaves.first().map_or(c.law.laws.len(), |l| l[0]));
     let box_test = box_test();
     let single_guards = guard_test(quote! { GUARDS });
     c.code_file(quote! {

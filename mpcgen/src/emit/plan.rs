@@ -302,6 +302,10 @@ impl ExplicitLaw {
             guards,
             self.regions.len(),
             self.laws.len() + usize::from(scan),
+            // Lattice leaves' law codes and their slices' ends.
+            self.laws.len() + 1 + shape.lattices,
+            shape.lattice_laws,
+            shape.lattice_terms,
         ]
         .into_iter()
         .max()
@@ -313,12 +317,23 @@ impl ExplicitLaw {
         let height = grid.map_or(tree.depth, |g| g.height);
         // A leaf's guards, and a scan leaf's region facets (one slack each)
         // and the comparison of its regions' smallest slacks.
+        // A law costs 2n + 2 per input (dot product, offset, clamp); a
+        // lattice leaf applies each of its laws and compares each term's
+        // entries.
+        let law_ops = self.n_u * (2 * n + 2);
         let leaf_ops = tree
             .leaves
             .iter()
             .map(|l| {
-                let regions = if l.scan { l.regions.len() } else { 0 };
-                (l.guards.len() + tree.scanned_facets(l)) * (2 * n + 1) + regions
+                let regions = if l.scan && l.lattice.is_none() {
+                    l.regions.len()
+                } else {
+                    0
+                };
+                let apply = l.lattice.as_ref().map_or(law_ops, |lat| {
+                    self.n_u * (2 * n + 1) * lat.laws.len() + lat.term_entries() + 2 * self.n_u
+                });
+                (l.guards.len() + tree.scanned_facets(l)) * (2 * n + 1) + regions + apply
             })
             .max();
         let test_ops = 2 * n;
@@ -327,11 +342,8 @@ impl ExplicitLaw {
         } else {
             3 * height.div_ceil(2) * test_ops
         };
-        let worst_case_ops = 2 * n
-            + grid.map_or(0, |_| 3 * n)
-            + walk_ops
-            + leaf_ops.unwrap_or(0)
-            + self.n_u * (2 * n + 2);
+        let worst_case_ops =
+            2 * n + grid.map_or(0, |_| 3 * n) + walk_ops + leaf_ops.unwrap_or(law_ops);
         TableStats {
             regions: self.regions.len(),
             laws: self.laws.len(),

@@ -120,6 +120,13 @@ pub enum LawProblem {
     /// A scan leaf states a law (its law is that of x's region).
     #[error("a scan leaf takes the law of x's region and states none")]
     ScanLaw,
+    /// A lattice leaf that is not a scan leaf, or whose lattice is not of
+    /// the module's shape.
+    #[error("a lattice leaf must be a scan leaf of {max} laws at most, with one list of non-empty terms per input, each of increasing positions in its laws")]
+    LatticeShape {
+        /// [`crate::tree::LATTICE_MAX_LAWS`].
+        max: usize,
+    },
     /// A leaf lists a region whose law is not the leaf's.
     #[error("region {region} has law {region_law}, the leaf has {leaf_law:?}")]
     LeafRegion {
@@ -256,6 +263,34 @@ pub(super) fn validate(law: &ExplicitLaw) -> Result<(), LawError> {
     validate_tree(law)
 }
 
+/// A lattice leaf's lattice: of a scan leaf, its laws in the law table
+/// (at most [`crate::tree::LATTICE_MAX_LAWS`]), one term list per input,
+/// each term non-empty and of increasing positions in the laws.
+fn lattice_ok(
+    p: &str,
+    lat: &crate::tree::Lattice,
+    scan: bool,
+    law: &ExplicitLaw,
+) -> Result<(), LawError> {
+    let max = crate::tree::LATTICE_MAX_LAWS;
+    let shaped = scan
+        && (1..=max).contains(&lat.laws.len())
+        && lat.terms.len() == law.n_u
+        && lat.terms.iter().flatten().all(|t| {
+            !t.is_empty()
+                && t.windows(2).all(|w| w[0] < w[1])
+                && t.iter().all(|&j| j < lat.laws.len())
+        })
+        && lat.terms.iter().all(|ts| !ts.is_empty());
+    if !shaped {
+        return fail(p.to_string(), LawProblem::LatticeShape { max });
+    }
+    for (i, &l) in lat.laws.iter().enumerate() {
+        index(format!("{p}.laws[{i}]"), l, law.laws.len(), "laws")?;
+    }
+    Ok(())
+}
+
 /// The tree's tables and shape.
 fn validate_tree(law: &ExplicitLaw) -> Result<(), LawError> {
     let t = &law.tree;
@@ -300,6 +335,9 @@ fn validate_tree(law: &ExplicitLaw) -> Result<(), LawError> {
             if leaf.scan {
                 return fail(format!("{p}.law"), LawProblem::ScanLaw);
             }
+        }
+        if let Some(lat) = &leaf.lattice {
+            lattice_ok(&format!("{p}.lattice"), lat, leaf.scan, law)?;
         }
         for (i, &r) in leaf.regions.iter().enumerate() {
             let rp = format!("{p}.regions[{i}]");

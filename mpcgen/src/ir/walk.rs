@@ -19,7 +19,7 @@
 use std::ops::{Add, Mul, Sub};
 
 use super::{Evaluation, ExplicitLaw};
-use crate::tree::{Child, FacetRef};
+use crate::tree::{Child, FacetRef, Lattice};
 
 /// The scalar of an interpretation: `f32` or `f64`.
 pub(crate) trait Real:
@@ -157,10 +157,20 @@ pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
         (true, Some((r, _))) => law.regions.get(r).map(|e| e.law),
         _ => leaf.law,
     };
+    let n = law.n_x;
+    if let Some(lattice) = &leaf.lattice {
+        return match (lattice_value(law, lattice, &x), best) {
+            (Some(u), Some((r, _))) => Evaluation {
+                feasible: true,
+                u: Some(u),
+                region: Some(r),
+            },
+            _ => NONE,
+        };
+    }
     let Some(affine) = law_index.and_then(|l| law.laws.get(l)) else {
         return NONE;
     };
-    let n = law.n_x;
     let u: Option<Vec<f64>> = affine
         .g
         .iter()
@@ -179,6 +189,42 @@ pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
         },
         _ => NONE,
     }
+}
+
+/// A lattice leaf's input as the emitted `lattice()` computes it: per
+/// output, the leaf's law values `g + f·x`, each term's minimum (its first
+/// law, then any smaller one, in order), the largest term (the first,
+/// then any larger one), clamped.
+fn lattice_value<R: Real>(law: &ExplicitLaw, lattice: &Lattice, x: &[R]) -> Option<Vec<f64>> {
+    let n = law.n_x;
+    let mut u = Vec::with_capacity(lattice.terms.len());
+    for (i, terms) in lattice.terms.iter().enumerate() {
+        let values: Vec<R> = lattice
+            .laws
+            .iter()
+            .map(|&l| {
+                let affine = law.laws.get(l)?;
+                let f = affine.f.get(i * n..(i + 1) * n)?;
+                Some(R::from_f64(*affine.g.get(i)?) + dot(f, x))
+            })
+            .collect::<Option<_>>()?;
+        let mut best: Option<R> = None;
+        for term in terms {
+            let mut low: Option<R> = None;
+            for &j in term {
+                let v = *values.get(j)?;
+                if low.is_none_or(|m| v < m) {
+                    low = Some(v);
+                }
+            }
+            let low = low?;
+            if best.is_none_or(|b| low > b) {
+                best = Some(low);
+            }
+        }
+        u.push(clamp_input(law, i, best?).to_f64());
+    }
+    Some(u)
 }
 
 /// Input `i` clamped to the spec's bounds rounded to `R`, as the emitted

@@ -13,7 +13,7 @@ use super::{
     Child, Leaf, Node, SearchTree, TreeBudget, TreeMethod, TreeStats, TreeStop, MAX_DEPTH,
 };
 use crate::geometry::{Bounds, Polytope, Side, SIDE_TOL};
-use crate::partition::Halfspace;
+use crate::partition::{AffineLaw, Halfspace};
 
 /// One region's halfspaces `a_i·x <= b_i` (unit rows, box excluded).
 #[derive(Debug, Clone, Copy)]
@@ -116,7 +116,7 @@ const LEAF_GUARDS: usize = 3;
 const DEEP_SEARCH_MAX_GREEDY_WORK: usize = 50_000;
 
 /// Builds the search tree of a partition of the region box `region` into
-/// `regions`, whose laws index a table of `n_laws` unique laws, within
+/// `regions`, whose laws index the table `laws` of unique laws, within
 /// `budget` (else why it stopped). `boundary` holds proved valid
 /// inequalities of the feasible set (the partition's
 /// [`crate::partition::Partition::boundary`]): the leaves' feasibility
@@ -125,9 +125,10 @@ pub fn build_tree(
     region: &Bounds,
     regions: &[RegionInput<'_>],
     boundary: &[Halfspace],
-    n_laws: usize,
+    laws: &[AffineLaw],
     budget: &TreeBudget,
 ) -> Result<SearchTree, TreeStop> {
+    let n_laws = laws.len();
     let n = region.lo.len();
     // The vertex tree's side tolerance is SIDE_TOL times this scale: a
     // region not ten times wider cannot be told from its neighbours there.
@@ -164,7 +165,7 @@ pub fn build_tree(
             Err(stop) => return Err(stop),
         }
     }
-    build_tree_classified(region, regions, boundary, budget)
+    build_tree_classified(region, regions, boundary, laws, budget)
 }
 
 /// The tree by LP classification ([`super::classify`]).
@@ -172,6 +173,7 @@ pub(crate) fn build_tree_classified(
     region: &Bounds,
     regions: &[RegionInput<'_>],
     boundary: &[Halfspace],
+    laws: &[AffineLaw],
     budget: &TreeBudget,
 ) -> Result<SearchTree, TreeStop> {
     let n = region.lo.len();
@@ -231,7 +233,7 @@ pub(crate) fn build_tree_classified(
             _ => region_vertices(r, region),
         };
     });
-    let built = classify::build(&planes, &inputs, &guards, region, budget)?;
+    let built = classify::build(&planes, &inputs, laws, &guards, region, budget)?;
     Ok(SearchTree {
         plane_a: planes.a.clone(),
         plane_b: planes.b.clone(),
@@ -554,6 +556,7 @@ impl Builder<'_> {
             regions,
             guards,
             scan: false,
+            lattice: None,
         };
         let next = self.leaves.len();
         Child::Leaf(*self.leaves.entry(leaf).or_insert(next))
@@ -615,9 +618,10 @@ mod tests {
             other => panic!("expected a work stop, got {other:?}"),
         }
         assert_eq!(stops[0], stops[1]);
-        let fallback = build_tree(region, &inputs, bd, nl, &capped).expect("classified");
+        let fallback = build_tree(region, &inputs, bd, &law.laws, &capped).expect("classified");
         assert!(fallback.stats.classified);
-        let tree = build_tree(region, &inputs, bd, nl, &TreeBudget::default()).expect("auto");
+        let tree =
+            build_tree(region, &inputs, bd, &law.laws, &TreeBudget::default()).expect("auto");
         assert!(!tree.stats.classified);
         assert_eq!(tree, law.tree);
     }
@@ -631,12 +635,12 @@ mod tests {
     fn a_spent_reach_budget_leaves_an_exact_tree() {
         let mut law = coupled();
         let inputs = crate::ir::tree_inputs(&law.regions);
-        let (region, bd, nl) = (&law.region(), &law.boundary, law.laws.len());
+        let (region, bd) = (&law.region(), &law.boundary);
         let full = TreeBudget {
             method: TreeMethod::Classified,
             ..TreeBudget::default()
         };
-        let free = build_tree(region, &inputs, bd, nl, &full).expect("classified");
+        let free = build_tree(region, &inputs, bd, &law.laws, &full).expect("classified");
         assert_eq!(free.stats.budget_leaves, 0);
         assert!(free.stats.reaches > 100, "{} reaches", free.stats.reaches);
         let tight = TreeBudget {
@@ -644,7 +648,7 @@ mod tests {
             ..full
         };
         let cut: Vec<_> = (0..2)
-            .map(|_| build_tree(region, &inputs, bd, nl, &tight).expect("budgeted"))
+            .map(|_| build_tree(region, &inputs, bd, &law.laws, &tight).expect("budgeted"))
             .collect();
         assert_eq!(cut[0], cut[1]);
         assert!(cut[0].stats.budget_leaves > 0);
@@ -663,7 +667,7 @@ mod tests {
     fn the_classified_tree_is_the_same_on_any_number_of_threads() {
         let mut law = coupled();
         let inputs = crate::ir::tree_inputs(&law.regions);
-        let (region, bd, nl) = (&law.region(), &law.boundary, law.laws.len());
+        let (region, bd) = (&law.region(), &law.boundary);
         let mut trees: Vec<SearchTree> = Vec::new();
         for tight in [false, true] {
             let budget = TreeBudget {
@@ -678,7 +682,7 @@ mod tests {
                         .num_threads(threads)
                         .build()
                         .expect("pool")
-                        .install(|| build_tree(region, &inputs, bd, nl, &budget))
+                        .install(|| build_tree(region, &inputs, bd, &law.laws, &budget))
                         .expect("classified")
                 })
                 .collect();
@@ -752,17 +756,19 @@ mod tests {
             Err(TreeStop::Memory(bytes)) => assert!(bytes > 100_000),
             other => panic!("expected a memory stop, got {:?}", other.map(|t| t.depth)),
         }
-        let classified = build_tree(region, &inputs, bd, nl, &small).expect("classified tree");
+        let classified =
+            build_tree(region, &inputs, bd, &law.laws, &small).expect("classified tree");
         let late = TreeBudget {
             max_bytes: usize::MAX,
             deadline: Some(std::time::Instant::now()),
             ..TreeBudget::default()
         };
         assert_eq!(
-            build_tree(region, &inputs, bd, nl, &late).err(),
+            build_tree(region, &inputs, bd, &law.laws, &late).err(),
             Some(TreeStop::Time)
         );
-        let tree = build_tree(region, &inputs, bd, nl, &TreeBudget::default()).expect("default");
+        let tree =
+            build_tree(region, &inputs, bd, &law.laws, &TreeBudget::default()).expect("default");
         assert_eq!(tree, law.tree);
         drop(inputs);
         law.tree = classified;
@@ -807,7 +813,13 @@ mod high_dim_tests {
                 bounds: None,
             },
         ];
-        let tree = build_tree(&region, &regions, &[], 2, &TreeBudget::default()).expect("builds");
+        // Constant laws -1 and 1: a step, so no lattice either.
+        let laws = [-1.0, 1.0].map(|g| AffineLaw {
+            f: vec![0.0; n],
+            g: vec![g],
+        });
+        let tree =
+            build_tree(&region, &regions, &[], &laws, &TreeBudget::default()).expect("builds");
         assert!(tree.stats.classified);
         assert_eq!(
             (tree.depth, tree.nodes.len(), tree.stats.scan_leaves),

@@ -22,10 +22,12 @@
 //! inequalities of the feasible set that the cell crosses and that the
 //! others do not make redundant there (LPs over the cell decide, parents'
 //! answers are inherited), and a cell that no region meets is outside the
-//! feasible set (a leaf without law). A node of few facets (above
-//! [`SCAN_LEAF_MIN_DIM`] dimensions), or that no candidate splits, or past
-//! [`MAX_DEPTH`], or beyond the work budget, is a scan leaf: exact whatever
-//! its regions.
+//! feasible set (a leaf without law). Above [`SCAN_LEAF_MIN_DIM`]
+//! dimensions a node of a few laws is a lattice leaf (their max-min,
+//! proved on the cell: [`super::lattice`]) or, when its regions have fewer
+//! facets than it has laws, a scan leaf. A node that no candidate splits,
+//! or past [`MAX_DEPTH`], or beyond the work budget, is a scan leaf: exact
+//! whatever its regions.
 //!
 //! Nodes are built largest first, in waves (the largest pending node and
 //! those at least half its size) whose nodes are built in parallel, with
@@ -42,11 +44,13 @@ use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
+use super::lattice::{self, Lattice, Part, LATTICE_MAX_LAWS};
 use super::lp::{dot, reach, Rows};
 use super::planes::{FacetRef, PlaneTable};
 use super::{Child, Leaf, Node, TreeBudget, TreeStats, TreeStop, MAX_DEPTH};
 use crate::deadline::Latch;
 use crate::geometry::{Bounds, Hyperplanes};
+use crate::partition::AffineLaw;
 
 /// A region passes a plane (reaches its other side) when region ∩ cell
 /// holds a point beyond the plane by more than this, relative to the box's
@@ -80,9 +84,10 @@ const THICK_FOR_CLUSTER: f64 = 100.0;
 /// evaluate), so the construction's work is bounded whatever the
 /// partition. Where it binds (thousands of regions in many dimensions) the
 /// construction's time is proportional to it and the point location's
-/// cost falls slowly with it: the value trades the two (BENCHMARKS.md);
-/// the shipped specs' trees stay within it.
-pub const REACHES_PER_REGION: usize = 75;
+/// cost falls slowly with it: the value trades the two (BENCHMARKS.md).
+/// The lattice leaves' proofs count too: three_masses (779 regions, six
+/// dimensions) needs 226,000 for a tree without scan leaves.
+pub const REACHES_PER_REGION: usize = 200;
 
 /// Reach problems every tree may spend, however few its regions.
 pub const REACHES_BASE: usize = 100_000;
@@ -128,20 +133,17 @@ const EXACT_MIN: usize = 2;
 /// nodes are most of a tree's nodes.
 const EXACT_MAX: usize = 6;
 
-/// A node whose regions have at most this many facets in all becomes a
-/// scan leaf (its regions' facets tested at x, the law of x's region
-/// applied) rather than a subtree: in many dimensions a facet of one region
-/// cuts through its neighbours, so that the subtree below a handful of
-/// regions has hundreds of nodes, while the scan costs this many dot
-/// products at most. Above [`SCAN_LEAF_MIN_DIM`] dimensions only.
-pub const SCAN_LEAF_FACETS: usize = 256;
-
 /// Up to this dimension a node of several laws is always split (a scan
 /// leaf only where no candidate splits, past [`MAX_DEPTH`] or the budget):
 /// there a facet cuts few neighbours, so the single-law tree stays small
 /// (spring_tracking, four dimensions: 164 KB of tables against 136 KB with
 /// scan leaves, for a worst case of 234 operations against 2,484 and a
-/// mean of 11 dot products against 181; BENCHMARKS.md).
+/// mean of 11 dot products against 181; BENCHMARKS.md). Above it, a node
+/// of at most [`LATTICE_MAX_LAWS`] laws is a lattice leaf where its max-min
+/// is proved ([`super::lattice`]), and a scan leaf where its regions have
+/// no more facets than the lattice would evaluate laws: in many dimensions
+/// a facet of one region cuts through its neighbours, so that the subtree
+/// below a handful of laws has hundreds of nodes.
 pub const SCAN_LEAF_MIN_DIM: usize = 4;
 
 /// Nodes built at once in a wave, at most: enough for two cores to share
@@ -227,6 +229,8 @@ struct Cut {
 struct Builder<'a> {
     planes: &'a PlaneTable,
     regions: &'a [Region<'a>],
+    /// The law table (the regions' `law` index it).
+    laws: &'a [AffineLaw],
     /// The region box.
     region: &'a Bounds,
     tol: f64,
@@ -293,6 +297,8 @@ enum Made {
     Leaf(Vec<Item>, Vec<FacetRef>),
     /// A scan leaf; `true` when the work budget made it one.
     Scan(Vec<Item>, Vec<FacetRef>, bool),
+    /// A lattice leaf of the items' laws, with its guards.
+    Lattice(Vec<Item>, Vec<FacetRef>, Lattice),
     Split {
         plane: usize,
         below: Vec<Item>,
@@ -320,10 +326,12 @@ type Children = (Vec<Item>, Vec<Item>);
 type Sides = (Option<Vec<f64>>, Option<Vec<f64>>);
 
 /// Builds the tree (see the module docs). `guards` are the proved
-/// inequalities of the feasible set as planes of `planes`.
+/// inequalities of the feasible set as planes of `planes`; `laws` the law
+/// table.
 pub(crate) fn build(
     planes: &PlaneTable,
     regions: &[Region<'_>],
+    laws: &[AffineLaw],
     guards: &[FacetRef],
     region: &Bounds,
     budget: &TreeBudget,
@@ -337,6 +345,7 @@ pub(crate) fn build(
     let mut b = Builder {
         planes,
         regions,
+        laws,
         region,
         tol: CLASSIFY_TOL * scale,
         scale,
@@ -635,7 +644,10 @@ impl Builder<'_> {
                     Made::Leaf(items, guards) => self.leaf(&items, guards),
                     Made::Scan(items, guards, budget) => {
                         self.stats.budget_leaves += usize::from(budget);
-                        self.scan_leaf(&items, guards)
+                        self.scan_leaf(&items, guards, None)
+                    }
+                    Made::Lattice(items, guards, lattice) => {
+                        self.scan_leaf(&items, guards, Some(lattice))
                     }
                     Made::Split {
                         plane,
@@ -698,15 +710,24 @@ impl Builder<'_> {
             return Made::Stopped;
         }
         let guards = self.live_guards(&items, path, guards);
-        if self.labels(&items) <= 1 {
+        let labels = self.labels(&items);
+        if labels <= 1 {
             return Made::Leaf(items, guards);
         }
-        let facets: usize = items
-            .iter()
-            .map(|i| self.regions[i.region].facets.len())
-            .sum();
-        if self.planes.n > SCAN_LEAF_MIN_DIM && facets <= SCAN_LEAF_FACETS {
-            return Made::Scan(items, guards, false);
+        if self.planes.n > SCAN_LEAF_MIN_DIM && labels <= LATTICE_MAX_LAWS {
+            let facets: usize = items
+                .iter()
+                .map(|i| self.regions[i.region].facets.len())
+                .sum();
+            let outputs = self.laws.first().map_or(1, |l| l.g.len());
+            if facets <= outputs * labels {
+                return Made::Scan(items, guards, false);
+            }
+            if affordable {
+                if let Some(lattice) = self.lattice(&items, path) {
+                    return Made::Lattice(items, guards, lattice);
+                }
+            }
         }
         // A path this long, or a node that no candidate splits (regions
         // that overlap within the tolerance): the scan decides exactly.
@@ -777,6 +798,33 @@ impl Builder<'_> {
             above,
             guards,
         }
+    }
+
+    /// The proved lattice of the items' laws on the cell, if any
+    /// ([`lattice::prove`]; its reach problems count against the budget).
+    fn lattice(&self, items: &[Item], path: &[Cut]) -> Option<Lattice> {
+        let rows: Vec<Rows> = items
+            .iter()
+            .map(|it| self.rows(Some(it.region), path))
+            .collect();
+        let parts: Vec<Part<'_>> = items
+            .iter()
+            .zip(&rows)
+            .map(|(it, rows)| {
+                let reg = &self.regions[it.region];
+                Part {
+                    law: reg.law,
+                    rows,
+                    point: &it.point,
+                    vertices: &reg.vertices,
+                }
+            })
+            .collect();
+        let reach_in = |rows: &Rows, p: &[f64], h: &[f64], beta: f64| {
+            self.reaches.fetch_add(1, Ordering::Relaxed);
+            reach(rows, p, h, beta, self.scale).map(|p| p.is_some())
+        };
+        lattice::prove(&parts, self.laws, self.planes.n, self.scale, &reach_in)
     }
 
     fn labels(&self, items: &[Item]) -> usize {
@@ -1227,6 +1275,7 @@ impl Builder<'_> {
             regions,
             guards: if label.is_some() { guards } else { Vec::new() },
             scan: false,
+            lattice: None,
         };
         Child::Leaf(self.intern(leaf).0)
     }
@@ -1239,19 +1288,31 @@ impl Builder<'_> {
         (id, id == next)
     }
 
-    /// A scan leaf of the items' regions (of several laws).
-    fn scan_leaf(&mut self, items: &[Item], guards: Vec<FacetRef>) -> Child {
+    /// A scan leaf of the items' regions (of several laws), a lattice
+    /// leaf when `lattice` is given.
+    fn scan_leaf(
+        &mut self,
+        items: &[Item],
+        guards: Vec<FacetRef>,
+        lattice: Option<Lattice>,
+    ) -> Child {
         let mut regions: Vec<usize> = items.iter().map(|i| i.region).collect();
         regions.sort_unstable();
         regions.dedup();
+        let lattice_leaf = lattice.is_some();
         let leaf = Leaf {
             law: None,
             regions,
             guards,
             scan: true,
+            lattice,
         };
         let (id, new) = self.intern(leaf);
-        self.stats.scan_leaves += usize::from(new);
+        if lattice_leaf {
+            self.stats.lattice_leaves += usize::from(new);
+        } else {
+            self.stats.scan_leaves += usize::from(new);
+        }
         Child::Leaf(id)
     }
 }

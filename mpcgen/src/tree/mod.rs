@@ -8,7 +8,9 @@
 //! a deep search for shallow trees); beyond, or when its clipping cannot
 //! separate two thin regions, the LP-classified tree of module `classify`
 //! (regions classified against each split by exact least-distance
-//! problems, no polytopes stored).
+//! problems, no polytopes stored), whose nodes of a few laws above four
+//! dimensions are lattice leaves (module `lattice`: the max-min of the
+//! leaf's laws, proved equal to the law on the cell).
 //!
 //! # Design (vertex tree)
 //!
@@ -64,6 +66,7 @@
 
 mod build;
 mod classify;
+pub mod lattice;
 mod lp;
 pub mod planes;
 mod search;
@@ -76,9 +79,9 @@ pub use build::{
     build_tree, RegionInput, VERTEX_TREE_MAX_DIM, VERTEX_TREE_MAX_REGIONS, VERTEX_TREE_MIN_RADIUS,
 };
 pub use classify::{
-    default_reaches, CLASSIFY_TOL, REACHES_BASE, REACHES_MAX, REACHES_PER_REGION, SCAN_LEAF_FACETS,
-    SCAN_LEAF_MIN_DIM,
+    default_reaches, CLASSIFY_TOL, REACHES_BASE, REACHES_MAX, REACHES_PER_REGION, SCAN_LEAF_MIN_DIM,
 };
+pub use lattice::{Lattice, LATTICE_MAX_LAWS, LATTICE_TOL};
 pub use planes::{FacetRef, HYPERPLANE_DEDUP_TOL};
 
 /// Memory the vertex tree's stored polytopes may take before it stops
@@ -193,6 +196,11 @@ pub struct Leaf {
     /// A scan leaf: the law is that of x's region among `regions`.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub scan: bool,
+    /// A lattice leaf (a scan leaf whose input is the max-min of its
+    /// laws, proved equal to its regions' laws on the cell: module
+    /// `lattice`); `region()` still scans its regions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lattice: Option<Lattice>,
 }
 
 impl Leaf {
@@ -217,9 +225,13 @@ pub struct TreeStats {
     /// vertex clipping.
     #[serde(default)]
     pub classified: bool,
-    /// Scan leaves built (see [`Leaf::scan`]; classified trees only).
+    /// Scan leaves built (see [`Leaf::scan`]; classified trees only),
+    /// lattice leaves not counted.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub scan_leaves: usize,
+    /// Lattice leaves built (see [`Leaf::lattice`]).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub lattice_leaves: usize,
     /// Reach problems (small LPs) solved by the classified construction;
     /// not recorded in law files.
     #[serde(skip)]
@@ -275,10 +287,10 @@ impl SearchTree {
         self.leaves.iter().any(|l| l.scan)
     }
 
-    /// The region facets a leaf's scan tests (0 for a leaf that is not a
-    /// scan leaf).
+    /// The region facets a leaf's scan tests in `control()` (0 for a leaf
+    /// that is not a scan leaf, or a lattice leaf).
     pub fn scanned_facets(&self, leaf: &Leaf) -> usize {
-        if !leaf.scan {
+        if !leaf.scan || leaf.lattice.is_some() {
             return 0;
         }
         leaf.regions
