@@ -52,6 +52,9 @@ pub struct LawReport {
     /// its two-level walk's extra child tests and the input clamp included
     /// ([`crate::emit::TableStats::worst_case_ops`]).
     pub worst_case_ops: usize,
+    /// The emitted `WORST_CASE_OPS` on bare-metal targets (one test per
+    /// level: [`crate::emit::TableStats::worst_case_ops_bare_metal`]).
+    pub worst_case_ops_bare_metal: usize,
     /// Wall-clock seconds of the solve; `None` when the file records none
     /// (`mpcgen build` and `mpcgen regen` write 0 so that the same spec
     /// gives the same bytes; `build` prints the time instead).
@@ -265,6 +268,7 @@ pub fn report(law: &ExplicitLaw) -> LawReport {
         },
         control_worst_case: control_worst_case_with(law, &stats),
         worst_case_ops: stats.worst_case_ops,
+        worst_case_ops_bare_metal: stats.worst_case_ops_bare_metal,
         // `mpcgen regen` writes 0 for byte-reproducible files, and a DLQR
         // law has no solve: neither is a measured time.
         build_seconds: (law.solve.seconds > 0.0).then_some(law.solve.seconds),
@@ -332,8 +336,8 @@ pub fn render_table(r: &LawReport) -> String {
             "WORST_CASE_OPS",
             format!(
                 "{} float operations as emitted (box, grid cell, two-level walk, \
-                 guards, law and clamp)",
-                r.worst_case_ops
+                 guards, law and clamp); {} on bare-metal targets (one test a level)",
+                r.worst_case_ops, r.worst_case_ops_bare_metal
             ),
         ),
         (

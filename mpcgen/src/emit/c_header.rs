@@ -105,8 +105,10 @@ pub fn emit_c_header(law: &ExplicitLaw, plan: &EmitPlan) -> String {
          /* Critical regions of the partition. */\n\
          #define {name}_N_REGIONS {regions}\n\
          /* A static bound on the float operations of one call (the Rust\n\
-         \x20* module's WORST_CASE_OPS). */\n\
-         #define {name}_WORST_CASE_OPS {ops}\n\
+         \x20* module's WORST_CASE_OPS): on bare-metal targets, whose walk tests one\n\
+         \x20* plane a level; on hosted ones. */\n\
+         #define {name}_WORST_CASE_OPS {ops_bare}\n\
+         #define {name}_WORST_CASE_OPS_HOSTED {ops}\n\
          /* Return codes of {name}_control. */\n\
          #define {name}_OK 0\n\
          #define {name}_NO_INPUT 1\n\
@@ -134,6 +136,7 @@ pub fn emit_c_header(law: &ExplicitLaw, plan: &EmitPlan) -> String {
         n_x = law.n_x,
         n_u = law.n_u,
         ops = plan.stats.worst_case_ops,
+        ops_bare = plan.stats.worst_case_ops_bare_metal,
     )
 }
 

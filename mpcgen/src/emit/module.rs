@@ -408,6 +408,13 @@ fn header(c: &Ctx) -> Result<syn::File, Error> {
         ))
     })?;
     let worst_case_ops = proc_macro2::Literal::u32_unsuffixed(worst_case_ops);
+    let worst_case_ops_bare = u32::try_from(stats.worst_case_ops_bare_metal).map_err(|_| {
+        Error::Emit(format!(
+            "{}: worst-case operations overflow u32",
+            law.provenance.name
+        ))
+    })?;
+    let worst_case_ops_bare = proc_macro2::Literal::u32_unsuffixed(worst_case_ops_bare);
     let module_doc = format!(
         " Explicit controller `{}`: {} regions, {} unique laws, tree depth {}, {} table bytes.",
         law.provenance.name,
@@ -439,8 +446,14 @@ fn header(c: &Ctx) -> Result<syn::File, Error> {
         /// A static bound on the floating-point operations (multiplies,
         /// adds, subtracts, comparisons) of one `control()` call: box test,
         /// grid cell, the longest walk, the most guards of a leaf, the law
-        /// and its clamp (`mpcgen inspect` shows the terms).
+        /// and its clamp (`mpcgen inspect` shows the terms). On hosted
+        /// targets the walk tests three planes per two levels.
+        #[cfg(not(target_os = "none"))]
         pub const WORST_CASE_OPS: u32 = #worst_case_ops;
+        /// [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one
+        /// plane per level.
+        #[cfg(target_os = "none")]
+        pub const WORST_CASE_OPS: u32 = #worst_case_ops_bare;
         #facts
 
         /// This module as a value, for trait implementations (`runtime`).
@@ -879,6 +892,7 @@ fn step_fns(c: &Ctx) -> Result<syn::File, Error> {
         /// The child that code c sends x to: its own child when c is a
         /// node, c itself when c is a leaf. Branch-free: the loads use
         /// a clamped index and the answer is selected.
+        #[cfg(not(target_os = "none"))]
         #[inline(always)]
         fn step(c: usize, x: &[Real; N_X]) -> usize {
             let k = if c < N_NODES { c } else { N_NODES - 1 };
@@ -897,9 +911,27 @@ fn step_fns(c: &Ctx) -> Result<syn::File, Error> {
 fn walk_fns(c: &Ctx) -> Result<syn::File, Error> {
     let leaf_guards = guard_test(quote! { GUARDS.get(first..end as usize)? });
     c.code_file(quote! {
+        /// From code `child`, at most `2 * steps` tests down to a leaf,
+        /// one at a time: on bare-metal targets (in-order cores, which
+        /// gain nothing from the hosted walk's speculative level) the
+        /// fewest operations.
+        #[cfg(target_os = "none")]
+        #[inline(always)]
+        fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
+            for _ in 0..steps.saturating_mul(2) {
+                let Some(next) = NODE_NEXT.get(child) else {
+                    break;
+                };
+                child = next[usize::from(!test(child, x)?)] as usize;
+            }
+            child.checked_sub(N_NODES)
+        }
+
         /// From code `child`, at most `2 * steps` tests down to a leaf.
         /// Two levels per step: both children's tests run while the
-        /// node's own is computed, halving the dependent chain.
+        /// node's own is computed, halving the dependent chain (on
+        /// hosted targets, whose out-of-order cores run them at once).
+        #[cfg(not(target_os = "none"))]
         #[inline(always)]
         fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
             for _ in 0..steps {

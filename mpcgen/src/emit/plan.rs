@@ -61,6 +61,9 @@ pub struct TableStats {
     /// axis + 2 per input). Integer work (indices, loads) is not counted;
     /// on a target it scales with the same terms.
     pub worst_case_ops: usize,
+    /// [`TableStats::worst_case_ops`] for bare-metal targets, whose walk
+    /// tests one hyperplane per level (`h` tests).
+    pub worst_case_ops_bare_metal: usize,
     /// Bytes of the reference region table (the goal's upper bound): every
     /// region's halfspaces `[a, b]` stored once in `Real`, the unique law
     /// table, and a law index per region in the smallest unsigned type that
@@ -337,13 +340,13 @@ impl ExplicitLaw {
             })
             .max();
         let test_ops = 2 * n;
-        let walk_ops = if single_leaf {
-            0
+        let (walk_ops, walk_ops_bare) = if single_leaf {
+            (0, 0)
         } else {
-            3 * height.div_ceil(2) * test_ops
+            (3 * height.div_ceil(2) * test_ops, height * test_ops)
         };
-        let worst_case_ops =
-            2 * n + grid.map_or(0, |_| 3 * n) + walk_ops + leaf_ops.unwrap_or(law_ops);
+        let rest = 2 * n + grid.map_or(0, |_| 3 * n) + leaf_ops.unwrap_or(law_ops);
+        let (worst_case_ops, worst_case_ops_bare_metal) = (rest + walk_ops, rest + walk_ops_bare);
         TableStats {
             regions: self.regions.len(),
             laws: self.laws.len(),
@@ -364,6 +367,7 @@ impl ExplicitLaw {
             grid_entry_bytes,
             table_bytes,
             worst_case_ops,
+            worst_case_ops_bare_metal,
             region_table_bytes: 0,
         }
     }

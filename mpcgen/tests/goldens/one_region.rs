@@ -23,7 +23,13 @@ pub const X_MAX: [Real; N_X] = [2.0, 1.0];
 /// A static bound on the floating-point operations (multiplies,
 /// adds, subtracts, comparisons) of one `control()` call: box test,
 /// grid cell, the longest walk, the most guards of a leaf, the law
-/// and its clamp (`mpcgen inspect` shows the terms).
+/// and its clamp (`mpcgen inspect` shows the terms). On hosted
+/// targets the walk tests three planes per two levels.
+#[cfg(not(target_os = "none"))]
+pub const WORST_CASE_OPS: u32 = 10;
+/// [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one
+/// plane per level.
+#[cfg(target_os = "none")]
 pub const WORST_CASE_OPS: u32 = 10;
 /// Lower input bounds of the spec (`-INFINITY`: unbounded); `control()`
 /// never returns less (its arithmetic is clamped to them).

@@ -23,8 +23,14 @@ pub const X_MAX: [Real; N_X] = [1.0, 1.0];
 /// A static bound on the floating-point operations (multiplies,
 /// adds, subtracts, comparisons) of one `control()` call: box test,
 /// grid cell, the longest walk, the most guards of a leaf, the law
-/// and its clamp (`mpcgen inspect` shows the terms).
+/// and its clamp (`mpcgen inspect` shows the terms). On hosted
+/// targets the walk tests three planes per two levels.
+#[cfg(not(target_os = "none"))]
 pub const WORST_CASE_OPS: u32 = 33;
+/// [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one
+/// plane per level.
+#[cfg(target_os = "none")]
+pub const WORST_CASE_OPS: u32 = 25;
 /// Lower input bounds of the spec (`-INFINITY`: unbounded); `control()`
 /// never returns less (its arithmetic is clamped to them).
 pub const U_MIN: [Real; N_U] = [Real::NEG_INFINITY];
@@ -95,6 +101,7 @@ fn test(c: usize, x: &[Real; N_X]) -> Option<bool> {
 /// The child that code c sends x to: its own child when c is a
 /// node, c itself when c is a leaf. Branch-free: the loads use
 /// a clamped index and the answer is selected.
+#[cfg(not(target_os = "none"))]
 #[inline(always)]
 fn step(c: usize, x: &[Real; N_X]) -> usize {
     let k = if c < N_NODES { c } else { N_NODES - 1 };
@@ -106,9 +113,26 @@ fn step(c: usize, x: &[Real; N_X]) -> usize {
     let n = next[usize::from(!below)] as usize;
     if c < N_NODES { n } else { c }
 }
+/// From code `child`, at most `2 * steps` tests down to a leaf,
+/// one at a time: on bare-metal targets (in-order cores, which
+/// gain nothing from the hosted walk's speculative level) the
+/// fewest operations.
+#[cfg(target_os = "none")]
+#[inline(always)]
+fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
+    for _ in 0..steps.saturating_mul(2) {
+        let Some(next) = NODE_NEXT.get(child) else {
+            break;
+        };
+        child = next[usize::from(!test(child, x)?)] as usize;
+    }
+    child.checked_sub(N_NODES)
+}
 /// From code `child`, at most `2 * steps` tests down to a leaf.
 /// Two levels per step: both children's tests run while the
-/// node's own is computed, halving the dependent chain.
+/// node's own is computed, halving the dependent chain (on
+/// hosted targets, whose out-of-order cores run them at once).
+#[cfg(not(target_os = "none"))]
 #[inline(always)]
 fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
     for _ in 0..steps {
