@@ -34,6 +34,7 @@ fn committed_laws_pass() {
         "coupled_masses",
         "unicycle_paper",
         "unicycle_dlqr",
+        "three_masses",
     ] {
         assert_eq!(committed(name).validate(), Ok(()), "{name}");
     }
@@ -209,6 +210,57 @@ fn indices_out_of_range_are_named() {
     assert!(matches!(
         problem(&bad),
         (p, LawProblem::Length { .. }) if p == "regions[0].a"
+    ));
+}
+
+/// A lattice leaf of the wrong shape (not a scan leaf, too many laws, a
+/// term past its laws, unsorted or empty, a term list per input missing)
+/// or naming a law past the table is refused, with its path.
+#[test]
+fn malformed_lattices_are_named() {
+    let good = committed("three_masses");
+    let k = good
+        .tree
+        .leaves
+        .iter()
+        .position(|l| l.lattice.is_some())
+        .expect("three_masses has lattice leaves");
+    let path = format!("tree.leaves[{k}].lattice");
+    let shape = |bad: &ExplicitLaw| matches!(problem(bad), (p, LawProblem::LatticeShape { .. }) if p == path);
+    type Corrupt = fn(&mut mpcgen::tree::Leaf);
+    let corruptions: [(&str, Corrupt); 6] = [
+        ("not a scan leaf", |l| l.scan = false),
+        ("nine laws", |l| {
+            let lat = l.lattice.as_mut().unwrap();
+            lat.laws = (0..9).collect();
+        }),
+        ("a term past its laws", |l| {
+            let lat = l.lattice.as_mut().unwrap();
+            let past = lat.laws.len();
+            lat.terms[0][0] = vec![past];
+        }),
+        ("an unsorted term", |l| {
+            let lat = l.lattice.as_mut().unwrap();
+            lat.terms[0][0] = vec![1, 0];
+        }),
+        ("an empty term", |l| {
+            l.lattice.as_mut().unwrap().terms[0][0].clear();
+        }),
+        ("no terms for the input", |l| {
+            l.lattice.as_mut().unwrap().terms.clear();
+        }),
+    ];
+    for (what, corrupt) in corruptions {
+        let mut bad = good.clone();
+        corrupt(&mut bad.tree.leaves[k]);
+        assert!(shape(&bad), "{what}: {:?}", bad.validate());
+    }
+    let mut bad = good.clone();
+    let laws = bad.laws.len();
+    bad.tree.leaves[k].lattice.as_mut().unwrap().laws[0] = laws;
+    assert!(matches!(
+        problem(&bad),
+        (p, LawProblem::Index { index, .. }) if p == format!("{path}.laws[0]") && index == laws
     ));
 }
 
