@@ -16,6 +16,15 @@ mod saturated_f32;
 #[path = "goldens/saturated_f64.rs"]
 mod saturated_f64;
 
+#[allow(dead_code)]
+#[rustfmt::skip]
+#[path = "goldens/lattice_f32.rs"]
+mod lattice_f32;
+#[allow(dead_code)]
+#[rustfmt::skip]
+#[path = "goldens/lattice_f64.rs"]
+mod lattice_f64;
+
 use mpcgen::ir::FloatKind;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -63,6 +72,68 @@ fn saturated_f64_matches_the_hand_written_law() {
         assert_eq!(e.u.map(|u| u[0]), got.map(|u| u[0]), "at {x:?}");
         assert_eq!(e.region, region, "at {x:?}");
     }
+}
+
+/// The five-dimensional two-input lattice law (its tree has lattice
+/// leaves) compiled in f64 and f32: bit for bit the host interpreter at
+/// 5,000 seeded points of a box 10 % larger than the region box, and the
+/// law by hand wherever x lies in a region (f64 to 1e-12, f32 to 1e-5).
+#[test]
+fn lattice_modules_are_reproduced_bit_for_bit() {
+    let p = emit_common::lattice();
+    let (l64, l32) = (
+        emit_common::lattice_law(FloatKind::F64, "lattice_f64"),
+        emit_common::lattice_law(FloatKind::F32, "lattice_f32"),
+    );
+    for law in [&l64, &l32] {
+        let lattices = law
+            .tree
+            .leaves
+            .iter()
+            .filter(|l| l.lattice.is_some())
+            .count();
+        assert!(
+            lattices > 1 && !law.tree.nodes.is_empty(),
+            "{:?}",
+            law.tree.stats
+        );
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut compared = 0;
+    for _ in 0..5000 {
+        let x: [f64; 5] = std::array::from_fn(|_| rng.random_range(-1.1..1.1));
+        let xf = x.map(|v| v as f32);
+        let xr = xf.map(f64::from);
+        let got64 = lattice_f64::control(&x);
+        let got32 = lattice_f32::control(&xf);
+        assert_eq!(
+            l64.evaluate_emitted(&x).u,
+            got64.map(|u| u.to_vec()),
+            "f64 at {x:?}"
+        );
+        assert_eq!(
+            l32.evaluate_emitted(&xr).u,
+            got32.map(|u| u.map(f64::from).to_vec()),
+            "f32 at {xf:?}"
+        );
+        let inside = x.iter().all(|v| v.abs() <= 1.0);
+        if inside && emit_common::in_some_region(&p, &x) {
+            let want = emit_common::lattice_by_hand(&x);
+            let got = got64.unwrap_or_else(|| panic!("None at {x:?}"));
+            for (g, w) in got.iter().zip(want) {
+                assert!((g - w).abs() <= 1e-12, "f64 {got:?} vs {want:?} at {x:?}");
+            }
+            compared += 1;
+        }
+        if xr.iter().all(|v| v.abs() <= 1.0) && emit_common::in_some_region(&p, &xr) {
+            let want = emit_common::lattice_by_hand(&xr);
+            let got = got32.unwrap_or_else(|| panic!("None at {xf:?}"));
+            for (g, w) in got.iter().zip(want) {
+                assert!((f64::from(*g) - w).abs() <= 1e-5, "f32 {got:?} vs {want:?}");
+            }
+        }
+    }
+    assert!(compared > 2500, "{compared} points compared");
 }
 
 #[test]

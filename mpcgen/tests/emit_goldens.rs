@@ -52,6 +52,22 @@ fn golden_saturated_f32() {
 }
 
 #[test]
+fn golden_lattice_f32() {
+    golden(
+        "lattice_f32.rs",
+        &module(&emit_common::lattice_law(FloatKind::F32, "lattice_f32")),
+    );
+}
+
+#[test]
+fn golden_lattice_f64() {
+    golden(
+        "lattice_f64.rs",
+        &module(&emit_common::lattice_law(FloatKind::F64, "lattice_f64")),
+    );
+}
+
+#[test]
 fn golden_lib() {
     golden(
         "lib.rs",

@@ -116,3 +116,119 @@ pub fn saturated_by_hand(x: [f64; 2]) -> Option<(f64, usize)> {
         (-s, 0)
     })
 }
+
+/// The nine pieces of [`lattice`]: `ℓ_i = x_i` for `i < 5`, and
+/// `ℓ_{5+k} = -(x_k + x_{k+1}) / 2 - 1/4` for `k < 4`.
+fn lattice_piece(i: usize) -> (Vec<f64>, f64) {
+    let mut f = vec![0.0; 5];
+    if i < 5 {
+        f[i] = 1.0;
+        (f, 0.0)
+    } else {
+        f[i - 5] = -0.5;
+        f[i - 4] = -0.5;
+        (f, -0.25)
+    }
+}
+
+/// [`lattice`]'s cap on its first output.
+const LATTICE_CAP: f64 = 0.6;
+
+/// The law of [`lattice`] by hand: `u_0 = min(max_i ℓ_i(x), 0.6)` and
+/// `u_1 = 2 u_0 - x_1 / 2`.
+pub fn lattice_by_hand(x: &[f64]) -> [f64; 2] {
+    let top = (0..9)
+        .map(|i| {
+            let (f, g) = lattice_piece(i);
+            f.iter().zip(x).map(|(a, b)| a * b).sum::<f64>() + g
+        })
+        .fold(f64::NEG_INFINITY, f64::max);
+    let u0 = top.min(LATTICE_CAP);
+    [u0, 2.0 * u0 - 0.5 * x[1]]
+}
+
+/// Box `[-1, 1]^5`, two outputs, `u = lattice_by_hand(x)`: a continuous
+/// piecewise-affine law like a saturated MPC input (above four dimensions
+/// the tree's nodes of at most eight laws are lattice leaves). Its regions
+/// are where `ℓ_i` is the largest, below or above the cap (the capped ones,
+/// of one law, are not connected); a region is kept when one of 20,000
+/// seeded points lies in it with a margin of 1e-3 (every one of them does
+/// here, so the partition has no holes at that resolution).
+pub fn lattice() -> Partition {
+    use rand::{Rng, SeedableRng};
+    let n = 5;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let samples: Vec<Vec<f64>> = (0..20_000)
+        .map(|_| (0..n).map(|_| rng.random_range(-1.0..1.0)).collect())
+        .collect();
+    let value = |i: usize, x: &[f64]| {
+        let (f, g) = lattice_piece(i);
+        f.iter().zip(x).map(|(a, b)| a * b).sum::<f64>() + g
+    };
+    let mut regions = Vec::new();
+    for i in 0..9 {
+        for capped in [false, true] {
+            let inside = |x: &[f64]| {
+                (0..9).all(|j| j == i || value(j, x) <= value(i, x) - 1e-3)
+                    && (value(i, x) - LATTICE_CAP).abs() > 1e-3
+                    && (value(i, x) > LATTICE_CAP) == capped
+            };
+            if !samples.iter().any(|x| inside(x)) {
+                continue;
+            }
+            let (fi, gi) = lattice_piece(i);
+            // ℓ_j − ℓ_i ≤ 0 for every other piece.
+            let mut halfspaces: Vec<Halfspace> = (0..9)
+                .filter(|&j| j != i)
+                .map(|j| {
+                    let (fj, gj) = lattice_piece(j);
+                    let a: Vec<f64> = fj.iter().zip(&fi).map(|(a, b)| a - b).collect();
+                    half(&a, gi - gj)
+                })
+                .collect();
+            // ℓ_i ≤ cap, or ℓ_i ≥ cap.
+            let sign = if capped { -1.0 } else { 1.0 };
+            let a: Vec<f64> = fi.iter().map(|v| sign * v).collect();
+            halfspaces.push(half(&a, sign * (LATTICE_CAP - gi)));
+            let (f0, g0) = if capped {
+                (vec![0.0; n], LATTICE_CAP)
+            } else {
+                (fi.clone(), gi)
+            };
+            // u_1 = 2 u_0 − x_1 / 2.
+            let mut f = f0.clone();
+            f.extend(
+                f0.iter()
+                    .enumerate()
+                    .map(|(k, v)| 2.0 * v - if k == 1 { 0.5 } else { 0.0 }),
+            );
+            regions.push(region(halfspaces, f, vec![g0, 2.0 * g0]));
+        }
+    }
+    Partition {
+        n_theta: n,
+        n_out: 2,
+        region: Bounds {
+            lo: vec![-1.0; n],
+            hi: vec![1.0; n],
+        },
+        regions,
+        boundary: vec![],
+        stats: SolveStats::default(),
+    }
+}
+
+/// The explicit law of [`lattice`] in `float`.
+pub fn lattice_law(float: FloatKind, name: &str) -> ExplicitLaw {
+    mpcgen::pipeline::law_from_partition(provenance(name), ControllerKind::Mpc, float, &lattice())
+        .expect("law tables")
+}
+
+/// Whether x lies in some region of `p` (every halfspace within 1e-9).
+pub fn in_some_region(p: &Partition, x: &[f64]) -> bool {
+    p.regions.iter().any(|r| {
+        r.halfspaces
+            .iter()
+            .all(|h| h.a.iter().zip(x).map(|(a, b)| a * b).sum::<f64>() <= h.b + 1e-9)
+    })
+}
