@@ -58,7 +58,8 @@ pub struct TableStats {
     /// grid height or the depth, a test 2 per axis), the most guards and
     /// scanned region facets of any leaf (2 per axis + 1 each, and one
     /// comparison per scanned region), and the law with its clamp (2 per
-    /// axis + 2 per input). Integer work (indices, loads) is not counted;
+    /// axis + 2 per input; a lattice leaf's laws at 2 per axis + 1 each
+    /// and input, one comparison per term entry, the clamp). Integer work (indices, loads) is not counted;
     /// on a target it scales with the same terms.
     pub worst_case_ops: usize,
     /// [`TableStats::worst_case_ops`] for bare-metal targets, whose walk
@@ -318,11 +319,11 @@ impl ExplicitLaw {
         let grid_entry_bytes = if grid.is_some() { entry_bytes } else { 0 };
         let table_bytes = layout::table_bytes(&shape, real_bytes, index_bytes, grid_entry_bytes);
         let height = grid.map_or(tree.depth, |g| g.height);
-        // A leaf's guards, and a scan leaf's region facets (one slack each)
-        // and the comparison of its regions' smallest slacks.
-        // A law costs 2n + 2 per input (dot product, offset, clamp); a
-        // lattice leaf applies each of its laws and compares each term's
-        // entries.
+        // A leaf's guards, a scan leaf's region facets (one slack each) and
+        // the comparison of its regions' smallest slacks, and the law: 2n + 2
+        // per input (dot product, offset, clamp), or for a lattice leaf
+        // 2n + 1 per input and law, one comparison per term entry and the
+        // clamp.
         let law_ops = self.n_u * (2 * n + 2);
         let leaf_ops = tree
             .leaves
