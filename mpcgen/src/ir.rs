@@ -163,6 +163,21 @@ pub fn tree_inputs(regions: &[RegionEntry]) -> Vec<RegionInput<'_>> {
 /// The region table of a partition and its unique laws: regions whose
 /// laws are equal to [`LAW_DEDUP_TOL`] share one entry.
 pub fn region_table(partition: &Partition) -> (Vec<RegionEntry>, Vec<AffineLaw>) {
+    let never = crate::deadline::Latch::new(None);
+    region_table_within(partition, &never).unwrap_or_default()
+}
+
+/// Regions between two reads of the deadline in [`region_table_within`]:
+/// a region's law comparisons take about a microsecond on large
+/// partitions, so the clock is read every few hundred microseconds.
+pub const REGIONS_PER_DEADLINE_READ: usize = 256;
+
+/// [`region_table`] held to `deadline`: None once it has passed (read every
+/// [`REGIONS_PER_DEADLINE_READ`] regions).
+pub fn region_table_within(
+    partition: &Partition,
+    deadline: &crate::deadline::Latch,
+) -> Option<(Vec<RegionEntry>, Vec<AffineLaw>)> {
     let mut laws: Vec<AffineLaw> = Vec::new();
     let mut regions = Vec::with_capacity(partition.regions.len());
     let reach: Vec<f64> = partition
@@ -176,7 +191,10 @@ pub fn region_table(partition: &Partition) -> (Vec<RegionEntry>, Vec<AffineLaw>)
     // `first_offset_window` of it, so only those are compared (the first
     // equal law by index wins, as in a scan of the table).
     let mut by_offset: std::collections::BTreeMap<i64, Vec<usize>> = Default::default();
-    for r in &partition.regions {
+    for (k, r) in partition.regions.iter().enumerate() {
+        if k % REGIONS_PER_DEADLINE_READ == 0 && deadline.passed() {
+            return None;
+        }
         let g0 = r.law.g.first().copied().unwrap_or(0.0);
         let w = first_offset_window(g0);
         let found = by_offset
@@ -210,7 +228,7 @@ pub fn region_table(partition: &Partition) -> (Vec<RegionEntry>, Vec<AffineLaw>)
             bounds: r.bounds.clone(),
         });
     }
-    (regions, laws)
+    Some((regions, laws))
 }
 
 /// Two laws are the same law when, for every output, the largest

@@ -534,8 +534,14 @@ pub fn law_from_partition_within(
     partition: &Partition,
     budget: &TreeBudget,
 ) -> Result<ExplicitLaw, SolveError> {
-    let (regions, laws) = ir::region_table(partition);
     let start = std::time::Instant::now();
+    let time_limit = || SolveError::TimeLimit {
+        seconds: partition.stats.seconds + start.elapsed().as_secs_f64(),
+        regions: partition.regions.len(),
+    };
+    let (regions, laws) =
+        ir::region_table_within(partition, &crate::deadline::Latch::new(budget.deadline))
+            .ok_or_else(time_limit)?;
     let tree = crate::tree::build_tree(
         &partition.region,
         &ir::tree_inputs(&regions),
@@ -552,10 +558,7 @@ pub fn law_from_partition_within(
             tests,
             regions: partition.regions.len(),
         },
-        TreeStop::Time => SolveError::TimeLimit {
-            seconds: partition.stats.seconds + start.elapsed().as_secs_f64(),
-            regions: partition.regions.len(),
-        },
+        TreeStop::Time => time_limit(),
     })?;
     Ok(ExplicitLaw::new(
         provenance,

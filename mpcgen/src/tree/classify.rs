@@ -801,7 +801,9 @@ impl Builder<'_> {
     }
 
     /// The proved lattice of the items' laws on the cell, if any
-    /// ([`lattice::prove`]; its reach problems count against the budget).
+    /// ([`lattice::prove`]; its reach problems count against the budget,
+    /// and once the deadline has passed each is undecided, so that the
+    /// proof fails at once and the node stops).
     fn lattice(&self, items: &[Item], path: &[Cut]) -> Option<Lattice> {
         let rows: Vec<Rows> = items
             .iter()
@@ -821,6 +823,9 @@ impl Builder<'_> {
             })
             .collect();
         let reach_in = |rows: &Rows, p: &[f64], h: &[f64], beta: f64| {
+            if self.deadline.passed() {
+                return Err(());
+            }
             self.reaches.fetch_add(1, Ordering::Relaxed);
             reach(rows, p, h, beta, self.scale).map(|p| p.is_some())
         };
