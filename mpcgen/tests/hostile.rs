@@ -571,8 +571,9 @@ fn a_build_removes_the_temporaries_of_killed_runs_only() {
 
 #[test]
 fn a_closed_standard_output_is_an_error_not_a_panic() {
-    // `mpcgen … | head`: print! panicked on the closed pipe. Each command
-    // here works for a while before it prints, so the pipe is closed by then.
+    // `mpcgen … | head`: print! panicked on the closed pipe. The child's
+    // standard output is a pipe whose reading end is closed before it
+    // starts, so its first write fails whatever the scheduling.
     let root = manifest().join("..");
     let area = scratch("pipe");
     let points = area.join("points.json");
@@ -583,14 +584,14 @@ fn a_closed_standard_output_is_an_error_not_a_panic() {
         os(&[&"eval", &"--quiet", &spec, &"--points", &points]),
         os(&[&"solve", &"--quiet", &spec]),
     ] {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let out = Command::new(env!("CARGO_BIN_EXE_mpcgen"))
             .args(&args)
-            .stdout(Stdio::piped())
+            .stdout(writer)
             .stderr(Stdio::piped())
-            .spawn()
+            .output()
             .unwrap();
-        drop(child.stdout.take());
-        let out = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert!(
