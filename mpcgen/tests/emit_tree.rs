@@ -296,70 +296,10 @@ fn a_saturated_max_law_in_five_dimensions_gets_lattice_leaves() {
             .fold(f64::NEG_INFINITY, f64::max)
             .min(cap)
     };
-    // Region (i, saturated): ℓ_i ≥ ℓ_j for all j, and ℓ_i ≥ cap or ≤ cap.
     let samples: Vec<Vec<f64>> = (0..20_000)
         .map(|_| (0..n).map(|_| rng.random_range(-1.0..1.0)).collect())
         .collect();
-    let mut regions = Vec::new();
-    for i in 0..pieces.len() {
-        for saturated in [false, true] {
-            let inside = |x: &[f64]| {
-                (0..pieces.len()).all(|j| j == i || value(j, x) <= value(i, x) - 1e-3)
-                    && (value(i, x) - cap).abs() > 1e-3
-                    && (value(i, x) > cap) == saturated
-            };
-            if !samples.iter().any(|x| inside(x)) {
-                continue;
-            }
-            let mut halfspaces: Vec<Halfspace> = (0..pieces.len())
-                .filter(|&j| j != i)
-                .map(|j| {
-                    // ℓ_j − ℓ_i ≤ 0.
-                    let a: Vec<f64> = (0..n).map(|k| pieces[j].0[k] - pieces[i].0[k]).collect();
-                    emit_common::half(&a, pieces[i].1 - pieces[j].1)
-                })
-                .collect();
-            let (sign, law) = if saturated {
-                (
-                    -1.0,
-                    AffineLaw {
-                        f: vec![0.0; n],
-                        g: vec![cap],
-                    },
-                )
-            } else {
-                (
-                    1.0,
-                    AffineLaw {
-                        f: pieces[i].0.clone(),
-                        g: vec![pieces[i].1],
-                    },
-                )
-            };
-            // ℓ_i ≤ cap (sign 1) or ℓ_i ≥ cap (sign −1).
-            let a: Vec<f64> = pieces[i].0.iter().map(|v| sign * v).collect();
-            halfspaces.push(emit_common::half(&a, sign * (cap - pieces[i].1)));
-            regions.push(CriticalRegion {
-                active_set: vec![],
-                halfspaces,
-                law,
-                interior_point: vec![],
-                inscribed_radius: 0.1,
-                bounds: None,
-            });
-        }
-    }
-    let p = Partition {
-        n_theta: n,
-        n_out: 1,
-        region: Bounds {
-            lo: vec![-1.0; n],
-            hi: vec![1.0; n],
-        },
-        regions,
-        boundary: Vec::new(),
-        stats: SolveStats::default(),
-    };
+    let p = emit_common::capped_max(&pieces, cap, &samples, false);
     let law = law_of(&p);
     let lattices = law
         .tree

@@ -401,20 +401,18 @@ fn header(c: &Ctx) -> Result<syn::File, Error> {
     let n_nodes = index(plan.nodes.len());
     let n_guards = index(stats.guards);
     let n_laws = index(stats.laws);
-    let worst_case_ops = u32::try_from(stats.worst_case_ops).map_err(|_| {
-        Error::Emit(format!(
-            "{}: worst-case operations overflow u32",
-            law.provenance.name
-        ))
-    })?;
-    let worst_case_ops = proc_macro2::Literal::u32_unsuffixed(worst_case_ops);
-    let worst_case_ops_bare = u32::try_from(stats.worst_case_ops_bare_metal).map_err(|_| {
-        Error::Emit(format!(
-            "{}: worst-case operations overflow u32",
-            law.provenance.name
-        ))
-    })?;
-    let worst_case_ops_bare = proc_macro2::Literal::u32_unsuffixed(worst_case_ops_bare);
+    let ops_literal = |ops: usize| {
+        u32::try_from(ops)
+            .map(proc_macro2::Literal::u32_unsuffixed)
+            .map_err(|_| {
+                Error::Emit(format!(
+                    "{}: worst-case operations overflow u32",
+                    law.provenance.name
+                ))
+            })
+    };
+    let worst_case_ops = ops_literal(stats.worst_case_ops)?;
+    let worst_case_ops_bare = ops_literal(stats.worst_case_ops_bare_metal)?;
     let module_doc = format!(
         " Explicit controller `{}`: {} regions, {} unique laws, tree depth {}, {} table bytes.",
         law.provenance.name,

@@ -192,9 +192,9 @@ pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
 }
 
 /// A lattice leaf's input as the emitted `lattice()` computes it: per
-/// output, the leaf's law values `g + f·x`, each term's minimum (its first
-/// law, then any smaller one, in order), the largest term (the first,
-/// then any larger one), clamped.
+/// output, the leaf's law values `g + f·x`, each term's minimum (from
+/// `MAX`, any smaller value in order), the largest term (from `-MAX`, any
+/// larger one), clamped.
 fn lattice_value<R: Real>(law: &ExplicitLaw, lattice: &Lattice, x: &[R]) -> Option<Vec<f64>> {
     let n = law.n_x;
     let mut u = Vec::with_capacity(lattice.terms.len());
@@ -208,21 +208,20 @@ fn lattice_value<R: Real>(law: &ExplicitLaw, lattice: &Lattice, x: &[R]) -> Opti
                 Some(R::from_f64(*affine.g.get(i)?) + dot(f, x))
             })
             .collect::<Option<_>>()?;
-        let mut best: Option<R> = None;
+        let mut best = R::ZERO - R::MAX;
         for term in terms {
-            let mut low: Option<R> = None;
+            let mut low = R::MAX;
             for &j in term {
                 let v = *values.get(j)?;
-                if low.is_none_or(|m| v < m) {
-                    low = Some(v);
+                if v < low {
+                    low = v;
                 }
             }
-            let low = low?;
-            if best.is_none_or(|b| low > b) {
-                best = Some(low);
+            if low > best {
+                best = low;
             }
         }
-        u.push(clamp_input(law, i, best?).to_f64());
+        u.push(clamp_input(law, i, best).to_f64());
     }
     Some(u)
 }

@@ -714,6 +714,9 @@ impl Builder<'_> {
         if labels <= 1 {
             return Made::Leaf(items, guards);
         }
+        // Each item's rows of region ∩ cell, built once for the lattice
+        // proof and all split candidates.
+        let cached: Vec<OnceLock<Rows>> = items.iter().map(|_| OnceLock::new()).collect();
         if self.planes.n > SCAN_LEAF_MIN_DIM && labels <= LATTICE_MAX_LAWS {
             let facets: usize = items
                 .iter()
@@ -724,7 +727,7 @@ impl Builder<'_> {
                 return Made::Scan(items, guards, false);
             }
             if affordable {
-                if let Some(lattice) = self.lattice(&items, path) {
+                if let Some(lattice) = self.lattice(&items, &cached, path) {
                     return Made::Lattice(items, guards, lattice);
                 }
             }
@@ -744,8 +747,6 @@ impl Builder<'_> {
         let mut items = items;
         let mut split: Option<Split> = None;
         let exact = (EXACT_BUDGET / items.len().max(1)).clamp(EXACT_MIN, EXACT_MAX);
-        // Each item's rows of region ∩ cell, built once for all candidates.
-        let cached: Vec<OnceLock<Rows>> = items.iter().map(|_| OnceLock::new()).collect();
         let stride = items.len().div_ceil(CANDIDATE_REGIONS).max(1);
         let candidates = self.candidates(&items, path, stride);
         // Each item is classified against the first `exact` candidates in
@@ -804,19 +805,15 @@ impl Builder<'_> {
     /// ([`lattice::prove`]; its reach problems count against the budget,
     /// and once the deadline has passed each is undecided, so that the
     /// proof fails at once and the node stops).
-    fn lattice(&self, items: &[Item], path: &[Cut]) -> Option<Lattice> {
-        let rows: Vec<Rows> = items
-            .iter()
-            .map(|it| self.rows(Some(it.region), path))
-            .collect();
+    fn lattice(&self, items: &[Item], rows: &[OnceLock<Rows>], path: &[Cut]) -> Option<Lattice> {
         let parts: Vec<Part<'_>> = items
             .iter()
-            .zip(&rows)
+            .zip(rows)
             .map(|(it, rows)| {
                 let reg = &self.regions[it.region];
                 Part {
                     law: reg.law,
-                    rows,
+                    rows: rows.get_or_init(|| self.rows(Some(it.region), path)),
                     point: &it.point,
                     vertices: &reg.vertices,
                 }

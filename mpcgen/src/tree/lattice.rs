@@ -191,15 +191,15 @@ impl<'a> Output<'a> {
         (h, self.g[b] - self.g[a])
     }
 
-    /// Whether `ℓ_a ≥ ℓ_b − tol` at every vertex of the part's region
-    /// (then on the part, which they hold).
-    fn at_vertices(&self, part: &Part<'_>, a: usize, b: usize) -> bool {
-        let (h, c) = self.excess(a, b);
+    /// Whether an excess `h·x + c` ([`Output::excess`]) is below the
+    /// tolerance at every vertex of the part's region (then on the part,
+    /// which they hold).
+    fn at_vertices(&self, part: &Part<'_>, (h, c): (&[f64], f64)) -> bool {
         !part.vertices.is_empty()
             && part
                 .vertices
                 .chunks_exact(self.n)
-                .all(|v| dot(&h, v) + c < self.tol)
+                .all(|v| dot(h, v) + c < self.tol)
     }
 
     /// Whether `ℓ_a ≥ ℓ_b − tol` on the part: refuted by its point, proved
@@ -210,7 +210,7 @@ impl<'a> Output<'a> {
         if dot(&h, part.point) + c >= self.tol {
             return false;
         }
-        if self.at_vertices(part, a, b) {
+        if self.at_vertices(part, (&h, c)) {
             return true;
         }
         match unit(&h, self.tol - c) {
@@ -225,15 +225,17 @@ impl<'a> Output<'a> {
     /// all but the last, and a reach problem beyond the last; undecided:
     /// false).
     fn term_at_most(&self, part: &Part<'_>, l: usize, term: &[usize], reach: &Reach<'_>) -> bool {
-        if term.iter().any(|&j| self.at_vertices(part, l, j)) {
+        // (h, c) = ℓ_j − ℓ_l per law of the term.
+        let excess: Vec<(Vec<f64>, f64)> = term.iter().map(|&j| self.excess(l, j)).collect();
+        if excess.iter().any(|(h, c)| self.at_vertices(part, (h, *c))) {
             return true;
         }
-        // Rows ℓ_j − ℓ_l ≥ tol, as −(h·x) ≤ c − tol with (h, c) = ℓ_j − ℓ_l.
+        // Rows ℓ_j − ℓ_l ≥ tol, as −(h·x) ≤ c − tol.
         let mut rows = part.rows.clone();
         let mut last = None;
-        for &j in term {
-            let (h, c) = self.excess(l, j);
-            match unit(&h, self.tol - c) {
+        for (h, c) in &excess {
+            let c = *c;
+            match unit(h, self.tol - c) {
                 // Constant: ℓ_j − ℓ_l = c everywhere.
                 None if c < self.tol => return true,
                 None => {}

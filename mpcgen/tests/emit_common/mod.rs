@@ -147,67 +147,72 @@ pub fn lattice_by_hand(x: &[f64]) -> [f64; 2] {
     [u0, 2.0 * u0 - 0.5 * x[1]]
 }
 
-/// Box `[-1, 1]^5`, two outputs, `u = lattice_by_hand(x)`: a continuous
-/// piecewise-affine law like a saturated MPC input (above four dimensions
-/// the tree's nodes of at most eight laws are lattice leaves). Its regions
-/// are where `ℓ_i` is the largest, below or above the cap (the capped ones,
-/// of one law, are not connected); a region is kept when one of 20,000
-/// seeded points lies in it with a margin of 1e-3 (every one of them does
-/// here, so the partition has no holes at that resolution).
-pub fn lattice() -> Partition {
-    use rand::{Rng, SeedableRng};
-    let n = 5;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-    let samples: Vec<Vec<f64>> = (0..20_000)
-        .map(|_| (0..n).map(|_| rng.random_range(-1.0..1.0)).collect())
-        .collect();
+/// Box `[-1, 1]^n`, `u_0 = min(max_i ℓ_i(x), cap)` for `pieces` `ℓ_i =
+/// f_i·x + g_i` (and, with `two_outputs`, `u_1 = 2 u_0 - x_1 / 2`): a
+/// continuous piecewise-affine law like a saturated MPC input (above four
+/// dimensions the tree's nodes of at most eight laws are lattice leaves).
+/// Its regions are where `ℓ_i` is the largest, below or above the cap (the
+/// capped ones, of one law, are not connected); a region is kept when one
+/// of `samples` lies in it with a margin of 1e-3.
+pub fn capped_max(
+    pieces: &[(Vec<f64>, f64)],
+    cap: f64,
+    samples: &[Vec<f64>],
+    two_outputs: bool,
+) -> Partition {
+    let n = pieces[0].0.len();
     let value = |i: usize, x: &[f64]| {
-        let (f, g) = lattice_piece(i);
+        let (f, g) = &pieces[i];
         f.iter().zip(x).map(|(a, b)| a * b).sum::<f64>() + g
     };
     let mut regions = Vec::new();
-    for i in 0..9 {
+    for (i, (fi, gi)) in pieces.iter().enumerate() {
         for capped in [false, true] {
             let inside = |x: &[f64]| {
-                (0..9).all(|j| j == i || value(j, x) <= value(i, x) - 1e-3)
-                    && (value(i, x) - LATTICE_CAP).abs() > 1e-3
-                    && (value(i, x) > LATTICE_CAP) == capped
+                (0..pieces.len()).all(|j| j == i || value(j, x) <= value(i, x) - 1e-3)
+                    && (value(i, x) - cap).abs() > 1e-3
+                    && (value(i, x) > cap) == capped
             };
             if !samples.iter().any(|x| inside(x)) {
                 continue;
             }
-            let (fi, gi) = lattice_piece(i);
             // ℓ_j − ℓ_i ≤ 0 for every other piece.
-            let mut halfspaces: Vec<Halfspace> = (0..9)
-                .filter(|&j| j != i)
-                .map(|j| {
-                    let (fj, gj) = lattice_piece(j);
-                    let a: Vec<f64> = fj.iter().zip(&fi).map(|(a, b)| a - b).collect();
+            let mut halfspaces: Vec<Halfspace> = pieces
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != i)
+                .map(|(_, (fj, gj))| {
+                    let a: Vec<f64> = fj.iter().zip(fi).map(|(a, b)| a - b).collect();
                     half(&a, gi - gj)
                 })
                 .collect();
             // ℓ_i ≤ cap, or ℓ_i ≥ cap.
             let sign = if capped { -1.0 } else { 1.0 };
             let a: Vec<f64> = fi.iter().map(|v| sign * v).collect();
-            halfspaces.push(half(&a, sign * (LATTICE_CAP - gi)));
+            halfspaces.push(half(&a, sign * (cap - gi)));
             let (f0, g0) = if capped {
-                (vec![0.0; n], LATTICE_CAP)
+                (vec![0.0; n], cap)
             } else {
-                (fi.clone(), gi)
+                (fi.clone(), *gi)
             };
-            // u_1 = 2 u_0 − x_1 / 2.
-            let mut f = f0.clone();
-            f.extend(
-                f0.iter()
-                    .enumerate()
-                    .map(|(k, v)| 2.0 * v - if k == 1 { 0.5 } else { 0.0 }),
-            );
-            regions.push(region(halfspaces, f, vec![g0, 2.0 * g0]));
+            let (f, g) = if two_outputs {
+                // u_1 = 2 u_0 − x_1 / 2.
+                let mut f = f0.clone();
+                f.extend(
+                    f0.iter()
+                        .enumerate()
+                        .map(|(k, v)| 2.0 * v - if k == 1 { 0.5 } else { 0.0 }),
+                );
+                (f, vec![g0, 2.0 * g0])
+            } else {
+                (f0, vec![g0])
+            };
+            regions.push(region(halfspaces, f, g));
         }
     }
     Partition {
         n_theta: n,
-        n_out: 2,
+        n_out: if two_outputs { 2 } else { 1 },
         region: Bounds {
             lo: vec![-1.0; n],
             hi: vec![1.0; n],
@@ -216,6 +221,19 @@ pub fn lattice() -> Partition {
         boundary: vec![],
         stats: SolveStats::default(),
     }
+}
+
+/// [`capped_max`] of the nine [`lattice_piece`]s, cap 0.6, two outputs
+/// (`u = lattice_by_hand(x)`), over 20,000 seeded points (every region
+/// holds one, so the partition has no holes at that resolution).
+pub fn lattice() -> Partition {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let samples: Vec<Vec<f64>> = (0..20_000)
+        .map(|_| (0..5).map(|_| rng.random_range(-1.0..1.0)).collect())
+        .collect();
+    let pieces: Vec<(Vec<f64>, f64)> = (0..9).map(lattice_piece).collect();
+    capped_max(&pieces, LATTICE_CAP, &samples, true)
 }
 
 /// The explicit law of [`lattice`] in `float`.
