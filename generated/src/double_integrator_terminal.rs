@@ -51,68 +51,68 @@ const N_NODES: usize = 30;
 const N_GUARDS: usize = 9;
 const N_LAWS: usize = 7;
 static NODE_A: [[Real; N_X]; N_NODES] = [
-    [0.2891834, 0.9572737],
-    [0.35049966, 0.93656284],
+    [-0.9161309, -0.40087923],
+    [-0.43672317, -0.899596],
+    [-0.43672317, -0.899596],
+    [-0.94913083, -0.31488195],
     [0.9161309, 0.40087923],
+    [0.9161309, 0.40087923],
+    [-0.9161309, -0.40087923],
+    [0.94913083, 0.31488195],
+    [-0.43672317, -0.899596],
+    [-0.9161309, -0.40087923],
+    [0.94913083, 0.31488195],
+    [0.94913083, 0.31488195],
+    [-0.35049966, -0.93656284],
+    [-0.43672317, -0.899596],
+    [-0.9161309, -0.40087923],
+    [0.94913083, 0.31488195],
+    [0.94913083, 0.31488195],
+    [0.94913083, 0.31488195],
+    [0.94913083, 0.31488195],
+    [-0.9161309, -0.40087923],
+    [-0.43672317, -0.899596],
+    [-0.94913083, -0.31488195],
+    [0.43672317, 0.899596],
+    [0.35049966, 0.93656284],
     [-0.35049966, -0.93656284],
     [-0.2891834, -0.9572737],
     [-0.35049966, -0.93656284],
+    [0.9161309, 0.40087923],
     [0.35049966, 0.93656284],
-    [0.43672317, 0.899596],
-    [-0.94913083, -0.31488195],
-    [-0.43672317, -0.899596],
-    [-0.9161309, -0.40087923],
-    [0.94913083, 0.31488195],
-    [0.94913083, 0.31488195],
-    [0.94913083, 0.31488195],
-    [0.94913083, 0.31488195],
-    [-0.9161309, -0.40087923],
-    [-0.43672317, -0.899596],
-    [-0.35049966, -0.93656284],
-    [0.94913083, 0.31488195],
-    [0.94913083, 0.31488195],
-    [-0.9161309, -0.40087923],
-    [-0.43672317, -0.899596],
-    [0.94913083, 0.31488195],
-    [-0.9161309, -0.40087923],
-    [0.9161309, 0.40087923],
-    [0.9161309, 0.40087923],
-    [-0.94913083, -0.31488195],
-    [-0.43672317, -0.899596],
-    [-0.43672317, -0.899596],
-    [-0.9161309, -0.40087923],
+    [0.2891834, 0.9572737],
 ];
 static NODE_B: [Real; N_NODES] = [
-    0.10529867,
+    3.794104,
+    0.7081669,
+    0.7081669,
+    2.659678,
+    3.794104,
+    3.794104,
+    3.794104,
+    2.659678,
+    0.7081669,
+    3.794104,
+    2.659678,
+    2.659678,
+    1.1176414,
+    0.7081669,
+    3.794104,
+    2.659678,
+    2.659678,
+    2.659678,
+    2.659678,
+    3.794104,
+    0.7081669,
+    2.659678,
+    0.7081669,
+    1.1176414,
     0.42174926,
-    3.794104,
-    1.1176414,
     0.10529867,
+    1.1176414,
+    3.794104,
     0.42174926,
-    1.1176414,
-    0.7081669,
-    2.659678,
-    0.7081669,
-    3.794104,
-    2.659678,
-    2.659678,
-    2.659678,
-    2.659678,
-    3.794104,
-    0.7081669,
-    1.1176414,
-    2.659678,
-    2.659678,
-    3.794104,
-    0.7081669,
-    2.659678,
-    3.794104,
-    3.794104,
-    3.794104,
-    2.659678,
-    0.7081669,
-    0.7081669,
-    3.794104,
+    0.10529867,
 ];
 static PLANE_A: [[Real; N_X]; N_PLANES] = [
     [-0.3106422, -0.9505269],
@@ -244,38 +244,53 @@ fn facet_slack(f: Idx, x: &[Real; N_X]) -> Option<Real> {
     Some(if f & 1 == 0 { *b - d } else { d - *b })
 }
 const N_LEAVES: usize = 12;
-static NODE_NEXT: [[Idx; 2]; N_NODES] = [
-    [39, 40],
-    [37, 38],
-    [1, 0],
-    [2, 41],
-    [35, 36],
-    [32, 34],
-    [32, 33],
-    [30, 31],
-    [7, 6],
-    [8, 5],
-    [9, 4],
-    [10, 3],
-    [34, 41],
-    [30, 37],
-    [31, 38],
-    [34, 36],
-    [30, 34],
-    [37, 41],
-    [16, 17],
-    [7, 1],
-    [32, 35],
-    [30, 5],
-    [21, 37],
-    [5, 4],
-    [37, 39],
-    [38, 40],
+/// The nodes' child codes (below, above). Read only by the
+/// static below and the compile-time assertion, so never copied.
+#[allow(clippy::large_const_arrays)]
+const NODE_CHILDREN: [[Idx; 2]; N_NODES] = [
+    [1, 25],
+    [32, 24],
+    [3, 24],
     [30, 32],
-    [26, 5],
-    [32, 5],
-    [28, 4],
+    [38, 40],
+    [37, 39],
+    [24, 25],
+    [8, 37],
+    [30, 24],
+    [32, 35],
+    [22, 28],
+    [13, 12],
+    [37, 41],
+    [30, 34],
+    [34, 36],
+    [31, 38],
+    [30, 37],
+    [34, 41],
+    [19, 26],
+    [20, 25],
+    [21, 24],
+    [22, 23],
+    [30, 31],
+    [32, 33],
+    [32, 34],
+    [35, 36],
+    [27, 41],
+    [28, 29],
+    [37, 38],
+    [39, 40],
 ];
+static NODE_NEXT: [[Idx; 2]; N_NODES] = NODE_CHILDREN;
+/// Every child code is above its node's index, so each test takes
+/// the walk to a higher code and a walk ends within N_NODES tests
+/// whatever x is; checked when the module compiles.
+const _: () = {
+    let mut k = 0;
+    while k < N_NODES {
+        let [below, above] = NODE_CHILDREN[k];
+        assert!(below as usize > k && above as usize > k);
+        k += 1;
+    }
+};
 static LEAVES: [[Idx; 3]; N_LEAVES] = [
     [0, 1, 0],
     [2, 9, 1],
@@ -310,32 +325,28 @@ fn step(c: usize, x: &[Real; N_X]) -> usize {
     let n = next[usize::from(!below)] as usize;
     if c < N_NODES { n } else { c }
 }
-/// From code `child`, at most `2 * steps` tests down to a leaf,
-/// one at a time: on bare-metal targets (in-order cores, which
-/// gain nothing from the hosted walk's speculative level) the
-/// fewest operations.
+/// From code `child` down to a leaf, one test at a time: on
+/// bare-metal targets (in-order cores, which gain nothing from
+/// the hosted walk's speculative level) the fewest operations.
+/// Each test moves to a higher code (NODE_CHILDREN's order), so
+/// the loop ends.
 #[cfg(target_os = "none")]
 #[inline(always)]
-fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
-    for _ in 0..steps.saturating_mul(2) {
-        let Some(next) = NODE_NEXT.get(child) else {
-            break;
-        };
+fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+    while let Some(next) = NODE_NEXT.get(child) {
         child = next[usize::from(!test(child, x)?)] as usize;
     }
     child.checked_sub(N_NODES)
 }
-/// From code `child`, at most `2 * steps` tests down to a leaf.
-/// Two levels per step: both children's tests run while the
-/// node's own is computed, halving the dependent chain (on
-/// hosted targets, whose out-of-order cores run them at once).
+/// From code `child` down to a leaf, two levels a step: both
+/// children's tests run while the node's own is computed,
+/// halving the dependent chain (on hosted targets, whose
+/// out-of-order cores run them at once). Each step moves to a
+/// higher code (NODE_CHILDREN's order), so the loop ends.
 #[cfg(not(target_os = "none"))]
 #[inline(always)]
-fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
-    for _ in 0..steps {
-        let Some(next) = NODE_NEXT.get(child) else {
-            break;
-        };
+fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+    while let Some(next) = NODE_NEXT.get(child) {
         let [below, above] = [next[0] as usize, next[1] as usize];
         let via_below = step(below, x);
         let via_above = step(above, x);
@@ -369,23 +380,21 @@ const GRID_SCALE: [Real; N_X] = [1.3, 2.1666667];
 /// rounded to an integer in its low bits.
 const GRID_ROUND: Real = 12582912.0;
 const N_CELLS: usize = 196;
-/// Longest walk from a cell's start (hyperplane tests).
-const GRID_HEIGHT: usize = 5;
 static GRID: [u8; N_CELLS] = [
-    73, 73, 73, 21, 69, 69, 69, 68, 68, 68, 68, 24, 34, 34, 73, 73, 21, 31, 69, 69, 68,
-    68, 68, 68, 68, 36, 34, 74, 73, 73, 31, 69, 68, 68, 68, 68, 68, 32, 32, 44, 74, 48,
-    73, 73, 31, 68, 68, 68, 68, 68, 32, 32, 60, 26, 74, 4, 73, 73, 30, 68, 68, 68, 68,
-    32, 42, 60, 60, 38, 4, 4, 73, 31, 30, 68, 68, 68, 32, 42, 60, 60, 38, 38, 50, 80, 72,
-    30, 68, 68, 32, 42, 42, 60, 60, 14, 38, 76, 50, 80, 72, 30, 68, 54, 42, 60, 60, 14,
-    14, 14, 28, 76, 50, 80, 72, 30, 54, 54, 60, 60, 14, 14, 62, 62, 28, 50, 51, 81, 46,
-    58, 54, 60, 60, 14, 14, 62, 62, 62, 28, 50, 81, 81, 58, 64, 52, 60, 14, 14, 62, 62,
-    62, 28, 28, 51, 81, 81, 40, 64, 16, 14, 14, 62, 62, 62, 62, 28, 77, 51, 81, 81, 64,
-    12, 16, 62, 62, 62, 62, 62, 63, 29, 51, 5, 81, 81, 12, 12, 16, 62, 62, 62, 62, 63,
-    63, 23, 5, 81, 81, 81,
+    73, 73, 73, 39, 69, 69, 69, 68, 68, 68, 68, 34, 24, 24, 73, 73, 39, 29, 69, 69, 68,
+    68, 68, 68, 68, 22, 24, 74, 73, 73, 29, 69, 68, 68, 68, 68, 68, 26, 26, 14, 74, 10,
+    73, 73, 29, 68, 68, 68, 68, 68, 26, 26, 60, 32, 74, 54, 73, 73, 28, 68, 68, 68, 68,
+    26, 16, 60, 60, 20, 54, 54, 73, 29, 28, 68, 68, 68, 26, 16, 60, 60, 20, 20, 8, 80,
+    72, 28, 68, 68, 26, 16, 16, 60, 60, 44, 20, 76, 8, 80, 72, 28, 68, 4, 16, 60, 60, 44,
+    44, 44, 30, 76, 8, 80, 72, 28, 4, 4, 60, 60, 44, 44, 62, 62, 30, 8, 9, 81, 12, 0, 4,
+    60, 60, 44, 44, 62, 62, 62, 30, 8, 81, 81, 0, 64, 6, 60, 44, 44, 62, 62, 62, 30, 30,
+    9, 81, 81, 18, 64, 42, 44, 44, 62, 62, 62, 62, 30, 77, 9, 81, 81, 64, 46, 42, 62, 62,
+    62, 62, 62, 63, 31, 9, 55, 81, 81, 46, 46, 42, 62, 62, 62, 62, 63, 63, 37, 55, 81,
+    81, 81,
 ];
 /// The leaf of x and whether its guards must be tested:
 /// the box test, the grid cell of x, then at most
-/// GRID_HEIGHT tests from the cell's start.
+/// 5 tests from the cell's start.
 #[inline(always)]
 fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
     let mut inside = true;
@@ -409,7 +418,7 @@ fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
         stride *= *c;
     }
     let entry = *GRID.get(cell)? as usize;
-    let leaf = descend(entry >> 1, GRID_HEIGHT.div_ceil(2), x)?;
+    let leaf = descend(entry >> 1, x)?;
     Some((leaf, entry & 1 != 0))
 }
 const N_LEAF_REGIONS: usize = 62;
@@ -424,12 +433,12 @@ static REGION_FACETS: [Idx; N_REGIONS] = [
     75, 79, 82, 86, 90, 93, 97, 100, 104, 106, 108,
 ];
 static FACETS: [Idx; N_FACETS] = [
-    18, 14, 22, 16, 19, 60, 62, 64, 15, 66, 68, 70, 23, 6, 2, 4, 17, 10, 12, 20, 7, 61,
-    72, 74, 76, 11, 63, 78, 65, 80, 3, 67, 82, 13, 69, 84, 86, 88, 71, 90, 5, 0, 21, 8,
-    73, 92, 94, 96, 98, 81, 75, 77, 100, 98, 9, 79, 1, 83, 91, 85, 87, 102, 104, 106,
-    108, 89, 110, 108, 93, 112, 114, 116, 101, 95, 98, 97, 118, 98, 114, 111, 103, 108,
-    105, 120, 122, 124, 107, 126, 108, 122, 119, 113, 114, 117, 128, 114, 130, 127, 121,
-    122, 125, 132, 122, 134, 130, 129, 134, 133,
+    2, 44, 14, 6, 3, 60, 62, 64, 45, 66, 68, 70, 15, 24, 56, 8, 7, 48, 46, 0, 25, 61, 72,
+    74, 76, 49, 63, 78, 65, 80, 57, 67, 82, 47, 69, 84, 86, 88, 71, 90, 9, 58, 1, 50, 73,
+    92, 94, 96, 98, 81, 75, 77, 100, 98, 51, 79, 59, 83, 91, 85, 87, 102, 104, 106, 108,
+    89, 110, 108, 93, 112, 114, 116, 101, 95, 98, 97, 118, 98, 114, 111, 103, 108, 105,
+    120, 122, 124, 107, 126, 108, 122, 119, 113, 114, 117, 128, 114, 130, 127, 121, 122,
+    125, 132, 122, 134, 130, 129, 134, 133,
 ];
 /// Index of the critical region that contains x, under the same
 /// rules: of the regions that meet x's leaf, the one whose

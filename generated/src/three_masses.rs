@@ -11287,7 +11287,10 @@ static LATTICE_TERMS: [u8; N_LATTICE_TERMS] = [
     2, 8, 5, 10, 1, 2, 7, 3, 5, 3, 7, 1, 2, 4, 7, 1, 2, 4, 3, 5, 3, 5, 3, 1, 2,
 ];
 const N_LEAVES: usize = 1750;
-static NODE_NEXT: [[Idx; 2]; N_NODES] = [
+/// The nodes' child codes (below, above). Read only by the
+/// static below and the compile-time assertion, so never copied.
+#[allow(clippy::large_const_arrays)]
+const NODE_CHILDREN: [[Idx; 2]; N_NODES] = [
     [1, 2],
     [5, 3],
     [6, 4],
@@ -13076,6 +13079,18 @@ static NODE_NEXT: [[Idx; 2]; N_NODES] = [
     [1786, 3534],
     [3535, 3536],
 ];
+static NODE_NEXT: [[Idx; 2]; N_NODES] = NODE_CHILDREN;
+/// Every child code is above its node's index, so each test takes
+/// the walk to a higher code and a walk ends within N_NODES tests
+/// whatever x is; checked when the module compiles.
+const _: () = {
+    let mut k = 0;
+    while k < N_NODES {
+        let [below, above] = NODE_CHILDREN[k];
+        assert!(below as usize > k && above as usize > k);
+        k += 1;
+    }
+};
 static LEAVES: [[Idx; 3]; N_LEAVES] = [
     [245, 110, 0],
     [246, 176, 0],
@@ -14848,32 +14863,28 @@ fn step(c: usize, x: &[Real; N_X]) -> usize {
     let n = next[usize::from(!below)] as usize;
     if c < N_NODES { n } else { c }
 }
-/// From code `child`, at most `2 * steps` tests down to a leaf,
-/// one at a time: on bare-metal targets (in-order cores, which
-/// gain nothing from the hosted walk's speculative level) the
-/// fewest operations.
+/// From code `child` down to a leaf, one test at a time: on
+/// bare-metal targets (in-order cores, which gain nothing from
+/// the hosted walk's speculative level) the fewest operations.
+/// Each test moves to a higher code (NODE_CHILDREN's order), so
+/// the loop ends.
 #[cfg(target_os = "none")]
 #[inline(always)]
-fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
-    for _ in 0..steps.saturating_mul(2) {
-        let Some(next) = NODE_NEXT.get(child) else {
-            break;
-        };
+fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+    while let Some(next) = NODE_NEXT.get(child) {
         child = next[usize::from(!test(child, x)?)] as usize;
     }
     child.checked_sub(N_NODES)
 }
-/// From code `child`, at most `2 * steps` tests down to a leaf.
-/// Two levels per step: both children's tests run while the
-/// node's own is computed, halving the dependent chain (on
-/// hosted targets, whose out-of-order cores run them at once).
+/// From code `child` down to a leaf, two levels a step: both
+/// children's tests run while the node's own is computed,
+/// halving the dependent chain (on hosted targets, whose
+/// out-of-order cores run them at once). Each step moves to a
+/// higher code (NODE_CHILDREN's order), so the loop ends.
 #[cfg(not(target_os = "none"))]
 #[inline(always)]
-fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
-    for _ in 0..steps {
-        let Some(next) = NODE_NEXT.get(child) else {
-            break;
-        };
+fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+    while let Some(next) = NODE_NEXT.get(child) {
         let [below, above] = [next[0] as usize, next[1] as usize];
         let via_below = step(below, x);
         let via_above = step(above, x);
@@ -14911,7 +14922,7 @@ fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
     if !inside {
         return None;
     }
-    Some((descend(ROOT, DEPTH.div_ceil(2), x)?, true))
+    Some((descend(ROOT, x)?, true))
 }
 const N_LEAF_REGIONS: usize = 32422;
 const N_FACETS: usize = 5452;

@@ -103,6 +103,38 @@ fn a_cycle_or_a_shared_node_is_not_a_tree() {
     );
 }
 
+#[test]
+fn children_must_be_numbered_after_their_node() {
+    // The same tree numbered last to first: still a tree, every node
+    // reached once, but the emitted walk (no step count) needs every
+    // child after its node.
+    let good = committed("double_integrator");
+    let last = good.tree.nodes.len() - 1;
+    let flip = |c: Child| match c {
+        Child::Node(i) => Child::Node(last - i),
+        leaf => leaf,
+    };
+    let mut bad = good.clone();
+    bad.tree.root = flip(good.tree.root);
+    bad.tree.nodes = good
+        .tree
+        .nodes
+        .iter()
+        .rev()
+        .map(|n| Node {
+            plane: n.plane,
+            below: flip(n.below),
+            above: flip(n.above),
+        })
+        .collect();
+    let (path, found) = problem(&bad);
+    assert!(
+        matches!(found, LawProblem::ChildFirst { child } if child < last),
+        "{path}: {found:?}"
+    );
+    assert!(path.starts_with("tree.nodes["), "{path}");
+}
+
 /// A chain of `len` nodes from the root; node i's children are
 /// `children(i)`.
 fn chain(

@@ -85,9 +85,9 @@ pub struct Grid {
     /// Per axis, `s_j = (cells_j - 1) / (hi_j - lo_j)` rounded to the
     /// emitted type.
     pub scale: Vec<f64>,
-    /// The nodes the cells' walks use: the tree's own, then the subtrees
+    /// The nodes the cells' walks use: the tree's own and the subtrees
     /// pruned to cells that are not among them (module docs), each stored
-    /// once.
+    /// once, every child numbered after its node.
     pub nodes: Vec<Node>,
     /// Per cell (axis 0 varies fastest): where the walk starts (a node of
     /// `nodes` or a leaf of the tree).
@@ -772,15 +772,40 @@ fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option
         sum += w * (forest.height_of(*c) as f64 + f64::from(u8::from(*g)));
         wsum += w;
     }
+    let nodes = parents_first(forest.nodes, &mut start);
     let grid = Grid {
         cells: cells.to_vec(),
         scale,
-        nodes: forest.nodes,
+        nodes,
         start,
         guarded,
         height,
     };
     Some((grid, sum / f64::max(wsum, 1.0)))
+}
+
+/// The forest's nodes numbered last to first, and the cells' starts to
+/// match: the forest stores every node after its children (it is built
+/// bottom up), the emitted walk needs every child after its node, so that
+/// the walk ends by itself (the module asserts the order at compile time).
+fn parents_first(nodes: Vec<Node>, start: &mut [Child]) -> Vec<Node> {
+    let last = nodes.len().saturating_sub(1);
+    let flip = |c: Child| match c {
+        Child::Node(i) => Child::Node(last - i),
+        leaf => leaf,
+    };
+    for s in start.iter_mut() {
+        *s = flip(*s);
+    }
+    nodes
+        .into_iter()
+        .rev()
+        .map(|n| Node {
+            plane: n.plane,
+            below: flip(n.below),
+            above: flip(n.above),
+        })
+        .collect()
 }
 
 /// What a grid may cost.

@@ -32,7 +32,9 @@
 //! (`(a0 x0 + a1 x1) + (a2 x2 + a3 x3)` for n = 4), with constant indices.
 //!
 //! The routine reads tables only with `.get()` (a miss returns `None`), the
-//! walk loop runs at most `DEPTH` times, and floats see only `+ - *`,
+//! walk loop ends because every child code is above its node's (the tree
+//! and grid number children after their node; the module asserts it at
+//! compile time), and floats see only `+ - *`,
 //! comparisons and `to_bits` (the cell index, after the box test, so never
 //! of a NaN), so the module has no panic path and needs nothing of `std`.
 //!
@@ -854,14 +856,39 @@ fn leaves_const(c: &Ctx) -> Result<syn::File, Error> {
     })
 }
 
-/// `NODE_NEXT`: the nodes' child codes.
+/// `NODE_NEXT`: the nodes' child codes, from the constant
+/// `NODE_CHILDREN` that the compile-time order assertion reads (a
+/// constant has no storage of its own: the table is stored once).
 fn node_next(c: &Ctx) -> Result<syn::File, Error> {
     let mut ints = Memo::default();
-    let rows = c.plan.nodes.iter().map(|node| {
-        let (below, above) = (c.code(node.below), c.code(node.above));
-        array([ints.index(below), ints.index(above)])
-    });
-    c.table("NODE_NEXT", quote! { [[Idx; 2]; N_NODES] }, rows)
+    let rows: Vec<Expr> = c
+        .plan
+        .nodes
+        .iter()
+        .map(|node| {
+            let (below, above) = (c.code(node.below), c.code(node.above));
+            array([ints.index(below), ints.index(above)])
+        })
+        .collect();
+    let children = array(rows);
+    c.code_file(quote! {
+        /// The nodes' child codes (below, above). Read only by the
+        /// static below and the compile-time assertion, so never copied.
+        #[allow(clippy::large_const_arrays)]
+        const NODE_CHILDREN: [[Idx; 2]; N_NODES] = #children;
+        static NODE_NEXT: [[Idx; 2]; N_NODES] = NODE_CHILDREN;
+        /// Every child code is above its node's index, so each test takes
+        /// the walk to a higher code and a walk ends within N_NODES tests
+        /// whatever x is; checked when the module compiles.
+        const _: () = {
+            let mut k = 0;
+            while k < N_NODES {
+                let [below, above] = NODE_CHILDREN[k];
+                assert!(below as usize > k && above as usize > k);
+                k += 1;
+            }
+        };
+    })
 }
 
 /// `LEAVES`.
@@ -909,33 +936,29 @@ fn step_fns(c: &Ctx) -> Result<syn::File, Error> {
 fn walk_fns(c: &Ctx) -> Result<syn::File, Error> {
     let leaf_guards = guard_test(quote! { GUARDS.get(first..end as usize)? });
     c.code_file(quote! {
-        /// From code `child`, at most `2 * steps` tests down to a leaf,
-        /// one at a time: on bare-metal targets (in-order cores, which
-        /// gain nothing from the hosted walk's speculative level) the
-        /// fewest operations.
+        /// From code `child` down to a leaf, one test at a time: on
+        /// bare-metal targets (in-order cores, which gain nothing from
+        /// the hosted walk's speculative level) the fewest operations.
+        /// Each test moves to a higher code (NODE_CHILDREN's order), so
+        /// the loop ends.
         #[cfg(target_os = "none")]
         #[inline(always)]
-        fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
-            for _ in 0..steps.saturating_mul(2) {
-                let Some(next) = NODE_NEXT.get(child) else {
-                    break;
-                };
+        fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+            while let Some(next) = NODE_NEXT.get(child) {
                 child = next[usize::from(!test(child, x)?)] as usize;
             }
             child.checked_sub(N_NODES)
         }
 
-        /// From code `child`, at most `2 * steps` tests down to a leaf.
-        /// Two levels per step: both children's tests run while the
-        /// node's own is computed, halving the dependent chain (on
-        /// hosted targets, whose out-of-order cores run them at once).
+        /// From code `child` down to a leaf, two levels a step: both
+        /// children's tests run while the node's own is computed,
+        /// halving the dependent chain (on hosted targets, whose
+        /// out-of-order cores run them at once). Each step moves to a
+        /// higher code (NODE_CHILDREN's order), so the loop ends.
         #[cfg(not(target_os = "none"))]
         #[inline(always)]
-        fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
-            for _ in 0..steps {
-                let Some(next) = NODE_NEXT.get(child) else {
-                    break;
-                };
+        fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+            while let Some(next) = NODE_NEXT.get(child) {
                 let [below, above] = [next[0] as usize, next[1] as usize];
                 let via_below = step(below, x);
                 let via_above = step(above, x);
@@ -973,9 +996,7 @@ fn root_locate(c: &Ctx) -> Result<syn::File, Error> {
         #[inline(always)]
         fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
             #box_test
-            // Each step descends two levels (or stops at a leaf),
-            // so (DEPTH + 1) / 2 steps reach every leaf.
-            Some((descend(ROOT, DEPTH.div_ceil(2), x)?, true))
+            Some((descend(ROOT, x)?, true))
         }
     })
 }
@@ -985,7 +1006,6 @@ fn grid_consts(c: &Ctx) -> Result<syn::File, Error> {
     let grid = c.grid()?;
     let kind = c.law.float;
     let n_cells = index(grid.len());
-    let height = index(grid.height);
     let axis_cells = grid.cells.iter().map(|c| index(*c));
     let scale = c.floats(&grid.scale, "grid scale")?;
     let round = match kind {
@@ -1001,8 +1021,6 @@ fn grid_consts(c: &Ctx) -> Result<syn::File, Error> {
         /// rounded to an integer in its low bits.
         const GRID_ROUND: Real = #round;
         const N_CELLS: usize = #n_cells;
-        /// Longest walk from a cell's start (hyperplane tests).
-        const GRID_HEIGHT: usize = #height;
     })
 }
 
@@ -1029,10 +1047,11 @@ fn grid_locate(c: &Ctx) -> Result<syn::File, Error> {
     } else {
         (quote! { entry }, quote! { false })
     };
+    let height = format!(" {} tests from the cell's start.", c.grid()?.height);
     c.code_file(quote! {
         /// The leaf of x and whether its guards must be tested:
         /// the box test, the grid cell of x, then at most
-        /// GRID_HEIGHT tests from the cell's start.
+        #[doc = #height]
         #[inline(always)]
         fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
             #box_test
@@ -1053,7 +1072,7 @@ fn grid_locate(c: &Ctx) -> Result<syn::File, Error> {
                 stride *= *c;
             }
             let entry = *GRID.get(cell)? as usize;
-            let leaf = descend(#start, GRID_HEIGHT.div_ceil(2), x)?;
+            let leaf = descend(#start, x)?;
             Some((leaf, #guarded))
         }
     })

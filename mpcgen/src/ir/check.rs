@@ -106,6 +106,13 @@ pub enum LawProblem {
     /// A node not reached from the root.
     #[error("not reached from the root")]
     Unreached,
+    /// A child node numbered before its parent (the emitted walk, which
+    /// has no step count, ends because every child comes after its node).
+    #[error("node {child} is numbered before its parent (children come after their node)")]
+    ChildFirst {
+        /// The child's index.
+        child: usize,
+    },
     /// A path longer than the construction ever builds.
     #[error("lies deeper than {MAX_DEPTH} tests, the most the tree construction builds")]
     TooDeep,
@@ -380,6 +387,18 @@ fn validate_tree(law: &ExplicitLaw) -> Result<(), LawError> {
     }
     if let Some(k) = seen.iter().position(|s| !s) {
         return fail(format!("tree.nodes[{k}]"), LawProblem::Unreached);
+    }
+    for (k, node) in t.nodes.iter().enumerate() {
+        for (side, c) in [("below", node.below), ("above", node.above)] {
+            if let Child::Node(i) = c {
+                if i <= k {
+                    return fail(
+                        format!("tree.nodes[{k}].{side}"),
+                        LawProblem::ChildFirst { child: i },
+                    );
+                }
+            }
+        }
     }
     if t.depth != longest {
         return fail(

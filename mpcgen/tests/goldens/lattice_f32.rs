@@ -260,7 +260,22 @@ static LATTICE_TERMS: [u8; N_LATTICE_TERMS] = [
     6, 10, 18, 34, 66, 130,
 ];
 const N_LEAVES: usize = 2;
-static NODE_NEXT: [[Idx; 2]; N_NODES] = [[1, 2]];
+/// The nodes' child codes (below, above). Read only by the
+/// static below and the compile-time assertion, so never copied.
+#[allow(clippy::large_const_arrays)]
+const NODE_CHILDREN: [[Idx; 2]; N_NODES] = [[1, 2]];
+static NODE_NEXT: [[Idx; 2]; N_NODES] = NODE_CHILDREN;
+/// Every child code is above its node's index, so each test takes
+/// the walk to a higher code and a walk ends within N_NODES tests
+/// whatever x is; checked when the module compiles.
+const _: () = {
+    let mut k = 0;
+    while k < N_NODES {
+        let [below, above] = NODE_CHILDREN[k];
+        assert!(below as usize > k && above as usize > k);
+        k += 1;
+    }
+};
 static LEAVES: [[Idx; 3]; N_LEAVES] = [[12, 14, 0], [13, 28, 0]];
 /// Whether x is on the `below` side of node c's hyperplane.
 #[inline(always)]
@@ -282,32 +297,28 @@ fn step(c: usize, x: &[Real; N_X]) -> usize {
     let n = next[usize::from(!below)] as usize;
     if c < N_NODES { n } else { c }
 }
-/// From code `child`, at most `2 * steps` tests down to a leaf,
-/// one at a time: on bare-metal targets (in-order cores, which
-/// gain nothing from the hosted walk's speculative level) the
-/// fewest operations.
+/// From code `child` down to a leaf, one test at a time: on
+/// bare-metal targets (in-order cores, which gain nothing from
+/// the hosted walk's speculative level) the fewest operations.
+/// Each test moves to a higher code (NODE_CHILDREN's order), so
+/// the loop ends.
 #[cfg(target_os = "none")]
 #[inline(always)]
-fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
-    for _ in 0..steps.saturating_mul(2) {
-        let Some(next) = NODE_NEXT.get(child) else {
-            break;
-        };
+fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+    while let Some(next) = NODE_NEXT.get(child) {
         child = next[usize::from(!test(child, x)?)] as usize;
     }
     child.checked_sub(N_NODES)
 }
-/// From code `child`, at most `2 * steps` tests down to a leaf.
-/// Two levels per step: both children's tests run while the
-/// node's own is computed, halving the dependent chain (on
-/// hosted targets, whose out-of-order cores run them at once).
+/// From code `child` down to a leaf, two levels a step: both
+/// children's tests run while the node's own is computed,
+/// halving the dependent chain (on hosted targets, whose
+/// out-of-order cores run them at once). Each step moves to a
+/// higher code (NODE_CHILDREN's order), so the loop ends.
 #[cfg(not(target_os = "none"))]
 #[inline(always)]
-fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
-    for _ in 0..steps {
-        let Some(next) = NODE_NEXT.get(child) else {
-            break;
-        };
+fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+    while let Some(next) = NODE_NEXT.get(child) {
         let [below, above] = [next[0] as usize, next[1] as usize];
         let via_below = step(below, x);
         let via_above = step(above, x);
@@ -341,8 +352,6 @@ const GRID_SCALE: [Real; N_X] = [0.0, 8.5, 0.0, 6.5, 0.0];
 /// rounded to an integer in its low bits.
 const GRID_ROUND: Real = 12582912.0;
 const N_CELLS: usize = 252;
-/// Longest walk from a cell's start (hyperplane tests).
-const GRID_HEIGHT: usize = 1;
 static GRID: [u8; N_CELLS] = [
     0, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 2, 0, 0, 1, 1, 1, 1, 1, 1, 1,
     1, 1, 1, 1, 1, 1, 1, 1, 2, 2, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 2, 2,
@@ -356,7 +365,7 @@ static GRID: [u8; N_CELLS] = [
 ];
 /// The leaf of x and whether its guards must be tested:
 /// the box test, the grid cell of x, then at most
-/// GRID_HEIGHT tests from the cell's start.
+/// 1 tests from the cell's start.
 #[inline(always)]
 fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
     let mut inside = true;
@@ -380,7 +389,7 @@ fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
         stride *= *c;
     }
     let entry = *GRID.get(cell)? as usize;
-    let leaf = descend(entry, GRID_HEIGHT.div_ceil(2), x)?;
+    let leaf = descend(entry, x)?;
     Some((leaf, false))
 }
 const N_LEAF_REGIONS: usize = 28;

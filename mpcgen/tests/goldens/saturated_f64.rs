@@ -46,9 +46,9 @@ const N_NODES: usize = 3;
 const N_GUARDS: usize = 2;
 const N_LAWS: usize = 3;
 static NODE_A: [[Real; N_X]; N_NODES] = [
+    [0.7071067811865475, 0.7071067811865475],
+    [0.7071067811865475, 0.7071067811865475],
     [-0.7071067811865475, -0.7071067811865475],
-    [0.7071067811865475, 0.7071067811865475],
-    [0.7071067811865475, 0.7071067811865475],
 ];
 static NODE_B: [Real; N_NODES] = [
     0.35355339059327373,
@@ -95,7 +95,22 @@ fn facet_slack(f: Idx, x: &[Real; N_X]) -> Option<Real> {
     Some(if f & 1 == 0 { *b - d } else { d - *b })
 }
 const N_LEAVES: usize = 3;
-static NODE_NEXT: [[Idx; 2]; N_NODES] = [[3, 4], [0, 5], [3, 5]];
+/// The nodes' child codes (below, above). Read only by the
+/// static below and the compile-time assertion, so never copied.
+#[allow(clippy::large_const_arrays)]
+const NODE_CHILDREN: [[Idx; 2]; N_NODES] = [[3, 5], [2, 5], [3, 4]];
+static NODE_NEXT: [[Idx; 2]; N_NODES] = NODE_CHILDREN;
+/// Every child code is above its node's index, so each test takes
+/// the walk to a higher code and a walk ends within N_NODES tests
+/// whatever x is; checked when the module compiles.
+const _: () = {
+    let mut k = 0;
+    while k < N_NODES {
+        let [below, above] = NODE_CHILDREN[k];
+        assert!(below as usize > k && above as usize > k);
+        k += 1;
+    }
+};
 static LEAVES: [[Idx; 3]; N_LEAVES] = [[0, 1, 1], [2, 2, 1], [1, 4, 2]];
 /// Whether x is on the `below` side of node c's hyperplane.
 #[inline(always)]
@@ -117,32 +132,28 @@ fn step(c: usize, x: &[Real; N_X]) -> usize {
     let n = next[usize::from(!below)] as usize;
     if c < N_NODES { n } else { c }
 }
-/// From code `child`, at most `2 * steps` tests down to a leaf,
-/// one at a time: on bare-metal targets (in-order cores, which
-/// gain nothing from the hosted walk's speculative level) the
-/// fewest operations.
+/// From code `child` down to a leaf, one test at a time: on
+/// bare-metal targets (in-order cores, which gain nothing from
+/// the hosted walk's speculative level) the fewest operations.
+/// Each test moves to a higher code (NODE_CHILDREN's order), so
+/// the loop ends.
 #[cfg(target_os = "none")]
 #[inline(always)]
-fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
-    for _ in 0..steps.saturating_mul(2) {
-        let Some(next) = NODE_NEXT.get(child) else {
-            break;
-        };
+fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+    while let Some(next) = NODE_NEXT.get(child) {
         child = next[usize::from(!test(child, x)?)] as usize;
     }
     child.checked_sub(N_NODES)
 }
-/// From code `child`, at most `2 * steps` tests down to a leaf.
-/// Two levels per step: both children's tests run while the
-/// node's own is computed, halving the dependent chain (on
-/// hosted targets, whose out-of-order cores run them at once).
+/// From code `child` down to a leaf, two levels a step: both
+/// children's tests run while the node's own is computed,
+/// halving the dependent chain (on hosted targets, whose
+/// out-of-order cores run them at once). Each step moves to a
+/// higher code (NODE_CHILDREN's order), so the loop ends.
 #[cfg(not(target_os = "none"))]
 #[inline(always)]
-fn descend(mut child: usize, steps: usize, x: &[Real; N_X]) -> Option<usize> {
-    for _ in 0..steps {
-        let Some(next) = NODE_NEXT.get(child) else {
-            break;
-        };
+fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+    while let Some(next) = NODE_NEXT.get(child) {
         let [below, above] = [next[0] as usize, next[1] as usize];
         let via_below = step(below, x);
         let via_above = step(above, x);
@@ -176,16 +187,14 @@ const GRID_SCALE: [Real; N_X] = [4.0, 3.0];
 /// rounded to an integer in its low bits.
 const GRID_ROUND: Real = 6755399441055744.0;
 const N_CELLS: usize = 63;
-/// Longest walk from a cell's start (hyperplane tests).
-const GRID_HEIGHT: usize = 1;
 static GRID: [u8; N_CELLS] = [
-    8, 8, 8, 8, 8, 0, 0, 6, 7, 8, 8, 8, 8, 0, 0, 6, 6, 5, 8, 8, 8, 0, 0, 6, 6, 4, 5, 8,
-    0, 0, 0, 6, 4, 4, 4, 11, 0, 0, 6, 6, 4, 4, 10, 10, 11, 0, 6, 6, 4, 4, 10, 10, 10, 11,
-    6, 6, 4, 4, 10, 10, 10, 10, 11,
+    8, 8, 8, 8, 8, 4, 4, 6, 7, 8, 8, 8, 8, 4, 4, 6, 6, 1, 8, 8, 8, 4, 4, 6, 6, 0, 1, 8,
+    4, 4, 4, 6, 0, 0, 0, 11, 4, 4, 6, 6, 0, 0, 10, 10, 11, 4, 6, 6, 0, 0, 10, 10, 10, 11,
+    6, 6, 0, 0, 10, 10, 10, 10, 11,
 ];
 /// The leaf of x and whether its guards must be tested:
 /// the box test, the grid cell of x, then at most
-/// GRID_HEIGHT tests from the cell's start.
+/// 1 tests from the cell's start.
 #[inline(always)]
 fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
     let mut inside = true;
@@ -209,14 +218,14 @@ fn locate(x: &[Real; N_X]) -> Option<(usize, bool)> {
         stride *= *c;
     }
     let entry = *GRID.get(cell)? as usize;
-    let leaf = descend(entry >> 1, GRID_HEIGHT.div_ceil(2), x)?;
+    let leaf = descend(entry >> 1, x)?;
     Some((leaf, entry & 1 != 0))
 }
 const N_LEAF_REGIONS: usize = 4;
 const N_FACETS: usize = 11;
 static LEAF_REGIONS: [Idx; N_LEAF_REGIONS] = [0, 3, 1, 2];
 static REGION_FACETS: [Idx; N_REGIONS] = [3, 6, 9, 11];
-static FACETS: [Idx; N_FACETS] = [2, 0, 6, 3, 8, 6, 3, 9, 6, 1, 6];
+static FACETS: [Idx; N_FACETS] = [0, 4, 6, 1, 8, 6, 1, 9, 6, 5, 6];
 /// Index of the critical region that contains x, under the same
 /// rules: of the regions that meet x's leaf, the one whose
 /// smallest slack at x is largest.
