@@ -136,8 +136,8 @@ fn step(c: usize, x: &[Real; N_X]) -> usize {
 #[cfg(target_os = "none")]
 #[inline(always)]
 fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
-    while let Some(next) = NODE_NEXT.get(child) {
-        child = next[usize::from(!test(child, x)?)] as usize;
+    while let Some(&[below, above]) = NODE_NEXT.get(child) {
+        child = if test(child, x)? { below } else { above } as usize;
     }
     child.checked_sub(N_NODES)
 }
