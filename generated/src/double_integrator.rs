@@ -26,11 +26,11 @@ pub const X_MAX: [Real; N_X] = [5.0, 5.0];
 /// and its clamp (`mpcgen inspect` shows the terms). On hosted
 /// targets the walk tests three planes per two levels.
 #[cfg(not(target_os = "none"))]
-pub const WORST_CASE_OPS: u32 = 79;
+pub const WORST_CASE_OPS: u32 = 74;
 /// [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one
 /// plane per level.
 #[cfg(target_os = "none")]
-pub const WORST_CASE_OPS: u32 = 59;
+pub const WORST_CASE_OPS: u32 = 54;
 /// Lower input bounds of the spec (`-INFINITY`: unbounded); `control()`
 /// never returns less (its arithmetic is clamped to them).
 pub const U_MIN: [Real; N_U] = [-1.0];

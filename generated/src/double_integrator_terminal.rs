@@ -26,11 +26,11 @@ pub const X_MAX: [Real; N_X] = [5.0, 3.0];
 /// and its clamp (`mpcgen inspect` shows the terms). On hosted
 /// targets the walk tests three planes per two levels.
 #[cfg(not(target_os = "none"))]
-pub const WORST_CASE_OPS: u32 = 62;
+pub const WORST_CASE_OPS: u32 = 57;
 /// [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one
 /// plane per level.
 #[cfg(target_os = "none")]
-pub const WORST_CASE_OPS: u32 = 46;
+pub const WORST_CASE_OPS: u32 = 42;
 /// Lower input bounds of the spec (`-INFINITY`: unbounded); `control()`
 /// never returns less (its arithmetic is clamped to them).
 pub const U_MIN: [Real; N_U] = [-1.0];

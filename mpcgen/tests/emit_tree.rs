@@ -7,6 +7,7 @@ mod emit_common;
 use mpcgen::geometry::Bounds;
 use mpcgen::ir::{ControllerKind, ExplicitLaw, FloatKind, Provenance};
 use mpcgen::partition::{AffineLaw, CriticalRegion, Halfspace, Partition, SolveStats};
+use mpcgen::tree::TreeBudget;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -74,14 +75,17 @@ fn voronoi(
     (p, s)
 }
 
-fn law_of(p: &Partition) -> ExplicitLaw {
-    let prov = Provenance {
+fn provenance() -> Provenance {
+    Provenance {
         name: "voronoi".into(),
         spec_file: "voronoi.json".into(),
         spec_hash: String::new(),
         tool_version: "test".into(),
-    };
-    mpcgen::pipeline::law_from_partition(prov, ControllerKind::Mpc, FloatKind::F64, p)
+    }
+}
+
+fn law_of(p: &Partition) -> ExplicitLaw {
+    mpcgen::pipeline::law_from_partition(provenance(), ControllerKind::Mpc, FloatKind::F64, p)
         .expect("law tables")
 }
 
@@ -300,26 +304,49 @@ fn a_saturated_max_law_in_five_dimensions_gets_lattice_leaves() {
         .map(|_| (0..n).map(|_| rng.random_range(-1.0..1.0)).collect())
         .collect();
     let p = emit_common::capped_max(&pieces, cap, &samples, false);
-    let law = law_of(&p);
-    let lattices = law
+    // Unrefined (every lattice leaf kept), and as built by default (the
+    // worst path refined: its lattice leaves split while that is cheaper).
+    let unrefined = mpcgen::pipeline::law_from_partition_within(
+        provenance(),
+        ControllerKind::Mpc,
+        FloatKind::F64,
+        &p,
+        &TreeBudget {
+            refine: false,
+            ..TreeBudget::default()
+        },
+    )
+    .expect("law tables");
+    let refined = law_of(&p);
+    let lattices = unrefined
         .tree
         .leaves
         .iter()
         .filter(|l| l.lattice.is_some())
         .count();
-    assert!(lattices > 0, "no lattice leaf: {:?}", law.tree.stats);
-    let mut checked = 0;
-    for x in samples.iter().take(5000) {
-        let e = law.evaluate(x);
-        if let Some(u) = e.u {
-            assert!(
-                (u[0] - truth(x)).abs() < 1e-8,
-                "x {x:?}: {} vs {}",
-                u[0],
-                truth(x)
-            );
-            checked += 1;
+    assert!(lattices > 0, "no lattice leaf: {:?}", unrefined.tree.stats);
+    let (before, after) = (
+        unrefined.tree.worst_path_cost(1),
+        refined.tree.worst_path_cost(1),
+    );
+    assert!(after < before, "worst path {before} -> {after}");
+    // Within the refinement's share of nodes: a quarter more, plus 256.
+    let (n0, n1) = (unrefined.tree.nodes.len(), refined.tree.nodes.len());
+    assert!(n1 <= n0 + n0 / 4 + 256, "nodes {n0} -> {n1}");
+    for law in [&unrefined, &refined] {
+        let mut checked = 0;
+        for x in samples.iter().take(5000) {
+            let e = law.evaluate(x);
+            if let Some(u) = e.u {
+                assert!(
+                    (u[0] - truth(x)).abs() < 1e-8,
+                    "x {x:?}: {} vs {}",
+                    u[0],
+                    truth(x)
+                );
+                checked += 1;
+            }
         }
+        assert!(checked > 4900, "{checked} points answered");
     }
-    assert!(checked > 4900, "{checked} points answered");
 }

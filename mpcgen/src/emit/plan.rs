@@ -72,6 +72,47 @@ pub struct TableStats {
     pub region_table_bytes: usize,
 }
 
+/// The dearest walk and leaf of a call from any of `starts` (the grid's
+/// cell starts, or the root), in float operations: hosted (a step tests
+/// the node and both its children, `3 test` operations, and lands on a
+/// grandchild or a leaf child) and bare metal (one test a level). Computed
+/// from the last node back, as every child is numbered after its node;
+/// None when one is not.
+fn path_ops(
+    nodes: &[Node],
+    leaf_ops: &[usize],
+    starts: &[Child],
+    test: usize,
+) -> Option<(usize, usize)> {
+    let leaf = |l: usize| leaf_ops.get(l).copied().unwrap_or(0);
+    let value = |c: Child, of: &[usize]| match c {
+        Child::Leaf(l) => leaf(l),
+        Child::Node(j) => of.get(j).copied().unwrap_or(0),
+    };
+    let mut hosted = vec![0; nodes.len()];
+    let mut bare = vec![0; nodes.len()];
+    for (k, node) in nodes.iter().enumerate().rev() {
+        let mut landing = 0;
+        for c in [node.below, node.above] {
+            match c {
+                Child::Node(j) if j <= k => return None,
+                Child::Node(j) => {
+                    let child = nodes.get(j)?;
+                    landing = landing
+                        .max(value(child.below, &hosted))
+                        .max(value(child.above, &hosted));
+                }
+                Child::Leaf(l) => landing = landing.max(leaf(l)),
+            }
+        }
+        hosted[k] = 3 * test + landing;
+        bare[k] = test + value(node.below, &bare).max(value(node.above, &bare));
+    }
+    Some(starts.iter().fold((0, 0), |(h, b), s| {
+        (h.max(value(*s, &hosted)), b.max(value(*s, &bare)))
+    }))
+}
+
 /// Where the emitted module stores each hyperplane (see `emit::module`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PlaneLayout {
@@ -295,7 +336,6 @@ impl ExplicitLaw {
             facets,
             guards,
             scan,
-            single_leaf,
             ..
         } = shape;
         let largest_index = [
@@ -318,35 +358,31 @@ impl ExplicitLaw {
         let grid_cells = grid.map_or(0, Grid::len);
         let grid_entry_bytes = if grid.is_some() { entry_bytes } else { 0 };
         let table_bytes = layout::table_bytes(&shape, real_bytes, index_bytes, grid_entry_bytes);
-        let height = grid.map_or(tree.depth, |g| g.height);
-        // A leaf's guards, a scan leaf's region facets (one slack each) and
-        // the comparison of its regions' smallest slacks, and the law: 2n + 2
-        // per input (dot product, offset, clamp), or for a lattice leaf
-        // 2n + 1 per input and law, one comparison per term entry and the
-        // clamp.
         let law_ops = self.n_u * (2 * n + 2);
-        let leaf_ops = tree
+        let leaf_ops: Vec<usize> = tree
             .leaves
             .iter()
-            .map(|l| {
-                let regions = if l.scan && l.lattice.is_none() {
-                    l.regions.len()
-                } else {
-                    0
-                };
-                let apply = l.lattice.as_ref().map_or(law_ops, |lat| {
-                    self.n_u * (2 * n + 1) * lat.laws.len() + lat.term_entries() + 2 * self.n_u
-                });
-                (l.guards.len() + tree.scanned_facets(l)) * (2 * n + 1) + regions + apply
-            })
-            .max();
-        let test_ops = 2 * n;
-        let (walk_ops, walk_ops_bare) = if single_leaf {
-            (0, 0)
-        } else {
-            (3 * height.div_ceil(2) * test_ops, height * test_ops)
+            .map(|l| l.ops(n, self.n_u, tree.scanned_facets(l)))
+            .collect();
+        let starts: Vec<Child> = match grid {
+            Some(g) => g.start.clone(),
+            None => vec![tree.root],
         };
-        let rest = 2 * n + grid.map_or(0, |_| 3 * n) + leaf_ops.unwrap_or(law_ops);
+        let height = grid.map_or(tree.depth, |g| g.height);
+        let (walk_ops, walk_ops_bare) = match path_ops(nodes, &leaf_ops, &starts, 2 * n) {
+            Some(dearest) => dearest,
+            // Children before their node (not a tree the construction
+            // makes): the longest walk and the dearest leaf apart.
+            None => {
+                let leaf = leaf_ops.iter().copied().max().unwrap_or(law_ops);
+                let test_ops = 2 * n;
+                (
+                    3 * height.div_ceil(2) * test_ops + leaf,
+                    height * test_ops + leaf,
+                )
+            }
+        };
+        let rest = 2 * n + grid.map_or(0, |_| 3 * n);
         let (worst_case_ops, worst_case_ops_bare_metal) = (rest + walk_ops, rest + walk_ops_bare);
         TableStats {
             regions: self.regions.len(),
@@ -371,5 +407,46 @@ impl ExplicitLaw {
             worst_case_ops_bare_metal,
             region_table_bytes: 0,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn node(plane: usize, below: Child, above: Child) -> Node {
+        Node {
+            plane,
+            below,
+            above,
+        }
+    }
+
+    /// A hand tree: node 0 (a leaf of 5 operations below, node 1 above),
+    /// node 1 (leaves of 7 and 100): bare metal, the dearest path is two
+    /// tests and the 100 leaf; hosted, one step of three tests lands on
+    /// either leaf of node 1.
+    #[test]
+    fn the_dearest_path_by_hand() {
+        let nodes = [
+            node(0, Child::Leaf(0), Child::Node(1)),
+            node(1, Child::Leaf(1), Child::Leaf(2)),
+        ];
+        let ops = [5, 7, 100];
+        assert_eq!(
+            path_ops(&nodes, &ops, &[Child::Node(0)], 12),
+            Some((3 * 12 + 100, 2 * 12 + 100))
+        );
+        // From node 1 (a grid cell's start), or a leaf start.
+        assert_eq!(
+            path_ops(&nodes, &ops, &[Child::Node(1), Child::Leaf(0)], 12),
+            Some((3 * 12 + 100, 12 + 100))
+        );
+        // A child numbered before its node: no bound from this order.
+        let backwards = [
+            node(1, Child::Leaf(1), Child::Leaf(2)),
+            node(0, Child::Leaf(0), Child::Node(0)),
+        ];
+        assert_eq!(path_ops(&backwards, &ops, &[Child::Node(1)], 12), None);
     }
 }

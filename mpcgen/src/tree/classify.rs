@@ -29,6 +29,16 @@
 //! or past [`MAX_DEPTH`], or beyond the work budget, is a scan leaf: exact
 //! whatever its regions.
 //!
+//! Then the worst path is refined: while the dearest leaf (its walk and
+//! its leaf in instructions of an in-order core, [`super::cost`]) is a
+//! lattice leaf, its node is grown again without the lattice there, and
+//! the subtree is kept when its own dearest path is cheaper (looking a few
+//! levels down where a split first leaves all the laws on one side),
+//! within a share of the work budget and of the tree's nodes. A lattice of
+//! eight laws costs about as much as sixteen tree levels there (each term
+//! entry is a comparison, a select and a bit search), so deep lattice
+//! leaves set the worst case, and splitting them lowers it.
+//!
 //! Nodes are built largest first, in waves (the largest pending node and
 //! those at least half its size) whose nodes are built in parallel, with
 //! the work budget shared out at a wave's start, so that where it binds it
@@ -44,6 +54,7 @@ use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
+use super::cost;
 use super::lattice::{self, Lattice, Part, LATTICE_MAX_LAWS};
 use super::lp::{dot, reach, Rows};
 use super::planes::{FacetRef, PlaneTable};
@@ -145,6 +156,24 @@ const EXACT_MAX: usize = 6;
 /// a facet of one region cuts through its neighbours, so that the subtree
 /// below a handful of laws has hundreds of nodes.
 pub const SCAN_LEAF_MIN_DIM: usize = 4;
+
+/// The refinement of the worst path ([`Builder::refine`]) may spend this
+/// fraction (one part in it) of the tree's work budget on top, and add as
+/// many of the tree's nodes (plus [`REFINE_MIN_NODES`]): it halves the
+/// worst path of most six- to eight-dimensional corpus trees, but left to
+/// itself it doubles their tables, while the first quarter of the nodes
+/// buys most of the gain (BENCHMARKS.md).
+const REFINE_SHARE: usize = 4;
+
+/// Nodes the refinement may add to any tree, however small (a few
+/// kilobytes of tables).
+const REFINE_MIN_NODES: usize = 256;
+
+/// Levels below a refined node at which its subtree's costliest leaf is
+/// refined in turn before the subtree is judged: a split often leaves one
+/// child with all of the node's laws (a test dearer), and its split then
+/// takes some away.
+const REFINE_LOOKAHEAD: usize = 3;
 
 /// Nodes built at once in a wave, at most: enough for two cores to share
 /// small nodes, few enough that the budget is shared out often.
@@ -257,6 +286,8 @@ struct Builder<'a> {
     reaches: AtomicUsize,
     /// Reach problems the whole tree may spend.
     work: usize,
+    /// Nodes the refinement may grow the tree to.
+    max_nodes: usize,
 }
 
 /// A node still to be built: its items, the tests on its path, the guards
@@ -268,6 +299,17 @@ struct Pending {
     guards: Vec<FacetRef>,
     depth: usize,
     slot: Option<(usize, bool)>,
+    /// Whether the node may be a lattice leaf (not when it is refined:
+    /// [`Builder::refine`]).
+    lattice: bool,
+}
+
+/// A leaf as made by [`Builder::grow`]: its path's cost (the operations of
+/// the walk to it and of the leaf: [`Leaf::ops`]), and for a lattice leaf
+/// its node, to be split instead if that lowers the tree's worst path.
+struct LeafMade {
+    cost: usize,
+    node: Option<Pending>,
 }
 
 /// The regions a node's split estimate reads, laid out for the estimate:
@@ -366,26 +408,86 @@ pub(crate) fn build(
         work: budget
             .max_reaches
             .unwrap_or_else(|| default_reaches(regions.len())),
+        max_nodes: usize::MAX,
     };
     let items: Vec<Item> = regions
         .iter()
         .enumerate()
         .map(|(r, reg)| Item::new(r, reg.centre.clone()))
         .collect();
-    let root = b.grow(items, guards.to_vec());
+    let mut made = Vec::new();
+    let root = Pending {
+        items,
+        path: Vec::new(),
+        guards: guards.to_vec(),
+        depth: 0,
+        slot: None,
+        lattice: true,
+    };
+    let mut root = b.grow(root, &mut made);
+    if !b.stopped && budget.refine {
+        b.work = b.work.saturating_add(b.work / REFINE_SHARE);
+        b.max_nodes = b.nodes.len() + b.nodes.len() / REFINE_SHARE + REFINE_MIN_NODES;
+        root = b.refine(root, made);
+    }
     if b.stopped {
         return Err(TreeStop::Time);
     }
     b.stats.reaches = b.reaches.load(Ordering::Relaxed);
     let mut leaves: Vec<(usize, Leaf)> = b.leaves.into_iter().map(|(l, i)| (i, l)).collect();
     leaves.sort_by_key(|(i, _)| *i);
+    let leaves: Vec<Leaf> = leaves.into_iter().map(|(_, l)| l).collect();
+    let (nodes, leaves, root) = reachable_leaves(b.nodes, leaves, root);
+    let mut stats = b.stats;
+    stats.lattice_leaves = leaves.iter().filter(|l| l.lattice.is_some()).count();
+    stats.scan_leaves = leaves
+        .iter()
+        .filter(|l| l.scan && l.lattice.is_none())
+        .count();
     Ok(Built {
-        nodes: b.nodes,
-        leaves: leaves.into_iter().map(|(_, l)| l).collect(),
+        nodes,
+        leaves,
         root,
         depth: b.depth,
-        stats: b.stats,
+        stats,
     })
+}
+
+/// The tree with only the leaves that its nodes reach (a refined lattice
+/// leaf is no longer reached), renumbered in their order.
+fn reachable_leaves(
+    mut nodes: Vec<Node>,
+    leaves: Vec<Leaf>,
+    root: Child,
+) -> (Vec<Node>, Vec<Leaf>, Child) {
+    let mut used = vec![false; leaves.len()];
+    let mark = |c: Child, used: &mut Vec<bool>| {
+        if let Child::Leaf(l) = c {
+            used[l] = true;
+        }
+    };
+    mark(root, &mut used);
+    for n in &nodes {
+        mark(n.below, &mut used);
+        mark(n.above, &mut used);
+    }
+    let mut number = vec![0; leaves.len()];
+    let mut kept = Vec::with_capacity(leaves.len());
+    for (l, (leaf, used)) in leaves.into_iter().zip(&used).enumerate() {
+        if *used {
+            number[l] = kept.len();
+            kept.push(leaf);
+        }
+    }
+    let renumber = |c: Child| match c {
+        Child::Leaf(l) => Child::Leaf(number[l]),
+        node => node,
+    };
+    for n in &mut nodes {
+        n.below = renumber(n.below);
+        n.above = renumber(n.above);
+    }
+    (nodes, kept, renumber(root))
 }
 
 /// The score of a split from the laws of the regions on each side (with
@@ -572,7 +674,7 @@ impl Builder<'_> {
     /// at once, in parallel, with the work budget shared out at the wave's
     /// start, so that where it binds it runs out at the smallest nodes and
     /// the tree does not depend on the threads.
-    fn grow(&mut self, root: Vec<Item>, guards: Vec<FacetRef>) -> Child {
+    fn grow(&mut self, root: Pending, leaves_made: &mut Vec<LeafMade>) -> Child {
         let mut pending: Vec<Option<Pending>> = Vec::new();
         let mut queue: BinaryHeap<(usize, Reverse<usize>)> = BinaryHeap::new();
         let enqueue = |pending: &mut Vec<Option<Pending>>,
@@ -581,17 +683,7 @@ impl Builder<'_> {
             queue.push((node.items.len(), Reverse(pending.len())));
             pending.push(Some(node));
         };
-        enqueue(
-            &mut pending,
-            &mut queue,
-            Pending {
-                items: root,
-                path: Vec::new(),
-                guards,
-                depth: 0,
-                slot: None,
-            },
-        );
+        enqueue(&mut pending, &mut queue, root);
         let mut root = Child::Leaf(0);
         while let Some((top, Reverse(first))) = queue.pop() {
             if self.out_of_time() {
@@ -617,14 +709,14 @@ impl Builder<'_> {
                     reserved <= left
                 })
                 .collect();
-            let made: Vec<Made> = {
+            let made_nodes: Vec<Made> = {
                 let this = &*self;
                 let work = |(p, afford): (&mut Pending, &bool)| {
                     this.node(
                         std::mem::take(&mut p.items),
                         &p.path,
                         std::mem::take(&mut p.guards),
-                        p.depth,
+                        (p.depth, p.lattice),
                         *afford,
                     )
                 };
@@ -634,20 +726,50 @@ impl Builder<'_> {
                     wave.iter_mut().zip(&affordable).map(work).collect()
                 }
             };
-            for (node, made) in wave.into_iter().zip(made) {
+            for (node, made_node) in wave.into_iter().zip(made_nodes) {
                 self.depth = self.depth.max(node.depth);
-                let child = match made {
+                let walk = cost::walk(node.depth, self.planes.n);
+                let child = match made_node {
                     Made::Stopped => {
                         self.stopped = true;
                         Child::Leaf(0)
                     }
-                    Made::Leaf(items, guards) => self.leaf(&items, guards),
+                    Made::Leaf(items, guards) => {
+                        let (child, ops) = self.leaf(&items, guards);
+                        leaves_made.push(LeafMade {
+                            cost: walk + ops,
+                            node: None,
+                        });
+                        child
+                    }
                     Made::Scan(items, guards, budget) => {
                         self.stats.budget_leaves += usize::from(budget);
-                        self.scan_leaf(&items, guards, None)
+                        let (child, ops) = self.scan_leaf(&items, guards, None);
+                        leaves_made.push(LeafMade {
+                            cost: walk + ops,
+                            node: None,
+                        });
+                        child
                     }
-                    Made::Lattice(items, guards, lattice) => {
-                        self.scan_leaf(&items, guards, Some(lattice))
+                    Made::Lattice(mut items, guards, lattice) => {
+                        let (child, ops) = self.scan_leaf(&items, guards.clone(), Some(lattice));
+                        // Kept to be split instead: the points stay, the
+                        // witnesses (a cache) go.
+                        for it in &mut items {
+                            it.witnesses = Vec::new();
+                        }
+                        leaves_made.push(LeafMade {
+                            cost: walk + ops,
+                            node: Some(Pending {
+                                items,
+                                path: node.path.clone(),
+                                guards,
+                                depth: node.depth,
+                                slot: node.slot,
+                                lattice: false,
+                            }),
+                        });
+                        child
                     }
                     Made::Split {
                         plane,
@@ -676,6 +798,7 @@ impl Builder<'_> {
                                     guards: guards.clone(),
                                     depth: node.depth + 1,
                                     slot: Some((id, is_below)),
+                                    lattice: true,
                                 },
                             );
                         }
@@ -695,6 +818,123 @@ impl Builder<'_> {
         root
     }
 
+    /// Lowers the tree's worst path (its operations, [`LeafMade::cost`]) by
+    /// splitting the lattice leaves on it: while the costliest leaf is a
+    /// lattice leaf, its node is grown again without the lattice there
+    /// (its children may be lattice leaves of fewer laws), and the subtree
+    /// replaces the leaf when its own costliest path is cheaper. It stops
+    /// at the first costliest leaf that this does not make cheaper (that
+    /// leaf then sets the worst path), at a leaf no dearer than one that
+    /// cannot be split, or once the budget or the deadline is spent.
+    fn refine(&mut self, mut root: Child, made: Vec<LeafMade>) -> Child {
+        // The lattice leaves' nodes by cost (the costliest first, then the
+        // earliest made), and the costliest of the other leaves.
+        struct Candidates {
+            nodes: Vec<Option<Pending>>,
+            queue: BinaryHeap<(usize, Reverse<usize>)>,
+            floor: usize,
+        }
+        impl Candidates {
+            fn add(&mut self, made: Vec<LeafMade>) {
+                for m in made {
+                    match m.node {
+                        Some(p) => {
+                            self.queue.push((m.cost, Reverse(self.nodes.len())));
+                            self.nodes.push(Some(p));
+                        }
+                        None => self.floor = self.floor.max(m.cost),
+                    }
+                }
+            }
+        }
+        let mut c = Candidates {
+            nodes: Vec::new(),
+            queue: BinaryHeap::new(),
+            floor: 0,
+        };
+        c.add(made);
+        while let Some((cost, Reverse(k))) = c.queue.pop() {
+            if cost <= c.floor
+                || self.out_of_time()
+                || self.spent() >= self.work
+                || self.nodes.len() >= self.max_nodes
+            {
+                break;
+            }
+            let Some(mut node) = c.nodes[k].take() else {
+                break;
+            };
+            // Grown as a root (its slot is set here, once it is kept).
+            let slot = node.slot.take();
+            let Some((child, sub)) = self.improve(node, cost, REFINE_LOOKAHEAD) else {
+                break;
+            };
+            match slot {
+                None => root = child,
+                Some((id, true)) => self.nodes[id].below = child,
+                Some((id, false)) => self.nodes[id].above = child,
+            }
+            c.add(sub);
+        }
+        root
+    }
+
+    /// The subtree of a lattice leaf's node grown without the lattice at
+    /// its root (as a root: `node.slot` is None), whose costliest path is
+    /// cheaper than `limit`; the costliest leaf of the subtree is improved
+    /// the same way, at most `lookahead` levels down, while it is not. None
+    /// (and nothing added to the tree) when that fails, or once the
+    /// deadline has passed.
+    fn improve(
+        &mut self,
+        node: Pending,
+        limit: usize,
+        lookahead: usize,
+    ) -> Option<(Child, Vec<LeafMade>)> {
+        let (n_nodes, n_leaves, depth, stats) = (
+            self.nodes.len(),
+            self.leaves.len(),
+            self.depth,
+            self.stats.clone(),
+        );
+        let mut sub = Vec::new();
+        let mut child = self.grow(node, &mut sub);
+        loop {
+            if self.stopped {
+                return None;
+            }
+            if self.nodes.len() > self.max_nodes {
+                break;
+            }
+            let worst = (0..sub.len()).max_by_key(|&i| (sub[i].cost, Reverse(i)));
+            let Some(w) = worst else { break };
+            if sub[w].cost < limit {
+                return Some((child, sub));
+            }
+            let node = match sub[w].node.take() {
+                Some(node) if lookahead > 0 && self.spent() < self.work => node,
+                _ => break,
+            };
+            let mut node = node;
+            let slot = node.slot.take();
+            let Some((below, more)) = self.improve(node, limit, lookahead - 1) else {
+                break;
+            };
+            match slot {
+                None => child = below,
+                Some((id, true)) => self.nodes[id].below = below,
+                Some((id, false)) => self.nodes[id].above = below,
+            }
+            sub.swap_remove(w);
+            sub.extend(more);
+        }
+        self.nodes.truncate(n_nodes);
+        self.leaves.retain(|_, id| *id < n_leaves);
+        self.depth = depth;
+        self.stats = stats;
+        None
+    }
+
     /// What the node is: a leaf of one law (or none), a scan leaf, or its
     /// split (the children's items and the live guards they inherit);
     /// `affordable`: the work budget pays for a split.
@@ -703,7 +943,7 @@ impl Builder<'_> {
         items: Vec<Item>,
         path: &[Cut],
         guards: Vec<FacetRef>,
-        depth: usize,
+        (depth, lattice_ok): (usize, bool),
         affordable: bool,
     ) -> Made {
         if self.deadline.passed() {
@@ -717,7 +957,7 @@ impl Builder<'_> {
         // Each item's rows of region ∩ cell, built once for the lattice
         // proof and all split candidates.
         let cached: Vec<OnceLock<Rows>> = items.iter().map(|_| OnceLock::new()).collect();
-        if self.planes.n > SCAN_LEAF_MIN_DIM && labels <= LATTICE_MAX_LAWS {
+        if lattice_ok && self.planes.n > SCAN_LEAF_MIN_DIM && labels <= LATTICE_MAX_LAWS {
             let facets: usize = items
                 .iter()
                 .map(|i| self.regions[i.region].facets.len())
@@ -1267,7 +1507,7 @@ impl Builder<'_> {
 
     /// A leaf of the items' law (they carry one). No items: outside the
     /// feasible set.
-    fn leaf(&mut self, items: &[Item], guards: Vec<FacetRef>) -> Child {
+    fn leaf(&mut self, items: &[Item], guards: Vec<FacetRef>) -> (Child, usize) {
         let label = items.first().map(|i| self.regions[i.region].law);
         let mut regions: Vec<usize> = items.iter().map(|i| i.region).collect();
         regions.sort_unstable();
@@ -1279,7 +1519,22 @@ impl Builder<'_> {
             scan: false,
             lattice: None,
         };
-        Child::Leaf(self.intern(leaf).0)
+        let ops = self.leaf_ops(&leaf);
+        (Child::Leaf(self.intern(leaf).0), ops)
+    }
+
+    /// The cost of a leaf of this tree ([`super::cost::leaf`]).
+    fn leaf_ops(&self, leaf: &Leaf) -> usize {
+        let scanned = if leaf.scan && leaf.lattice.is_none() {
+            leaf.regions
+                .iter()
+                .map(|r| self.regions[*r].facets.len())
+                .sum()
+        } else {
+            0
+        };
+        let outputs = self.laws.first().map_or(1, |l| l.g.len());
+        cost::leaf(leaf, self.planes.n, outputs, scanned)
     }
 
     /// The index of `leaf` among the built leaves (equal leaves share
@@ -1297,7 +1552,7 @@ impl Builder<'_> {
         items: &[Item],
         guards: Vec<FacetRef>,
         lattice: Option<Lattice>,
-    ) -> Child {
+    ) -> (Child, usize) {
         let mut regions: Vec<usize> = items.iter().map(|i| i.region).collect();
         regions.sort_unstable();
         regions.dedup();
@@ -1309,12 +1564,13 @@ impl Builder<'_> {
             scan: true,
             lattice,
         };
+        let ops = self.leaf_ops(&leaf);
         let (id, new) = self.intern(leaf);
         if lattice_leaf {
             self.stats.lattice_leaves += usize::from(new);
         } else {
             self.stats.scan_leaves += usize::from(new);
         }
-        Child::Leaf(id)
+        (Child::Leaf(id), ops)
     }
 }

@@ -66,6 +66,7 @@
 
 mod build;
 mod classify;
+mod cost;
 pub mod lattice;
 mod lp;
 pub mod planes;
@@ -110,6 +111,11 @@ pub struct TreeBudget {
     /// [`default_reaches`] ([`REACHES_PER_REGION`] per region plus
     /// [`REACHES_BASE`], at most [`REACHES_MAX`]).
     pub max_reaches: Option<usize>,
+    /// Whether the classified tree refines its worst path (splits the
+    /// lattice leaves on it while that makes the path cheaper: module
+    /// `classify`); on by default, off to keep every lattice leaf (tests of
+    /// the lattice leaves' code).
+    pub refine: bool,
 }
 
 /// The tree construction to use.
@@ -135,6 +141,7 @@ impl Default for TreeBudget {
             method: TreeMethod::Auto,
             max_side_tests: None,
             max_reaches: None,
+            refine: true,
         }
     }
 }
@@ -208,6 +215,25 @@ impl Leaf {
     /// guards hold): a leaf with neither a law nor regions to scan.
     pub fn is_outside(&self) -> bool {
         self.law.is_none() && !self.scan
+    }
+
+    /// The float operations of `control()` at this leaf, the walk to it
+    /// left out, for `n` states and `n_u` inputs; `scanned` is the region
+    /// facets its scan tests ([`SearchTree::scanned_facets`]). Each guard
+    /// and scanned facet is a slack (2n + 1), a scan compares its regions'
+    /// smallest slacks (one each), and the law is 2n + 2 per input (dot
+    /// product, offset, clamp), or for a lattice leaf 2n + 1 per input and
+    /// law, one comparison per term entry and the clamp.
+    pub fn ops(&self, n: usize, n_u: usize, scanned: usize) -> usize {
+        let compared = if self.scan && self.lattice.is_none() {
+            self.regions.len()
+        } else {
+            0
+        };
+        let apply = self.lattice.as_ref().map_or(n_u * (2 * n + 2), |lat| {
+            n_u * (2 * n + 1) * lat.laws.len() + lat.term_entries() + 2 * n_u
+        });
+        (self.guards.len() + scanned) * (2 * n + 1) + compared + apply
     }
 }
 
@@ -298,5 +324,41 @@ impl SearchTree {
             .filter_map(|r| self.region_facets.get(*r))
             .map(Vec::len)
             .sum()
+    }
+
+    /// The dearest root-to-leaf path of `control()` in the cost model that
+    /// the classified tree's refinement lowers (instructions of an
+    /// in-order core: module `cost`), for `n_u` inputs; 0 for a tree whose
+    /// children are out of range.
+    pub fn worst_path_cost(&self, n_u: usize) -> usize {
+        let n = self
+            .plane_a
+            .len()
+            .checked_div(self.plane_count())
+            .unwrap_or(0);
+        let mut worst = 0;
+        let mut stack = vec![(self.root, 0usize)];
+        while let Some((c, depth)) = stack.pop() {
+            match c {
+                Child::Leaf(l) => {
+                    if let Some(leaf) = self.leaves.get(l) {
+                        let here = cost::leaf(leaf, n, n_u, self.scanned_facets(leaf));
+                        worst = worst.max(cost::walk(depth, n) + here);
+                    }
+                }
+                Child::Node(k) => {
+                    // Children come after their node, so this ends.
+                    if let Some(node) = self.nodes.get(k) {
+                        for next in [node.below, node.above] {
+                            match next {
+                                Child::Node(j) if j <= k => return 0,
+                                _ => stack.push((next, depth + 1)),
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        worst
     }
 }

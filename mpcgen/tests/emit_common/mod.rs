@@ -238,8 +238,21 @@ pub fn lattice() -> Partition {
 
 /// The explicit law of [`lattice`] in `float`.
 pub fn lattice_law(float: FloatKind, name: &str) -> ExplicitLaw {
-    mpcgen::pipeline::law_from_partition(provenance(name), ControllerKind::Mpc, float, &lattice())
-        .expect("law tables")
+    // Unrefined: the refinement of the worst path would split its few
+    // lattice leaves (a test is cheaper than a law in five dimensions),
+    // and this law is there to exercise the lattice leaves' code.
+    let budget = mpcgen::tree::TreeBudget {
+        refine: false,
+        ..Default::default()
+    };
+    mpcgen::pipeline::law_from_partition_within(
+        provenance(name),
+        ControllerKind::Mpc,
+        float,
+        &lattice(),
+        &budget,
+    )
+    .expect("law tables")
 }
 
 /// Whether x lies in some region of `p` (every halfspace within 1e-9).
