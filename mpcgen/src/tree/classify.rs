@@ -911,11 +911,10 @@ impl Builder<'_> {
             if sub[w].cost < limit {
                 return Some((child, sub));
             }
-            let node = match sub[w].node.take() {
+            let mut node = match sub[w].node.take() {
                 Some(node) if lookahead > 0 && self.spent() < self.work => node,
                 _ => break,
             };
-            let mut node = node;
             let slot = node.slot.take();
             let Some((below, more)) = self.improve(node, limit, lookahead - 1) else {
                 break;
