@@ -22,9 +22,9 @@ pub const X_MIN: [Real; N_X] = [-1.0, -1.0, -1.5707964];
 pub const X_MAX: [Real; N_X] = [1.0, 1.0, 1.5707964];
 /// A static bound on the floating-point operations (multiplies,
 /// adds, subtracts, comparisons) of one `control()` call: box test,
-/// grid cell, the longest walk, the most guards of a leaf, the law
-/// and its clamp (`mpcgen inspect` shows the terms). On hosted
-/// targets the walk tests three planes per two levels.
+/// grid cell, and the dearest walk with its leaf's guards, law and
+/// clamp (`mpcgen inspect` shows the terms). On hosted targets the
+/// walk tests three planes per two levels.
 #[cfg(not(target_os = "none"))]
 pub const WORST_CASE_OPS: u32 = 103;
 /// [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one

@@ -53,17 +53,19 @@ pub struct TableStats {
     pub table_bytes: usize,
     /// A static bound on the floating-point operations of one `control()`
     /// call (each multiply, add, subtract and comparison counts one): the
-    /// box test (2 per axis), the grid cell (3 per axis), the walk (the
-    /// emitted walk takes ⌈h/2⌉ steps of three hyperplane tests, `h` the
-    /// grid height or the depth, a test 2 per axis), the most guards and
-    /// scanned region facets of any leaf (2 per axis + 1 each, and one
-    /// comparison per scanned region), and the law with its clamp (2 per
-    /// axis + 2 per input; a lattice leaf's laws at 2 per axis + 1 each
-    /// and input, one comparison per term entry, the clamp). Integer work (indices, loads) is not counted;
-    /// on a target it scales with the same terms.
+    /// box test (2 per axis), the grid cell (3 per axis), and the dearest
+    /// path from the walk's start (the cell's or the root) through its
+    /// leaf: the walk (steps of three hyperplane tests, each step two
+    /// levels down, a test 2 per axis) and the leaf ([`crate::tree::Leaf::ops`]:
+    /// its guards and scanned region facets, 2 per axis + 1 each, one
+    /// comparison per scanned region, and the law with its clamp, 2 per
+    /// axis + 2 per input; a lattice leaf's laws at 2 per axis + 1 each and
+    /// input, one comparison per term entry, the clamp). Integer work
+    /// (indices, loads) is not counted; on a target it scales with the same
+    /// terms.
     pub worst_case_ops: usize,
     /// [`TableStats::worst_case_ops`] for bare-metal targets, whose walk
-    /// tests one hyperplane per level (`h` tests).
+    /// tests one hyperplane per level.
     pub worst_case_ops_bare_metal: usize,
     /// Bytes of the reference region table (the goal's upper bound): every
     /// region's halfspaces `[a, b]` stored once in `Real`, the unique law
