@@ -304,9 +304,10 @@ struct Pending {
     lattice: bool,
 }
 
-/// A leaf as made by [`Builder::grow`]: its path's cost (the operations of
-/// the walk to it and of the leaf: [`Leaf::ops`]), and for a lattice leaf
-/// its node, to be split instead if that lowers the tree's worst path.
+/// A leaf as made by [`Builder::grow`]: its path's cost (the walk to it and
+/// the leaf in the refinement's cost model, [`super::cost`]), and for a
+/// lattice leaf its node, to be split instead if that lowers the tree's
+/// worst path.
 struct LeafMade {
     cost: usize,
     node: Option<Pending>,
@@ -440,10 +441,7 @@ pub(crate) fn build(
     let (nodes, leaves, root) = reachable_leaves(b.nodes, leaves, root);
     let mut stats = b.stats;
     stats.lattice_leaves = leaves.iter().filter(|l| l.lattice.is_some()).count();
-    stats.scan_leaves = leaves
-        .iter()
-        .filter(|l| l.scan && l.lattice.is_none())
-        .count();
+    stats.scan_leaves = leaves.iter().filter(|l| l.scans()).count();
     Ok(Built {
         nodes,
         leaves,
@@ -729,47 +727,37 @@ impl Builder<'_> {
             for (node, made_node) in wave.into_iter().zip(made_nodes) {
                 self.depth = self.depth.max(node.depth);
                 let walk = cost::walk(node.depth, self.planes.n);
-                let child = match made_node {
+                // A leaf's child, its cost and (a lattice leaf) its node.
+                let (child, made) = match made_node {
                     Made::Stopped => {
                         self.stopped = true;
-                        Child::Leaf(0)
+                        (Child::Leaf(0), None)
                     }
                     Made::Leaf(items, guards) => {
-                        let (child, ops) = self.leaf(&items, guards);
-                        leaves_made.push(LeafMade {
-                            cost: walk + ops,
-                            node: None,
-                        });
-                        child
+                        let (child, cost) = self.leaf(&items, guards);
+                        (child, Some((cost, None)))
                     }
                     Made::Scan(items, guards, budget) => {
                         self.stats.budget_leaves += usize::from(budget);
-                        let (child, ops) = self.scan_leaf(&items, guards, None);
-                        leaves_made.push(LeafMade {
-                            cost: walk + ops,
-                            node: None,
-                        });
-                        child
+                        let (child, cost) = self.scan_leaf(&items, guards, None);
+                        (child, Some((cost, None)))
                     }
                     Made::Lattice(mut items, guards, lattice) => {
-                        let (child, ops) = self.scan_leaf(&items, guards.clone(), Some(lattice));
+                        let (child, cost) = self.scan_leaf(&items, guards.clone(), Some(lattice));
                         // Kept to be split instead: the points stay, the
                         // witnesses (a cache) go.
                         for it in &mut items {
                             it.witnesses = Vec::new();
                         }
-                        leaves_made.push(LeafMade {
-                            cost: walk + ops,
-                            node: Some(Pending {
-                                items,
-                                path: node.path.clone(),
-                                guards,
-                                depth: node.depth,
-                                slot: node.slot,
-                                lattice: false,
-                            }),
-                        });
-                        child
+                        let again = Pending {
+                            items,
+                            path: node.path.clone(),
+                            guards,
+                            depth: node.depth,
+                            slot: node.slot,
+                            lattice: false,
+                        };
+                        (child, Some((cost, Some(again))))
                     }
                     Made::Split {
                         plane,
@@ -802,14 +790,16 @@ impl Builder<'_> {
                                 },
                             );
                         }
-                        Child::Node(id)
+                        (Child::Node(id), None)
                     }
                 };
-                match node.slot {
-                    None => root = child,
-                    Some((id, true)) => self.nodes[id].below = child,
-                    Some((id, false)) => self.nodes[id].above = child,
+                if let Some((cost, again)) = made {
+                    leaves_made.push(LeafMade {
+                        cost: walk + cost,
+                        node: again,
+                    });
                 }
+                self.hang(&mut root, node.slot, child);
             }
             if self.stopped {
                 break;
@@ -818,7 +808,7 @@ impl Builder<'_> {
         root
     }
 
-    /// Lowers the tree's worst path (its operations, [`LeafMade::cost`]) by
+    /// Lowers the tree's worst path (its cost, [`LeafMade::cost`]) by
     /// splitting the lattice leaves on it: while the costliest leaf is a
     /// lattice leaf, its node is grown again without the lattice there
     /// (its children may be lattice leaves of fewer laws), and the subtree
@@ -869,11 +859,7 @@ impl Builder<'_> {
             let Some((child, sub)) = self.improve(node, cost, REFINE_LOOKAHEAD) else {
                 break;
             };
-            match slot {
-                None => root = child,
-                Some((id, true)) => self.nodes[id].below = child,
-                Some((id, false)) => self.nodes[id].above = child,
-            }
+            self.hang(&mut root, slot, child);
             c.add(sub);
         }
         root
@@ -919,11 +905,7 @@ impl Builder<'_> {
             let Some((below, more)) = self.improve(node, limit, lookahead - 1) else {
                 break;
             };
-            match slot {
-                None => child = below,
-                Some((id, true)) => self.nodes[id].below = below,
-                Some((id, false)) => self.nodes[id].above = below,
-            }
+            self.hang(&mut child, slot, below);
             sub.swap_remove(w);
             sub.extend(more);
         }
@@ -961,8 +943,7 @@ impl Builder<'_> {
                 .iter()
                 .map(|i| self.regions[i.region].facets.len())
                 .sum();
-            let outputs = self.laws.first().map_or(1, |l| l.g.len());
-            if facets <= outputs * labels {
+            if facets <= self.outputs() * labels {
                 return Made::Scan(items, guards, false);
             }
             if affordable {
@@ -1518,13 +1499,13 @@ impl Builder<'_> {
             scan: false,
             lattice: None,
         };
-        let ops = self.leaf_ops(&leaf);
-        (Child::Leaf(self.intern(leaf).0), ops)
+        let cost = self.leaf_cost(&leaf);
+        (Child::Leaf(self.intern(leaf)), cost)
     }
 
     /// The cost of a leaf of this tree ([`super::cost::leaf`]).
-    fn leaf_ops(&self, leaf: &Leaf) -> usize {
-        let scanned = if leaf.scan && leaf.lattice.is_none() {
+    fn leaf_cost(&self, leaf: &Leaf) -> usize {
+        let scanned = if leaf.scans() {
             leaf.regions
                 .iter()
                 .map(|r| self.regions[*r].facets.len())
@@ -1532,16 +1513,28 @@ impl Builder<'_> {
         } else {
             0
         };
-        let outputs = self.laws.first().map_or(1, |l| l.g.len());
-        cost::leaf(leaf, self.planes.n, outputs, scanned)
+        cost::leaf(leaf, self.planes.n, self.outputs(), scanned)
+    }
+
+    /// The inputs each law gives.
+    fn outputs(&self) -> usize {
+        self.laws.first().map_or(1, |l| l.g.len())
+    }
+
+    /// Hangs `child` where `slot` says (a node's side, or the root).
+    fn hang(&mut self, root: &mut Child, slot: Option<(usize, bool)>, child: Child) {
+        match slot {
+            None => *root = child,
+            Some((id, true)) => self.nodes[id].below = child,
+            Some((id, false)) => self.nodes[id].above = child,
+        }
     }
 
     /// The index of `leaf` among the built leaves (equal leaves share
-    /// one), and whether it is new.
-    fn intern(&mut self, leaf: Leaf) -> (usize, bool) {
+    /// one).
+    fn intern(&mut self, leaf: Leaf) -> usize {
         let next = self.leaves.len();
-        let id = *self.leaves.entry(leaf).or_insert(next);
-        (id, id == next)
+        *self.leaves.entry(leaf).or_insert(next)
     }
 
     /// A scan leaf of the items' regions (of several laws), a lattice
@@ -1555,7 +1548,6 @@ impl Builder<'_> {
         let mut regions: Vec<usize> = items.iter().map(|i| i.region).collect();
         regions.sort_unstable();
         regions.dedup();
-        let lattice_leaf = lattice.is_some();
         let leaf = Leaf {
             law: None,
             regions,
@@ -1563,13 +1555,7 @@ impl Builder<'_> {
             scan: true,
             lattice,
         };
-        let ops = self.leaf_ops(&leaf);
-        let (id, new) = self.intern(leaf);
-        if lattice_leaf {
-            self.stats.lattice_leaves += usize::from(new);
-        } else {
-            self.stats.scan_leaves += usize::from(new);
-        }
-        (Child::Leaf(id), ops)
+        let cost = self.leaf_cost(&leaf);
+        (Child::Leaf(self.intern(leaf)), cost)
     }
 }

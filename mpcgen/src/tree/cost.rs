@@ -50,7 +50,7 @@ pub(crate) fn leaf(leaf: &Leaf, n: usize, n_u: usize, scanned: usize) -> usize {
         }
         None => n_u * law,
     };
-    let compared = if leaf.scan && leaf.lattice.is_none() {
+    let compared = if leaf.scans() {
         leaf.regions.len() * SCAN_COMPARE
     } else {
         0

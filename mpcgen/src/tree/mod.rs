@@ -217,6 +217,12 @@ impl Leaf {
         self.law.is_none() && !self.scan
     }
 
+    /// Whether `control()` scans this leaf's regions' facets: a scan leaf
+    /// that is not a lattice leaf.
+    pub fn scans(&self) -> bool {
+        self.scan && self.lattice.is_none()
+    }
+
     /// The float operations of `control()` at this leaf, the walk to it
     /// left out, for `n` states and `n_u` inputs; `scanned` is the region
     /// facets its scan tests ([`SearchTree::scanned_facets`]). Each guard
@@ -225,11 +231,7 @@ impl Leaf {
     /// product, offset, clamp), or for a lattice leaf 2n + 1 per input and
     /// law, one comparison per term entry and the clamp.
     pub fn ops(&self, n: usize, n_u: usize, scanned: usize) -> usize {
-        let compared = if self.scan && self.lattice.is_none() {
-            self.regions.len()
-        } else {
-            0
-        };
+        let compared = if self.scans() { self.regions.len() } else { 0 };
         let apply = self.lattice.as_ref().map_or(n_u * (2 * n + 2), |lat| {
             n_u * (2 * n + 1) * lat.laws.len() + lat.term_entries() + 2 * n_u
         });
@@ -316,7 +318,7 @@ impl SearchTree {
     /// The region facets a leaf's scan tests in `control()` (0 for a leaf
     /// that is not a scan leaf, or a lattice leaf).
     pub fn scanned_facets(&self, leaf: &Leaf) -> usize {
-        if !leaf.scan || leaf.lattice.is_some() {
+        if !leaf.scans() {
             return 0;
         }
         leaf.regions
