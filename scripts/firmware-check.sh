@@ -3,7 +3,10 @@
 # QEMU (mps2-an386) and checks it against its host twin:
 #
 #   * every generated module answers bit for bit as on the host over the
-#     same deterministic states (firmware/src/lib.rs);
+#     same deterministic states (firmware/src/lib.rs): sampled states of
+#     its box, then a state on every walk of its tree from the root
+#     (`mpcgen inspect --leaf-points`), so that every leaf's cost is
+#     measured;
 #   * no answer leaves the module's [U_MIN, U_MAX];
 #   * the most instructions of a call stay within K_F32 / K_F64 times the
 #     module's WORST_CASE_OPS (its static bound on float operations);
@@ -11,7 +14,8 @@
 #   * the stack a call uses stays below the painted region.
 #
 # and prints per module the code and table bytes (arm-none-eabi-nm), the
-# stack use and the instruction counts (min / median / max). Closing line:
+# stack use and the instruction counts (min / median over the sampled
+# states, max over all, max over the leaf states). Closing line:
 # `N passed, N failed`; the exit status is non-zero on any failure.
 #
 # Tools: Debian's rustc-web, cargo-web and rust-web-src (for
@@ -88,6 +92,41 @@ if [ ${#missing[@]} -gt 0 ]; then
     apt-get install -y -q --no-install-recommends "${missing[@]}" >/dev/null
 fi
 echo "== tools: $(/usr/bin/rustc --version), $(qemu-system-arm --version | head -1)"
+mpcgen="${MPCGEN:-$root/target/release/mpcgen}"
+if [ ! -x "$mpcgen" ]; then
+    (cd "$root" && CARGO_TARGET_DIR="$root/target" cargo build --quiet --release -p mpcgen)
+    mpcgen="$root/target/release/mpcgen"
+fi
+
+# --- leaf states -------------------------------------------------------------
+# A state on every walk of each module's tree from the root, written by
+# mpcgen from the committed law files and built into the image (build.rs
+# reads FIRMWARE_LEAF_POINTS). A file is replaced only when it changed, so
+# that an unchanged set does not rebuild the image.
+echo "== leaf states: mpcgen inspect --leaf-points of every law in generated/src"
+pts="$CARGO_TARGET_DIR/leaf-points"
+mkdir -p "$pts"
+declare -A leaf_states leaf_walks leaf_note
+for law in "$root"/generated/src/*.law.json; do
+    m=$(basename "$law" .law.json)
+    report=$("$mpcgen" inspect "$law" --leaf-points "$pts/$m.json.new")
+    if cmp -s "$pts/$m.json.new" "$pts/$m.json"; then
+        rm "$pts/$m.json.new"
+    else
+        mv "$pts/$m.json.new" "$pts/$m.json"
+    fi
+    # "FILE: S states on C of W walks from the root (L of the tree's N leaves, K LPs)"
+    leaf_states[$m]=$(sed -n '1s/.*: \([0-9]*\) states on .*/\1/p' <<<"$report")
+    leaf_walks[$m]=$(sed -n '1s/.* states on \([0-9]* of [0-9]* walks\) from the root (\([0-9]* of the tree.s [0-9]* leaves\).*/\1, \2/p' <<<"$report")
+    leaf_note[$m]=""
+    if grep -q '^walks with a flat cell' <<<"$report"; then
+        leaf_note[$m]=" (the others flat: no state takes them)"
+    fi
+    if grep -q '^walks without a state' <<<"$report"; then
+        leaf_note[$m]=" MISSED: $(grep '^walks without a state' <<<"$report")"
+    fi
+done
+export FIRMWARE_LEAF_POINTS="$pts"
 
 # --- build -----------------------------------------------------------------
 cd "$fw_dir"
@@ -142,11 +181,6 @@ fi
 # which `regen --check` keeps current), a C program compiled by the system
 # `cc` against the host static library, fed the host twin's states.
 echo "== C ABI: headers from mpcgen build --c-header, a C program against libfirmware.a"
-mpcgen="${MPCGEN:-$root/target/release/mpcgen}"
-if [ ! -x "$mpcgen" ]; then
-    (cd "$root" && CARGO_TARGET_DIR="$root/target" cargo build --quiet --release -p mpcgen)
-    mpcgen="$root/target/release/mpcgen"
-fi
 mkdir -p "$out/c"
 "$mpcgen" build "$root"/specs/*.json --out-dir "$out/c" --c-header --quiet >/dev/null
 {
@@ -197,10 +231,17 @@ for m in $modules; do
     fi
 
     # Costs.
-    read -r min med max stack ops < <(awk -v m="$m" '$1=="COST" && $2==m {
+    read -r min med max leaf_max stack ops < <(awk -v m="$m" '$1=="COST" && $2==m {
         for (i = 3; i <= NF; i++) { split($i, kv, "="); v[kv[1]] = kv[2] }
-        print v["min"], v["median"], v["max"], v["stack"], v["worst_case_ops"] }' "$out/target.txt") || true
-    min=${min:-0}; med=${med:-0}; max=${max:-0}; stack=${stack:-0}; ops=${ops:-0}
+        print v["min"], v["median"], v["max"], v["leaf_max"], v["stack"], v["worst_case_ops"] }' "$out/target.txt") || true
+    min=${min:-0}; med=${med:-0}; max=${max:-0}; leaf_max=${leaf_max:-0}; stack=${stack:-0}; ops=${ops:-0}
+    leaves=$(awk -v m="$m" '$1=="MOD" && $2==m {split($7,a,"="); print a[2]}' "$out/$m.target")
+    if [ -n "${leaf_states[$m]:-}" ] && [ "${leaves:-x}" = "${leaf_states[$m]}" ] &&
+        [ "${leaf_note[$m]}" = "${leaf_note[$m]#* MISSED}" ]; then
+        pass "$m: ${leaves} leaf states run, on ${leaf_walks[$m]}${leaf_note[$m]}; at most $leaf_max instructions there"
+    else
+        fail "$m: ${leaves:-no} leaf states run, mpcgen wrote ${leaf_states[$m]:-none}${leaf_note[$m]:-}"
+    fi
     if [ "$real" = f32 ]; then k=$K_F32; else k=$K_F64; fi
     if [ "$ops" -gt 0 ] && [ "$max" -le $((k * ops)) ]; then
         pass "$m: at most $max instructions <= $k x WORST_CASE_OPS ($ops) = $((k * ops))"
@@ -229,15 +270,15 @@ for m in $modules; do
     stretch="yes"
     if [ "$max" -gt $((STRETCH_RATIO * med)) ]; then stretch="no (max > ${STRETCH_RATIO}x median)"; fi
     if [ "$real" = f32 ] && [ "$max" -gt "$STRETCH_F32_MAX" ]; then stretch="no (max > $STRETCH_F32_MAX)"; fi
-    rows+=("$(printf '%-18s %-4s %6s %7s %6s %6s %7s %7s %7s %6s  %s' \
-        "$m" "$real" "$states" "$code" "$tables" "$stack" "$min" "$med" "$max" "$ops" "$stretch")")
+    rows+=("$(printf '%-18s %-4s %6s %6s %7s %6s %6s %7s %7s %7s %8s %6s  %s' \
+        "$m" "$real" "$((states - ${leaves:-0}))" "${leaves:-0}" "$code" "$tables" "$stack" "$min" "$med" "$max" "$leaf_max" "$ops" "$stretch")")
 done
 
 softfloat=$(awk "$hexfn"' ($3 ~ /^[tTW]$/) && ($4 ~ /__(add|sub|mul|div)df3|__aeabi_(d|cdcmp|cdrcmp|dcmp)|__(eq|ne|le|ge|lt|gt|un)df2/) {s += hex($2)} END {print s + 0}' "$out/nm.txt")
 echo
-echo "Cortex-M4F (QEMU mps2-an386): bytes from arm-none-eabi-nm; instructions per control() call beyond an empty call, over the states above"
-printf '%-18s %-4s %6s %7s %6s %6s %7s %7s %7s %6s  %s\n' \
-    module real states code_B table_B stack_B min median max bound "stretch (max <= ${STRETCH_RATIO}x median, f32 <= $STRETCH_F32_MAX)"
+echo "Cortex-M4F (QEMU mps2-an386): bytes from arm-none-eabi-nm; instructions per control() call beyond an empty call: min and median over the sampled states, max over all states, leaf_max over the leaf states (one on every walk of the tree)"
+printf '%-18s %-4s %6s %6s %7s %6s %6s %7s %7s %7s %8s %6s  %s\n' \
+    module real states leaves code_B table_B stack_B min median max leaf_max bound "stretch (max <= ${STRETCH_RATIO}x median, f32 <= $STRETCH_F32_MAX)"
 for r in "${rows[@]}"; do echo "$r"; done
 echo "(f64 modules also use $softfloat bytes of shared soft-float routines; bound = WORST_CASE_OPS)"
 echo

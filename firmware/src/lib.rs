@@ -4,11 +4,18 @@
 //! a line of bit patterns in hex, so that the two builds can be compared
 //! byte for byte.
 //!
+//! The states of a module: a lattice over its box, fixed probes (centre,
+//! just outside, NaN, infinity) and seeded random states, the *sampled*
+//! states whose median cost is reported; then its *leaf states*, one on
+//! every walk of its tree from the root (`mpcgen inspect --leaf-points`,
+//! read by `build.rs`), so that the most a call costs is measured at every
+//! leaf.
+//!
 //! Lines (one per state, then one per module):
 //!
 //! ```text
 //! ANS <module> <k> <x bits ...> -> <u bits ...> r=<region> | none
-//! MOD <module> real=f32|f64 states=N feasible=N out_of_bounds=N
+//! MOD <module> real=f32|f64 states=N feasible=N out_of_bounds=N leaf_states=N
 //! ```
 //!
 //! The target adds measurement lines (`COST`, see `main.rs`) that the host
@@ -24,6 +31,12 @@
 use core::fmt::{self, Write};
 
 pub mod c_abi;
+
+/// The leaf states of each module (`build.rs`, from `FIRMWARE_LEAF_POINTS`).
+mod leaf_points {
+    include!(concat!(env!("OUT_DIR"), "/leaf_points.rs"));
+}
+pub use leaf_points::{leaf_states, MAX_LEAF_STATES};
 
 /// The target's panic handler (in the library, so that its static library
 /// links on the target too): the suite has no panic path, and a panic ends
@@ -113,8 +126,8 @@ pub const RANDOM_STATES: usize = 1000;
 /// the box, `k^n` at most this).
 pub const MAX_LATTICE: usize = 256;
 
-/// Most states of one module's set: the lattice, the fixed probes and the
-/// random states.
+/// Most sampled states of one module: the lattice, the fixed probes and
+/// the random states (the leaf states come after them).
 pub const MAX_STATES: usize = MAX_LATTICE + N_PROBES + RANDOM_STATES;
 
 /// Fixed probes per module: the box's centre, just outside its corners,
@@ -260,18 +273,22 @@ pub struct Module<R: Float, const NX: usize, const NU: usize> {
 /// What one module's run found.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ModuleSummary {
-    /// States run.
+    /// States run (sampled and leaf states).
     pub states: usize,
+    /// Leaf states run (after the sampled states).
+    pub leaf_states: usize,
     /// States with an answer.
     pub feasible: usize,
     /// Answers with an input outside `[U_MIN, U_MAX]`.
     pub out_of_bounds: usize,
     /// Fewest instructions of a call (target only).
     pub min_instructions: u32,
-    /// Median instructions of a call (target only).
+    /// Median instructions of a call over the sampled states (target only).
     pub median_instructions: u32,
-    /// Most instructions of a call (target only).
+    /// Most instructions of a call, leaf states included (target only).
     pub max_instructions: u32,
+    /// Most instructions of a call at a leaf state (target only).
+    pub leaf_max_instructions: u32,
     /// Most stack bytes of a call (target only).
     pub max_stack: u32,
     /// Whether costs were measured.
@@ -286,11 +303,14 @@ fn hex(out: &mut dyn Write, v: u64, digits: usize) -> fmt::Result {
     }
 }
 
-/// Runs `module` over its states, writing one `ANS` line per state and the
-/// `MOD` line; `costs` receives each call's instruction count (it holds at
-/// least [`MAX_STATES`] entries) for the median.
+/// Runs `module` over its sampled states and then its `leaf` states (flat,
+/// `NX` values a state; a remainder is ignored), writing one `ANS` line per
+/// state and the `MOD` line; `costs` receives each sampled call's
+/// instruction count (it holds at least [`MAX_STATES`] entries) for the
+/// median.
 pub fn run_module<R: Float, M: Meter, const NX: usize, const NU: usize>(
     module: &Module<R, NX, NU>,
+    leaf: &[f64],
     meter: &mut M,
     out: &mut dyn Write,
     costs: &mut [u32],
@@ -303,55 +323,28 @@ pub fn run_module<R: Float, M: Meter, const NX: usize, const NU: usize>(
     }
     let mut rng = SplitMix64::new(seed_of(module.name));
     let count = state_count(NX).min(costs.len());
-    let control = core::hint::black_box(module.control);
+    let leaf_states = leaf.len().checked_div(NX).unwrap_or(0);
     let mut s = ModuleSummary {
-        states: count,
+        states: count + leaf_states,
+        leaf_states,
         min_instructions: u32::MAX,
         ..ModuleSummary::default()
     };
-    for (k, cost_slot) in costs.iter_mut().enumerate().take(count) {
-        let xf = state(k, &lo, &hi, &mut rng);
-        let mut x = [R::from_f64(0.0); NX];
-        for (xi, v) in x.iter_mut().zip(xf.iter()) {
-            *xi = R::from_f64(*v);
-        }
-        let x = core::hint::black_box(x);
-        let (u, cost) = meter.measure(|| control(&x));
-        if let Some(c) = cost {
-            s.measured = true;
-            *cost_slot = c.instructions;
-            s.min_instructions = s.min_instructions.min(c.instructions);
-            s.max_instructions = s.max_instructions.max(c.instructions);
-            s.max_stack = s.max_stack.max(c.stack_bytes);
-        }
-        write!(out, "ANS {} {k}", module.name)?;
-        for v in x.iter() {
-            out.write_char(' ')?;
-            hex(out, v.bits(), R::HEX_DIGITS)?;
-        }
-        out.write_str(" ->")?;
-        match u {
-            Some(u) => {
-                s.feasible += 1;
-                let inside = u
-                    .iter()
-                    .zip(module.u_min.iter().zip(module.u_max.iter()))
-                    .all(|(v, (l, h))| *l <= *v && *v <= *h);
-                if !inside {
-                    s.out_of_bounds += 1;
-                }
-                for v in u.iter() {
-                    out.write_char(' ')?;
-                    hex(out, v.bits(), R::HEX_DIGITS)?;
-                }
-                match (module.region)(&x) {
-                    Some(r) => write!(out, " r={r}")?,
-                    None => out.write_str(" r=none")?,
-                }
+    for k in 0..count + leaf_states {
+        let xf = match k.checked_sub(count) {
+            None => state(k, &lo, &hi, &mut rng),
+            Some(j) => {
+                let mut x = [0.0; NX];
+                x.copy_from_slice(&leaf[j * NX..(j + 1) * NX]);
+                x
             }
-            None => out.write_str(" none")?,
+        };
+        let cost = run_state(module, &xf, k, meter, out, &mut s)?;
+        match (cost, costs.get_mut(k)) {
+            (Some(c), Some(slot)) if k < count => *slot = c,
+            (Some(c), _) => s.leaf_max_instructions = s.leaf_max_instructions.max(c),
+            (None, _) => {}
         }
-        out.write_char('\n')?;
     }
     if s.measured {
         let measured = &mut costs[..count];
@@ -362,14 +355,69 @@ pub fn run_module<R: Float, M: Meter, const NX: usize, const NU: usize>(
     }
     writeln!(
         out,
-        "MOD {} real={} states={} feasible={} out_of_bounds={}",
+        "MOD {} real={} states={} feasible={} out_of_bounds={} leaf_states={}",
         module.name,
         R::NAME,
         s.states,
         s.feasible,
-        s.out_of_bounds
+        s.out_of_bounds,
+        s.leaf_states
     )?;
     Ok(s)
+}
+
+/// Runs `module` at state `k` (`xf`, rounded to `R`), writes its `ANS` line
+/// and adds it to `s`; the call's instructions when measured.
+fn run_state<R: Float, M: Meter, const NX: usize, const NU: usize>(
+    module: &Module<R, NX, NU>,
+    xf: &[f64; NX],
+    k: usize,
+    meter: &mut M,
+    out: &mut dyn Write,
+    s: &mut ModuleSummary,
+) -> Result<Option<u32>, fmt::Error> {
+    let control = core::hint::black_box(module.control);
+    let mut x = [R::from_f64(0.0); NX];
+    for (xi, v) in x.iter_mut().zip(xf.iter()) {
+        *xi = R::from_f64(*v);
+    }
+    let x = core::hint::black_box(x);
+    let (u, cost) = meter.measure(|| control(&x));
+    if let Some(c) = cost {
+        s.measured = true;
+        s.min_instructions = s.min_instructions.min(c.instructions);
+        s.max_instructions = s.max_instructions.max(c.instructions);
+        s.max_stack = s.max_stack.max(c.stack_bytes);
+    }
+    write!(out, "ANS {} {k}", module.name)?;
+    for v in x.iter() {
+        out.write_char(' ')?;
+        hex(out, v.bits(), R::HEX_DIGITS)?;
+    }
+    out.write_str(" ->")?;
+    match u {
+        Some(u) => {
+            s.feasible += 1;
+            let inside = u
+                .iter()
+                .zip(module.u_min.iter().zip(module.u_max.iter()))
+                .all(|(v, (l, h))| *l <= *v && *v <= *h);
+            if !inside {
+                s.out_of_bounds += 1;
+            }
+            for v in u.iter() {
+                out.write_char(' ')?;
+                hex(out, v.bits(), R::HEX_DIGITS)?;
+            }
+            match (module.region)(&x) {
+                Some(r) => write!(out, " r={r}")?,
+                None => out.write_str(" r=none")?,
+            }
+        }
+        None => out.write_str(" none")?,
+    }
+    out.write_char('\n')?;
+    Ok(cost.map(|c| c.instructions))
 }
 
 /// A line buffer that hands each complete line to `sink` (the target's
@@ -437,7 +485,7 @@ pub fn run_all<M: Meter>(
                 u_max: m::U_MAX,
                 worst_case_ops: m::WORST_CASE_OPS,
             };
-            let s = run_module(&module, meter, out, costs)?;
+            let s = run_module(&module, leaf_states(module.name), meter, out, costs)?;
             report(module.name, &s, module.worst_case_ops, out)?;
         }};
     }

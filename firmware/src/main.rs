@@ -21,7 +21,7 @@
 //!
 //! ```text
 //! CAL ticks=<ticks of CALIBRATION_NOPS nops> nops=<CALIBRATION_NOPS>
-//! COST <module> min=<insns> median=<insns> max=<insns> stack=<bytes> worst_case_ops=<ops>
+//! COST <module> min=<insns> median=<insns> max=<insns> leaf_max=<insns> stack=<bytes> worst_case_ops=<ops>
 //! DONE
 //! ```
 #![cfg_attr(target_os = "none", no_std, no_main)]
@@ -221,8 +221,12 @@ mod target {
             |name: &str, s: &ModuleSummary, ops: u32, out: &mut dyn Write| -> core::fmt::Result {
                 writeln!(
                     out,
-                    "COST {name} min={} median={} max={} stack={} worst_case_ops={ops}",
-                    s.min_instructions, s.median_instructions, s.max_instructions, s.max_stack
+                    "COST {name} min={} median={} max={} leaf_max={} stack={} worst_case_ops={ops}",
+                    s.min_instructions,
+                    s.median_instructions,
+                    s.max_instructions,
+                    s.leaf_max_instructions,
+                    s.max_stack
                 )
             };
         let ran = firmware::run_all(&mut meter, &mut out, &mut costs, &mut report);

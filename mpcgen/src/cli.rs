@@ -43,6 +43,12 @@ pub struct InspectArgs {
     /// finds (`verify --closed-loop` judges).
     #[arg(long, value_name = "SPEC")]
     pub closed_loop: Option<PathBuf>,
+    /// Instead of the report, write FILE: a state on every walk of the
+    /// law's tree from the root (a JSON array of states, as `eval --points`
+    /// reads), rounded to the law's float type, for measuring every leaf's
+    /// cost; prints how many walks and leaves it reaches.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["closed_loop", "json"])]
+    pub leaf_points: Option<PathBuf>,
 }
 
 /// Solver limits shared by every command that solves.
@@ -644,9 +650,10 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             print_stdout(&format!("{out}\n"))?;
             Ok(0)
         }
-        Command::Inspect(args) => match &args.closed_loop {
-            None => crate::inspect::run(&args.law, args.json).map(|_| 0),
-            Some(spec) => inspect_closed_loop(&args.law, spec, args.json).map(|_| 0),
+        Command::Inspect(args) => match (&args.closed_loop, &args.leaf_points) {
+            (_, Some(file)) => crate::inspect::write_leaf_points(&args.law, file).map(|_| 0),
+            (None, None) => crate::inspect::run(&args.law, args.json).map(|_| 0),
+            (Some(spec), None) => inspect_closed_loop(&args.law, spec, args.json).map(|_| 0),
         },
         Command::Plot(args) => crate::plot::run(args).map(|_| 0),
     }

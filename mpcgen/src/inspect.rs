@@ -372,3 +372,41 @@ pub fn run(path: &Path, json: bool) -> Result<(), Error> {
     }
     Ok(())
 }
+
+/// Runs `mpcgen inspect --leaf-points FILE` on the law file `path`: writes
+/// [`crate::coverage::leaf_points`]' states to `file` (a JSON array, written
+/// whole or not at all) and prints how many walks and leaves they reach,
+/// and the walks that no state takes.
+pub fn write_leaf_points(path: &Path, file: &Path) -> Result<(), Error> {
+    let law = read_law(path)?;
+    let cover = crate::coverage::leaf_points(&law).map_err(|source| Error::Solve {
+        file: path.display().to_string(),
+        source,
+    })?;
+    let text = serde_json::to_string(&cover.points)
+        .map_err(|e| Error::input(file.display().to_string(), e.to_string()))?;
+    crate::fsio::write_atomic(file, format!("{text}\n").as_bytes())?;
+    let mut line = format!(
+        "{}: {} states on {} of {} walks from the root ({} of the tree's {} leaves, {} LPs)\n",
+        file.display(),
+        cover.points.len(),
+        cover.covered(),
+        cover.walks,
+        cover.leaves(),
+        law.tree.leaves.len(),
+        cover.lps
+    );
+    if !cover.flat.is_empty() {
+        line.push_str(&format!(
+            "walks with a flat cell (no state takes them but for round-off), by leaf: {:?}\n",
+            cover.flat
+        ));
+    }
+    if !cover.missed.is_empty() {
+        line.push_str(&format!(
+            "walks without a state, by leaf: {:?}\n",
+            cover.missed
+        ));
+    }
+    crate::fsio::print_stdout(&line)
+}

@@ -310,6 +310,16 @@ impl ExplicitLaw {
         }
     }
 
+    /// The leaf of the tree that the emitted module's walk from the root
+    /// takes `x` to (x and the planes rounded to the law's float type, as
+    /// [`ExplicitLaw::evaluate_emitted`]); `None` outside the box.
+    pub fn emitted_leaf(&self, x: &[f64]) -> Option<usize> {
+        match self.float {
+            FloatKind::F32 => walk::leaf::<f32>(self, x),
+            FloatKind::F64 => walk::leaf::<f64>(self, x),
+        }
+    }
+
     /// Why [`ExplicitLaw::evaluate`] (with `emitted`,
     /// [`ExplicitLaw::evaluate_emitted`]) has no value at `x`; `None` when
     /// it has one. A non-finite coordinate of `x` comes first, then the

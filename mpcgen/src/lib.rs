@@ -20,6 +20,8 @@
 //! * [`ir`] flattens it into the [`ir::ExplicitLaw`] (`NAME.law.json`).
 //! * [`tree`] and [`emit`] turn the law into firmware code.
 //! * [`verify()`] compares the law with an online QP solve.
+//! * [`coverage`] finds a state in every leaf of the tree (the firmware
+//!   check measures each leaf's cost there).
 //! * [`certify`] checks the closed loop: invariance of the law's feasible
 //!   set and the decrease of the value function.
 //!
@@ -35,6 +37,7 @@ pub mod certify;
 pub mod check;
 #[cfg(feature = "cli")]
 pub mod cli;
+pub mod coverage;
 pub mod deadline;
 pub mod emit;
 pub mod error;

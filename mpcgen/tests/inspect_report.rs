@@ -1,7 +1,8 @@
 //! `mpcgen inspect`: the figures of a law against independent counts — a
 //! hand-made partition, the hyperplanes counted from the region rows, the
 //! sizes of the `static` tables and the constants of the emitted module
-//! (parsed with `syn`), and the output of the `mpcgen inspect --json` binary.
+//! (parsed with `syn`), and the output of the `mpcgen inspect --json` binary;
+//! `inspect --leaf-points` writes what `mpcgen::coverage` computes.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -499,4 +500,76 @@ fn committed_modules_agree_with_inspect_of_their_laws() {
         })
         .count();
     assert_eq!(checked, specs, "one committed law and module per spec");
+}
+
+/// `mpcgen ARGS...` run as a process.
+fn mpcgen_run(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_mpcgen"))
+        .args(args)
+        .output()
+        .expect("mpcgen runs")
+}
+
+#[test]
+fn inspect_writes_leaf_points_as_a_points_file() {
+    let law_file = root().join("generated/src/double_integrator.law.json");
+    let dir = std::env::temp_dir().join(format!("mpcgen-coverage-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let out_file = dir.join("points.json");
+    let out = mpcgen_run(&[
+        "inspect".as_ref(),
+        law_file.as_ref(),
+        "--leaf-points".as_ref(),
+        out_file.as_ref(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let law = mpcgen::inspect::read_law(&law_file).expect("law file");
+    let cover = mpcgen::coverage::leaf_points(&law).expect("LPs solve");
+    let written: Vec<Vec<f64>> =
+        serde_json::from_slice(&std::fs::read(&out_file).expect("written")).expect("JSON");
+    assert_eq!(written, cover.points);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let summary = format!(
+        "{} states on {} of {} walks",
+        cover.points.len(),
+        cover.covered(),
+        cover.walks
+    );
+    assert!(stdout.contains(&summary), "{stdout}");
+    // `eval` reads the same file, and answers every state as the law does.
+    let spec = root().join("specs/double_integrator.json");
+    let eval = mpcgen_run(&[
+        "eval".as_ref(),
+        spec.as_ref(),
+        "--law".as_ref(),
+        law_file.as_ref(),
+        "--points".as_ref(),
+        out_file.as_ref(),
+    ]);
+    assert!(
+        eval.status.success(),
+        "{}",
+        String::from_utf8_lossy(&eval.stderr)
+    );
+    let answers: Vec<serde_json::Value> = serde_json::from_slice(&eval.stdout).expect("JSON");
+    assert_eq!(answers.len(), cover.points.len());
+    for (a, x) in answers.iter().zip(&cover.points) {
+        assert_eq!(a["feasible"], law.evaluate(x).feasible, "{x:?}: {a}");
+    }
+    // With --json the report is refused, not silently dropped.
+    let other = dir.join("other.json");
+    let both = mpcgen_run(&[
+        "inspect".as_ref(),
+        law_file.as_ref(),
+        "--json".as_ref(),
+        "--leaf-points".as_ref(),
+        other.as_ref(),
+    ]);
+    assert_eq!(both.status.code(), Some(2));
+    assert!(!other.exists());
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -8,6 +8,7 @@
 pub mod admissible;
 pub mod closed_loop;
 pub mod corpus;
+pub mod cover;
 pub mod online;
 pub mod reference;
 pub mod riccati;

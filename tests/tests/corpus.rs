@@ -4,13 +4,15 @@
 //! returned) and verified against the online QP at 500 seeded points.
 //!
 //! The trust property is asserted for every problem: a law that builds
-//! agrees with the online solve, a problem built infeasible everywhere is
+//! agrees with the online solve (and, up to [`MAX_COVER_LPS`], has a state
+//! on every walk of its tree, `conformance::cover`), a problem built infeasible everywhere is
 //! refused as such (a spec error, exit 2), and nothing else ends without a
 //! typed error. How many build is asserted too, at the count measured when
 //! the corpus was last changed (BENCHMARKS.md, "Foreign problems"), so that
 //! a regression shows.
 
 use conformance::corpus::{random_corpus, unstable_plants, CorpusProblem, Kind};
+use conformance::cover;
 use mpcgen::error::Error;
 use mpcgen::pipeline::{self, SolveOptions};
 use mpcgen::verify;
@@ -31,10 +33,26 @@ const TIME_LIMIT: f64 = 10.0;
 /// problems"); the margin absorbs a slower machine's time limits.
 const MIN_BUILT: usize = 76;
 
+/// Laws whose states on every walk (`mpcgen::coverage::leaf_points`) take
+/// at most this many LPs (`conformance::cover::lps`: one a walk, one per
+/// region of a scan leaf) also get them, checked by `conformance::cover`:
+/// about 65 of the corpus's laws, ~30,000 LPs, ten seconds or so (all of
+/// them would be 1.5 million).
+const MAX_COVER_LPS: usize = 2_000;
+
+/// Laws whose leaf states must be checked, of those built: 65 were within
+/// [`MAX_COVER_LPS`] when it was set; the margin absorbs laws that a slower
+/// machine refuses at the time limit.
+const MIN_COVERED: usize = 55;
+
 /// What happened to one problem.
 #[derive(Debug)]
 enum Outcome {
-    Verified { regions: usize },
+    /// Built and verified; `covered`: its leaf states were checked.
+    Verified {
+        regions: usize,
+        covered: bool,
+    },
     Infeasible,
     NoInterior,
     Refused(String),
@@ -59,8 +77,17 @@ fn run(p: &CorpusProblem) -> Outcome {
             let rep = verify::verify(&problem, &law, SAMPLES, 7)
                 .unwrap_or_else(|e| panic!("{}: online solve: {e}", p.name));
             assert!(rep.passed(), "{}: a built law disagrees: {rep:?}", p.name);
+            let covered = cover::lps(&law) <= MAX_COVER_LPS;
+            if covered {
+                let points = mpcgen::coverage::leaf_points(&law)
+                    .unwrap_or_else(|e| panic!("{}: leaf points: {e}", p.name));
+                if let Err(e) = cover::check(&law, &points) {
+                    panic!("{}: leaf points: {e}", p.name);
+                }
+            }
             Outcome::Verified {
                 regions: law.regions.len(),
+                covered,
             }
         }
         Err(Error::Spec(e)) if e.message.contains("infeasible for every") => Outcome::Infeasible,
@@ -77,6 +104,7 @@ fn every_corpus_problem_builds_and_verifies_or_is_refused() {
         .chain(unstable_plants())
         .collect();
     let mut built = 0;
+    let mut covered_laws = 0;
     let mut regions_built = 0;
     let mut refused = Vec::new();
     for p in &problems {
@@ -85,8 +113,9 @@ fn every_corpus_problem_builds_and_verifies_or_is_refused() {
         match (p.kind, &outcome) {
             (Kind::Infeasible, Outcome::Infeasible) => {}
             (Kind::Infeasible, other) => panic!("{}: built infeasible, got {other:?}", p.name),
-            (_, Outcome::Verified { regions }) => {
+            (_, Outcome::Verified { regions, covered }) => {
                 built += 1;
+                covered_laws += usize::from(*covered);
                 regions_built += regions;
             }
             // A feasible centre was built in, but all of it may be one
@@ -97,11 +126,16 @@ fn every_corpus_problem_builds_and_verifies_or_is_refused() {
         }
     }
     eprintln!(
-        "{built} of {} built and verified; refused: {refused:#?}",
+        "{built} of {} built and verified ({covered_laws} with a state on every walk checked); \
+         refused: {refused:#?}",
         problems.len()
     );
     assert!(
         built >= MIN_BUILT,
         "only {built} built; refused: {refused:#?}"
+    );
+    assert!(
+        covered_laws >= MIN_COVERED,
+        "only {covered_laws} laws within {MAX_COVER_LPS} leaf-state LPs"
     );
 }

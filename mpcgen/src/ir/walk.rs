@@ -126,6 +126,16 @@ pub(crate) fn in_box<R: Real>(law: &ExplicitLaw, x: &[f64]) -> bool {
             })
 }
 
+/// The leaf that the emitted walk with `Real = R` takes `x` to, after the
+/// box test; `None` outside the box.
+pub(crate) fn leaf<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Option<usize> {
+    if !in_box::<R>(law, x) {
+        return None;
+    }
+    let x: Vec<R> = x.iter().map(|v| R::from_f64(*v)).collect();
+    locate(law, &x)
+}
+
 /// Evaluates `law` at `x` exactly as the emitted module with `Real = R` does
 /// (x is first rounded to `R`, as a caller of the module would).
 pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
