@@ -19,8 +19,12 @@
 //!
 //! A cost measurement over these states (`scripts/firmware-check.sh` runs
 //! them on the Cortex-M4F) has then run every leaf's own code on every walk
-//! from the root that a state can take; a module with a grid starts its
-//! walks at the cells' subtrees, which reach the same leaves in fewer tests.
+//! from the root that a state can take. A module with a grid starts a
+//! state's walk at its cell's subtree instead: a subset of the root walk's
+//! tests, in the same order, to the same leaf; the walks from every cell
+//! are not enumerated here (most of them are flat with their leaf's
+//! regions: 61,194 walks from coupled_masses' 2,310 cells, 7,867 with a
+//! state).
 
 use crate::error::SolveError;
 use crate::geometry::{chebyshev, Row};
