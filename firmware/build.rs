@@ -51,8 +51,8 @@ fn read_sets(dir: &Path) -> Vec<(String, Vec<Vec<f64>>)> {
     sets
 }
 
-/// The Rust source of the sets: one flat `static` per module, a lookup by
-/// name, and the largest count.
+/// The Rust source of the sets: one flat `static` per module and a lookup
+/// by name.
 fn source(sets: &[(String, Vec<Vec<f64>>)]) -> String {
     let mut s = String::new();
     s.push_str("// Written by build.rs from FIRMWARE_LEAF_POINTS.\n");
@@ -79,10 +79,5 @@ fn source(sets: &[(String, Vec<Vec<f64>>)]) -> String {
         }
         s.push_str("        _ => &[],\n    }\n}\n");
     }
-    let _ = writeln!(
-        s,
-        "/// Most leaf states of one module.\npub const MAX_LEAF_STATES: usize = {};",
-        sets.iter().map(|(_, v)| v.len()).max().unwrap_or(0)
-    );
     s
 }

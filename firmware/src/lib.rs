@@ -36,7 +36,7 @@ pub mod c_abi;
 mod leaf_points {
     include!(concat!(env!("OUT_DIR"), "/leaf_points.rs"));
 }
-pub use leaf_points::{leaf_states, MAX_LEAF_STATES};
+pub use leaf_points::leaf_states;
 
 /// The target's panic handler (in the library, so that its static library
 /// links on the target too): the suite has no panic path, and a panic ends
