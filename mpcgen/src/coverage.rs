@@ -30,7 +30,7 @@ use crate::error::SolveError;
 use crate::geometry::{chebyshev, Row};
 use crate::ir::ExplicitLaw;
 use crate::spec::FloatKind;
-use crate::tree::planes::HYPERPLANE_DEDUP_TOL;
+use crate::tree::planes::{box_scale, HYPERPLANE_DEDUP_TOL};
 use crate::tree::Child;
 
 /// Where an `f32` module's cells blur, relative to the box scale: its
@@ -41,15 +41,11 @@ pub const F32_CELL_BLUR: f64 = 1e-6;
 
 /// The largest ball below which a cell is flat for `law`: the plane table
 /// knows a region's facet within [`HYPERPLANE_DEDUP_TOL`] of the box scale
-/// (the same scale, `max(1, |box coordinates|)`), so a thinner cell may lie
-/// outside the regions it is meant to cut; an `f32` module blurs its cells
-/// by [`F32_CELL_BLUR`] of that scale.
+/// ([`box_scale`]), so a thinner cell may lie outside the regions it is
+/// meant to cut; an `f32` module blurs its cells by [`F32_CELL_BLUR`] of
+/// that scale.
 pub fn flat_below(law: &ExplicitLaw) -> f64 {
-    let scale = law
-        .x_min
-        .iter()
-        .chain(&law.x_max)
-        .fold(1.0_f64, |m, v| m.max(v.abs()));
+    let scale = box_scale(&law.region());
     let tol = match law.float {
         FloatKind::F32 => HYPERPLANE_DEDUP_TOL.max(F32_CELL_BLUR),
         FloatKind::F64 => HYPERPLANE_DEDUP_TOL,
@@ -58,7 +54,7 @@ pub fn flat_below(law: &ExplicitLaw) -> f64 {
 }
 
 /// The states of [`leaf_points`] and what they cover.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct LeafPoints {
     /// The states, walk by walk in depth-first order from the root (below
     /// before above), each exactly representable in the law's float type.
@@ -99,14 +95,7 @@ pub fn leaf_points(law: &ExplicitLaw) -> Result<LeafPoints, SolveError> {
     let region = law.region();
     let flat = flat_below(law);
     let mut backend = crate::qp::default_backend();
-    let mut out = LeafPoints {
-        points: Vec::new(),
-        leaf_of: Vec::new(),
-        walks: 0,
-        flat: Vec::new(),
-        missed: Vec::new(),
-        lps: 0,
-    };
+    let mut out = LeafPoints::default();
     // Depth first, below pushed last so that it is taken first.
     let mut stack: Vec<(Child, Vec<Row>)> = vec![(tree.root, Vec::new())];
     while let Some((child, path)) = stack.pop() {

@@ -326,8 +326,8 @@ fn a_saturated_max_law_in_five_dimensions_gets_lattice_leaves() {
         .count();
     assert!(lattices > 0, "no lattice leaf: {:?}", unrefined.tree.stats);
     let (before, after) = (
-        unrefined.tree.worst_path_cost(1),
-        refined.tree.worst_path_cost(1),
+        unrefined.tree.worst_path_cost(unrefined.n_x, unrefined.n_u),
+        refined.tree.worst_path_cost(refined.n_x, refined.n_u),
     );
     assert!(after < before, "worst path {before} -> {after}");
     // Within the refinement's share of nodes: a quarter more, plus 256.

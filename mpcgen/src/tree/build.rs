@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use rayon::prelude::*;
 
 use super::classify;
-use super::planes::{FacetRef, PlaneTable};
+use super::planes::{box_scale, FacetRef, PlaneTable};
 use super::search::{ceil_log2, Found, Piece, Search, RANK_ALL_PLANES};
 use super::store::PolyStore;
 use super::{
@@ -132,11 +132,7 @@ pub fn build_tree(
     let n = region.lo.len();
     // The vertex tree's side tolerance is SIDE_TOL times this scale: a
     // region not ten times wider cannot be told from its neighbours there.
-    let scale = region
-        .lo
-        .iter()
-        .chain(&region.hi)
-        .fold(1.0_f64, |m, v| m.max(v.abs()));
+    let scale = box_scale(region);
     let thin = regions
         .iter()
         .any(|r| r.interior.len() == n && r.radius < VERTEX_TREE_MIN_RADIUS * scale);
@@ -177,11 +173,7 @@ pub(crate) fn build_tree_classified(
     budget: &TreeBudget,
 ) -> Result<SearchTree, TreeStop> {
     let n = region.lo.len();
-    let scale = region
-        .lo
-        .iter()
-        .chain(&region.hi)
-        .fold(1.0_f64, |m, v| m.max(v.abs()));
+    let scale = box_scale(region);
     let mut planes = PlaneTable::new(n, scale);
     let region_facets: Vec<Vec<FacetRef>> = regions
         .iter()
@@ -301,11 +293,7 @@ pub(crate) fn build_tree_ranked(
     budget: &TreeBudget,
 ) -> Result<SearchTree, TreeStop> {
     let n = region.lo.len();
-    let scale = region
-        .lo
-        .iter()
-        .chain(&region.hi)
-        .fold(1.0_f64, |m, v| m.max(v.abs()));
+    let scale = box_scale(region);
     let tol = SIDE_TOL * scale;
     let mut planes = PlaneTable::new(n, scale);
     let region_facets: Vec<Vec<FacetRef>> = regions

@@ -330,14 +330,9 @@ impl SearchTree {
 
     /// The dearest root-to-leaf path of `control()` in the cost model that
     /// the classified tree's refinement lowers (instructions of an
-    /// in-order core: module `cost`), for `n_u` inputs; 0 for a tree whose
-    /// children are out of range.
-    pub fn worst_path_cost(&self, n_u: usize) -> usize {
-        let n = self
-            .plane_a
-            .len()
-            .checked_div(self.plane_count())
-            .unwrap_or(0);
+    /// in-order core: module `cost`), for `n` states and `n_u` inputs; 0
+    /// for a tree whose children are numbered before their node.
+    pub fn worst_path_cost(&self, n: usize, n_u: usize) -> usize {
         let mut worst = 0;
         let mut stack = vec![(self.root, 0usize)];
         while let Some((c, depth)) = stack.pop() {

@@ -4,7 +4,18 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::geometry::Hyperplanes;
+use crate::geometry::{Bounds, Hyperplanes};
+
+/// The scale of `region` that the plane table (and the vertex tree's side
+/// tolerance) measures offsets in: the box's largest coordinate magnitude,
+/// at least 1.
+pub fn box_scale(region: &Bounds) -> f64 {
+    region
+        .lo
+        .iter()
+        .chain(&region.hi)
+        .fold(1.0_f64, |m, v| m.max(v.abs()))
+}
 
 /// Two unit-norm hyperplanes `a·x = b` are the same when every component of
 /// `a` and `b` agrees within this (absolute, after scaling `b` by the box
