@@ -93,6 +93,11 @@ pub struct TableBytes {
     pub f64: usize,
     /// With the law's own scalar type (what `NAME.rs` holds).
     pub emitted: usize,
+    /// The region table's bytes (every region's halfspaces, the laws and
+    /// a law index a region): the grid's budget by default.
+    pub region_table: usize,
+    /// The spec's `codegen.table_bytes`, the grid's budget when set.
+    pub spec_budget: Option<usize>,
 }
 
 /// Floating-point work of one call.
@@ -265,6 +270,8 @@ pub fn report(law: &ExplicitLaw) -> LawReport {
             f32: table_bytes_as(law, FloatKind::F32, &stats),
             f64: table_bytes_as(law, FloatKind::F64, &stats),
             emitted: stats.table_bytes,
+            region_table: stats.region_table_bytes,
+            spec_budget: law.table_budget,
         },
         control_worst_case: control_worst_case_with(law, &stats),
         worst_case_ops: stats.worst_case_ops,
@@ -319,8 +326,14 @@ pub fn render_table(r: &LawReport) -> String {
         (
             "table bytes",
             format!(
-                "{} as f32, {} as f64 ({float} emitted)",
-                r.table_bytes.f32, r.table_bytes.f64
+                "{} as f32, {} as f64 ({float} emitted); region table {}{}",
+                r.table_bytes.f32,
+                r.table_bytes.f64,
+                r.table_bytes.region_table,
+                match r.table_bytes.spec_budget {
+                    Some(b) => format!(", grid budget {b} (codegen.table_bytes)"),
+                    None => String::new(),
+                }
             ),
         ),
         (

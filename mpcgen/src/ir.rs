@@ -143,6 +143,11 @@ pub struct ExplicitLaw {
     /// [`ExplicitLaw::evaluate_emitted`] are clamped to its input bounds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub spec_facts: Option<SpecFacts>,
+    /// Bytes the emitted tables may grow to with a grid in front of the
+    /// tree (the spec's `codegen.table_bytes`); absent: the region table's
+    /// bytes (`crate::emit::plan`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub table_budget: Option<usize>,
 }
 
 /// The regions as the tree construction reads them.
@@ -267,6 +272,7 @@ impl ExplicitLaw {
             solve: partition.stats.clone(),
             tree,
             spec_facts: None,
+            table_budget: None,
         }
     }
 

@@ -604,14 +604,17 @@ pub fn law_of(
             source,
         })
     };
-    let law = build(crate::tree::TreeMethod::Auto)?;
+    let asked = problem.spec.tree;
+    let mut law = build(asked)?;
+    law.table_budget = problem.spec.table_bytes;
     // No law leaves here unchecked against the partition it came from.
     // Where thin regions defeat one tree construction the other may hold
-    // them: a law the check refuses gets the other construction once.
+    // them: a law the check refuses gets the other construction once,
+    // unless the spec asked for this one (`codegen.tree`).
     let within = budget.deadline.map(|d| (d, opts.time_limit));
     let law = match crate::check::check_law_within(problem, &partition, &law, within) {
         Ok(_) => law,
-        Err(first @ Error::Verification(_)) => {
+        Err(first @ Error::Verification(_)) if asked == crate::tree::TreeMethod::Auto => {
             let other = if law.tree.stats.classified {
                 crate::tree::TreeMethod::Vertex
             } else {
@@ -622,7 +625,8 @@ pub fn law_of(
             {
                 return Err(first);
             }
-            let retry = build(other)?;
+            let mut retry = build(other)?;
+            retry.table_budget = problem.spec.table_bytes;
             match crate::check::check_law_within(problem, &partition, &retry, within) {
                 Ok(_) => {}
                 Err(stop @ Error::Solve { .. }) => return Err(stop),

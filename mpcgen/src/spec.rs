@@ -28,6 +28,7 @@ use sha2::{Digest, Sha256};
 use crate::error::SpecError;
 use crate::geometry::Bounds;
 use crate::mpqp::Mpqp;
+use crate::tree::{TreeMethod, VERTEX_TREE_MAX_DIM};
 
 /// Longest horizon accepted. The condensed QP has `N · m` variables and up to
 /// `2N(m + n)` constraints; beyond 100 steps an explicit solution is far out of
@@ -420,6 +421,11 @@ pub struct Spec {
     pub region: Bounds,
     /// Scalar type of the emitted code.
     pub float: FloatKind,
+    /// The tree construction (`codegen.tree`; default: chosen by the tool).
+    pub tree: TreeMethod,
+    /// Bytes the emitted tables may grow to with a grid in front of the
+    /// tree (`codegen.table_bytes`); `None`: the region table's bytes.
+    pub table_bytes: Option<usize>,
 }
 
 impl Spec {
@@ -580,21 +586,7 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
     if let Formulation::Mpqp(mp) = &mut formulation {
         mp.region.clone_from(&region);
     }
-    let float = match root.get("codegen") {
-        None => FloatKind::F32,
-        Some(v) => {
-            let o = cx.object(v, "codegen")?;
-            cx.keys(o, "codegen", &["float"])?;
-            match o.get("float") {
-                None => FloatKind::F32,
-                Some(f) => match f.as_str() {
-                    Some("f32") => FloatKind::F32,
-                    Some("f64") => FloatKind::F64,
-                    _ => return Err(cx.err("codegen.float", "must be \"f32\" or \"f64\"")),
-                },
-            }
-        }
-    };
+    let codegen = cx.codegen(root.get("codegen"), region.lo.len())?;
     Ok(Spec {
         file: file.to_string(),
         hash,
@@ -602,8 +594,21 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
         controller,
         formulation,
         region,
-        float,
+        float: codegen.float,
+        tree: codegen.tree,
+        table_bytes: codegen.table_bytes,
     })
+}
+
+/// Largest `codegen.table_bytes`: the emitted tables are indexed by `u32`,
+/// and a grid larger than this is more than any microcontroller's flash.
+pub const MAX_TABLE_BYTES: u64 = 1 << 31;
+
+/// The `codegen` object, validated.
+struct Codegen {
+    float: FloatKind,
+    tree: TreeMethod,
+    table_bytes: Option<usize>,
 }
 
 fn hex(bytes: &[u8]) -> String {
@@ -626,6 +631,61 @@ impl Cx<'_> {
             },
             message: message.into(),
         }
+    }
+
+    /// `codegen`: the float type, the tree construction and the table
+    /// budget of the emitted module (`n` parameters).
+    fn codegen(&self, v: Option<&Value>, n: usize) -> Result<Codegen, SpecError> {
+        let mut out = Codegen {
+            float: FloatKind::F32,
+            tree: TreeMethod::Auto,
+            table_bytes: None,
+        };
+        let Some(v) = v else { return Ok(out) };
+        let o = self.object(v, "codegen")?;
+        self.keys(o, "codegen", &["float", "table_bytes", "tree"])?;
+        if let Some(f) = o.get("float") {
+            out.float = match f.as_str() {
+                Some("f32") => FloatKind::F32,
+                Some("f64") => FloatKind::F64,
+                _ => return Err(self.err("codegen.float", "must be \"f32\" or \"f64\"")),
+            };
+        }
+        if let Some(t) = o.get("tree") {
+            out.tree = match t.as_str() {
+                Some("auto") => TreeMethod::Auto,
+                Some("vertex") if n <= VERTEX_TREE_MAX_DIM => TreeMethod::Vertex,
+                Some("vertex") => {
+                    return Err(self.err(
+                        "codegen.tree",
+                        format!(
+                            "\"vertex\" is built for at most {VERTEX_TREE_MAX_DIM} parameters \
+                             (this spec has {n}); use \"auto\" or \"classified\""
+                        ),
+                    ))
+                }
+                Some("classified") => TreeMethod::Classified,
+                _ => {
+                    return Err(self.err(
+                        "codegen.tree",
+                        "must be \"auto\", \"vertex\" or \"classified\"",
+                    ))
+                }
+            };
+        }
+        if let Some(b) = o.get("table_bytes") {
+            out.table_bytes = match b.as_u64() {
+                Some(b) if b <= MAX_TABLE_BYTES => usize::try_from(b).ok(),
+                _ => None,
+            };
+            if out.table_bytes.is_none() {
+                return Err(self.err(
+                    "codegen.table_bytes",
+                    format!("must be an integer from 0 to {MAX_TABLE_BYTES}"),
+                ));
+            }
+        }
+        Ok(out)
     }
 
     fn object<'v>(&self, v: &'v Value, path: &str) -> Result<&'v Map<String, Value>, SpecError> {

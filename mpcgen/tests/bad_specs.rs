@@ -39,6 +39,22 @@ const CORPUS: &[(&str, &str, &str)] = &[
     ("two_models.json", "model", "exactly one of"),
     ("negative_ts.json", "model.ts", "must be positive"),
     ("bad_float.json", "codegen.float", "\"f32\" or \"f64\""),
+    ("bad_tree.json", "codegen.tree", "\"auto\", \"vertex\" or"),
+    (
+        "vertex_tree_five_states.json",
+        "codegen.tree",
+        "at most 4 parameters (this spec has 5)",
+    ),
+    (
+        "negative_table_bytes.json",
+        "codegen.table_bytes",
+        "an integer from 0 to",
+    ),
+    (
+        "fractional_table_bytes.json",
+        "codegen.table_bytes",
+        "an integer from 0 to",
+    ),
     ("dlqr_with_horizon.json", "horizon", "unknown key"),
     ("mpqp_h_not_pd.json", "mpqp.h", "positive definite"),
     ("wrong_format.json", "format", "unsupported format"),

@@ -302,3 +302,74 @@ fn the_terminal_set_is_held_to_the_time_limit() {
     assert!(written.is_empty(), "{written:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `codegen.tree` picks the tree construction and `codegen.table_bytes`
+/// the tables' budget, on an unstable three-state plant and on the
+/// double integrator: each construction's law agrees with the online QP,
+/// both agree with each other everywhere sampled, the budget is kept in
+/// the law and bounds its emitted tables.
+#[test]
+fn codegen_tree_and_table_bytes_take_effect() {
+    let dir = tmp_dir("codegen");
+    let unstable = r#"{"format": 1, "name": "unstable3",
+        "model": {"discrete": {"a": [[1.2, 0.3, 0.0], [0.0, 0.9, 0.4], [0.1, 0.0, 1.1]],
+                               "b": [[0.0], [0.5], [1.0]]}},
+        "horizon": 4, "weights": {"q": [1.0, 2.0, 1.0], "r": [0.5], "terminal": "lqr"},
+        "constraints": {"u_min": [-1.0], "u_max": [1.0],
+                        "x_min": [-2.0, -2.0, -2.0], "x_max": [2.0, 2.0, 2.0]},
+        "region": {"x_min": [-2.0, -2.0, -2.0], "x_max": [2.0, 2.0, 2.0]},
+        "codegen": CODEGEN}"#
+        .to_string();
+    let integrator = std::fs::read_to_string(spec("double_integrator")).unwrap();
+    let integrator = integrator.replace(r#"{ "float": "f64" }"#, "CODEGEN");
+    assert!(integrator.contains("CODEGEN"));
+    for (name, text) in [("unstable3", unstable), ("double_integrator", integrator)] {
+        let law_with = |codegen: &str| {
+            let path = dir.join(format!("{name}.json"));
+            std::fs::write(&path, text.replace("CODEGEN", codegen)).unwrap();
+            pipeline::build_law(&path, &pipeline::SolveOptions::default()).expect("builds")
+        };
+        let vertex = law_with(r#"{"tree": "vertex"}"#);
+        let classified = law_with(r#"{"tree": "classified", "table_bytes": 0}"#);
+        assert!(!vertex.tree.stats.classified, "{name}");
+        assert!(classified.tree.stats.classified, "{name}");
+        assert_eq!(vertex.table_budget, None);
+        assert_eq!(classified.table_budget, Some(0));
+        assert!(classified.grid().is_none(), "{name}: no bytes for a grid");
+        let wide = vertex.table_stats().region_table_bytes * 4;
+        let budgeted = law_with(&format!(r#"{{"table_bytes": {wide}}}"#));
+        assert_eq!(budgeted.table_budget, Some(wide));
+        assert!(budgeted.table_stats().table_bytes <= wide, "{name}");
+
+        let problem = pipeline::load_problem(&dir.join(format!("{name}.json"))).unwrap();
+        let mut online = OnlineSolver::new(problem.mpqp().expect("an MPC spec"));
+        let n = vertex.n_x;
+        let mut seed = 0x9e37_79b9_u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut feasible = 0;
+        for _ in 0..300 {
+            let x: Vec<f64> = (0..n)
+                .map(|j| vertex.x_min[j] + (vertex.x_max[j] - vertex.x_min[j]) * next())
+                .collect();
+            let (a, b) = (vertex.evaluate(&x), classified.evaluate(&x));
+            assert_eq!(a.feasible, b.feasible, "{name} at {x:?}");
+            let reference = online.solve(&x).unwrap();
+            assert_eq!(a.feasible, reference.is_some(), "{name} at {x:?}");
+            if let Some(u) = reference {
+                feasible += 1;
+                let (ua, ub) = (a.u.unwrap(), b.u.unwrap());
+                for k in 0..u.len() {
+                    assert!((ua[k] - u[k]).abs() < 1e-6, "{name} at {x:?}: {ua:?} {u:?}");
+                    assert!((ub[k] - u[k]).abs() < 1e-6, "{name} at {x:?}: {ub:?} {u:?}");
+                }
+            }
+        }
+        assert!(feasible > 100, "{name}: {feasible} feasible states");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

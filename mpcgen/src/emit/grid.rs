@@ -11,8 +11,9 @@
 //!
 //! # Size and choice
 //!
-//! The grid and its new nodes take at most the bytes that the region table
-//! (the issue's size bound) leaves over the tree's tables. The cells per
+//! The grid and its new nodes take at most the bytes that the law's table
+//! budget leaves over the tree's tables: the spec's `codegen.table_bytes`,
+//! by default the region table's bytes (the size bound of issue 3). The cells per
 //! axis are chosen by coordinate descent on the expected cost of a state
 //! (walk height plus one for a guarded cell, from a fixed sample of cells,
 //! cells outside the feasible set weighted 0) plus a small penalty per
@@ -1194,7 +1195,12 @@ mod tests {
 
     #[test]
     fn grid_walk_is_the_root_walk_on_the_shipped_laws() {
-        for name in ["unicycle_paper", "coupled_masses", "double_integrator"] {
+        for name in [
+            "unicycle_paper",
+            "coupled_masses",
+            "double_integrator",
+            "spring_tracking",
+        ] {
             let mut law = shipped(name);
             for float in [crate::ir::FloatKind::F32, crate::ir::FloatKind::F64] {
                 law.float = float;
@@ -1241,6 +1247,46 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The law's table budget (the spec's `codegen.table_bytes`) bounds
+    /// the tables with their grid: none at 0 bytes, the tree's alone when
+    /// the budget is below them; a larger budget than the region table's
+    /// buys a finer grid that stays within it, whose walks are the root
+    /// walk's.
+    #[test]
+    fn the_table_budget_bounds_the_grid() {
+        let mut law = shipped("coupled_masses");
+        let default = law.emit_plan();
+        let default_grid = default.grid.expect("the shipped law has a grid");
+        assert!(default.stats.table_bytes <= default.stats.region_table_bytes);
+        law.table_budget = Some(0);
+        let tree_bytes = law.emit_plan().stats.table_bytes;
+        assert!(tree_bytes < default.stats.table_bytes);
+        for budget in [0, tree_bytes - 1, tree_bytes] {
+            law.table_budget = Some(budget);
+            let plan = law.emit_plan();
+            assert!(plan.grid.is_none(), "budget {budget}");
+            assert_eq!(plan.stats.table_bytes, tree_bytes, "budget {budget}");
+        }
+        let budget = 4 * default.stats.region_table_bytes;
+        law.table_budget = Some(budget);
+        let plan = law.emit_plan();
+        let grid = plan.grid.clone().expect("a grid");
+        assert!(plan.stats.table_bytes > default.stats.table_bytes);
+        assert!(
+            plan.stats.table_bytes <= budget,
+            "{}",
+            plan.stats.table_bytes
+        );
+        assert!(
+            grid.cells.iter().product::<usize>() > default_grid.cells.iter().product::<usize>(),
+            "{:?} against {:?}",
+            grid.cells,
+            default_grid.cells
+        );
+        check_against_root_walk::<f32>(&law);
+        check_against_root_walk::<f64>(&law);
     }
 
     /// With bytes to spare for millions of cells, the search on a deep

@@ -264,8 +264,9 @@ impl ExplicitLaw {
                 + bytes_for(self.laws.len().saturating_sub(1)) * self.regions.len();
         let guard_flag = guards > 0;
         let flag = usize::from(guard_flag);
-        // The tree alone, then a grid in front of it with what the region
-        // table leaves (the size goal), keeping the index types.
+        // The tree alone, then a grid in front of it with what the table
+        // budget leaves (`codegen.table_bytes`, by default the region
+        // table's bytes: the size goal), keeping the index types.
         let plain = self.sizes(&tree.nodes, None, 0);
         let index_max = match plain.index_bytes {
             1 => usize::from(u8::MAX),
@@ -279,7 +280,10 @@ impl ExplicitLaw {
             _ => u32::MAX as usize,
         };
         let budget = GridBudget {
-            bytes: region_table_bytes.saturating_sub(plain.table_bytes),
+            bytes: self
+                .table_budget
+                .unwrap_or(region_table_bytes)
+                .saturating_sub(plain.table_bytes),
             entry_bytes,
             node_bytes: real_bytes * (n + 1) + 2 * plain.index_bytes,
             max_nodes: (index_max.saturating_sub(1) / 2)

@@ -45,10 +45,11 @@ pub const VERTEX_TREE_MAX_DIM: usize = 4;
 pub const VERTEX_TREE_MAX_REGIONS: usize = 10_000;
 
 /// ... and within this many side tests (a polytope against a plane, the
-/// unit of its work, ~0.1-0.5 µs): the shipped specs' trees need at most
-/// 80,000; random four-dimensional partitions whose facets cut through
-/// many regions pass 20 million (tens of seconds) where the classified
-/// tree builds in under a second.
+/// unit of its work, ~0.1-0.5 µs), when the tool chooses it: random
+/// four-dimensional partitions whose facets cut through many regions pass
+/// 20 million (tens of seconds) where the classified tree builds in under
+/// a second. A spec that asks for the vertex tree (`codegen.tree`) is not
+/// held to it: spring_tracking's needs 8-16 million (~4 s).
 pub const VERTEX_TREE_MAX_SIDE_TESTS: usize = 2_000_000;
 
 /// Regions with an inscribed radius below this (times the vertex tree's
