@@ -49,6 +49,11 @@ pub struct InspectArgs {
     /// cost; prints how many walks and leaves it reaches.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["closed_loop", "json"])]
     pub leaf_points: Option<PathBuf>,
+    /// With `--leaf-points`: stop with exit code 3 (nothing written) after
+    /// this many seconds (one to a few LPs a walk: the slowest law of the
+    /// seeded corpus takes ~30 s).
+    #[arg(long, default_value_t = 3600.0, requires = "leaf_points")]
+    pub time_limit: f64,
 }
 
 /// Solver limits shared by every command that solves.
@@ -651,7 +656,15 @@ fn run(cmd: &Command) -> Result<i32, Error> {
             Ok(0)
         }
         Command::Inspect(args) => match (&args.closed_loop, &args.leaf_points) {
-            (_, Some(file)) => crate::inspect::write_leaf_points(&args.law, file).map(|_| 0),
+            (_, Some(file)) => {
+                if args.time_limit.is_nan() || args.time_limit <= 0.0 {
+                    return Err(Error::input(
+                        "--time-limit",
+                        "must be a positive number of seconds",
+                    ));
+                }
+                crate::inspect::write_leaf_points(&args.law, file, args.time_limit).map(|_| 0)
+            }
             (None, None) => crate::inspect::run(&args.law, args.json).map(|_| 0),
             (Some(spec), None) => inspect_closed_loop(&args.law, spec, args.json).map(|_| 0),
         },

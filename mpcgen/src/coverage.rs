@@ -90,6 +90,15 @@ impl LeafPoints {
 /// A state in every leaf of `law`'s tree (module docs): the LPs run on
 /// Clarabel; an LP failure is returned.
 pub fn leaf_points(law: &ExplicitLaw) -> Result<LeafPoints, SolveError> {
+    leaf_points_within(law, None)
+}
+
+/// [`leaf_points`] held to a deadline: [`SolveError::TimeLimit`] once it has
+/// passed, read at every walk (one to a few LPs: milliseconds at most).
+pub fn leaf_points_within(
+    law: &ExplicitLaw,
+    deadline: crate::verify::Deadline,
+) -> Result<LeafPoints, SolveError> {
     let n = law.n_x;
     let tree = &law.tree;
     let region = law.region();
@@ -99,6 +108,14 @@ pub fn leaf_points(law: &ExplicitLaw) -> Result<LeafPoints, SolveError> {
     // Depth first, below pushed last so that it is taken first.
     let mut stack: Vec<(Child, Vec<Row>)> = vec![(tree.root, Vec::new())];
     while let Some((child, path)) = stack.pop() {
+        if let Some((at, seconds)) = deadline {
+            if std::time::Instant::now() > at {
+                return Err(SolveError::TimeLimit {
+                    seconds,
+                    regions: law.regions.len(),
+                });
+            }
+        }
         let leaf_index = match child {
             Child::Node(k) => {
                 let Some(node) = tree.nodes.get(k) else {

@@ -390,12 +390,14 @@ pub fn run(path: &Path, json: bool) -> Result<(), Error> {
 /// [`crate::coverage::leaf_points`]' states to `file` (a JSON array, written
 /// whole or not at all) and prints how many walks and leaves they reach,
 /// and the walks that no state takes.
-pub fn write_leaf_points(path: &Path, file: &Path) -> Result<(), Error> {
+pub fn write_leaf_points(path: &Path, file: &Path, time_limit: f64) -> Result<(), Error> {
+    let deadline = crate::pipeline::deadline_after(time_limit).map(|at| (at, time_limit));
     let law = read_law(path)?;
-    let cover = crate::coverage::leaf_points(&law).map_err(|source| Error::Solve {
-        file: path.display().to_string(),
-        source,
-    })?;
+    let cover =
+        crate::coverage::leaf_points_within(&law, deadline).map_err(|source| Error::Solve {
+            file: path.display().to_string(),
+            source,
+        })?;
     let text = serde_json::to_string(&cover.points)
         .map_err(|e| Error::input(file.display().to_string(), e.to_string()))?;
     crate::fsio::write_atomic(file, format!("{text}\n").as_bytes())?;

@@ -573,3 +573,41 @@ fn inspect_writes_leaf_points_as_a_points_file() {
     assert!(!other.exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `inspect --leaf-points` under a time limit: one that passes at once
+/// stops with exit 3 and writes nothing; a zero limit is exit 2; the
+/// limit without `--leaf-points` is refused by the parser.
+#[test]
+fn inspect_leaf_points_holds_its_time_limit() {
+    let law_file = root().join("generated/src/three_masses.law.json");
+    let dir = std::env::temp_dir().join(format!("mpcgen-coverage-limit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let out_file = dir.join("points.json");
+    let run = |limit: &str| {
+        mpcgen_run(&[
+            "inspect".as_ref(),
+            law_file.as_ref(),
+            "--leaf-points".as_ref(),
+            out_file.as_ref(),
+            "--time-limit".as_ref(),
+            limit.as_ref(),
+        ])
+    };
+    let out = run("1e-6");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(err.contains("time limit reached"), "{err}");
+    assert!(!out_file.exists(), "nothing written");
+    let out = run("0");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--time-limit"));
+    let out = mpcgen_run(&[
+        "inspect".as_ref(),
+        law_file.as_ref(),
+        "--time-limit".as_ref(),
+        "5".as_ref(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(!out_file.exists());
+    std::fs::remove_dir_all(&dir).expect("cleanup");
+}
