@@ -5,7 +5,9 @@
 //!
 //! The trust property is asserted for every problem: a law that builds
 //! agrees with the online solve (and, up to [`MAX_COVER_LPS`], has a state
-//! on every walk of its tree, `conformance::cover`), a problem built infeasible everywhere is
+//! on every walk of its tree, `conformance::cover`; under a larger table
+//! budget its grid's walks reach the root walk's leaves,
+//! [`check_grid_budget`]), a problem built infeasible everywhere is
 //! refused as such (a spec error, exit 2), and nothing else ends without a
 //! typed error. How many build is asserted too, at the count measured when
 //! the corpus was last changed (BENCHMARKS.md, "Foreign problems"), so that
@@ -48,10 +50,12 @@ const MIN_COVERED: usize = 55;
 /// What happened to one problem.
 #[derive(Debug)]
 enum Outcome {
-    /// Built and verified; `covered`: its leaf states were checked.
+    /// Built and verified; `covered`: its leaf states were checked;
+    /// `gridded`: it has a grid under the larger table budget, checked.
     Verified {
         regions: usize,
         covered: bool,
+        gridded: bool,
     },
     Infeasible,
     NoInterior,
@@ -85,9 +89,11 @@ fn run(p: &CorpusProblem) -> Outcome {
                     panic!("{}: leaf points: {e}", p.name);
                 }
             }
+            let gridded = check_grid_budget(&p.name, &law);
             Outcome::Verified {
                 regions: law.regions.len(),
                 covered,
+                gridded,
             }
         }
         Err(Error::Spec(e)) if e.message.contains("infeasible for every") => Outcome::Infeasible,
@@ -95,6 +101,92 @@ fn run(p: &CorpusProblem) -> Outcome {
         Err(e @ (Error::Solve { .. } | Error::Verification(_))) => Outcome::Refused(e.to_string()),
         Err(e) => panic!("{}: unexpected error {e}", p.name),
     }
+}
+
+/// The table budget of the grid check ([`check_grid_budget`]): this many
+/// times the region table's bytes, so that most laws get a finer grid
+/// than by default.
+const GRID_BUDGET_FACTOR: usize = 3;
+
+/// Laws that must get a grid under that budget, of those built: 83 of 95
+/// did when it was set; the margin absorbs laws that a slower machine
+/// refuses at the time limit.
+const MIN_GRIDDED: usize = 70;
+
+/// Seeded states per law at which the grid's walk is compared with the
+/// root walk, besides the states at its cells' edges.
+const GRID_STATES: usize = 1000;
+
+/// A cell edge of each axis is probed at this many consecutive floats on
+/// each side of it (the cell index is decided by rounding there).
+const EDGE_ULPS: i32 = 2;
+
+/// The law under `codegen.table_bytes` = [`GRID_BUDGET_FACTOR`] times its
+/// region table: its tables stay within the budget (or are the tree's
+/// alone, which the budget does not cut), and where it has a grid, the
+/// emitted walk from a state's cell reaches the leaf of the walk from the
+/// root, at seeded states and at the floats around every cell edge of
+/// every axis (the grid's exactness argument, `mpcgen::emit::grid`).
+fn check_grid_budget(name: &str, law: &mpcgen::ir::ExplicitLaw) -> bool {
+    use rand::{Rng, SeedableRng};
+    let mut law = law.clone();
+    law.table_budget = Some(0);
+    let tree_only = law.emit_plan();
+    assert!(tree_only.grid.is_none(), "{name}: a grid in no bytes");
+    let budget = GRID_BUDGET_FACTOR * tree_only.stats.region_table_bytes;
+    law.table_budget = Some(budget);
+    let plan = law.emit_plan();
+    let bytes = plan.stats.table_bytes;
+    assert!(
+        bytes <= budget.max(tree_only.stats.table_bytes),
+        "{name}: {bytes} table bytes, budget {budget}"
+    );
+    let Some(grid) = plan.grid else {
+        return false;
+    };
+    let n = law.n_x;
+    let f32_law = law.float == mpcgen::ir::FloatKind::F32;
+    // The float `k` steps from v in the law's float type.
+    let step = |v: f64, k: i32| -> f64 {
+        let mut v = if f32_law { f64::from(v as f32) } else { v };
+        for _ in 0..k.unsigned_abs() {
+            v = match (f32_law, k > 0) {
+                (true, true) => f64::from((v as f32).next_up()),
+                (true, false) => f64::from((v as f32).next_down()),
+                (false, true) => v.next_up(),
+                (false, false) => v.next_down(),
+            };
+        }
+        v
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x6a1d);
+    let random = |rng: &mut rand_chacha::ChaCha8Rng| -> Vec<f64> {
+        (0..n)
+            .map(|j| rng.random_range(law.x_min[j]..=law.x_max[j]))
+            .collect()
+    };
+    let mut states: Vec<Vec<f64>> = (0..GRID_STATES).map(|_| random(&mut rng)).collect();
+    for j in 0..n {
+        // Cell k of axis j holds the t = (x - lo) s that round to k: its
+        // edges lie at t = k + 1/2.
+        for k in 0..grid.cells[j].saturating_sub(1) {
+            let edge = law.x_min[j] + (k as f64 + 0.5) / grid.scale[j];
+            for d in -EDGE_ULPS..=EDGE_ULPS {
+                let mut x = random(&mut rng);
+                x[j] = step(edge, d);
+                states.push(x);
+            }
+        }
+    }
+    for x in &states {
+        assert_eq!(
+            law.emitted_grid_leaf(&grid, x),
+            law.emitted_leaf(x),
+            "{name}: grid {:?}, budget {budget}, at {x:?}",
+            grid.cells
+        );
+    }
+    true
 }
 
 #[test]
@@ -105,6 +197,7 @@ fn every_corpus_problem_builds_and_verifies_or_is_refused() {
         .collect();
     let mut built = 0;
     let mut covered_laws = 0;
+    let mut gridded_laws = 0;
     let mut regions_built = 0;
     let mut refused = Vec::new();
     for p in &problems {
@@ -113,9 +206,17 @@ fn every_corpus_problem_builds_and_verifies_or_is_refused() {
         match (p.kind, &outcome) {
             (Kind::Infeasible, Outcome::Infeasible) => {}
             (Kind::Infeasible, other) => panic!("{}: built infeasible, got {other:?}", p.name),
-            (_, Outcome::Verified { regions, covered }) => {
+            (
+                _,
+                Outcome::Verified {
+                    regions,
+                    covered,
+                    gridded,
+                },
+            ) => {
                 built += 1;
                 covered_laws += usize::from(*covered);
+                gridded_laws += usize::from(*gridded);
                 regions_built += regions;
             }
             // A feasible centre was built in, but all of it may be one
@@ -126,13 +227,18 @@ fn every_corpus_problem_builds_and_verifies_or_is_refused() {
         }
     }
     eprintln!(
-        "{built} of {} built and verified ({covered_laws} with a state on every walk checked); \
+        "{built} of {} built and verified ({covered_laws} with a state on every walk checked, \
+         {gridded_laws} with a grid under {GRID_BUDGET_FACTOR}x the region table's bytes); \
          refused: {refused:#?}",
         problems.len()
     );
     assert!(
         built >= MIN_BUILT,
         "only {built} built; refused: {refused:#?}"
+    );
+    assert!(
+        gridded_laws >= MIN_GRIDDED,
+        "only {gridded_laws} laws with a grid under {GRID_BUDGET_FACTOR}x their region table"
     );
     assert!(
         covered_laws >= MIN_COVERED,

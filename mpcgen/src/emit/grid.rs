@@ -181,9 +181,31 @@ impl Grid {
         self.start.is_empty()
     }
 
+    /// The leaf that the emitted module's walk from `x`'s cell reaches, in
+    /// `R` (`x` already rounded to it and inside the box).
+    fn walk_leaf<R: Real>(&self, law: &ExplicitLaw, x: &[R]) -> Option<usize> {
+        let mut c = *self.start.get(self.cell_of(&law.x_min, x)?)?;
+        let n = law.n_x;
+        // Every child is numbered after its node: at most `height` tests.
+        for _ in 0..=self.height {
+            let Child::Node(i) = c else { break };
+            let node = self.nodes.get(i)?;
+            let a = law.tree.plane_a.get(node.plane * n..(node.plane + 1) * n)?;
+            let b = R::from_f64(*law.tree.plane_b.get(node.plane)?);
+            c = if crate::ir::walk::dot(a, x) <= b {
+                node.below
+            } else {
+                node.above
+            };
+        }
+        match c {
+            Child::Leaf(l) => Some(l),
+            Child::Node(_) => None,
+        }
+    }
+
     /// The cell of `x` (already in the emitted type and inside the box) as
     /// the emitted module computes it.
-    #[cfg(test)]
     pub(crate) fn cell_of<R: Real>(&self, lo: &[f64], x: &[R]) -> Option<usize> {
         let mut cell = 0;
         let mut stride = 1;
@@ -907,6 +929,27 @@ fn sampled_cost(ctx: &Ctx<'_>, cells: &[usize], limit: f64, cache: &AxisCache) -
 }
 
 impl ExplicitLaw {
+    /// The leaf that the emitted module reaches at `x` through `grid` (a
+    /// grid of this law's plan): the box test, `x` rounded to the law's
+    /// float type, its cell, and the walk from the cell's start; `None`
+    /// outside the box. By construction (module docs, "Exactness") the
+    /// leaf of [`ExplicitLaw::emitted_leaf`], the walk from the root.
+    pub fn emitted_grid_leaf(&self, grid: &Grid, x: &[f64]) -> Option<usize> {
+        fn walk<R: Real>(law: &ExplicitLaw, grid: &Grid, x: &[f64]) -> Option<usize> {
+            if !crate::ir::walk::in_box::<R>(law, x) {
+                return None;
+            }
+            let x: Vec<R> = x.iter().map(|v| R::from_f64(*v)).collect();
+            grid.walk_leaf(law, &x)
+        }
+        match self.float {
+            crate::ir::FloatKind::F32 => walk::<f32>(self, grid, x),
+            crate::ir::FloatKind::F64 => walk::<f64>(self, grid, x),
+        }
+    }
+}
+
+impl ExplicitLaw {
     /// The grid of the emitted module in float type `R` within `budget`;
     /// `None` when the tree is a single leaf or no grid lowers the expected
     /// cost, [`GridLate`] when `deadline` passes first.
@@ -1116,27 +1159,6 @@ mod tests {
         }
     }
 
-    /// The leaf that the emitted walk reaches from x's cell, in `R`.
-    fn grid_leaf<R: Real>(law: &ExplicitLaw, g: &Grid, x: &[R]) -> Option<usize> {
-        let mut c = *g.start.get(g.cell_of(&law.x_min, x)?)?;
-        let n = law.n_x;
-        for _ in 0..=g.height {
-            let Child::Node(i) = c else { break };
-            let node = g.nodes.get(i)?;
-            let a = &law.tree.plane_a[node.plane * n..(node.plane + 1) * n];
-            let b = R::from_f64(law.tree.plane_b[node.plane]);
-            c = if crate::ir::walk::dot(a, x) <= b {
-                node.below
-            } else {
-                node.above
-            };
-        }
-        match c {
-            Child::Leaf(l) => Some(l),
-            Child::Node(_) => None,
-        }
-    }
-
     /// Every cell start, walked as the module walks it, reaches the leaf of
     /// the root walk: at seeded points and at the first and last float of
     /// every cell on every axis (where the cell index rounds), and an
@@ -1168,7 +1190,7 @@ mod tests {
         for x in &points {
             let root = crate::ir::walk::locate(law, x);
             assert_eq!(
-                grid_leaf(law, &g, x),
+                g.walk_leaf(law, x),
                 root,
                 "at {:?}",
                 x.iter().map(|v| v.to_f64()).collect::<Vec<_>>()
