@@ -74,6 +74,9 @@ pub struct TreeFigures {
     pub leaves: usize,
     /// Hyperplanes tested by some node.
     pub planes_in_tree: usize,
+    /// The construction: `"vertex"` (regions clipped as vertex polytopes)
+    /// or `"classified"` (by LPs), as `codegen.tree` names them.
+    pub construction: &'static str,
     /// Cells of the emitted grid in front of the tree (0: none).
     pub grid_cells: usize,
     /// Nodes the emitted module stores: the tree's and the pruned
@@ -262,6 +265,11 @@ pub fn report(law: &ExplicitLaw) -> LawReport {
             nodes: law.tree.nodes.len(),
             leaves: law.tree.leaves.len(),
             planes_in_tree: law.tree.planes_in_tree(),
+            construction: if law.tree.stats.classified {
+                "classified"
+            } else {
+                "vertex"
+            },
             grid_cells: stats.grid_cells,
             emitted_nodes: stats.emitted_nodes,
             walk_height: stats.grid_height,
@@ -308,8 +316,12 @@ pub fn render_table(r: &LawReport) -> String {
         (
             "search tree",
             format!(
-                "depth {}, {} nodes, {} leaves, {} planes tested",
-                r.tree.depth, r.tree.nodes, r.tree.leaves, r.tree.planes_in_tree
+                "{}, depth {}, {} nodes, {} leaves, {} planes tested",
+                r.tree.construction,
+                r.tree.depth,
+                r.tree.nodes,
+                r.tree.leaves,
+                r.tree.planes_in_tree
             ),
         ),
         (

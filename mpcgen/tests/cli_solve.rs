@@ -333,6 +333,20 @@ fn codegen_tree_and_table_bytes_take_effect() {
         let classified = law_with(r#"{"tree": "classified", "table_bytes": 0}"#);
         assert!(!vertex.tree.stats.classified, "{name}");
         assert!(classified.tree.stats.classified, "{name}");
+        // `inspect` names the construction and the budget.
+        let (rv, rc) = (
+            mpcgen::inspect::report(&vertex),
+            mpcgen::inspect::report(&classified),
+        );
+        assert_eq!(
+            (rv.tree.construction, rc.tree.construction),
+            ("vertex", "classified")
+        );
+        assert_eq!(
+            (rv.table_bytes.spec_budget, rc.table_bytes.spec_budget),
+            (None, Some(0))
+        );
+        assert!(mpcgen::inspect::render_table(&rc).contains("search tree           classified,"));
         assert_eq!(vertex.table_budget, None);
         assert_eq!(classified.table_budget, Some(0));
         assert!(classified.grid().is_none(), "{name}: no bytes for a grid");
