@@ -78,15 +78,21 @@ pub struct SolveArgs {
     pub threads: usize,
 }
 
+/// `--time-limit`: a positive number of seconds (NaN and 0 refused).
+fn check_time_limit(seconds: f64) -> Result<(), Error> {
+    if seconds.is_nan() || seconds <= 0.0 {
+        return Err(Error::input(
+            "--time-limit",
+            "must be a positive number of seconds",
+        ));
+    }
+    Ok(())
+}
+
 impl SolveArgs {
     /// The solver options these flags mean.
     pub fn options(&self) -> Result<SolveOptions, Error> {
-        if self.time_limit.is_nan() || self.time_limit <= 0.0 {
-            return Err(Error::input(
-                "--time-limit",
-                "must be a positive number of seconds",
-            ));
-        }
+        check_time_limit(self.time_limit)?;
         if self.max_regions == 0 {
             return Err(Error::input("--max-regions", "must be at least 1"));
         }
@@ -657,12 +663,7 @@ fn run(cmd: &Command) -> Result<i32, Error> {
         }
         Command::Inspect(args) => match (&args.closed_loop, &args.leaf_points) {
             (_, Some(file)) => {
-                if args.time_limit.is_nan() || args.time_limit <= 0.0 {
-                    return Err(Error::input(
-                        "--time-limit",
-                        "must be a positive number of seconds",
-                    ));
-                }
+                check_time_limit(args.time_limit)?;
                 crate::inspect::write_leaf_points(&args.law, file, args.time_limit).map(|_| 0)
             }
             (None, None) => crate::inspect::run(&args.law, args.json).map(|_| 0),

@@ -591,8 +591,8 @@ pub fn law_of(
         deadline: deadline_after(left),
         ..Default::default()
     };
-    let build = |method| {
-        law_from_partition_within(
+    let build = |method| -> Result<ExplicitLaw, Error> {
+        let mut law = law_from_partition_within(
             provenance(&problem.spec),
             problem.spec.controller,
             problem.spec.float,
@@ -602,11 +602,12 @@ pub fn law_of(
         .map_err(|source| Error::Solve {
             file: problem.spec.file.clone(),
             source,
-        })
+        })?;
+        law.table_budget = problem.spec.table_bytes;
+        Ok(law)
     };
     let asked = problem.spec.tree;
-    let mut law = build(asked)?;
-    law.table_budget = problem.spec.table_bytes;
+    let law = build(asked)?;
     // No law leaves here unchecked against the partition it came from.
     // Where thin regions defeat one tree construction the other may hold
     // them: a law the check refuses gets the other construction once,
@@ -625,8 +626,7 @@ pub fn law_of(
             {
                 return Err(first);
             }
-            let mut retry = build(other)?;
-            retry.table_budget = problem.spec.table_bytes;
+            let retry = build(other)?;
             match crate::check::check_law_within(problem, &partition, &retry, within) {
                 Ok(_) => {}
                 Err(stop @ Error::Solve { .. }) => return Err(stop),

@@ -184,24 +184,8 @@ impl Grid {
     /// The leaf that the emitted module's walk from `x`'s cell reaches, in
     /// `R` (`x` already rounded to it and inside the box).
     fn walk_leaf<R: Real>(&self, law: &ExplicitLaw, x: &[R]) -> Option<usize> {
-        let mut c = *self.start.get(self.cell_of(&law.x_min, x)?)?;
-        let n = law.n_x;
-        // Every child is numbered after its node: at most `height` tests.
-        for _ in 0..=self.height {
-            let Child::Node(i) = c else { break };
-            let node = self.nodes.get(i)?;
-            let a = law.tree.plane_a.get(node.plane * n..(node.plane + 1) * n)?;
-            let b = R::from_f64(*law.tree.plane_b.get(node.plane)?);
-            c = if crate::ir::walk::dot(a, x) <= b {
-                node.below
-            } else {
-                node.above
-            };
-        }
-        match c {
-            Child::Leaf(l) => Some(l),
-            Child::Node(_) => None,
-        }
+        let start = *self.start.get(self.cell_of(&law.x_min, x)?)?;
+        crate::ir::walk::descend(law, &self.nodes, start, self.height, x)
     }
 
     /// The cell of `x` (already in the emitted type and inside the box) as
@@ -935,16 +919,10 @@ impl ExplicitLaw {
     /// outside the box. By construction (module docs, "Exactness") the
     /// leaf of [`ExplicitLaw::emitted_leaf`], the walk from the root.
     pub fn emitted_grid_leaf(&self, grid: &Grid, x: &[f64]) -> Option<usize> {
-        fn walk<R: Real>(law: &ExplicitLaw, grid: &Grid, x: &[f64]) -> Option<usize> {
-            if !crate::ir::walk::in_box::<R>(law, x) {
-                return None;
-            }
-            let x: Vec<R> = x.iter().map(|v| R::from_f64(*v)).collect();
-            grid.walk_leaf(law, &x)
-        }
+        use crate::ir::walk::rounded_in_box;
         match self.float {
-            crate::ir::FloatKind::F32 => walk::<f32>(self, grid, x),
-            crate::ir::FloatKind::F64 => walk::<f64>(self, grid, x),
+            crate::ir::FloatKind::F32 => grid.walk_leaf(self, &rounded_in_box::<f32>(self, x)?),
+            crate::ir::FloatKind::F64 => grid.walk_leaf(self, &rounded_in_box::<f64>(self, x)?),
         }
     }
 }

@@ -19,7 +19,7 @@
 use std::ops::{Add, Mul, Sub};
 
 use super::{Evaluation, ExplicitLaw};
-use crate::tree::{Child, FacetRef, Lattice};
+use crate::tree::{Child, FacetRef, Lattice, Node};
 
 /// The scalar of an interpretation: `f32` or `f64`.
 pub(crate) trait Real:
@@ -126,23 +126,24 @@ pub(crate) fn in_box<R: Real>(law: &ExplicitLaw, x: &[f64]) -> bool {
             })
 }
 
+/// `x` rounded to `R` as a caller of the module rounds it, when it passes
+/// the module's box test ([`in_box`]); `None` outside the box.
+pub(crate) fn rounded_in_box<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Option<Vec<R>> {
+    in_box::<R>(law, x).then(|| x.iter().map(|v| R::from_f64(*v)).collect())
+}
+
 /// The leaf that the emitted walk with `Real = R` takes `x` to, after the
 /// box test; `None` outside the box.
 pub(crate) fn leaf<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Option<usize> {
-    if !in_box::<R>(law, x) {
-        return None;
-    }
-    let x: Vec<R> = x.iter().map(|v| R::from_f64(*v)).collect();
-    locate(law, &x)
+    locate(law, &rounded_in_box::<R>(law, x)?)
 }
 
 /// Evaluates `law` at `x` exactly as the emitted module with `Real = R` does
 /// (x is first rounded to `R`, as a caller of the module would).
 pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
-    if !in_box::<R>(law, x) {
+    let Some(x) = rounded_in_box::<R>(law, x) else {
         return NONE;
-    }
-    let x: Vec<R> = x.iter().map(|v| R::from_f64(*v)).collect();
+    };
     let Some(leaf) = locate(law, &x).and_then(|l| law.tree.leaves.get(l)) else {
         return NONE;
     };
@@ -257,11 +258,25 @@ fn clamp_input<R: Real>(law: &ExplicitLaw, i: usize, v: R) -> R {
 /// The leaf reached from the root, in at most `depth` tests.
 pub(crate) fn locate<R: Real>(law: &ExplicitLaw, x: &[R]) -> Option<usize> {
     let tree = &law.tree;
+    descend(law, &tree.nodes, tree.root, tree.depth, x)
+}
+
+/// The leaf reached from `start` through `nodes` (the tree's, or a grid's,
+/// testing planes of the law's table), in at most `tests` tests; `None`
+/// for an index out of range or a walk longer than that.
+pub(crate) fn descend<R: Real>(
+    law: &ExplicitLaw,
+    nodes: &[Node],
+    start: Child,
+    tests: usize,
+    x: &[R],
+) -> Option<usize> {
+    let tree = &law.tree;
     let n = law.n_x;
-    let mut child = tree.root;
-    for _ in 0..tree.depth {
+    let mut child = start;
+    for _ in 0..tests {
         let Child::Node(k) = child else { break };
-        let node = tree.nodes.get(k)?;
+        let node = nodes.get(k)?;
         let a = tree.plane_a.get(node.plane * n..(node.plane + 1) * n)?;
         let b = R::from_f64(*tree.plane_b.get(node.plane)?);
         child = if dot(a, x) <= b {
