@@ -15591,7 +15591,12 @@ fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
 /// The law and leaf of a feasible x: its cell's guards all hold.
 #[inline(always)]
 fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
-    let (l, guarded) = locate(x)?;
+    guarded_leaf(locate(x)?, x)
+}
+/// The law of leaf l and l, when x passes the leaf's guards
+/// (tested only when `guarded`: else they hold on x's cell).
+#[inline(always)]
+fn guarded_leaf((l, guarded): (usize, bool), x: &[Real; N_X]) -> Option<(usize, usize)> {
     let [law, _, end] = *LEAVES.get(l)?;
     if guarded {
         let first = match l.checked_sub(1) {

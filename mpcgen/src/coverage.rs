@@ -21,7 +21,8 @@
 //! them on the Cortex-M4F) has then run every leaf's own code on every walk
 //! from the root that a state can take. A module with a grid starts a
 //! state's walk at its cell's subtree instead: a subset of the root walk's
-//! tests, in the same order, to the same leaf; the walks from every cell
+//! tests, in the same order, to the same leaf or to one that stands for it
+//! on the cell (the same input: `emit::answer`); the walks from every cell
 //! are not enumerated here (most of them are flat with their leaf's
 //! regions: 61,194 walks from coupled_masses' 2,310 cells, 7,867 with a
 //! state).

@@ -6,7 +6,7 @@
 //! The trust property is asserted for every problem: a law that builds
 //! agrees with the online solve (and, up to [`MAX_COVER_LPS`], has a state
 //! on every walk of its tree, `conformance::cover`; under a larger table
-//! budget its grid's walks reach the root walk's leaves,
+//! budget its grid's walks give the root walk's inputs bit for bit,
 //! [`check_grid_budget`]), a problem built infeasible everywhere is
 //! refused as such (a spec error, exit 2), and nothing else ends without a
 //! typed error. How many build is asserted too, at the count measured when
@@ -113,8 +113,8 @@ const GRID_BUDGET_FACTOR: usize = 3;
 /// refuses at the time limit.
 const MIN_GRIDDED: usize = 70;
 
-/// Seeded states per law at which the grid's walk is compared with the
-/// root walk, besides the states at its cells' edges.
+/// Seeded states per law at which the grid's input is compared with the
+/// root walk's, besides the states at its cells' edges.
 const GRID_STATES: usize = 1000;
 
 /// A cell edge of each axis is probed at this many consecutive floats on
@@ -124,8 +124,9 @@ const EDGE_ULPS: i32 = 2;
 /// The law under `codegen.table_bytes` = [`GRID_BUDGET_FACTOR`] times its
 /// region table: its tables stay within the budget (or are the tree's
 /// alone, which the budget does not cut), and where it has a grid, the
-/// emitted walk from a state's cell reaches the leaf of the walk from the
-/// root, at seeded states and at the floats around every cell edge of
+/// emitted walk from a state's cell gives the input of the walk from the
+/// root bit for bit (it may end at a leaf that stands for the root walk's
+/// on the cell), at seeded states and at the floats around every cell edge of
 /// every axis (the grid's exactness argument, `mpcgen::emit::grid`).
 fn check_grid_budget(name: &str, law: &mpcgen::ir::ExplicitLaw) -> bool {
     use rand::{Rng, SeedableRng};
@@ -180,8 +181,8 @@ fn check_grid_budget(name: &str, law: &mpcgen::ir::ExplicitLaw) -> bool {
     }
     for x in &states {
         assert_eq!(
-            law.emitted_grid_leaf(&grid, x),
-            law.emitted_leaf(x),
+            law.emitted_grid_input(&grid, x),
+            law.evaluate_emitted(x).u,
             "{name}: grid {:?}, budget {budget}, at {x:?}",
             grid.cells
         );

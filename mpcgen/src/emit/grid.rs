@@ -2,9 +2,15 @@
 //!
 //! Each cell stores where the emitted walk of its states starts: the tree
 //! pruned to the cell (every node whose test is decided on the whole cell
-//! replaced by the child the cell goes to, a node whose two sides reach the
+//! replaced by the child the cell goes to, every leaf by the one leaf that
+//! stands for its answer on the cell, a node whose two sides then reach the
 //! same leaf by that leaf), or, when the bytes for new nodes run out, the
-//! deepest tree node that the whole cell reaches. Pruned subtrees are
+//! deepest tree node that the whole cell reaches. A leaf's answer on a cell
+//! (`emit::answer`) is what `control()` returns there when the cell's box
+//! decides it: nothing, or per input a bound or one law's value. Leaves of
+//! one answer give every state of the cell the same output, so a cell
+//! where one answer holds throughout (an input saturated on all of it, for
+//! one) starts at a leaf: no test at all. Pruned subtrees are
 //! hash-consed together with the tree's own nodes, so equal ones are stored
 //! once. A cell also records whether a state in it may fail a guard of its
 //! leaf (if not, the guards are skipped: they hold on the whole cell).
@@ -36,16 +42,20 @@
 //! decided for a cell when the whole box `[L, U]` lies on one side with a
 //! margin larger than the test's round-off (`Ctx::side`): then every state
 //! of the cell takes that branch in the emitted arithmetic, so the walk
-//! from the cell's start reaches the very leaf that the walk from the root
-//! reaches, and the module's answers are those of the root walk
-//! (`ir::walk`) bit for bit. The same margin decides that a guard holds on
-//! the whole cell.
+//! from the cell's start reaches the leaf that the walk from the root
+//! reaches, or the leaf that stands for its answer on the cell, and the
+//! module's inputs are those of the root walk (`ir::walk`) bit for bit.
+//! The same margin decides that a guard holds on the whole cell, and a
+//! like one that a law's value is past a bound (`emit::answer`).
+//! `region()` walks from the root: a standing leaf has the input of x's
+//! leaf, not its regions.
 
 use std::collections::HashMap;
 use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::answer::{Answer, AnswerCtx, CellBox};
 use crate::deadline::Latch;
 use crate::ir::walk::Real;
 use crate::ir::ExplicitLaw;
@@ -98,6 +108,10 @@ pub struct Grid {
     pub guarded: Vec<bool>,
     /// Longest path from any cell's start to a leaf (tests).
     pub height: usize,
+    /// The tree's root among `nodes`: `region()` walks from it, since a
+    /// cell's start may lead to another leaf of the same input
+    /// (`emit::answer`).
+    pub root: Child,
 }
 
 /// A child as one number (nodes even, leaves odd), for hashing.
@@ -182,10 +196,20 @@ impl Grid {
     }
 
     /// The leaf that the emitted module's walk from `x`'s cell reaches, in
-    /// `R` (`x` already rounded to it and inside the box).
-    fn walk_leaf<R: Real>(&self, law: &ExplicitLaw, x: &[R]) -> Option<usize> {
-        let start = *self.start.get(self.cell_of(&law.x_min, x)?)?;
-        crate::ir::walk::descend(law, &self.nodes, start, self.height, x)
+    /// `R` (`x` already rounded to it and inside the box), and whether its
+    /// guards are tested.
+    fn walk_leaf<R: Real>(&self, law: &ExplicitLaw, x: &[R]) -> Option<(usize, bool)> {
+        let cell = self.cell_of(&law.x_min, x)?;
+        let start = *self.start.get(cell)?;
+        let leaf = crate::ir::walk::descend(law, &self.nodes, start, self.height, x)?;
+        Some((leaf, *self.guarded.get(cell)?))
+    }
+
+    /// The input that the emitted `control()` computes at `x` through the
+    /// grid, in `R` (`x` already rounded to it and inside the box).
+    fn walk_input<R: Real>(&self, law: &ExplicitLaw, x: &[R]) -> Option<Vec<f64>> {
+        let (leaf, guarded) = self.walk_leaf(law, x)?;
+        crate::ir::walk::leaf_input(law, leaf, x, guarded)
     }
 
     /// The cell of `x` (already in the emitted type and inside the box) as
@@ -281,6 +305,8 @@ struct Ctx<'a> {
     height: Vec<usize>,
     /// Per node: the guards of the leaves below it (sorted, unique).
     node_guards: Vec<Vec<FacetRef>>,
+    /// What stands in for a leaf on a cell (see [`Answer`]).
+    answers: AnswerCtx,
     /// The instant the search must stop by, if any, read by every thread.
     deadline: Latch,
 }
@@ -346,6 +372,7 @@ impl<'a> Ctx<'a> {
             unit: R::UNIT,
             height,
             node_guards,
+            answers: AnswerCtx::new::<R>(law),
             deadline: Latch::new(deadline),
         }
     }
@@ -448,11 +475,55 @@ impl<'a> Ctx<'a> {
         Some(c)
     }
 
+    /// The leaf that stands for leaf `l` on `cell`: one leaf of each
+    /// answer ([`Answer`]) that `l`'s states all get on the whole cell,
+    /// preferring a leaf without guards that the law names; `l` itself
+    /// when its states may differ.
+    fn standing(&self, l: usize, cell: &mut Cell) -> usize {
+        if let Some(&(stamp, s)) = cell.standing.get(l) {
+            if stamp == cell.loads {
+                return s;
+            }
+        }
+        let s = self.find_standing(l, cell);
+        if let Some(e) = cell.standing.get_mut(l) {
+            *e = (cell.loads, s);
+        }
+        s
+    }
+
+    /// [`Ctx::standing`], not yet known on this cell.
+    fn find_standing(&self, l: usize, cell: &mut Cell) -> usize {
+        let Some(leaf) = self.law.tree.leaves.get(l) else {
+            return l;
+        };
+        let guards = self.guard_status(&leaf.guards, cell);
+        let b = CellBox {
+            centre: &cell.centre,
+            half: &cell.half,
+            reach: &cell.reach,
+        };
+        let Some(answer) = self.answers.leaf_answer(leaf, guards, &b) else {
+            return l;
+        };
+        if let Some(s) = self.answers.standing(&answer, &b) {
+            return s;
+        }
+        if let Some((_, s)) = cell.answered.iter().find(|(a, _)| *a == answer) {
+            return *s;
+        }
+        cell.answered.push((answer, l));
+        l
+    }
+
     /// The subtree at `c` of `forest` pruned to `cell`, added to `forest`:
     /// every node whose test is decided on the whole cell replaced by the
     /// child the cell goes to.
     fn prune(&self, c: Child, cell: &mut Cell, forest: &mut Forest) -> Option<Child> {
-        let Child::Node(i) = c else { return Some(c) };
+        let i = match c {
+            Child::Leaf(l) => return Some(Child::Leaf(self.standing(l, cell))),
+            Child::Node(i) => i,
+        };
         let node = *forest.nodes.get(i)?;
         match self.side(node.plane, cell) {
             Some(true) => self.prune(node.below, cell, forest),
@@ -519,10 +590,11 @@ impl<'a> Ctx<'a> {
     fn pruned(&self, c: Child, cell: &mut Cell, flags: &mut LeafFlags) -> Option<(usize, u64)> {
         let i = match c {
             Child::Leaf(l) => {
+                let l = self.standing(l, cell);
                 if cell.first_visit(l) {
                     flags.add(self, self.law.tree.leaves.get(l)?, cell);
                 }
-                return Some((0, mix(child_key(c) as u64)));
+                return Some((0, mix(child_key(Child::Leaf(l)) as u64)));
             }
             Child::Node(i) => i,
         };
@@ -608,6 +680,12 @@ struct Cell {
     touched: Vec<usize>,
     /// Per leaf: the number of the cell that last reached it, plus one.
     leaf_seen: Vec<usize>,
+    /// Per leaf: the number of the cell its standing leaf is known for,
+    /// and that leaf ([`Ctx::standing`]).
+    standing: Vec<(usize, usize)>,
+    /// The answers met on this cell that no leaf without guards gives,
+    /// each with the first leaf reached that gives it.
+    answered: Vec<(Answer, usize)>,
     /// The number of loads so far (names the current cell).
     loads: usize,
 }
@@ -621,6 +699,8 @@ impl Cell {
             sides: vec![0; planes],
             touched: Vec::new(),
             leaf_seen: vec![0; leaves],
+            standing: vec![(0, 0); leaves],
+            answered: Vec::new(),
             loads: 0,
         }
     }
@@ -640,6 +720,7 @@ impl Cell {
     /// Becomes cell number `i` (axis 0 fastest) of the grid with `axes`.
     fn load<A: AsRef<[(f64, f64)]>>(&mut self, i: usize, axes: &[A]) {
         self.loads += 1;
+        self.answered.clear();
         for k in self.touched.drain(..) {
             if let Some(s) = self.sides.get_mut(k) {
                 *s = 0;
@@ -779,7 +860,14 @@ fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option
         sum += w * (forest.height_of(*c) as f64 + f64::from(u8::from(*g)));
         wsum += w;
     }
+    let root = match ctx.law.tree.root {
+        Child::Node(k) => map.get(k).copied().flatten()?,
+        leaf => leaf,
+    };
+    // The root is renumbered with the cells' starts.
+    start.push(root);
     let nodes = parents_first(forest.nodes, &mut start);
+    let root = start.pop()?;
     let grid = Grid {
         cells: cells.to_vec(),
         scale,
@@ -787,6 +875,7 @@ fn build<R: Real>(ctx: &Ctx<'_>, cells: &[usize], budget: &GridBudget) -> Option
         start,
         guarded,
         height,
+        root,
     };
     Some((grid, sum / f64::max(wsum, 1.0)))
 }
@@ -913,16 +1002,18 @@ fn sampled_cost(ctx: &Ctx<'_>, cells: &[usize], limit: f64, cache: &AxisCache) -
 }
 
 impl ExplicitLaw {
-    /// The leaf that the emitted module reaches at `x` through `grid` (a
-    /// grid of this law's plan): the box test, `x` rounded to the law's
-    /// float type, its cell, and the walk from the cell's start; `None`
-    /// outside the box. By construction (module docs, "Exactness") the
-    /// leaf of [`ExplicitLaw::emitted_leaf`], the walk from the root.
-    pub fn emitted_grid_leaf(&self, grid: &Grid, x: &[f64]) -> Option<usize> {
+    /// The input that the emitted `control()` computes at `x` through
+    /// `grid` (a grid of this law's plan): the box test, `x` rounded to
+    /// the law's float type, its cell, the walk from the cell's start and
+    /// the leaf it reaches (its guards tested when the cell says so);
+    /// `None` outside the box or the feasible set. By construction (module
+    /// docs, "Exactness") the input of [`ExplicitLaw::evaluate_emitted`],
+    /// the walk from the root, bit for bit.
+    pub fn emitted_grid_input(&self, grid: &Grid, x: &[f64]) -> Option<Vec<f64>> {
         use crate::ir::walk::rounded_in_box;
         match self.float {
-            crate::ir::FloatKind::F32 => grid.walk_leaf(self, &rounded_in_box::<f32>(self, x)?),
-            crate::ir::FloatKind::F64 => grid.walk_leaf(self, &rounded_in_box::<f64>(self, x)?),
+            crate::ir::FloatKind::F32 => grid.walk_input(self, &rounded_in_box::<f32>(self, x)?),
+            crate::ir::FloatKind::F64 => grid.walk_input(self, &rounded_in_box::<f64>(self, x)?),
         }
     }
 }
@@ -1137,11 +1228,13 @@ mod tests {
         }
     }
 
-    /// Every cell start, walked as the module walks it, reaches the leaf of
-    /// the root walk: at seeded points and at the first and last float of
-    /// every cell on every axis (where the cell index rounds), and an
-    /// unguarded cell's leaf has no failing guard.
-    fn check_against_root_walk<R: Real>(law: &ExplicitLaw) {
+    /// Every cell start, walked as the module walks it, gives the input of
+    /// the root walk bit for bit (or none where it gives none): at seeded
+    /// points and at the first and last float of every cell on every axis
+    /// (where the cell index rounds); and an unguarded cell's leaf has no
+    /// failing guard. Returns how many points the grid sent to another
+    /// leaf than the root walk's (one of the same answer, `emit::answer`).
+    fn check_against_root_walk<R: Real>(law: &ExplicitLaw) -> usize {
         use rand::{Rng, SeedableRng};
         let g = law.grid().expect("a grid");
         let n = law.n_x;
@@ -1165,26 +1258,22 @@ mod tests {
                 }
             }
         }
+        let mut other_leaf = 0;
         for x in &points {
-            let root = crate::ir::walk::locate(law, x);
+            let at = x.iter().map(|v| v.to_f64()).collect::<Vec<_>>();
+            let root_leaf = crate::ir::walk::locate(law, x).unwrap();
+            let root = crate::ir::walk::leaf_input(law, root_leaf, x, true);
+            assert_eq!(g.walk_input(law, x), root, "at {at:?}");
+            // The cell's guard flag skips only guards that hold.
+            let (leaf, _) = g.walk_leaf(law, x).unwrap();
             assert_eq!(
-                g.walk_leaf(law, x),
+                crate::ir::walk::leaf_input(law, leaf, x, true),
                 root,
-                "at {:?}",
-                x.iter().map(|v| v.to_f64()).collect::<Vec<_>>()
+                "unguarded cell fails a guard at {at:?}"
             );
-            let cell = g.cell_of(&law.x_min, x).unwrap();
-            if !g.guarded[cell] {
-                let leaf = &law.tree.leaves[root.unwrap()];
-                for f in &leaf.guards {
-                    let a = &law.tree.plane_a[f.plane * n..(f.plane + 1) * n];
-                    let b = R::from_f64(law.tree.plane_b[f.plane]);
-                    let d = crate::ir::walk::dot(a, x);
-                    let slack = if f.flip { d - b } else { b - d };
-                    assert!(slack >= R::ZERO, "unguarded cell {cell} fails a guard");
-                }
-            }
+            other_leaf += usize::from(leaf != root_leaf);
         }
+        other_leaf
     }
 
     fn shipped(name: &str) -> ExplicitLaw {
@@ -1193,6 +1282,9 @@ mod tests {
         serde_json::from_str(&text).unwrap()
     }
 
+    /// The grids of the shipped laws give the root walk's inputs in both
+    /// float types, and on each some states reach another leaf of the
+    /// same answer (so the check covers leaves that stand for others).
     #[test]
     fn grid_walk_is_the_root_walk_on_the_shipped_laws() {
         for name in [
@@ -1204,10 +1296,14 @@ mod tests {
             let mut law = shipped(name);
             for float in [crate::ir::FloatKind::F32, crate::ir::FloatKind::F64] {
                 law.float = float;
-                match float {
+                let other = match float {
                     crate::ir::FloatKind::F32 => check_against_root_walk::<f32>(&law),
                     crate::ir::FloatKind::F64 => check_against_root_walk::<f64>(&law),
-                }
+                };
+                assert!(
+                    other > 0,
+                    "{name} {float:?}: no state reached a standing leaf"
+                );
             }
         }
     }

@@ -10,6 +10,7 @@
 //! `module`), and the texts joined in order. The same law
 //! always gives the same bytes: no timestamp, deterministic table order.
 
+mod answer;
 mod c_header;
 mod grid;
 mod layout;

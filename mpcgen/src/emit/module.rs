@@ -17,8 +17,9 @@
 //! * `REGION_FACETS[r]`: the end of region `r`'s slice of `FACETS`.
 //! * `LAW_F[l][i]`, `LAW_G[l][i]`: `u_i = g_i + f_i·x`.
 //! * `GRID[c]` (when a grid pays, see `emit::grid`): the code where the walk
-//!   of a state in cell `c` starts (the deepest node that every state of
-//!   the cell reaches), shifted left by one when the law has guards, the
+//!   of a state in cell `c` starts (the tree pruned to the cell, or the
+//!   deepest node that every state of the cell reaches; `region()` walks
+//!   from `ROOT`), shifted left by one when the law has guards, the
 //!   low bit then saying whether the leaf's guards must be tested (clear:
 //!   they hold on the whole cell). Cell `c = Σ_j k_j · stride_j`, with
 //!   `k_j` the nearest integer to `(x_j - X_MIN_j) * GRID_SCALE_j` (read
@@ -970,7 +971,13 @@ fn walk_fns(c: &Ctx) -> Result<syn::File, Error> {
         /// The law and leaf of a feasible x: its cell's guards all hold.
         #[inline(always)]
         fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
-            let (l, guarded) = locate(x)?;
+            guarded_leaf(locate(x)?, x)
+        }
+
+        /// The law of leaf l and l, when x passes the leaf's guards
+        /// (tested only when `guarded`: else they hold on x's cell).
+        #[inline(always)]
+        fn guarded_leaf((l, guarded): (usize, bool), x: &[Real; N_X]) -> Option<(usize, usize)> {
             let [law, _, end] = *LEAVES.get(l)?;
             if guarded {
                 let first = match l.checked_sub(1) {
@@ -1048,7 +1055,21 @@ fn grid_locate(c: &Ctx) -> Result<syn::File, Error> {
         (quote! { entry }, quote! { false })
     };
     let height = format!(" {} tests from the cell's start.", c.grid()?.height);
+    let root = index(c.code(c.grid()?.root));
     c.code_file(quote! {
+        /// The tree's root: `region()` walks from it.
+        const ROOT: usize = #root;
+
+        /// The leaf of x whose regions `region()` scans: the box test,
+        /// at most DEPTH tests from the root, the guards tested. (A
+        /// cell's start may lead `control()` to another leaf that gives
+        /// every state of the cell the same input: `emit::answer`.)
+        #[inline(always)]
+        fn region_leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
+            #box_test
+            guarded_leaf((descend(ROOT, x)?, true), x)
+        }
+
         /// The leaf of x and whether its guards must be tested:
         /// the box test, the grid cell of x, then at most
         #[doc = #height]
@@ -1111,6 +1132,7 @@ fn facets(c: &Ctx) -> Result<syn::File, Error> {
 /// `region()`, `leaf_region()` and `region_slack()`, for leaves that meet
 /// several regions.
 fn slack_region_fns(c: &Ctx) -> Result<syn::File, Error> {
+    let region_leaf = region_leaf_fn(c);
     let leaf_range = if c.plan.single_leaf {
         quote! {
             let _ = l;
@@ -1130,7 +1152,7 @@ fn slack_region_fns(c: &Ctx) -> Result<syn::File, Error> {
         /// rules: of the regions that meet x's leaf, the one whose
         /// smallest slack at x is largest.
         pub fn region(x: &[Real; N_X]) -> Option<usize> {
-            let (_, l) = leaf(x)?;
+            let (_, l) = #region_leaf(x)?;
             leaf_region(l, x)
         }
 
@@ -1180,6 +1202,16 @@ fn slack_region_fns(c: &Ctx) -> Result<syn::File, Error> {
     })
 }
 
+/// The function that finds the leaf whose regions `region()` reads: with
+/// a grid the walk from the root (`region_leaf`), else `control()`'s own.
+fn region_leaf_fn(c: &Ctx) -> Ident {
+    if c.plan.grid.is_some() {
+        format_ident!("region_leaf")
+    } else {
+        format_ident!("leaf")
+    }
+}
+
 /// `region()` of a single leaf that meets at most one region.
 fn single_region_fn(c: &Ctx) -> Result<syn::File, Error> {
     let region = match c.law.tree.leaves.first().and_then(|l| l.regions.first()) {
@@ -1209,11 +1241,12 @@ fn leaf_regions_const(c: &Ctx) -> Result<syn::File, Error> {
 
 /// `region()` when every leaf meets at most one region.
 fn unique_region_fn(c: &Ctx) -> Result<syn::File, Error> {
+    let region_leaf = region_leaf_fn(c);
     c.code_file(quote! {
         /// Index of the critical region that contains x: every leaf
         /// meets at most one region.
         pub fn region(x: &[Real; N_X]) -> Option<usize> {
-            let (_, l) = leaf(x)?;
+            let (_, l) = #region_leaf(x)?;
             let first = match l.checked_sub(1) {
                 Some(p) => LEAVES.get(p)?[1] as usize,
                 None => 0,

@@ -33,7 +33,8 @@
 //! cell index only chooses where the walk starts, every test it skips is
 //! decided on the whole cell with a margin beyond the test's round-off, and
 //! the tests that remain are the root walk's, in the same arithmetic, so the
-//! module reaches the very leaf of the root walk (`evaluate_emitted`).
+//! module reaches the leaf of the root walk (`evaluate_emitted`) or one
+//! that gives the same input bit for bit on the whole cell.
 
 use serde::{Deserialize, Serialize};
 

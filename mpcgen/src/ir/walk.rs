@@ -11,15 +11,17 @@
 //! Running this with `R = f32` on tables rounded to `f32` reproduces the
 //! emitted `f32` module bit for bit.
 //!
-//! This walk starts at the root. An emitted module with a grid starts at
-//! its cell's pruned subtree instead and reaches the same leaf (`emit::grid`
-//! proves the skipped tests decided; the compiled-module tests compare the
-//! two), so this is the independent reference for the grid too.
+//! This walk starts at the root. An emitted module with a grid starts
+//! `control()` at its cell's pruned subtree instead and reaches the same
+//! leaf or one that gives the same input on the whole cell (`emit::grid`
+//! proves the skipped tests decided, `emit::answer` the inputs equal; the
+//! compiled-module tests compare the two), so this is the independent
+//! reference for the grid too.
 
 use std::ops::{Add, Mul, Sub};
 
 use super::{Evaluation, ExplicitLaw};
-use crate::tree::{Child, FacetRef, Lattice, Node};
+use crate::tree::{Child, FacetRef, Lattice, Leaf, Node};
 
 /// The scalar of an interpretation: `f32` or `f64`.
 pub(crate) trait Real:
@@ -144,62 +146,77 @@ pub(crate) fn evaluate<R: Real>(law: &ExplicitLaw, x: &[f64]) -> Evaluation {
     let Some(x) = rounded_in_box::<R>(law, x) else {
         return NONE;
     };
-    let Some(leaf) = locate(law, &x).and_then(|l| law.tree.leaves.get(l)) else {
+    let Some(l) = locate(law, &x) else {
         return NONE;
     };
-    for g in &leaf.guards {
-        match facet_slack(law, g, &x) {
-            Some(s) if s < R::ZERO => return NONE,
-            Some(_) => {}
-            None => return NONE,
-        }
-    }
-    let mut best: Option<(usize, R)> = None;
-    for &r in &leaf.regions {
-        let Some(slack) = region_slack(law, r, &x, best.map(|(_, s)| s)) else {
-            return NONE;
-        };
-        if best.is_none_or(|(_, s)| s < slack) {
-            best = Some((r, slack));
-        }
-    }
-    // A scan leaf applies the law of x's region.
-    let law_index = match (leaf.scan, best) {
-        (true, Some((r, _))) => law.regions.get(r).map(|e| e.law),
-        _ => leaf.law,
-    };
-    let n = law.n_x;
-    if let Some(lattice) = &leaf.lattice {
-        return match (lattice_value(law, lattice, &x), best) {
-            (Some(u), Some((r, _))) => Evaluation {
-                feasible: true,
-                u: Some(u),
-                region: Some(r),
-            },
-            _ => NONE,
-        };
-    }
-    let Some(affine) = law_index.and_then(|l| law.laws.get(l)) else {
-        return NONE;
-    };
-    let u: Option<Vec<f64>> = affine
-        .g
-        .iter()
-        .enumerate()
-        .map(|(i, g)| {
-            let f = affine.f.get(i * n..(i + 1) * n)?;
-            let v = R::from_f64(*g) + dot(f, &x);
-            Some(clamp_input(law, i, v).to_f64())
-        })
-        .collect();
-    match (u, best) {
-        (Some(u), Some((r, _))) => Evaluation {
+    let region = law
+        .tree
+        .leaves
+        .get(l)
+        .and_then(|leaf| leaf_region(law, leaf, &x));
+    match (leaf_input(law, l, &x, true), region) {
+        (Some(u), Some(r)) => Evaluation {
             feasible: true,
             u: Some(u),
             region: Some(r),
         },
         _ => NONE,
     }
+}
+
+/// The input that the emitted `control()` computes at `x` (rounded to `R`,
+/// inside the box) once its walk reaches leaf `l`: `None` when a guard
+/// fails (tested only when `guards`; a grid cell may vouch for them) or
+/// the leaf is outside the feasible set; else the lattice's max-min, or
+/// the law (a scan leaf's: that of x's region), clamped.
+pub(crate) fn leaf_input<R: Real>(
+    law: &ExplicitLaw,
+    l: usize,
+    x: &[R],
+    guards: bool,
+) -> Option<Vec<f64>> {
+    let leaf = law.tree.leaves.get(l)?;
+    if guards {
+        for g in &leaf.guards {
+            if facet_slack(law, g, x)? < R::ZERO {
+                return None;
+            }
+        }
+    }
+    if let Some(lattice) = &leaf.lattice {
+        return lattice_value(law, lattice, x);
+    }
+    // A scan leaf applies the law of x's region.
+    let law_index = if leaf.scan {
+        law.regions.get(leaf_region(law, leaf, x)?)?.law
+    } else {
+        leaf.law?
+    };
+    let affine = law.laws.get(law_index)?;
+    let n = law.n_x;
+    affine
+        .g
+        .iter()
+        .enumerate()
+        .map(|(i, g)| {
+            let f = affine.f.get(i * n..(i + 1) * n)?;
+            let v = R::from_f64(*g) + dot(f, x);
+            Some(clamp_input(law, i, v).to_f64())
+        })
+        .collect()
+}
+
+/// x's region among the leaf's: the largest smallest slack, the first on
+/// ties (`None` for a leaf without regions or a bad index).
+fn leaf_region<R: Real>(law: &ExplicitLaw, leaf: &Leaf, x: &[R]) -> Option<usize> {
+    let mut best: Option<(usize, R)> = None;
+    for &r in &leaf.regions {
+        let slack = region_slack(law, r, x, best.map(|(_, s)| s))?;
+        if best.is_none_or(|(_, s)| s < slack) {
+            best = Some((r, slack));
+        }
+    }
+    best.map(|(r, _)| r)
 }
 
 /// A lattice leaf's input as the emitted `lattice()` computes it: per

@@ -329,7 +329,12 @@ fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
 /// The law and leaf of a feasible x: its cell's guards all hold.
 #[inline(always)]
 fn leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
-    let (l, guarded) = locate(x)?;
+    guarded_leaf(locate(x)?, x)
+}
+/// The law of leaf l and l, when x passes the leaf's guards
+/// (tested only when `guarded`: else they hold on x's cell).
+#[inline(always)]
+fn guarded_leaf((l, guarded): (usize, bool), x: &[Real; N_X]) -> Option<(usize, usize)> {
     let [law, _, end] = *LEAVES.get(l)?;
     if guarded {
         let first = match l.checked_sub(1) {
@@ -363,6 +368,23 @@ static GRID: [u8; N_CELLS] = [
     1, 1, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 0, 0, 1, 1, 2, 2, 2, 2, 2, 2, 2, 2,
     2, 2, 2, 2, 2, 2, 2, 0, 0, 1, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 0, 0,
 ];
+/// The tree's root: `region()` walks from it.
+const ROOT: usize = 0;
+/// The leaf of x whose regions `region()` scans: the box test,
+/// at most DEPTH tests from the root, the guards tested. (A
+/// cell's start may lead `control()` to another leaf that gives
+/// every state of the cell the same input: `emit::answer`.)
+#[inline(always)]
+fn region_leaf(x: &[Real; N_X]) -> Option<(usize, usize)> {
+    let mut inside = true;
+    for ((v, lo), hi) in x.iter().zip(X_MIN.iter()).zip(X_MAX.iter()) {
+        inside &= (*lo <= *v) & (*v <= *hi);
+    }
+    if !inside {
+        return None;
+    }
+    guarded_leaf((descend(ROOT, x)?, true), x)
+}
 /// The leaf of x and whether its guards must be tested:
 /// the box test, the grid cell of x, then at most
 /// 1 tests from the cell's start.
@@ -415,7 +437,7 @@ static FACETS: [Idx; N_FACETS] = [
 /// rules: of the regions that meet x's leaf, the one whose
 /// smallest slack at x is largest.
 pub fn region(x: &[Real; N_X]) -> Option<usize> {
-    let (_, l) = leaf(x)?;
+    let (_, l) = region_leaf(x)?;
     leaf_region(l, x)
 }
 /// Of the regions that meet leaf l, the one whose smallest slack
