@@ -518,7 +518,9 @@ impl<'a> Ctx<'a> {
 
     /// The subtree at `c` of `forest` pruned to `cell`, added to `forest`:
     /// every node whose test is decided on the whole cell replaced by the
-    /// child the cell goes to.
+    /// child the cell goes to, every leaf by its standing leaf
+    /// ([`Ctx::standing`]), and a node whose two sides are then equal by
+    /// that side.
     fn prune(&self, c: Child, cell: &mut Cell, forest: &mut Forest) -> Option<Child> {
         let i = match c {
             Child::Leaf(l) => return Some(Child::Leaf(self.standing(l, cell))),
