@@ -109,14 +109,7 @@ pub fn leaf_points_within(
     // Depth first, below pushed last so that it is taken first.
     let mut stack: Vec<(Child, Vec<Row>)> = vec![(tree.root, Vec::new())];
     while let Some((child, path)) = stack.pop() {
-        if let Some((at, seconds)) = deadline {
-            if std::time::Instant::now() > at {
-                return Err(SolveError::TimeLimit {
-                    seconds,
-                    regions: law.regions.len(),
-                });
-            }
-        }
+        crate::verify::check_deadline(deadline, law.regions.len())?;
         let leaf_index = match child {
             Child::Node(k) => {
                 let Some(node) = tree.nodes.get(k) else {

@@ -22,10 +22,11 @@ use crate::ir::walk::Real;
 use crate::ir::ExplicitLaw;
 use crate::tree::{Lattice, Leaf};
 
-/// Safety factor on the round-off of a law value over a cell: the emitted
-/// `g + f·x` errs by at most `γ_{n+1} (|g| + Σ|f_j x_j|)` (Higham eq.
-/// 3.5), below `(n + 2) ε (|g| + Σ|f_j| |x_j|)`, and the `f64` interval
-/// by as much again; twice that covers both (as the grid's plane margin).
+/// Safety factor on the round-off of a row `c + a·x` over a box (a grid
+/// test, `c = 0`, or a law value): the emitted sum errs by at most
+/// `γ_{n+1} (|c| + Σ|a_j x_j|)` (Higham eq. 3.5), below `(n + 2) ε (|c| +
+/// Σ|a_j| |x_j|)`, and the `f64` interval of the box's extreme values by as
+/// much again; twice that covers both with room to spare.
 const ROUNDOFF_MARGIN: f64 = 2.0;
 
 /// What one input of `control()` is on a whole cell.
@@ -56,13 +57,32 @@ pub(super) struct CellBox<'a> {
     pub reach: &'a [f64],
 }
 
-/// A law row's value on a box: the exact interval `[lo, hi]` and the
+/// A row's value on a box: the exact interval `[lo, hi]` and the
 /// round-off `margin` of the emitted arithmetic on it.
 #[derive(Clone, Copy)]
-struct Span {
-    lo: f64,
-    hi: f64,
-    margin: f64,
+pub(super) struct Span {
+    pub lo: f64,
+    pub hi: f64,
+    pub margin: f64,
+}
+
+impl CellBox<'_> {
+    /// `c + a·x` over the box: `c + a·m ± |a|·r` (centre `m`, half-widths
+    /// `r`), with the round-off margin of the emitted arithmetic in the
+    /// type of unit round-off `unit`.
+    pub(super) fn span(&self, a: &[f64], c: f64, unit: f64) -> Span {
+        let (mut mid, mut spread, mut mag) = (c, 0.0, c.abs());
+        for (((a, m), h), r) in a.iter().zip(self.centre).zip(self.half).zip(self.reach) {
+            mid += a * m;
+            spread += a.abs() * h;
+            mag += a.abs() * r;
+        }
+        Span {
+            lo: mid - spread,
+            hi: mid + spread,
+            margin: ROUNDOFF_MARGIN * (a.len() + 2) as f64 * unit * mag,
+        }
+    }
 }
 
 /// The law tables rounded to the emitted type and the leaves that stand
@@ -169,18 +189,7 @@ impl AnswerCtx {
         let start = (k * self.n_u + i) * (n + 1);
         let row = self.rows.get(start..start + n + 1)?;
         let (f, g) = row.split_at(n);
-        let g = g.first().copied()?;
-        let (mut mid, mut spread, mut mag) = (g, 0.0, g.abs());
-        for (((f, c), h), r) in f.iter().zip(b.centre).zip(b.half).zip(b.reach) {
-            mid += f * c;
-            spread += f.abs() * h;
-            mag += f.abs() * r;
-        }
-        Some(Span {
-            lo: mid - spread,
-            hi: mid + spread,
-            margin: ROUNDOFF_MARGIN * (n + 2) as f64 * self.unit * mag,
-        })
+        Some(b.span(f, *g.first()?, self.unit))
     }
 
     /// Input `i` at a bound when its value lies in `s` everywhere: `v <=
@@ -324,11 +333,7 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
-    fn shipped(name: &str) -> ExplicitLaw {
-        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../generated/src");
-        let text = std::fs::read_to_string(format!("{dir}/{name}.law.json")).unwrap();
-        serde_json::from_str(&text).unwrap()
-    }
+    use super::super::shipped_law as shipped;
 
     /// Boxes a few hundred floats wide about the states where a law's
     /// value crosses an input bound: every box decided at a bound has the

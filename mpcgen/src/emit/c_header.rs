@@ -164,10 +164,7 @@ mod tests {
         assert_eq!(c_float(f64::INFINITY, FloatKind::F64), "INFINITY");
     }
 
-    fn shipped(name: &str) -> ExplicitLaw {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/src");
-        crate::inspect::read_law(&dir.join(format!("{name}.law.json"))).expect("shipped law")
-    }
+    use super::super::shipped_law as shipped;
 
     /// The parameter layout of a tracking law is declared (and adds up to
     /// N_X); a law of the state alone declares none, as its Rust module.

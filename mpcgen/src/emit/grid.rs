@@ -61,12 +61,6 @@ use crate::ir::walk::Real;
 use crate::ir::ExplicitLaw;
 use crate::tree::{Child, FacetRef, Leaf, Node, SearchTree};
 
-/// Safety factor on the round-off of a test over a cell: the emitted dot
-/// product errs by at most `γ_n Σ|a_j x_j|` (Higham eq. 3.5) and the `f64`
-/// bound of the cell's extreme values by as much again, both below
-/// `(n + 2) ε Σ|a_j| |x_j|`; twice that covers both with room to spare.
-const ROUNDOFF_MARGIN: f64 = 2.0;
-
 /// Cells between two reads of the clock while a grid is built: a cell
 /// costs microseconds, so the deadline is read every few milliseconds at
 /// most, and the clock (tens of nanoseconds) stays out of the profile.
@@ -297,8 +291,6 @@ struct Ctx<'a> {
     law: &'a ExplicitLaw,
     /// Per plane: `a` then `b`, rounded to `R` (as `f64`).
     rows: Vec<f64>,
-    /// Per plane: `|a|`, as rounded in `rows`.
-    abs_rows: Vec<f64>,
     /// Unit round-off of `R`.
     unit: f64,
     /// Per node: its subtree's height.
@@ -361,14 +353,9 @@ impl<'a> Ctx<'a> {
             height[k] = h + 1;
             node_guards[k] = g;
         }
-        let abs_rows = rows
-            .chunks(n + 1)
-            .flat_map(|r| r[..n].iter().map(|v| v.abs()))
-            .collect();
         Ctx {
             law,
             rows,
-            abs_rows,
             unit: R::UNIT,
             height,
             node_guards,
@@ -420,25 +407,17 @@ impl<'a> Ctx<'a> {
         side
     }
 
-    /// [`Ctx::side`] computed on the box of `cell`: `a·x` spans `a·c ±
-    /// |a|·r` on it (centre `c`, half-widths `r`), within round-off of the
-    /// corners' extreme values; the margin covers both roundings.
+    /// [`Ctx::side`] computed on the box of `cell` ([`CellBox::span`]: the
+    /// interval of `a·x` on it and the round-off margin of both).
     fn side_of_box(&self, k: usize, cell: &Cell) -> Option<bool> {
         let n = self.law.n_x;
         let row = self.rows.get(k * (n + 1)..(k + 1) * (n + 1))?;
-        let abs = self.abs_rows.get(k * n..(k + 1) * n)?;
-        let (mut mid, mut spread, mut mag) = (0.0, 0.0, 0.0);
-        for j in 0..n {
-            mid += row[j] * cell.centre[j];
-            spread += abs[j] * cell.half[j];
-            mag += abs[j] * cell.reach[j];
-        }
-        let (lo, hi) = (mid - spread, mid + spread);
-        let b = row[n];
-        let margin = ROUNDOFF_MARGIN * (n + 2) as f64 * self.unit * mag;
-        if hi + margin <= b {
+        let (a, b) = row.split_at(n);
+        let b = *b.first()?;
+        let s = cell.as_box().span(a, 0.0, self.unit);
+        if s.hi + s.margin <= b {
             Some(true)
-        } else if lo - margin > b {
+        } else if s.lo - s.margin > b {
             Some(false)
         } else {
             None
@@ -498,11 +477,7 @@ impl<'a> Ctx<'a> {
             return l;
         };
         let guards = self.guard_status(&leaf.guards, cell);
-        let b = CellBox {
-            centre: &cell.centre,
-            half: &cell.half,
-            reach: &cell.reach,
-        };
+        let b = cell.as_box();
         let Some(answer) = self.answers.leaf_answer(leaf, guards, &b) else {
             return l;
         };
@@ -704,6 +679,15 @@ impl Cell {
             standing: vec![(0, 0); leaves],
             answered: Vec::new(),
             loads: 0,
+        }
+    }
+
+    /// The cell's box, as [`emit::answer`](super::answer) reads boxes.
+    fn as_box(&self) -> CellBox<'_> {
+        CellBox {
+            centre: &self.centre,
+            half: &self.half,
+            reach: &self.reach,
         }
     }
 
@@ -1265,9 +1249,13 @@ mod tests {
             let at = x.iter().map(|v| v.to_f64()).collect::<Vec<_>>();
             let root_leaf = crate::ir::walk::locate(law, x).unwrap();
             let root = crate::ir::walk::leaf_input(law, root_leaf, x, true);
-            assert_eq!(g.walk_input(law, x), root, "at {at:?}");
+            let (leaf, guarded) = g.walk_leaf(law, x).unwrap();
+            assert_eq!(
+                crate::ir::walk::leaf_input(law, leaf, x, guarded),
+                root,
+                "at {at:?}"
+            );
             // The cell's guard flag skips only guards that hold.
-            let (leaf, _) = g.walk_leaf(law, x).unwrap();
             assert_eq!(
                 crate::ir::walk::leaf_input(law, leaf, x, true),
                 root,
@@ -1278,11 +1266,7 @@ mod tests {
         other_leaf
     }
 
-    fn shipped(name: &str) -> ExplicitLaw {
-        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../generated/src");
-        let text = std::fs::read_to_string(format!("{dir}/{name}.law.json")).unwrap();
-        serde_json::from_str(&text).unwrap()
-    }
+    use super::super::shipped_law as shipped;
 
     /// The grids of the shipped laws give the root walk's inputs in both
     /// float types, and on each some states reach another leaf of the
