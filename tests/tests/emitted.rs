@@ -317,3 +317,112 @@ macro_rules! module_tests {
 }
 
 generated::for_each_module!(module_tests);
+
+/// Seeded states per f64 module for the f32 filter test, and the pairs of
+/// them whose segment is bisected onto a plane.
+const FILTER_STATES: usize = 2_000;
+
+/// An f64 module's `filter_and_test`: at node `c` and state `x`, the f32
+/// filter's decision (if any) and the f64 test's.
+type FilterAndTest<const N: usize> = dyn Fn(usize, &[f64; N]) -> Option<(Option<bool>, bool)>;
+
+/// The f32 sign filter that the bare-metal walk of an f64 module runs
+/// before each f64 test (`filter_and_test`, the emitted code compiled on
+/// the host): at seeded states of the box, and at states bisected onto the
+/// node planes (where the filter must give way to f64) with their float
+/// neighbours, it decides nothing that the f64 test decides otherwise; and
+/// it decides most tests at the seeded states (it is not a filter that
+/// never decides).
+fn filter_agrees<const N: usize>(name: &str, test: &FilterAndTest<N>, law: &ExplicitLaw) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed_of(name) ^ 0xf32);
+    let state = |rng: &mut ChaCha8Rng| -> [f64; N] {
+        core::array::from_fn(|j| rng.random_range(law.x_min[j]..=law.x_max[j]))
+    };
+    let nodes = (0..).take_while(|c| test(*c, &[0.0; N]).is_some()).count();
+    assert!(nodes > 0, "{name}: no node");
+    let (mut decided, mut total, mut near) = (0usize, 0usize, 0usize);
+    let check = |c: usize, x: &[f64; N], decided: &mut usize| {
+        let (filter, exact) = test(c, x).expect("node in range");
+        if let Some(below) = filter {
+            assert_eq!(below, exact, "{name}: node {c} at {x:?}");
+            *decided += 1;
+        }
+    };
+    for _ in 0..FILTER_STATES {
+        let x = state(&mut rng);
+        let c = rng.random_range(0..nodes);
+        check(c, &x, &mut decided);
+        total += 1;
+        // Onto node c's plane: bisect the segment to a state of the other
+        // side, in f64, then every float neighbour of the last states.
+        let y = state(&mut rng);
+        let side = |z: &[f64; N]| test(c, z).expect("node in range").1;
+        if side(&x) == side(&y) {
+            continue;
+        }
+        let (mut lo, mut hi) = (x, y);
+        for _ in 0..80 {
+            let mid: [f64; N] = core::array::from_fn(|j| 0.5 * (lo[j] + hi[j]));
+            if side(&mid) == side(&x) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        for base in [lo, hi] {
+            let mut undecided = 0;
+            for j in 0..N {
+                for z in [base[j].next_down(), base[j], base[j].next_up()] {
+                    let mut p = base;
+                    p[j] = z;
+                    let mut d = 0;
+                    check(c, &p, &mut d);
+                    undecided += 1 - d;
+                }
+            }
+            near += usize::from(undecided > 0);
+        }
+    }
+    assert!(
+        10 * decided >= 9 * total,
+        "{name}: the filter decided {decided} of {total} tests"
+    );
+    assert!(
+        near > 0,
+        "{name}: no bisected state left the filter undecided"
+    );
+}
+
+macro_rules! filter_tests {
+    ($($name:ident),*) => {
+        mod f32_filter {
+            $(
+                #[test]
+                fn $name() {
+                    use generated::$name as m;
+                    let law = super::load_law(stringify!($name));
+                    assert_eq!(law.float, super::FloatKind::F64);
+                    super::filter_agrees::<{ m::N_X }>(stringify!($name), &m::filter_and_test, &law);
+                }
+            )*
+
+            /// Every f64 module of `generated` is listed above.
+            #[test]
+            fn every_f64_module_is_tested() {
+                let listed = [$(stringify!($name)),*];
+                let mut f64_modules = Vec::new();
+                macro_rules! note {
+                    ($m:ident) => {
+                        if core::mem::size_of::<generated::$m::Real>() == 8 {
+                            f64_modules.push(stringify!($m));
+                        }
+                    };
+                }
+                generated::for_each_module!(note);
+                assert_eq!(f64_modules, listed);
+            }
+        }
+    };
+}
+
+filter_tests!(coupled_masses, double_integrator, spring_tracking);

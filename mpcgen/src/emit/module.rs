@@ -36,8 +36,12 @@
 //! walk loop ends because every child code is above its node's (the tree
 //! and grid number children after their node; the module asserts it at
 //! compile time), and floats see only `+ - *`,
-//! comparisons and `to_bits` (the cell index, after the box test, so never
-//! of a NaN), so the module has no panic path and needs nothing of `std`.
+//! comparisons, `to_bits` (the cell index, after the box test, so never
+//! of a NaN; and the f32 filter's truncation) and `from_bits`, so the
+//! module has no panic path and needs nothing of `std`.
+//!
+//! In an `f64` module the bare-metal walk tests each plane first in f32
+//! ([`f32_filter`]), with the f64 test's decision wherever it decides.
 //!
 //! The module is a list of [`Piece`]s (runs of code, and tables), each
 //! built and formatted on its own, in parallel; their texts are joined in
@@ -416,6 +420,19 @@ fn header(c: &Ctx) -> Result<syn::File, Error> {
     };
     let worst_case_ops = ops_literal(stats.worst_case_ops)?;
     let worst_case_ops_bare = ops_literal(stats.worst_case_ops_bare_metal)?;
+    let filtered = law.float == FloatKind::F64 && !plan.single_leaf;
+    let bare_ops_doc: &[&str] = if !filtered {
+        &[
+            " [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one",
+            " plane per level.",
+        ]
+    } else {
+        &[
+            " [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one",
+            " plane per level, each first in f32 (a sign filter, then the f64",
+            " test where the filter cannot decide).",
+        ]
+    };
     let module_doc = format!(
         " Explicit controller `{}`: {} regions, {} unique laws, tree depth {}, {} table bytes.",
         law.provenance.name,
@@ -451,8 +468,7 @@ fn header(c: &Ctx) -> Result<syn::File, Error> {
         /// walk tests three planes per two levels.
         #[cfg(not(target_os = "none"))]
         pub const WORST_CASE_OPS: u32 = #worst_case_ops;
-        /// [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one
-        /// plane per level.
+        #(#[doc = #bare_ops_doc])*
         #[cfg(target_os = "none")]
         pub const WORST_CASE_OPS: u32 = #worst_case_ops_bare;
         #facts
@@ -906,8 +922,13 @@ fn leaves(c: &Ctx) -> Result<syn::File, Error> {
     c.table("LEAVES", quote! { [[Idx; 3]; N_LEAVES] }, rows)
 }
 
-/// The tree walk's steps: `test()` and `step()`.
+/// The tree walk's steps: `test()` and `step()`, and in `f64` modules the
+/// f32 sign filter of the bare-metal walk ([`f32_filter`]).
 fn step_fns(c: &Ctx) -> Result<syn::File, Error> {
+    let filter = match c.law.float {
+        FloatKind::F64 => f32_filter()?,
+        FloatKind::F32 => TokenStream::new(),
+    };
     c.code_file(quote! {
         /// Whether x is on the `below` side of node c's hyperplane.
         #[inline(always)]
@@ -930,26 +951,164 @@ fn step_fns(c: &Ctx) -> Result<syn::File, Error> {
             let n = next[usize::from(!below)] as usize;
             if c < N_NODES { n } else { c }
         }
+
+        #filter
+    })
+}
+
+/// Threshold of the f32 sign filter per unit of `|a|·|x| + |b|` (in f32
+/// arithmetic), as a multiple of `(n + 5) · f32::EPSILON` (`ε`). The
+/// filter's `s = a·x - b` is off the exact value by at most
+/// `(n/2 + 2.6) ε` of that magnitude: `a`, `b` and `x` truncated to f32
+/// (each below `ε` relative, so a product below `2ε + ε²`), the f32
+/// products and sums rounded (`γ_{n+1}`, `ε/2` a step), and the f64
+/// test's own sum (`n · 2^-53`, negligible). `(n + 5) ε` is about twice
+/// that; the factor 2 doubles it again, for the rounding of the magnitude
+/// and of the threshold themselves (a few `ε/2`) with room to spare.
+const FILTER_REL_SAFETY: f64 = 2.0;
+
+/// Absolute part of the filter's threshold: f32 products and sums that
+/// underflow (below 2^-126, flushed to zero on cores that flush) are off
+/// by at most 2^-126 each, `2n + 2` of them; 1e-30 covers that for any
+/// dimension here and is below every slack that a normal-range `a·x - b`
+/// can have that matters.
+const FILTER_ABS: f64 = 1e-30;
+
+/// The f32 sign filter of `f64` modules (walked on bare-metal targets):
+/// cores without a double-precision FPU (the Cortex-M4F) run every f64
+/// operation as a soft-float call, so a test first computes `a·x - b`
+/// and `|a|·|x| + |b|` in f32 (hardware there), with `a`, `b`, `x`
+/// truncated to f32 by bit operations, and decides when the value is
+/// clear of the threshold; only a state that close to the plane runs the
+/// f64 test. The decision is the f64 test's wherever the filter decides
+/// ([`FILTER_REL_SAFETY`]), so the module's answers are the same bit for
+/// bit; the static bound counts the filter and the f64 test per level.
+fn f32_filter() -> Result<TokenStream, Error> {
+    let eps = f64::from(f32::EPSILON);
+    let unit = float(FILTER_REL_SAFETY * eps, FloatKind::F32, "filter threshold")?;
+    let abs = float(FILTER_ABS, FloatKind::F32, "filter threshold")?;
+    Ok(quote! {
+        /// Per unit of `|a|·|x| + |b|`, how far the f32 filter's
+        /// `a·x - b` must be from zero to decide a test: about four
+        /// times its worst round-off (truncation to f32, f32 sums, the
+        /// f64 sum).
+        const FILTER_REL: f32 = (N_X as f32 + 5.0) * #unit;
+        /// The filter's threshold for f32 products and sums that
+        /// underflow.
+        const FILTER_ABS: f32 = #abs;
+
+        /// `v` cut to f32 by dropping mantissa bits (toward zero: off by
+        /// less than `f32::EPSILON` relative); `None` outside f32's
+        /// normal range, zero excepted.
+        #[inline(always)]
+        fn truncated_f32(v: f64) -> Option<f32> {
+            let bits = v.to_bits();
+            let mag = bits & 0x7fff_ffff_ffff_ffff;
+            if mag == 0 {
+                return Some(0.0);
+            }
+            let exp = (mag >> 52) as i32 - 1023 + 127;
+            if exp <= 0 || exp >= 255 {
+                return None;
+            }
+            let sign = ((bits >> 63) as u32) << 31;
+            let mantissa = (mag >> 29) as u32 & 0x007f_ffff;
+            Some(f32::from_bits(sign | (exp as u32) << 23 | mantissa))
+        }
+
+        /// x cut to f32 ([`truncated_f32`]); NaN where an entry is out of
+        /// range, so that every filter falls through to the f64 test.
+        #[inline(always)]
+        fn state_f32(x: &[Real; N_X]) -> [f32; N_X] {
+            let mut out = [f32::NAN; N_X];
+            for (o, v) in out.iter_mut().zip(x.iter()) {
+                if let Some(t) = truncated_f32(*v) {
+                    *o = t;
+                }
+            }
+            out
+        }
+
+        /// Node c's test decided in f32: `Some(below)` when `a·x - b` is
+        /// past the threshold, `None` when it is not (or is not finite).
+        #[inline(always)]
+        fn filtered_sign(c: usize, x32: &[f32; N_X]) -> Option<bool> {
+            let (a, b) = (NODE_A.get(c)?, truncated_f32(*NODE_B.get(c)?)?);
+            let (mut s, mut m) = (-b, if b < 0.0 { -b } else { b });
+            for (ai, xi) in a.iter().zip(x32.iter()) {
+                let p = truncated_f32(*ai)? * *xi;
+                s += p;
+                m += if p < 0.0 { -p } else { p };
+            }
+            let t = FILTER_REL * m + FILTER_ABS;
+            if s > t {
+                Some(false)
+            } else if s < -t {
+                Some(true)
+            } else {
+                None
+            }
+        }
+
+        /// [`test`] on bare-metal targets: the f32 filter, then the f64
+        /// test where the filter cannot decide.
+        #[cfg(target_os = "none")]
+        #[inline(always)]
+        fn filtered_test(c: usize, x: &[Real; N_X], x32: &[f32; N_X]) -> Option<bool> {
+            match filtered_sign(c, x32) {
+                Some(below) => Some(below),
+                None => test(c, x),
+            }
+        }
+
+        /// The f32 filter's decision at node c and the f64 test's, for
+        /// tests of the filter on the host (the walk does not call it).
+        #[doc(hidden)]
+        pub fn filter_and_test(c: usize, x: &[Real; N_X]) -> Option<(Option<bool>, bool)> {
+            Some((filtered_sign(c, &state_f32(x)), test(c, x)?))
+        }
     })
 }
 
 /// The tree walk: `descend()` and `leaf()`.
 fn walk_fns(c: &Ctx) -> Result<syn::File, Error> {
     let leaf_guards = guard_test(quote! { GUARDS.get(first..end as usize)? });
-    c.code_file(quote! {
-        /// From code `child` down to a leaf, one test at a time: on
-        /// bare-metal targets (in-order cores, which gain nothing from
-        /// the hosted walk's speculative level) the fewest operations.
-        /// Each test moves to a higher code (NODE_CHILDREN's order), so
-        /// the loop ends.
-        #[cfg(target_os = "none")]
-        #[inline(always)]
-        fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
-            while let Some(&[below, above]) = NODE_NEXT.get(child) {
-                child = if test(child, x)? { below } else { above } as usize;
+    let bare_descend = match c.law.float {
+        FloatKind::F32 => quote! {
+            /// From code `child` down to a leaf, one test at a time: on
+            /// bare-metal targets (in-order cores, which gain nothing from
+            /// the hosted walk's speculative level) the fewest operations.
+            /// Each test moves to a higher code (NODE_CHILDREN's order), so
+            /// the loop ends.
+            #[cfg(target_os = "none")]
+            #[inline(always)]
+            fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+                while let Some(&[below, above]) = NODE_NEXT.get(child) {
+                    child = if test(child, x)? { below } else { above } as usize;
+                }
+                child.checked_sub(N_NODES)
             }
-            child.checked_sub(N_NODES)
-        }
+        },
+        FloatKind::F64 => quote! {
+            /// From code `child` down to a leaf, one test at a time: on
+            /// bare-metal targets (in-order cores, which gain nothing from
+            /// the hosted walk's speculative level) the fewest operations,
+            /// each test filtered in f32 first (`filtered_test`: no
+            /// double-precision FPU on most). Each test moves to a higher
+            /// code (NODE_CHILDREN's order), so the loop ends.
+            #[cfg(target_os = "none")]
+            #[inline(always)]
+            fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+                let x32 = state_f32(x);
+                while let Some(&[below, above]) = NODE_NEXT.get(child) {
+                    child = if filtered_test(child, x, &x32)? { below } else { above } as usize;
+                }
+                child.checked_sub(N_NODES)
+            }
+        },
+    };
+    c.code_file(quote! {
+        #bare_descend
 
         /// From code `child` down to a leaf, two levels a step: both
         /// children's tests run while the node's own is computed,

@@ -65,7 +65,8 @@ pub struct TableStats {
     /// terms.
     pub worst_case_ops: usize,
     /// [`TableStats::worst_case_ops`] for bare-metal targets, whose walk
-    /// tests one hyperplane per level.
+    /// tests one hyperplane per level (in an `f64` module each test is the
+    /// f32 sign filter, `4n + 4` operations, and then the f64 test).
     pub worst_case_ops_bare_metal: usize,
     /// Bytes of the reference region table (the goal's upper bound): every
     /// region's halfspaces `[a, b]` stored once in `Real`, the unique law
@@ -77,7 +78,8 @@ pub struct TableStats {
 /// The dearest walk and leaf of a call from any of `starts` (the grid's
 /// cell starts, or the root), in float operations: hosted (a step tests
 /// the node and both its children, `3 test` operations, and lands on a
-/// grandchild or a leaf child) and bare metal (one test a level). Computed
+/// grandchild or a leaf child) and bare metal (one test a level, of
+/// `bare_test` operations). Computed
 /// from the last node back, as every child is numbered after its node;
 /// None when one is not.
 fn path_ops(
@@ -85,6 +87,7 @@ fn path_ops(
     leaf_ops: &[usize],
     starts: &[Child],
     test: usize,
+    bare_test: usize,
 ) -> Option<(usize, usize)> {
     let leaf = |l: usize| leaf_ops.get(l).copied().unwrap_or(0);
     let value = |c: Child, of: &[usize]| match c {
@@ -108,7 +111,7 @@ fn path_ops(
             }
         }
         hosted[k] = 3 * test + landing;
-        bare[k] = test + value(node.below, &bare).max(value(node.above, &bare));
+        bare[k] = bare_test + value(node.below, &bare).max(value(node.above, &bare));
     }
     Some(starts.iter().fold((0, 0), |(h, b), s| {
         (h.max(value(*s, &hosted)), b.max(value(*s, &bare)))
@@ -375,19 +378,29 @@ impl ExplicitLaw {
             None => vec![tree.root],
         };
         let height = grid.map_or(tree.depth, |g| g.height);
-        let (walk_ops, walk_ops_bare) = match path_ops(nodes, &leaf_ops, &starts, 2 * n) {
-            Some(dearest) => dearest,
-            // Children before their node (not a tree the construction
-            // makes): the longest walk and the dearest leaf apart.
-            None => {
-                let leaf = leaf_ops.iter().copied().max().unwrap_or(law_ops);
-                let test_ops = 2 * n;
-                (
-                    3 * height.div_ceil(2) * test_ops + leaf,
-                    height * test_ops + leaf,
-                )
-            }
+        // A test: n multiplies, n - 1 adds and a comparison; on bare metal
+        // an f64 module's test runs the f32 filter first (`emit::module`):
+        // 2n multiplies and adds for the value, n comparisons and n adds
+        // for the magnitude, a multiply and an add for the threshold and
+        // two comparisons.
+        let test_ops = 2 * n;
+        let bare_test_ops = match self.float {
+            FloatKind::F64 => test_ops + 4 * n + 4,
+            FloatKind::F32 => test_ops,
         };
+        let (walk_ops, walk_ops_bare) =
+            match path_ops(nodes, &leaf_ops, &starts, test_ops, bare_test_ops) {
+                Some(dearest) => dearest,
+                // Children before their node (not a tree the construction
+                // makes): the longest walk and the dearest leaf apart.
+                None => {
+                    let leaf = leaf_ops.iter().copied().max().unwrap_or(law_ops);
+                    (
+                        3 * height.div_ceil(2) * test_ops + leaf,
+                        height * bare_test_ops + leaf,
+                    )
+                }
+            };
         let rest = 2 * n + grid.map_or(0, |_| 3 * n);
         let (worst_case_ops, worst_case_ops_bare_metal) = (rest + walk_ops, rest + walk_ops_bare);
         TableStats {
@@ -430,7 +443,8 @@ mod tests {
 
     /// A hand tree: node 0 (a leaf of 5 operations below, node 1 above),
     /// node 1 (leaves of 7 and 100): bare metal, the dearest path is two
-    /// tests and the 100 leaf; hosted, one step of three tests lands on
+    /// tests (of 12 operations hosted, 40 bare: an f64 module's filtered
+    /// test) and the 100 leaf; hosted, one step of three tests lands on
     /// either leaf of node 1.
     #[test]
     fn the_dearest_path_by_hand() {
@@ -440,19 +454,19 @@ mod tests {
         ];
         let ops = [5, 7, 100];
         assert_eq!(
-            path_ops(&nodes, &ops, &[Child::Node(0)], 12),
-            Some((3 * 12 + 100, 2 * 12 + 100))
+            path_ops(&nodes, &ops, &[Child::Node(0)], 12, 40),
+            Some((3 * 12 + 100, 2 * 40 + 100))
         );
         // From node 1 (a grid cell's start), or a leaf start.
         assert_eq!(
-            path_ops(&nodes, &ops, &[Child::Node(1), Child::Leaf(0)], 12),
-            Some((3 * 12 + 100, 12 + 100))
+            path_ops(&nodes, &ops, &[Child::Node(1), Child::Leaf(0)], 12, 40),
+            Some((3 * 12 + 100, 40 + 100))
         );
         // A child numbered before its node: no bound from this order.
         let backwards = [
             node(1, Child::Leaf(1), Child::Leaf(2)),
             node(0, Child::Leaf(0), Child::Node(0)),
         ];
-        assert_eq!(path_ops(&backwards, &ops, &[Child::Node(1)], 12), None);
+        assert_eq!(path_ops(&backwards, &ops, &[Child::Node(1)], 12, 40), None);
     }
 }

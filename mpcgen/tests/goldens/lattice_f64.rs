@@ -28,9 +28,10 @@ pub const X_MAX: [Real; N_X] = [1.0, 1.0, 1.0, 1.0, 1.0];
 #[cfg(not(target_os = "none"))]
 pub const WORST_CASE_OPS: u32 = 263;
 /// [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one
-/// plane per level.
+/// plane per level, each first in f32 (a sign filter, then the f64
+/// test where the filter cannot decide).
 #[cfg(target_os = "none")]
-pub const WORST_CASE_OPS: u32 = 243;
+pub const WORST_CASE_OPS: u32 = 267;
 /// Lower input bounds of the spec (`-INFINITY`: unbounded); `control()`
 /// never returns less (its arithmetic is clamped to them).
 pub const U_MIN: [Real; N_U] = [Real::NEG_INFINITY, Real::NEG_INFINITY];
@@ -299,16 +300,86 @@ fn step(c: usize, x: &[Real; N_X]) -> usize {
     let n = next[usize::from(!below)] as usize;
     if c < N_NODES { n } else { c }
 }
+/// Per unit of `|a|·|x| + |b|`, how far the f32 filter's
+/// `a·x - b` must be from zero to decide a test: about four
+/// times its worst round-off (truncation to f32, f32 sums, the
+/// f64 sum).
+const FILTER_REL: f32 = (N_X as f32 + 5.0) * 2.3841858e-7;
+/// The filter's threshold for f32 products and sums that
+/// underflow.
+const FILTER_ABS: f32 = 1e-30;
+/// `v` cut to f32 by dropping mantissa bits (toward zero: off by
+/// less than `f32::EPSILON` relative); `None` outside f32's
+/// normal range, zero excepted.
+#[inline(always)]
+fn truncated_f32(v: f64) -> Option<f32> {
+    let bits = v.to_bits();
+    let mag = bits & 0x7fff_ffff_ffff_ffff;
+    if mag == 0 {
+        return Some(0.0);
+    }
+    let exp = (mag >> 52) as i32 - 1023 + 127;
+    if exp <= 0 || exp >= 255 {
+        return None;
+    }
+    let sign = ((bits >> 63) as u32) << 31;
+    let mantissa = (mag >> 29) as u32 & 0x007f_ffff;
+    Some(f32::from_bits(sign | (exp as u32) << 23 | mantissa))
+}
+/// x cut to f32 ([`truncated_f32`]); NaN where an entry is out of
+/// range, so that every filter falls through to the f64 test.
+#[inline(always)]
+fn state_f32(x: &[Real; N_X]) -> [f32; N_X] {
+    let mut out = [f32::NAN; N_X];
+    for (o, v) in out.iter_mut().zip(x.iter()) {
+        if let Some(t) = truncated_f32(*v) {
+            *o = t;
+        }
+    }
+    out
+}
+/// Node c's test decided in f32: `Some(below)` when `a·x - b` is
+/// past the threshold, `None` when it is not (or is not finite).
+#[inline(always)]
+fn filtered_sign(c: usize, x32: &[f32; N_X]) -> Option<bool> {
+    let (a, b) = (NODE_A.get(c)?, truncated_f32(*NODE_B.get(c)?)?);
+    let (mut s, mut m) = (-b, if b < 0.0 { -b } else { b });
+    for (ai, xi) in a.iter().zip(x32.iter()) {
+        let p = truncated_f32(*ai)? * *xi;
+        s += p;
+        m += if p < 0.0 { -p } else { p };
+    }
+    let t = FILTER_REL * m + FILTER_ABS;
+    if s > t { Some(false) } else if s < -t { Some(true) } else { None }
+}
+/// [`test`] on bare-metal targets: the f32 filter, then the f64
+/// test where the filter cannot decide.
+#[cfg(target_os = "none")]
+#[inline(always)]
+fn filtered_test(c: usize, x: &[Real; N_X], x32: &[f32; N_X]) -> Option<bool> {
+    match filtered_sign(c, x32) {
+        Some(below) => Some(below),
+        None => test(c, x),
+    }
+}
+/// The f32 filter's decision at node c and the f64 test's, for
+/// tests of the filter on the host (the walk does not call it).
+#[doc(hidden)]
+pub fn filter_and_test(c: usize, x: &[Real; N_X]) -> Option<(Option<bool>, bool)> {
+    Some((filtered_sign(c, &state_f32(x)), test(c, x)?))
+}
 /// From code `child` down to a leaf, one test at a time: on
 /// bare-metal targets (in-order cores, which gain nothing from
-/// the hosted walk's speculative level) the fewest operations.
-/// Each test moves to a higher code (NODE_CHILDREN's order), so
-/// the loop ends.
+/// the hosted walk's speculative level) the fewest operations,
+/// each test filtered in f32 first (`filtered_test`: no
+/// double-precision FPU on most). Each test moves to a higher
+/// code (NODE_CHILDREN's order), so the loop ends.
 #[cfg(target_os = "none")]
 #[inline(always)]
 fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+    let x32 = state_f32(x);
     while let Some(&[below, above]) = NODE_NEXT.get(child) {
-        child = if test(child, x)? { below } else { above } as usize;
+        child = if filtered_test(child, x, &x32)? { below } else { above } as usize;
     }
     child.checked_sub(N_NODES)
 }
