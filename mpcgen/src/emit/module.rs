@@ -420,17 +420,16 @@ fn header(c: &Ctx) -> Result<syn::File, Error> {
     };
     let worst_case_ops = ops_literal(stats.worst_case_ops)?;
     let worst_case_ops_bare = ops_literal(stats.worst_case_ops_bare_metal)?;
-    let filtered = law.float == FloatKind::F64 && !plan.single_leaf;
-    let bare_ops_doc: &[&str] = if !filtered {
-        &[
-            " [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one",
-            " plane per level.",
-        ]
-    } else {
+    let bare_ops_doc: &[&str] = if law.f32_filter() {
         &[
             " [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one",
             " plane per level, each first in f32 (a sign filter, then the f64",
             " test where the filter cannot decide).",
+        ]
+    } else {
+        &[
+            " [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one",
+            " plane per level.",
         ]
     };
     let module_doc = format!(
@@ -925,9 +924,10 @@ fn leaves(c: &Ctx) -> Result<syn::File, Error> {
 /// The tree walk's steps: `test()` and `step()`, and in `f64` modules the
 /// f32 sign filter of the bare-metal walk ([`f32_filter`]).
 fn step_fns(c: &Ctx) -> Result<syn::File, Error> {
-    let filter = match c.law.float {
-        FloatKind::F64 => f32_filter()?,
-        FloatKind::F32 => TokenStream::new(),
+    let filter = if c.law.f32_filter() {
+        f32_filter()?
+    } else {
+        TokenStream::new()
     };
     c.code_file(quote! {
         /// Whether x is on the `below` side of node c's hyperplane.
@@ -1073,39 +1073,43 @@ fn f32_filter() -> Result<TokenStream, Error> {
 /// The tree walk: `descend()` and `leaf()`.
 fn walk_fns(c: &Ctx) -> Result<syn::File, Error> {
     let leaf_guards = guard_test(quote! { GUARDS.get(first..end as usize)? });
-    let bare_descend = match c.law.float {
-        FloatKind::F32 => quote! {
-            /// From code `child` down to a leaf, one test at a time: on
-            /// bare-metal targets (in-order cores, which gain nothing from
-            /// the hosted walk's speculative level) the fewest operations.
-            /// Each test moves to a higher code (NODE_CHILDREN's order), so
-            /// the loop ends.
-            #[cfg(target_os = "none")]
-            #[inline(always)]
-            fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
-                while let Some(&[below, above]) = NODE_NEXT.get(child) {
-                    child = if test(child, x)? { below } else { above } as usize;
-                }
-                child.checked_sub(N_NODES)
+    // On bare metal one test a level; an f64 module's tests go through
+    // the f32 filter, x converted once per walk.
+    let (filter_doc, x32, bare_test) = if c.law.f32_filter() {
+        (
+            vec![
+                " the hosted walk's speculative level) the fewest operations,",
+                " each test filtered in f32 first (`filtered_test`: no",
+                " double-precision FPU on most). Each test moves to a higher",
+                " code (NODE_CHILDREN's order), so the loop ends.",
+            ],
+            quote! { let x32 = state_f32(x); },
+            quote! { filtered_test(child, x, &x32) },
+        )
+    } else {
+        (
+            vec![
+                " the hosted walk's speculative level) the fewest operations.",
+                " Each test moves to a higher code (NODE_CHILDREN's order), so",
+                " the loop ends.",
+            ],
+            TokenStream::new(),
+            quote! { test(child, x) },
+        )
+    };
+    let bare_descend = quote! {
+        /// From code `child` down to a leaf, one test at a time: on
+        /// bare-metal targets (in-order cores, which gain nothing from
+        #(#[doc = #filter_doc])*
+        #[cfg(target_os = "none")]
+        #[inline(always)]
+        fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
+            #x32
+            while let Some(&[below, above]) = NODE_NEXT.get(child) {
+                child = if #bare_test? { below } else { above } as usize;
             }
-        },
-        FloatKind::F64 => quote! {
-            /// From code `child` down to a leaf, one test at a time: on
-            /// bare-metal targets (in-order cores, which gain nothing from
-            /// the hosted walk's speculative level) the fewest operations,
-            /// each test filtered in f32 first (`filtered_test`: no
-            /// double-precision FPU on most). Each test moves to a higher
-            /// code (NODE_CHILDREN's order), so the loop ends.
-            #[cfg(target_os = "none")]
-            #[inline(always)]
-            fn descend(mut child: usize, x: &[Real; N_X]) -> Option<usize> {
-                let x32 = state_f32(x);
-                while let Some(&[below, above]) = NODE_NEXT.get(child) {
-                    child = if filtered_test(child, x, &x32)? { below } else { above } as usize;
-                }
-                child.checked_sub(N_NODES)
-            }
-        },
+            child.checked_sub(N_NODES)
+        }
     };
     c.code_file(quote! {
         #bare_descend

@@ -178,6 +178,13 @@ fn bytes_for(v: usize) -> usize {
 }
 
 impl ExplicitLaw {
+    /// Whether the emitted module's bare-metal walk tests each plane first
+    /// in f32 (`emit::module`'s sign filter): an `f64` module with a tree
+    /// to walk.
+    pub(crate) fn f32_filter(&self) -> bool {
+        self.float == FloatKind::F64 && !matches!(self.tree.root, Child::Leaf(_))
+    }
+
     /// The hyperplane layout of the emitted tables. Runs the whole
     /// [`Self::emit_plan`] (the grid search): where the plan is at hand,
     /// read its `layout`.
@@ -384,9 +391,10 @@ impl ExplicitLaw {
         // for the magnitude, a multiply and an add for the threshold and
         // two comparisons.
         let test_ops = 2 * n;
-        let bare_test_ops = match self.float {
-            FloatKind::F64 => test_ops + 4 * n + 4,
-            FloatKind::F32 => test_ops,
+        let bare_test_ops = if self.f32_filter() {
+            test_ops + 4 * n + 4
+        } else {
+            test_ops
         };
         let (walk_ops, walk_ops_bare) =
             match path_ops(nodes, &leaf_ops, &starts, test_ops, bare_test_ops) {
