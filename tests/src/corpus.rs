@@ -1,6 +1,7 @@
 //! A seeded corpus of random multiparametric QPs of the kind published mpQP
 //! benchmark sets hold, written as raw-mpQP specs (`SPEC-FORMAT.md`, "Raw
-//! mpQP form"), and unstable MPC plants with large condensed entries.
+//! mpQP form"), unstable MPC plants with large condensed entries, and
+//! random MPC problems (random plants, weights and bounds: [`random_mpc`]).
 //!
 //! Each random problem is
 //!
@@ -241,6 +242,80 @@ pub fn random_corpus(count: u64) -> Vec<CorpusProblem> {
     (0..count).map(random_mpqp).collect()
 }
 
+/// State dimensions of the random MPC problems, by `seed % 6`: two to six
+/// states, four twice (the size that issue 14's example names).
+const MPC_STATES: [usize; 6] = [2, 3, 4, 4, 5, 6];
+
+/// A seeded random MPC problem (`rand_mpc_SEED`), of the kind a control
+/// engineer brings rather than one tuned here: a continuous-time plant
+/// ẋ = A x + B u with A and B standard normal (so most are unstable, with
+/// poles up to ~√n rad/s), sampled at 0.05-0.3 s; n from [`MPC_STATES`],
+/// one input (two in about three problems of ten), horizon 3-5; diagonal
+/// weights spread over two decades (Q from 0.1 to 10, R from 0.01 to 1)
+/// and the LQR terminal weight; symmetric input bounds of 0.5-2; a state
+/// bound on each state with probability 0.4; the region box ±1 to ±5 per
+/// state. x = 0, u = 0 is feasible, so every problem is feasible.
+/// `dims` is (states, decision variables m·N, 0).
+pub fn random_mpc(seed: u64) -> CorpusProblem {
+    let mut rng = ChaCha8Rng::seed_from_u64(0x3b_9c ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    let n = MPC_STATES[(seed % 6) as usize];
+    let m = if rng.random_range(0..10) < 7 { 1 } else { 2 };
+    let horizon = rng.random_range(3..=5usize);
+    let normal_matrix = |rng: &mut ChaCha8Rng, rows: usize, cols: usize| -> Vec<Vec<f64>> {
+        (0..rows)
+            .map(|_| (0..cols).map(|_| normal(rng)).collect())
+            .collect()
+    };
+    let a = normal_matrix(&mut rng, n, n);
+    let b = normal_matrix(&mut rng, n, m);
+    let ts = round(rng.random_range(0.05..0.3));
+    let q: Vec<f64> = (0..n)
+        .map(|_| round(10f64.powf(rng.random_range(-1.0..1.0))))
+        .collect();
+    let r: Vec<f64> = (0..m)
+        .map(|_| round(10f64.powf(rng.random_range(-2.0..0.0))))
+        .collect();
+    let u_max: Vec<f64> = (0..m).map(|_| round(rng.random_range(0.5..2.0))).collect();
+    let x_half: Vec<f64> = (0..n).map(|_| round(rng.random_range(1.0..5.0))).collect();
+    let x_bound: Vec<Option<f64>> = x_half
+        .iter()
+        .map(|h| rng.random_bool(0.4).then_some(*h))
+        .collect();
+    let name = format!("rand_mpc_{seed}");
+    let spec = json!({
+        "format": 1,
+        "name": name,
+        "model": {
+            "continuous": { "a": matrix(&a), "b": matrix(&b) },
+            "ts": ts
+        },
+        "horizon": horizon,
+        "weights": { "q": q, "r": r, "terminal": "lqr" },
+        "constraints": {
+            "u_min": u_max.iter().map(|v| -v).collect::<Vec<_>>(),
+            "u_max": u_max,
+            "x_min": x_bound.iter().map(|v| v.map(|h| -h)).collect::<Vec<_>>(),
+            "x_max": x_bound,
+        },
+        "region": {
+            "x_min": x_half.iter().map(|v| -v).collect::<Vec<_>>(),
+            "x_max": x_half,
+        },
+        "codegen": { "float": "f64" },
+    });
+    CorpusProblem {
+        name,
+        spec,
+        kind: Kind::Feasible,
+        dims: (n, m * horizon, 0),
+    }
+}
+
+/// The random MPC problems of seeds `0..count`.
+pub fn random_mpc_corpus(count: u64) -> Vec<CorpusProblem> {
+    (0..count).map(random_mpc).collect()
+}
+
 /// Unstable plants whose condensed F and H have large entries: a linearised
 /// cart-pendulum (open-loop pole at +4.6 rad/s, |F| to ~2e3) and an unstable
 /// two-mass system (a negative spring), as MPC specs.
@@ -313,5 +388,18 @@ mod tests {
             assert!(c.iter().any(|p| p.kind == kind), "{kind:?} missing");
         }
         assert!(c.iter().all(|p| (8..=70).contains(&p.dims.2)), "row counts");
+    }
+
+    /// The random MPC problems are seeded too, and span their sizes.
+    #[test]
+    fn mpc_corpus_is_deterministic_and_varied() {
+        assert_eq!(random_mpc(3).spec, random_mpc(3).spec);
+        let c = random_mpc_corpus(12);
+        for n in 2..=6 {
+            assert!(c.iter().any(|p| p.dims.0 == n), "no {n}-state problem");
+        }
+        assert!(c
+            .iter()
+            .any(|p| p.spec["constraints"]["u_max"].as_array().map(Vec::len) == Some(2)));
     }
 }

@@ -1,5 +1,5 @@
 //! The seeded corpus (`conformance::corpus`): 100 random mpQPs of the kind
-//! published sets hold and two unstable plants, built as `mpcgen build`
+//! published sets hold, two unstable plants and 18 random MPC problems, built as `mpcgen build`
 //! builds them (the law checked against its partition before it is
 //! returned) and verified against the online QP at 500 seeded points.
 //!
@@ -13,7 +13,7 @@
 //! the corpus was last changed (BENCHMARKS.md, "Foreign problems"), so that
 //! a regression shows.
 
-use conformance::corpus::{random_corpus, unstable_plants, CorpusProblem, Kind};
+use conformance::corpus::{random_corpus, random_mpc_corpus, unstable_plants, CorpusProblem, Kind};
 use conformance::cover;
 use mpcgen::error::Error;
 use mpcgen::pipeline::{self, SolveOptions};
@@ -244,5 +244,41 @@ fn every_corpus_problem_builds_and_verifies_or_is_refused() {
     assert!(
         covered_laws >= MIN_COVERED,
         "only {covered_laws} laws within {MAX_COVER_LPS} leaf-state LPs"
+    );
+}
+
+/// Random MPC problems built (`conformance::corpus::random_mpc`, seeds
+/// `0..MPC_COUNT`): two to six states, 7 to 3,497 regions; each built in
+/// at most 4.2 s in release here (BENCHMARKS.md, "Random MPC problems").
+const MPC_COUNT: u64 = 18;
+
+/// Of those, this many must build within [`TIME_LIMIT`] (all 18 do here);
+/// the margin absorbs a slower machine's time limits on the two largest.
+const MIN_MPC_BUILT: usize = 16;
+
+/// Random plants, weights and bounds through the MPC path (condensing,
+/// the LQR terminal weight, state and input bounds): every law that
+/// builds agrees with the online QP at the seeded points (`run` asserts
+/// it, with the leaf-state and grid checks), the only refusal allowed is
+/// the time limit, and nearly all build.
+#[test]
+fn every_random_mpc_problem_builds_and_verifies() {
+    let mut built = 0;
+    let mut refused = Vec::new();
+    for p in random_mpc_corpus(MPC_COUNT) {
+        match run(&p) {
+            Outcome::Verified { regions, .. } => {
+                eprintln!("{}: {regions} regions, verified", p.name);
+                built += 1;
+            }
+            Outcome::Refused(why) if why.contains("time limit") => {
+                refused.push(format!("{}: {why}", p.name));
+            }
+            other => panic!("{}: feasible at x = 0, got {other:?}", p.name),
+        }
+    }
+    assert!(
+        built >= MIN_MPC_BUILT,
+        "only {built} of {MPC_COUNT} built; refused: {refused:#?}"
     );
 }

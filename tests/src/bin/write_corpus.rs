@@ -1,6 +1,7 @@
-//! Writes the seeded corpus as spec files: `write-corpus DIR [COUNT]`
-//! (default 100 random mpQPs) plus the unstable plants, one
-//! `NAME.json` each, for `bench/corpus.sh` and other solvers.
+//! Writes the seeded corpus as spec files: `write-corpus DIR [COUNT
+//! [MPC_COUNT]]` (default 100 random mpQPs, no random MPC problems) plus
+//! the unstable plants, one `NAME.json` each, for `bench/corpus.sh`,
+//! `bench/random-mpc.sh` and other solvers.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -8,16 +9,19 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     let mut args = std::env::args().skip(1);
     let Some(dir) = args.next().map(PathBuf::from) else {
-        eprintln!("usage: write-corpus DIR [COUNT]");
+        eprintln!("usage: write-corpus DIR [COUNT [MPC_COUNT]]");
         return ExitCode::from(2);
     };
-    let count: u64 = match args.next().map(|c| c.parse()) {
-        None => 100,
-        Some(Ok(c)) => c,
+    let mut count = |what: &str, default: u64| match args.next().map(|c| c.parse::<u64>()) {
+        None => Some(default),
+        Some(Ok(c)) => Some(c),
         Some(Err(e)) => {
-            eprintln!("write-corpus: COUNT: {e}");
-            return ExitCode::from(2);
+            eprintln!("write-corpus: {what}: {e}");
+            None
         }
+    };
+    let (Some(count), Some(mpc_count)) = (count("COUNT", 100), count("MPC_COUNT", 0)) else {
+        return ExitCode::from(2);
     };
     if let Err(e) = std::fs::create_dir_all(&dir) {
         eprintln!("write-corpus: {}: {e}", dir.display());
@@ -25,7 +29,8 @@ fn main() -> ExitCode {
     }
     let problems = conformance::corpus::random_corpus(count)
         .into_iter()
-        .chain(conformance::corpus::unstable_plants());
+        .chain(conformance::corpus::unstable_plants())
+        .chain(conformance::corpus::random_mpc_corpus(mpc_count));
     for p in problems {
         let path = dir.join(format!("{}.json", p.name));
         let text = serde_json::to_string_pretty(&p.spec).unwrap_or_default() + "\n";
