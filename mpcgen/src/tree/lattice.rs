@@ -38,6 +38,16 @@ pub const LATTICE_MAX_LAWS: usize = 8;
 /// tolerance ([`crate::verify::LAW_TOL_REL`]) and below `f32` resolution.
 pub const LATTICE_TOL: f64 = 1e-9;
 
+/// The proof's tolerance is also at most this, relative to the output's
+/// size on the leaf (the largest `|ℓ_l(point)|` of its parts' own laws at
+/// their points, at least 1): a hundredth of the verification tolerance
+/// ([`crate::verify::LAW_TOL_REL`]), whatever the laws' slopes. Laws with
+/// gains of ~1e4 (thin regions near the feasible set's boundary) take
+/// values of ~1e5 on the region box, so that [`LATTICE_TOL`] of that alone
+/// would let a lattice leaf's output be off by 1e-4 (the build's check
+/// refused such a tree: BENCHMARKS.md, "Random MPC problems").
+pub const LATTICE_MAX_ERR: f64 = 1e-8;
+
 /// A leaf's lattice: `u_i = max_{t} min_{j ∈ terms[i][t]} ℓ_{laws[j]}(x)_i`.
 #[derive(
     Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize,
@@ -109,7 +119,7 @@ pub(crate) fn prove(
         .collect();
     let mut terms = Vec::with_capacity(outputs);
     for i in 0..outputs {
-        let out = Output::new(&leaf_laws, i, n, box_scale);
+        let out = Output::new(&leaf_laws, i, n, box_scale, parts, &local);
         let k = ids.len();
         // ge[p][a * k + b]: ℓ_a ≥ ℓ_b − tol on part p (None: not asked yet).
         let mut ge: Vec<Vec<Option<bool>>> = vec![vec![None; k * k]; parts.len()];
@@ -164,8 +174,17 @@ struct Output<'a> {
 
 impl<'a> Output<'a> {
     /// Output `i` of `laws` (`n` parameters), with [`LATTICE_TOL`] times
-    /// the largest value one of them takes on the region box.
-    fn new(laws: &[&'a AffineLaw], i: usize, n: usize, box_scale: f64) -> Self {
+    /// the largest value one of them takes on the region box, at most
+    /// [`LATTICE_MAX_ERR`] times the output's size at the parts' points
+    /// (`local[p]`: part p's law, a position in `laws`).
+    fn new(
+        laws: &[&'a AffineLaw],
+        i: usize,
+        n: usize,
+        box_scale: f64,
+        parts: &[Part<'_>],
+        local: &[usize],
+    ) -> Self {
         let f: Vec<&[f64]> = laws.iter().map(|l| &l.f[i * n..(i + 1) * n]).collect();
         let g: Vec<f64> = laws.iter().map(|l| l.g[i]).collect();
         let scale = f
@@ -173,11 +192,16 @@ impl<'a> Output<'a> {
             .zip(&g)
             .map(|(f, g)| g.abs() + f.iter().map(|v| v.abs()).sum::<f64>() * box_scale)
             .fold(f64::MIN_POSITIVE, f64::max);
+        let size = parts
+            .iter()
+            .zip(local)
+            .map(|(p, &l)| (dot(f[l], p.point) + g[l]).abs())
+            .fold(1.0, f64::max);
         Output {
             f,
             g,
             n,
-            tol: LATTICE_TOL * scale,
+            tol: (LATTICE_TOL * scale).min(LATTICE_MAX_ERR * size),
         }
     }
 
@@ -362,6 +386,36 @@ mod tests {
         let parts = parts_of(&rows, &points);
         assert!(prove(&parts, &laws, 1, 1.0, &reach_1d).is_none());
         assert!(prove(&parts[..1], &laws, 1, 1.0, &reach_1d).is_none());
+    }
+
+    /// A steep ramp (gain 1e5, as next to a feasible set's boundary) is
+    /// proved; the same ramp with a jump of 1e-5 at its top is not, though
+    /// the jump is below [`LATTICE_TOL`] of the laws' size on the box
+    /// (1e-4 there): a lattice leaf is never off by more than
+    /// [`LATTICE_MAX_ERR`] of the output's size.
+    #[test]
+    fn a_jump_on_a_steep_ramp_is_refused() {
+        let k = 1e5;
+        let edge = 1.0 / k;
+        let rows = [
+            interval(-1.0, -edge),
+            interval(-edge, edge),
+            interval(edge, 1.0),
+        ];
+        let points = [[-0.5], [0.0], [0.5]];
+        for (jump, proved) in [(0.0, true), (1e-5, false)] {
+            let laws = [law(0.0, -1.0), law(k, 0.0), law(0.0, 1.0 + jump)];
+            let parts = parts_of(&rows, &points);
+            let lat = prove(&parts, &laws, 1, 1.0, &reach_1d);
+            assert_eq!(lat.is_some(), proved, "jump {jump}");
+            if let Some(lat) = lat {
+                for s in 0..=2000 {
+                    let x = -1.0 + 0.001 * f64::from(s);
+                    let exact = (k * x).clamp(-1.0, 1.0);
+                    assert!((value(&lat, &laws, x) - exact).abs() <= LATTICE_MAX_ERR);
+                }
+            }
+        }
     }
 
     /// An undecided reach problem makes the proof fail rather than pass.
