@@ -585,10 +585,14 @@ pub fn law_of(
     progress: Option<ProgressFn<'_>>,
 ) -> Result<ExplicitLaw, Error> {
     let partition = solve(problem, opts, progress)?;
-    // The tree gets what is left of the time limit, and its memory budget.
+    // The tree gets what is left of the time limit, its memory budget,
+    // and `codegen.tree_effort` times the classified tree's work budget.
     let left = (opts.time_limit - partition.stats.seconds).max(0.0);
+    let effort = problem.spec.tree_effort;
     let budget = crate::tree::TreeBudget {
         deadline: deadline_after(left),
+        max_reaches: (effort > 1)
+            .then(|| effort.saturating_mul(crate::tree::default_reaches(partition.regions.len()))),
         ..Default::default()
     };
     let build = |method| -> Result<ExplicitLaw, Error> {

@@ -426,6 +426,9 @@ pub struct Spec {
     /// Bytes the emitted tables may grow to with a grid in front of the
     /// tree (`codegen.table_bytes`); `None`: the region table's bytes.
     pub table_bytes: Option<usize>,
+    /// Multiple of the classified tree's default work budget
+    /// (`codegen.tree_effort`, 1 to [`MAX_TREE_EFFORT`]; 1 by default).
+    pub tree_effort: usize,
 }
 
 impl Spec {
@@ -597,6 +600,7 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
         float: codegen.float,
         tree: codegen.tree,
         table_bytes: codegen.table_bytes,
+        tree_effort: codegen.tree_effort,
     })
 }
 
@@ -604,11 +608,18 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Spec, SpecError> {
 /// and a grid larger than this is more than any microcontroller's flash.
 pub const MAX_TABLE_BYTES: u64 = 1 << 31;
 
+/// Largest `codegen.tree_effort`: a hundred times the default budget is
+/// minutes of tree for the largest partitions that build in seconds, and
+/// a larger number is more likely a slip than a wish (the time limit
+/// stops a build either way).
+pub const MAX_TREE_EFFORT: u64 = 100;
+
 /// The `codegen` object, validated.
 struct Codegen {
     float: FloatKind,
     tree: TreeMethod,
     table_bytes: Option<usize>,
+    tree_effort: usize,
 }
 
 fn hex(bytes: &[u8]) -> String {
@@ -640,10 +651,15 @@ impl Cx<'_> {
             float: FloatKind::F32,
             tree: TreeMethod::Auto,
             table_bytes: None,
+            tree_effort: 1,
         };
         let Some(v) = v else { return Ok(out) };
         let o = self.object(v, "codegen")?;
-        self.keys(o, "codegen", &["float", "table_bytes", "tree"])?;
+        self.keys(
+            o,
+            "codegen",
+            &["float", "table_bytes", "tree", "tree_effort"],
+        )?;
         if let Some(f) = o.get("float") {
             out.float = match f.as_str() {
                 Some("f32") => FloatKind::F32,
@@ -684,6 +700,17 @@ impl Cx<'_> {
                     format!("must be an integer from 0 to {MAX_TABLE_BYTES}"),
                 ));
             }
+        }
+        if let Some(e) = o.get("tree_effort") {
+            out.tree_effort = match e.as_u64() {
+                Some(e @ 1..=MAX_TREE_EFFORT) => usize::try_from(e).unwrap_or(1),
+                _ => {
+                    return Err(self.err(
+                        "codegen.tree_effort",
+                        format!("must be an integer from 1 to {MAX_TREE_EFFORT}"),
+                    ))
+                }
+            };
         }
         Ok(out)
     }

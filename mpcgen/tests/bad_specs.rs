@@ -55,6 +55,21 @@ const CORPUS: &[(&str, &str, &str)] = &[
         "codegen.table_bytes",
         "an integer from 0 to",
     ),
+    (
+        "zero_tree_effort.json",
+        "codegen.tree_effort",
+        "an integer from 1 to 100",
+    ),
+    (
+        "huge_tree_effort.json",
+        "codegen.tree_effort",
+        "an integer from 1 to 100",
+    ),
+    (
+        "fractional_tree_effort.json",
+        "codegen.tree_effort",
+        "an integer from 1 to 100",
+    ),
     ("dlqr_with_horizon.json", "horizon", "unknown key"),
     ("mpqp_h_not_pd.json", "mpqp.h", "positive definite"),
     ("wrong_format.json", "format", "unsupported format"),

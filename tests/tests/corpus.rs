@@ -282,3 +282,30 @@ fn every_random_mpc_problem_builds_and_verifies() {
         "only {built} of {MPC_COUNT} built; refused: {refused:#?}"
     );
 }
+
+/// `codegen.tree_effort` buys a cheaper call where the classified tree's
+/// budget binds: rand_mpc_16 (five states, 1,955 regions) at three times
+/// the budget has a worst case of fewer multiply-adds (fewer and smaller
+/// scan leaves) than at the default, and both laws pass the build's check
+/// and agree with the online QP.
+#[test]
+fn tree_effort_buys_a_cheaper_worst_case() {
+    let p = conformance::corpus::random_mpc(16);
+    let worst = |effort: u64| -> usize {
+        let mut spec = p.spec.clone();
+        spec["codegen"]["tree_effort"] = serde_json::json!(effort);
+        let text = serde_json::to_vec(&spec).expect("spec serialises");
+        let spec = mpcgen::spec::parse(&p.name, &text).expect("spec");
+        let problem = pipeline::problem_of(spec).expect("problem");
+        let law = pipeline::law_of(&problem, &SolveOptions::default(), None)
+            .unwrap_or_else(|e| panic!("effort {effort}: {e}"));
+        let rep = verify::verify(&problem, &law, SAMPLES, 11).expect("online solve");
+        assert!(rep.passed(), "effort {effort}: {rep:?}");
+        mpcgen::inspect::control_worst_case(&law).multiply_adds
+    };
+    let (default, more) = (worst(1), worst(3));
+    assert!(
+        more < default,
+        "effort 3: {more} multiply-adds, default {default}"
+    );
+}
