@@ -252,7 +252,14 @@ impl ExplicitLaw {
                 FloatKind::F64 => self.grid_within::<f64>(parts.budget, deadline)?,
             }
         };
-        Ok(self.plan_with_grid(grid, &parts))
+        let plan = self.plan_with_grid(grid, &parts);
+        // The budget holds whatever the search estimated: a grid whose
+        // tables pass it (an index type that grew) is dropped.
+        let budget = self.table_budget.unwrap_or(parts.region_table_bytes);
+        if plan.grid.is_some() && plan.stats.table_bytes > budget.max(parts.plain.table_bytes) {
+            return Ok(self.plan_with_grid(None, &parts));
+        }
+        Ok(plan)
     }
 
     /// What the plan is made of before the grid is chosen.
@@ -283,6 +290,10 @@ impl ExplicitLaw {
             2 => usize::from(u16::MAX),
             _ => u32::MAX as usize,
         };
+        // Facet codes number the nodes and the planes no node tests
+        // (`2 · (nodes + extra) + 1`): the grid's nodes include the
+        // tree's, so its untested planes are at most the tree's.
+        let extra_planes = self.plane_layout_of(&tree.nodes).extra.len();
         let entry_bytes = bytes_for(((tree.nodes.len() + leaves).saturating_sub(1) << flag) | flag);
         let entry_max = match entry_bytes {
             1 => usize::from(u8::MAX),
@@ -297,6 +308,7 @@ impl ExplicitLaw {
             entry_bytes,
             node_bytes: real_bytes * (n + 1) + 2 * plain.index_bytes,
             max_nodes: (index_max.saturating_sub(1) / 2)
+                .saturating_sub(extra_planes)
                 .min(index_max.saturating_sub(leaves))
                 .min((entry_max >> flag).saturating_sub(leaves)),
             node_bytes_left: 0,
