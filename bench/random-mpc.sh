@@ -7,7 +7,8 @@
 # run's yardstick). Numbers go in BENCHMARKS.md ("Random MPC problems").
 # Usage: bench/random-mpc.sh [COUNT]   (default 18: seeds 0..COUNT)
 # Env: TABLE_BYTES sets `codegen.table_bytes` of every random spec
-#      (default: none, the tool's default budget).
+#      (default: none, the tool's default budget); TREE_EFFORT sets
+#      `codegen.tree_effort` (default: none, 1).
 set -eu
 cd "$(dirname "$0")/.."
 count=${1:-18}
@@ -19,12 +20,13 @@ mkdir "$tmp/repo"
 git archive HEAD | tar -x -C "$tmp/repo"
 "$root/target/release/write_corpus" "$tmp/specs" 0 "$count"
 for spec in "$tmp"/specs/rand_mpc_*.json; do
-  if [ -n "${TABLE_BYTES:-}" ]; then
-    python3 -c "
+  python3 -c "
 import json, sys
-d = json.load(open(sys.argv[1])); d['codegen']['table_bytes'] = int(sys.argv[2])
-json.dump(d, open(sys.argv[1], 'w'), indent=1)" "$spec" "$TABLE_BYTES"
-  fi
+d = json.load(open(sys.argv[1]))
+for key, value in (('table_bytes', sys.argv[2]), ('tree_effort', sys.argv[3])):
+    if value:
+        d['codegen'][key] = int(value)
+json.dump(d, open(sys.argv[1], 'w'), indent=1)" "$spec" "${TABLE_BYTES:-}" "${TREE_EFFORT:-}"
   cp "$spec" "$tmp/repo/specs/"
 done
 cd "$tmp/repo"

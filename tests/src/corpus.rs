@@ -244,7 +244,7 @@ pub fn random_corpus(count: u64) -> Vec<CorpusProblem> {
 
 /// State dimensions of the random MPC problems, by `seed % 6`: two to six
 /// states, four twice (the size that issue 14's example names).
-const MPC_STATES: [usize; 6] = [2, 3, 4, 4, 5, 6];
+pub const MPC_STATES: [usize; 6] = [2, 3, 4, 4, 5, 6];
 
 /// A seeded random MPC problem (`rand_mpc_SEED`), of the kind a control
 /// engineer brings rather than one tuned here: a continuous-time plant

@@ -62,8 +62,9 @@ fn representable(float: FloatKind, x: &[f64]) -> bool {
 /// What must hold of `cover` for `law`: the walks are this module's count,
 /// none is missed, each is covered or flat, and every state is a value of
 /// the float type, reaches its leaf (the emitted walk, and here in `f64`
-/// within [`WALK_TOL`]) and is feasible in one of the leaf's regions (or
-/// infeasible for a leaf outside the feasible set). The first violation.
+/// within [`WALK_TOL`]) and is feasible in one of the leaf's regions (for
+/// an `f32` law: feasible, and within [`WALK_TOL`] of one of them), or
+/// infeasible for a leaf outside the feasible set. The first violation.
 pub fn check(law: &ExplicitLaw, cover: &LeafPoints) -> Result<(), String> {
     let all = walks(law);
     if cover.walks != all.len() {
@@ -107,9 +108,25 @@ pub fn check(law: &ExplicitLaw, cover: &LeafPoints) -> Result<(), String> {
         }
         let regions = &law.tree.leaves[leaf].regions;
         let e = law.evaluate(x);
+        // Within WALK_TOL of region r in f64 (each row's slack over its
+        // normal's length).
+        let near = |r: usize| {
+            law.regions.get(r).is_some_and(|reg| {
+                reg.b.iter().enumerate().all(|(i, b)| {
+                    let a = &reg.a[i * n..(i + 1) * n];
+                    let d: f64 = a.iter().zip(x).map(|(a, x)| a * x).sum();
+                    let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
+                    b - d >= -WALK_TOL * norm
+                })
+            })
+        };
         match (regions.is_empty(), e.feasible, e.region) {
             (true, false, _) => {}
             (false, true, Some(r)) if regions.contains(&r) => {}
+            // An f32 state is the leaf's region's state rounded to f32: the
+            // f64 walk may take it to a neighbour within the round-off.
+            (false, true, _) if law.float == FloatKind::F32 && regions.iter().any(|&r| near(r)) => {
+            }
             _ => return Err(format!("{x:?} of leaf {leaf} (regions {regions:?}): {e:?}")),
         }
     }

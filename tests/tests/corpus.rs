@@ -252,20 +252,29 @@ fn every_corpus_problem_builds_and_verifies_or_is_refused() {
 /// at most 4.2 s in release here (BENCHMARKS.md, "Random MPC problems").
 const MPC_COUNT: u64 = 18;
 
-/// Of those, this many must build within [`TIME_LIMIT`] (all 18 do here);
-/// the margin absorbs a slower machine's time limits on the two largest.
-const MIN_MPC_BUILT: usize = 16;
+/// Of those, in f64 and in f32, this many must build within
+/// [`TIME_LIMIT`] (all 36 do here); the margin absorbs a slower machine's
+/// time limits on the largest.
+const MIN_MPC_BUILT: usize = 32;
 
 /// Random plants, weights and bounds through the MPC path (condensing,
-/// the LQR terminal weight, state and input bounds): every law that
-/// builds agrees with the online QP at the seeded points (`run` asserts
-/// it, with the leaf-state and grid checks), the only refusal allowed is
-/// the time limit, and nearly all build.
+/// the LQR terminal weight, state and input bounds), each in f64 (as
+/// generated) and in f32: every law that builds agrees with the online QP
+/// at the seeded points (`run` asserts it, within the f32 round-off bound
+/// for f32, with the leaf-state and grid checks), the only refusal
+/// allowed is the time limit, and nearly all build.
 #[test]
 fn every_random_mpc_problem_builds_and_verifies() {
     let mut built = 0;
     let mut refused = Vec::new();
-    for p in random_mpc_corpus(MPC_COUNT) {
+    let problems = random_mpc_corpus(MPC_COUNT).into_iter().flat_map(|p| {
+        let mut single = p.clone();
+        single.spec["codegen"]["float"] = serde_json::json!("f32");
+        single.name = format!("{}_f32", p.name);
+        single.spec["name"] = serde_json::json!(single.name);
+        [p, single]
+    });
+    for p in problems {
         match run(&p) {
             Outcome::Verified { regions, .. } => {
                 eprintln!("{}: {regions} regions, verified", p.name);
@@ -279,7 +288,8 @@ fn every_random_mpc_problem_builds_and_verifies() {
     }
     assert!(
         built >= MIN_MPC_BUILT,
-        "only {built} of {MPC_COUNT} built; refused: {refused:#?}"
+        "only {built} of {} built; refused: {refused:#?}",
+        2 * MPC_COUNT
     );
 }
 
