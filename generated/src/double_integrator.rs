@@ -28,10 +28,10 @@ pub const X_MAX: [Real; N_X] = [5.0, 5.0];
 #[cfg(not(target_os = "none"))]
 pub const WORST_CASE_OPS: u32 = 74;
 /// [`WORST_CASE_OPS`] on bare-metal targets, whose walk tests one
-/// plane per level, each first in f32 (a sign filter, then the f64
-/// test where the filter cannot decide).
+/// plane per level, each test and guard first in f32 (a sign
+/// filter, then the f64 test where the filter cannot decide).
 #[cfg(target_os = "none")]
-pub const WORST_CASE_OPS: u32 = 138;
+pub const WORST_CASE_OPS: u32 = 162;
 /// Lower input bounds of the spec (`-INFINITY`: unbounded); `control()`
 /// never returns less (its arithmetic is clamped to them).
 pub const U_MIN: [Real; N_U] = [-1.0];
@@ -370,7 +370,12 @@ fn state_f32(x: &[Real; N_X]) -> [f32; N_X] {
 /// past the threshold, `None` when it is not (or is not finite).
 #[inline(always)]
 fn filtered_sign(c: usize, x32: &[f32; N_X]) -> Option<bool> {
-    let (a, b) = (NODE_A.get(c)?, truncated_f32(*NODE_B.get(c)?)?);
+    filtered_side(NODE_A.get(c)?, *NODE_B.get(c)?, x32)
+}
+/// Whether `a·x <= b`, decided in f32 ([`filtered_sign`]).
+#[inline(always)]
+fn filtered_side(a: &[Real; N_X], b: Real, x32: &[f32; N_X]) -> Option<bool> {
+    let b = truncated_f32(b)?;
     let (mut s, mut m) = (-b, if b < 0.0 { -b } else { b });
     for (ai, xi) in a.iter().zip(x32.iter()) {
         let p = truncated_f32(*ai)? * *xi;
@@ -389,6 +394,26 @@ fn filtered_test(c: usize, x: &[Real; N_X], x32: &[f32; N_X]) -> Option<bool> {
         Some(below) => Some(below),
         None => test(c, x),
     }
+}
+/// Whether x fails the guard with facet code f (its slack is
+/// negative) on bare-metal targets: the f32 filter on the
+/// facet's plane, then the f64 slack where it cannot decide.
+/// Where the filter decides, `a·x` is not `b`, so `a·x > b`
+/// (and, flipped, `a·x < b`) is its side exactly.
+#[cfg(target_os = "none")]
+#[inline(always)]
+fn guard_fails(f: Idx, x: &[Real; N_X], x32: &[f32; N_X]) -> Option<bool> {
+    let slot = (f >> 1) as usize;
+    let (a, b) = match slot.checked_sub(N_NODES) {
+        None => (NODE_A.get(slot)?, NODE_B.get(slot)?),
+        Some(k) => (PLANE_A.get(k)?, PLANE_B.get(k)?),
+    };
+    Some(
+        match filtered_side(a, *b, x32) {
+            Some(below) => below == (f & 1 != 0),
+            None => facet_slack(f, x)? < 0.0,
+        },
+    )
 }
 /// The f32 filter's decision at node c and the f64 test's, for
 /// tests of the filter on the host (the walk does not call it).
@@ -442,8 +467,14 @@ fn guarded_leaf((l, guarded): (usize, bool), x: &[Real; N_X]) -> Option<(usize, 
             Some(p) => LEAVES.get(p)?[2] as usize,
             None => 0,
         };
+        #[cfg(target_os = "none")]
+        let x32 = state_f32(x);
         for g in GUARDS.get(first..end as usize)?.iter() {
-            if facet_slack(*g, x)? < 0.0 {
+            #[cfg(target_os = "none")]
+            let fails = guard_fails(*g, x, &x32)?;
+            #[cfg(not(target_os = "none"))]
+            let fails = facet_slack(*g, x)? < 0.0;
+            if fails {
                 return None;
             }
         }

@@ -361,7 +361,7 @@ pub fn render_table(r: &LawReport) -> String {
             "WORST_CASE_OPS",
             format!(
                 "{} float operations as emitted (box, grid cell, two-level walk, \
-                 guards, law and clamp); {} on bare-metal targets (one test a level; f64: an f32 filter, then the f64 test)",
+                 guards, law and clamp); {} on bare-metal targets (one test a level; f64: each test and guard an f32 filter, then the f64 test)",
                 r.worst_case_ops, r.worst_case_ops_bare_metal
             ),
         ),

@@ -79,12 +79,12 @@ pub struct TableStats {
 /// cell starts, or the root), in float operations: hosted (a step tests
 /// the node and both its children, `3 test` operations, and lands on a
 /// grandchild or a leaf child) and bare metal (one test a level, of
-/// `bare_test` operations). Computed
+/// `bare_test` operations, and the leaves' `leaf_ops_bare`). Computed
 /// from the last node back, as every child is numbered after its node;
 /// None when one is not.
 fn path_ops(
     nodes: &[Node],
-    leaf_ops: &[usize],
+    (leaf_ops, leaf_ops_bare): (&[usize], &[usize]),
     starts: &[Child],
     test: usize,
     bare_test: usize,
@@ -92,6 +92,10 @@ fn path_ops(
     let leaf = |l: usize| leaf_ops.get(l).copied().unwrap_or(0);
     let value = |c: Child, of: &[usize]| match c {
         Child::Leaf(l) => leaf(l),
+        Child::Node(j) => of.get(j).copied().unwrap_or(0),
+    };
+    let value_bare = |c: Child, of: &[usize]| match c {
+        Child::Leaf(l) => leaf_ops_bare.get(l).copied().unwrap_or(0),
         Child::Node(j) => of.get(j).copied().unwrap_or(0),
     };
     let mut hosted = vec![0; nodes.len()];
@@ -111,10 +115,10 @@ fn path_ops(
             }
         }
         hosted[k] = 3 * test + landing;
-        bare[k] = bare_test + value(node.below, &bare).max(value(node.above, &bare));
+        bare[k] = bare_test + value_bare(node.below, &bare).max(value_bare(node.above, &bare));
     }
     Some(starts.iter().fold((0, 0), |(h, b), s| {
-        (h.max(value(*s, &hosted)), b.max(value(*s, &bare)))
+        (h.max(value(*s, &hosted)), b.max(value_bare(*s, &bare)))
     }))
 }
 
@@ -408,19 +412,32 @@ impl ExplicitLaw {
         } else {
             test_ops
         };
-        let (walk_ops, walk_ops_bare) =
-            match path_ops(nodes, &leaf_ops, &starts, test_ops, bare_test_ops) {
-                Some(dearest) => dearest,
-                // Children before their node (not a tree the construction
-                // makes): the longest walk and the dearest leaf apart.
-                None => {
-                    let leaf = leaf_ops.iter().copied().max().unwrap_or(law_ops);
-                    (
-                        3 * height.div_ceil(2) * test_ops + leaf,
-                        height * bare_test_ops + leaf,
-                    )
-                }
-            };
+        // Each guard filtered in f32 first on bare metal, as each test.
+        let leaf_ops_bare: Vec<usize> = tree
+            .leaves
+            .iter()
+            .zip(&leaf_ops)
+            .map(|(l, ops)| ops + l.guards.len() * (bare_test_ops - test_ops))
+            .collect();
+        let (walk_ops, walk_ops_bare) = match path_ops(
+            nodes,
+            (&leaf_ops, &leaf_ops_bare),
+            &starts,
+            test_ops,
+            bare_test_ops,
+        ) {
+            Some(dearest) => dearest,
+            // Children before their node (not a tree the construction
+            // makes): the longest walk and the dearest leaf apart.
+            None => {
+                let leaf = leaf_ops.iter().copied().max().unwrap_or(law_ops);
+                let leaf_bare = leaf_ops_bare.iter().copied().max().unwrap_or(law_ops);
+                (
+                    3 * height.div_ceil(2) * test_ops + leaf,
+                    height * bare_test_ops + leaf_bare,
+                )
+            }
+        };
         let rest = 2 * n + grid.map_or(0, |_| 3 * n);
         let (worst_case_ops, worst_case_ops_bare_metal) = (rest + walk_ops, rest + walk_ops_bare);
         TableStats {
@@ -474,19 +491,34 @@ mod tests {
         ];
         let ops = [5, 7, 100];
         assert_eq!(
-            path_ops(&nodes, &ops, &[Child::Node(0)], 12, 40),
+            path_ops(&nodes, (&ops, &ops), &[Child::Node(0)], 12, 40),
             Some((3 * 12 + 100, 2 * 40 + 100))
         );
         // From node 1 (a grid cell's start), or a leaf start.
         assert_eq!(
-            path_ops(&nodes, &ops, &[Child::Node(1), Child::Leaf(0)], 12, 40),
+            path_ops(
+                &nodes,
+                (&ops, &ops),
+                &[Child::Node(1), Child::Leaf(0)],
+                12,
+                40
+            ),
             Some((3 * 12 + 100, 40 + 100))
+        );
+        // The bare walk's leaves cost their own (guards filtered first).
+        let bare = [5, 7, 300];
+        assert_eq!(
+            path_ops(&nodes, (&ops, &bare), &[Child::Node(0)], 12, 40),
+            Some((3 * 12 + 100, 2 * 40 + 300))
         );
         // A child numbered before its node: no bound from this order.
         let backwards = [
             node(1, Child::Leaf(1), Child::Leaf(2)),
             node(0, Child::Leaf(0), Child::Node(0)),
         ];
-        assert_eq!(path_ops(&backwards, &ops, &[Child::Node(1)], 12, 40), None);
+        assert_eq!(
+            path_ops(&backwards, (&ops, &ops), &[Child::Node(1)], 12, 40),
+            None
+        );
     }
 }
