@@ -378,11 +378,28 @@ fn box_test() -> TokenStream {
     }
 }
 
-/// `None` unless every facet in `list` has non-negative slack at x.
-fn guard_test(list: TokenStream) -> TokenStream {
+/// `None` unless every facet in `list` has non-negative slack at x; with
+/// `filtered` (an `f64` module's walk, [`f32_filter`]), on bare-metal
+/// targets each facet goes through the f32 filter first.
+fn guard_test(list: TokenStream, filtered: bool) -> TokenStream {
+    if !filtered {
+        return quote! {
+            for g in #list.iter() {
+                if facet_slack(*g, x)? < 0.0 {
+                    return None;
+                }
+            }
+        };
+    }
     quote! {
+        #[cfg(target_os = "none")]
+        let x32 = state_f32(x);
         for g in #list.iter() {
-            if facet_slack(*g, x)? < 0.0 {
+            #[cfg(target_os = "none")]
+            let fails = guard_fails(*g, x, &x32)?;
+            #[cfg(not(target_os = "none"))]
+            let fails = facet_slack(*g, x)? < 0.0;
+            if fails {
                 return None;
             }
         }
@@ -718,16 +735,23 @@ fn shared_fns(c: &Ctx) -> Result<syn::File, Error> {
             #dot_expr
         }
 
+        /// The plane `(a, b)` of the facet with code f: a node's, or a
+        /// row of the planes no node tests.
+        #[inline(always)]
+        fn facet_plane(f: Idx) -> Option<(&'static [Real; N_X], Real)> {
+            let slot = (f >> 1) as usize;
+            match slot.checked_sub(N_NODES) {
+                None => Some((NODE_A.get(slot)?, *NODE_B.get(slot)?)),
+                Some(k) => Some((PLANE_A.get(k)?, *PLANE_B.get(k)?)),
+            }
+        }
+
         /// Slack of x in the facet with code f: `b - a·x`, or `a·x - b`
         /// when the facet is flipped (low bit set).
         fn facet_slack(f: Idx, x: &[Real; N_X]) -> Option<Real> {
-            let slot = (f >> 1) as usize;
-            let (a, b) = match slot.checked_sub(N_NODES) {
-                None => (NODE_A.get(slot)?, NODE_B.get(slot)?),
-                Some(k) => (PLANE_A.get(k)?, PLANE_B.get(k)?),
-            };
+            let (a, b) = facet_plane(f)?;
             let d = dot(a, x);
-            Some(if f & 1 == 0 { *b - d } else { d - *b })
+            Some(if f & 1 == 0 { b - d } else { d - b })
         }
     })
 }
@@ -849,7 +873,7 @@ fn lattice_terms(c: &Ctx) -> Result<syn::File, Error> {
 fn single_leaf_fns(c: &Ctx) -> Result<syn::File, Error> {
     let leaf_law = index(c.leaves.first().map_or(c.law.laws.len(), |l| l[0]));
     let box_test = box_test();
-    let single_guards = guard_test(quote! { GUARDS });
+    let single_guards = guard_test(quote! { GUARDS }, c.law.f32_filter());
     c.code_file(quote! {
         /// The law of the tree's only leaf (`N_LAWS`: none).
         const LEAF_LAW: usize = #leaf_law;
@@ -1075,12 +1099,8 @@ fn f32_filter() -> Result<TokenStream, Error> {
         #[cfg(target_os = "none")]
         #[inline(always)]
         fn guard_fails(f: Idx, x: &[Real; N_X], x32: &[f32; N_X]) -> Option<bool> {
-            let slot = (f >> 1) as usize;
-            let (a, b) = match slot.checked_sub(N_NODES) {
-                None => (NODE_A.get(slot)?, NODE_B.get(slot)?),
-                Some(k) => (PLANE_A.get(k)?, PLANE_B.get(k)?),
-            };
-            Some(match filtered_side(a, *b, x32) {
+            let (a, b) = facet_plane(f)?;
+            Some(match filtered_side(a, b, x32) {
                 Some(below) => below == (f & 1 != 0),
                 None => facet_slack(f, x)? < 0.0,
             })
@@ -1097,24 +1117,10 @@ fn f32_filter() -> Result<TokenStream, Error> {
 
 /// The tree walk: `descend()` and `leaf()`.
 fn walk_fns(c: &Ctx) -> Result<syn::File, Error> {
-    // On bare metal an f64 module's guards go through the f32 filter too.
-    let leaf_guards = if c.law.f32_filter() {
-        quote! {
-            #[cfg(target_os = "none")]
-            let x32 = state_f32(x);
-            for g in GUARDS.get(first..end as usize)?.iter() {
-                #[cfg(target_os = "none")]
-                let fails = guard_fails(*g, x, &x32)?;
-                #[cfg(not(target_os = "none"))]
-                let fails = facet_slack(*g, x)? < 0.0;
-                if fails {
-                    return None;
-                }
-            }
-        }
-    } else {
-        guard_test(quote! { GUARDS.get(first..end as usize)? })
-    };
+    let leaf_guards = guard_test(
+        quote! { GUARDS.get(first..end as usize)? },
+        c.law.f32_filter(),
+    );
     // On bare metal one test a level; an f64 module's tests go through
     // the f32 filter, x converted once per walk.
     let (filter_doc, x32, bare_test) = if c.law.f32_filter() {

@@ -89,15 +89,14 @@ fn path_ops(
     test: usize,
     bare_test: usize,
 ) -> Option<(usize, usize)> {
+    // The cost below child c: a leaf's own (`leaves`), a node's so far.
+    let below = |c: Child, of: &[usize], leaves: &[usize]| match c {
+        Child::Leaf(l) => leaves.get(l).copied().unwrap_or(0),
+        Child::Node(j) => of.get(j).copied().unwrap_or(0),
+    };
     let leaf = |l: usize| leaf_ops.get(l).copied().unwrap_or(0);
-    let value = |c: Child, of: &[usize]| match c {
-        Child::Leaf(l) => leaf(l),
-        Child::Node(j) => of.get(j).copied().unwrap_or(0),
-    };
-    let value_bare = |c: Child, of: &[usize]| match c {
-        Child::Leaf(l) => leaf_ops_bare.get(l).copied().unwrap_or(0),
-        Child::Node(j) => of.get(j).copied().unwrap_or(0),
-    };
+    let value = |c: Child, of: &[usize]| below(c, of, leaf_ops);
+    let value_bare = |c: Child, of: &[usize]| below(c, of, leaf_ops_bare);
     let mut hosted = vec![0; nodes.len()];
     let mut bare = vec![0; nodes.len()];
     for (k, node) in nodes.iter().enumerate().rev() {

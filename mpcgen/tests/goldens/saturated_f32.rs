@@ -79,16 +79,22 @@ pub fn control(x: &[Real; N_X]) -> Option<[Real; N_U]> {
 fn dot(a: &[Real; N_X], x: &[Real; N_X]) -> Real {
     (a[0] * x[0]) + (a[1] * x[1])
 }
+/// The plane `(a, b)` of the facet with code f: a node's, or a
+/// row of the planes no node tests.
+#[inline(always)]
+fn facet_plane(f: Idx) -> Option<(&'static [Real; N_X], Real)> {
+    let slot = (f >> 1) as usize;
+    match slot.checked_sub(N_NODES) {
+        None => Some((NODE_A.get(slot)?, *NODE_B.get(slot)?)),
+        Some(k) => Some((PLANE_A.get(k)?, *PLANE_B.get(k)?)),
+    }
+}
 /// Slack of x in the facet with code f: `b - a·x`, or `a·x - b`
 /// when the facet is flipped (low bit set).
 fn facet_slack(f: Idx, x: &[Real; N_X]) -> Option<Real> {
-    let slot = (f >> 1) as usize;
-    let (a, b) = match slot.checked_sub(N_NODES) {
-        None => (NODE_A.get(slot)?, NODE_B.get(slot)?),
-        Some(k) => (PLANE_A.get(k)?, PLANE_B.get(k)?),
-    };
+    let (a, b) = facet_plane(f)?;
     let d = dot(a, x);
-    Some(if f & 1 == 0 { *b - d } else { d - *b })
+    Some(if f & 1 == 0 { b - d } else { d - b })
 }
 const N_LEAVES: usize = 3;
 /// The nodes' child codes (below, above). Read only by the
