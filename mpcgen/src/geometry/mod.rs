@@ -232,7 +232,12 @@ fn lp_rows(
 /// Chebyshev ball of rows ∩ box: `Some((centre, radius))` when non-empty.
 /// A small radius (below [`POLISH_BELOW_REL`] of the diameter) is polished:
 /// the LP's active rows are solved as equalities, so that the radius is
-/// exact to round-off and [`FULL_DIM_REL`] can tell thin from empty.
+/// exact to round-off and [`FULL_DIM_REL`] can tell thin from empty. Where
+/// the polish fails, the radius is the ball the centre really has
+/// ([`ball_radius`], at most the LP's): the interior-point optimum is
+/// accurate to ~1e-9 only, so near-parallel rows of a sliver that thin
+/// can leave its centre outside one of them, and the LP's radius would
+/// call an empty polytope full-dimensional.
 pub fn chebyshev(
     backend: &mut dyn QpBackend,
     rows: &[Row],
@@ -252,6 +257,8 @@ pub fn chebyshev(
                 if let Some(p) = polish_vertex(&a, &b, &sol.x) {
                     return Ok(Some((p[..n].to_vec(), p[n])));
                 }
+                let held = ball_radius(rows, region, &x);
+                return Ok(Some((x, r.min(held))));
             }
             Ok(Some((x, r)))
         }
@@ -343,13 +350,20 @@ pub fn centred_point(
         x[j] += 0.5 * (lo + hi);
         e[j] = 0.0;
     }
-    let box_slack = (0..n).map(|j| (region.hi[j] - x[j]).min(x[j] - region.lo[j]));
-    let radius = rows
-        .iter()
-        .map(|r| r.slack(&x))
-        .chain(box_slack)
-        .fold(f64::INFINITY, f64::min);
+    let radius = ball_radius(rows, region, &x);
     Some((x, radius))
+}
+
+/// The radius of the largest ball about `x` inside rows ∩ box: its
+/// smallest slack (rows have unit normals), negative when `x` is outside.
+/// Exact to the round-off of the slacks (~1e-16 in the unit box), so a
+/// positive value proves full dimension whatever solver produced `x`.
+pub fn ball_radius(rows: &[Row], region: &Bounds, x: &[f64]) -> f64 {
+    let box_slack = (0..x.len()).map(|j| (region.hi[j] - x[j]).min(x[j] - region.lo[j]));
+    rows.iter()
+        .map(|r| r.slack(x))
+        .chain(box_slack)
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// The facets of a polytope and, when its vertices were enumerated, their
@@ -652,6 +666,37 @@ mod tests {
         // A start whose chord misses the polytope gives nothing.
         let rows = [row(&[1.0, 0.0], 0.0), row(&[0.0, 1.0], 0.0)];
         assert!(centred_point(&rows, &region, &[0.5, 0.5], &[0.0, 1.0]).is_none());
+    }
+
+    /// The rows of a sliver met on a random MPC problem (`random_mpc`
+    /// seed 23, six states; the scaled rows of active set {2, 5, 9, 13,
+    /// 15, 19, 32, 43} in the unit box): multiplier rows parallel to 1e-7.
+    /// The LP's optimum leaves its centre 3.6e-10 outside one of them while
+    /// its radius said 1.7e-10 inside, and the polish fails: the region
+    /// went into the partition with a wrong law. The ball returned must be
+    /// one its centre has, and too small for a region.
+    #[test]
+    fn a_sliver_whose_lp_centre_is_outside_is_not_full_dimensional() {
+        let raw: Vec<(Vec<f64>, f64)> =
+            serde_json::from_str(include_str!("testdata/sliver_rows.json")).expect("fixture");
+        let rows: Vec<Row> = raw
+            .into_iter()
+            .map(|(a, b)| Row {
+                a,
+                b,
+                labels: vec![],
+            })
+            .collect();
+        let region = Bounds {
+            lo: vec![-1.0; 6],
+            hi: vec![1.0; 6],
+        };
+        let mut lps = 0;
+        let (c, r) = chebyshev(&mut ClarabelBackend::default(), &rows, &region, &mut lps)
+            .expect("LP solves")
+            .expect("the LP finds a point");
+        assert!(r <= ball_radius(&rows, &region, &c), "radius {r} not held");
+        assert!(r <= FULL_DIM_REL * region.diameter(), "radius {r}");
     }
 
     /// Random polytopes around the origin in 3-D: the chord-centred ball
