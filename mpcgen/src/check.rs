@@ -9,7 +9,15 @@
 //!
 //! * where a region holds the point, that region's law (to the
 //!   verification tolerance, plus the emitted round-off bound for the
-//!   emitted layer), and not "infeasible";
+//!   emitted layer), and not "infeasible" (except, for the emitted layer,
+//!   within its round-off distance of the feasible set's boundary, where
+//!   the rounded state may lie outside), or the law of a neighbour when
+//!   the point lies within [`crate::tree::sliver_width`] of both regions:
+//!   a tree leaves a part of a region thinner than that to its neighbour
+//!   (a region may be thinner still: the solver keeps regions down to
+//!   [`crate::geometry::FULL_DIM_REL`] of the box, and steep laws across
+//!   such a sliver may differ by more than the tolerance), and the
+//!   neighbour's law is the optimum of a state within that width;
 //! * where no region holds it, "infeasible", unless the point is feasible
 //!   after all (an exact QP decides: the tree may cover a sliver that the
 //!   regions leave between them, with the neighbour's law) or lies within
@@ -23,6 +31,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::error::{Error, SolveError};
 use crate::explore::kkt::LeastDistance;
@@ -52,6 +61,11 @@ pub struct CheckReport {
     /// Sample points that no region holds and an exact QP found feasible
     /// (covered by the tree with a neighbour's law).
     pub covered_gaps: usize,
+    /// Comparisons where the tree gave, within
+    /// [`crate::tree::sliver_width`] of a region's boundary, the law of a
+    /// neighbour that holds x to that width (a sliver the tree leaves to
+    /// the neighbour).
+    pub slivers: usize,
 }
 
 /// Compares the law with its partition (module docs). `Err` is an
@@ -101,31 +115,49 @@ pub fn check_law_within(
     let oracle = Oracle::new(problem);
     let near_boundary = |x: &[f64]| -> bool { oracle.near_boundary(x) };
 
+    // Where the tree left a sliver of region k to the neighbour whose law
+    // it gave (module docs): counted, not refused.
+    let slivers = AtomicUsize::new(0);
+    let width = crate::tree::sliver_width(&partition.region);
+    let left_to_neighbour = |x: &[f64], k: usize, e: &Evaluation| -> bool {
+        let given = e.region.and_then(|g| partition.regions.get(g));
+        let near = given.is_some_and(|g| depth(g, x) >= -width)
+            && partition
+                .regions
+                .get(k)
+                .is_some_and(|r| depth(r, x) <= width);
+        if near {
+            slivers.fetch_add(1, Ordering::Relaxed);
+        }
+        near
+    };
+
     type Tol<'t> = &'t dyn Fn(usize, f64) -> f64;
-    let compare = |x: &[f64], expected: &[f64], e: &Evaluation, tol: Tol<'_>, layer: &str| {
-        match &e.u {
-            None => Err(format!(
-                "the {layer} says infeasible, the partition gives u = {expected:?}"
-            )),
-            Some(u) => {
-                let worst = u
-                    .iter()
-                    .zip(expected)
-                    .enumerate()
-                    .map(|(i, (a, b))| (a - b).abs() / tol(i, *b))
-                    .fold(0.0, f64::max);
-                if worst <= 1.0 {
-                    Ok(())
-                } else {
-                    Err(format!(
+    let compare =
+        |x: &[f64], k: usize, expected: &[f64], e: &Evaluation, tol: Tol<'_>, layer: &str| {
+            match &e.u {
+                None => Err(format!(
+                    "the {layer} says infeasible, the partition gives u = {expected:?}"
+                )),
+                Some(u) => {
+                    let worst = u
+                        .iter()
+                        .zip(expected)
+                        .enumerate()
+                        .map(|(i, (a, b))| (a - b).abs() / tol(i, *b))
+                        .fold(0.0, f64::max);
+                    if worst <= 1.0 || left_to_neighbour(x, k, e) {
+                        Ok(())
+                    } else {
+                        Err(format!(
                         "the {layer} gives u = {u:?} (region {:?}), the partition u = {expected:?}",
                         e.region
                     ))
+                    }
                 }
             }
-        }
-        .map_err(|m| fail(x, m))
-    };
+            .map_err(|m| fail(x, m))
+        };
 
     // The interior points are independent: compared in parallel, the
     // first failure in region order reported (the same on any machine).
@@ -140,16 +172,16 @@ pub fn check_law_within(
                 return Ok(false);
             }
             let expected = r.law.apply(x);
-            compare(x, &expected, &law.evaluate(x), &exact_tol, "tree")
+            compare(x, k, &expected, &law.evaluate(x), &exact_tol, "tree")
                 .map_err(|e| with_region(e, k))?;
-            compare(
-                x,
-                &expected,
-                &law.evaluate_emitted(x),
-                &emitted_tol,
-                "emitted code",
-            )
-            .map_err(|e| with_region(e, k))?;
+            // A thin region's interior point may lie within the round-off
+            // distance of the feasible set's boundary, as the samples below
+            // may: there the emitted type may call x infeasible.
+            let emitted = law.evaluate_emitted(x);
+            if emitted.u.is_some() || !oracle.within(x, bound.location) {
+                compare(x, k, &expected, &emitted, &emitted_tol, "emitted code")
+                    .map_err(|e| with_region(e, k))?;
+            }
             Ok(true)
         })
         .collect();
@@ -176,11 +208,12 @@ pub fn check_law_within(
                 if tree.u.is_none() && near_boundary(&x) {
                     continue;
                 }
-                compare(&x, &expected, &tree, &exact_tol, "tree").map_err(|e| with_region(e, k))?;
+                compare(&x, k, &expected, &tree, &exact_tol, "tree")
+                    .map_err(|e| with_region(e, k))?;
                 if emitted.u.is_none() && oracle.within(&x, bound.location) {
                     continue;
                 }
-                compare(&x, &expected, &emitted, &emitted_tol, "emitted code")
+                compare(&x, k, &expected, &emitted, &emitted_tol, "emitted code")
                     .map_err(|e| with_region(e, k))?;
             }
             None => {
@@ -205,7 +238,20 @@ pub fn check_law_within(
             }
         }
     }
+    rep.slivers = slivers.into_inner();
     Ok(rep)
+}
+
+/// How deep x lies in region r: its smallest slack over the region's
+/// facets, each scaled to a unit normal (a distance; negative outside).
+fn depth(r: &crate::partition::CriticalRegion, x: &[f64]) -> f64 {
+    r.halfspaces
+        .iter()
+        .map(|h| {
+            let norm = h.a.iter().map(|v| v * v).sum::<f64>().sqrt();
+            h.slack(x) / norm.max(f64::MIN_POSITIVE)
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 fn with_region(e: Error, k: usize) -> Error {
@@ -351,5 +397,67 @@ mod tests {
             check_law(&p, &partition, &unguarded),
             Err(Error::Verification(_))
         ));
+    }
+
+    /// z*(θ) = clamp(K θ₁, 0, 1) on [-1, 1]²: the middle region is 1/K
+    /// wide, its law rises by 1 across it.
+    fn ramp(gain: f64) -> (Problem, Partition, ExplicitLaw) {
+        let spec = format!(
+            r#"{{"format": 1, "name": "ramp", "codegen": {{"float": "f64"}},
+              "mpqp": {{"h": [[1.0]], "f": [[{}, 0.0]], "c": [0.0],
+                        "g": [[1.0], [-1.0]], "w": [1.0, 0.0],
+                        "s": [[0.0, 0.0], [0.0, 0.0]]}},
+              "region": {{"x_min": [-1.0, -1.0], "x_max": [1.0, 1.0]}}}}"#,
+            -gain
+        );
+        let spec = crate::spec::parse("ramp.json", spec.as_bytes()).expect("spec");
+        let p = pipeline::problem_of(spec).expect("problem");
+        let partition = pipeline::solve(&p, &Default::default(), None).expect("solves");
+        assert_eq!(partition.regions.len(), 3, "three regions");
+        let law = crate::pipeline::law_from_partition(
+            pipeline::provenance(&p.spec),
+            p.spec.controller,
+            p.spec.float,
+            &partition,
+        )
+        .expect("tree");
+        (p, partition, law)
+    }
+
+    /// A region thinner than the trees' tolerance (5e-10 wide) is left to
+    /// a neighbour's leaf: at its interior point the tree's law is 0.5 off,
+    /// the optimum of a state 2.5e-10 away, and the check counts it. A
+    /// region 5e-7 wide whose leaf is given a neighbour's law is refused.
+    #[test]
+    fn a_sliver_left_to_the_neighbour_is_counted_and_a_wider_one_refused() {
+        let (p, partition, law) = ramp(2e9);
+        let rep = check_law(&p, &partition, &law).expect("the sliver is the tree's to leave");
+        assert!(rep.slivers >= 1, "{rep:?}");
+
+        let (p, partition, law) = ramp(2e6);
+        let rep = check_law(&p, &partition, &law).expect("the built law passes");
+        assert_eq!(rep.slivers, 0, "{rep:?}");
+        let middle = partition
+            .regions
+            .iter()
+            .position(|r| r.law.f[0].abs() > 1.0)
+            .expect("the steep region");
+        let at = law.evaluate(&partition.regions[middle].interior_point);
+        let leaf = law
+            .tree
+            .leaves
+            .iter()
+            .position(|l| l.regions.contains(&middle) && l.law.is_some())
+            .expect("the steep region's leaf");
+        let mut wrong = law.clone();
+        let other = (0..wrong.laws.len())
+            .find(|&l| Some(l) != wrong.tree.leaves[leaf].law)
+            .expect("another law");
+        wrong.tree.leaves[leaf].law = Some(other);
+        assert!(at.u.is_some());
+        match check_law(&p, &partition, &wrong) {
+            Err(Error::Verification(m)) => assert!(m.contains("disagrees"), "{m}"),
+            other => panic!("expected a refusal, got {other:?}"),
+        }
     }
 }

@@ -85,6 +85,15 @@ pub use classify::{
 pub use lattice::{Lattice, LATTICE_MAX_LAWS, LATTICE_TOL};
 pub use planes::{FacetRef, HYPERPLANE_DEDUP_TOL};
 
+/// The width below which a search tree may leave part of a region to a
+/// neighbour's leaf: the larger of the two constructions' tolerances
+/// ([`CLASSIFY_TOL`], and [`SIDE_TOL`] of the vertex clipping), both
+/// relative to the box's largest coordinate (at least 1). There the tree
+/// gives the neighbour's law, exact for a state that close.
+pub fn sliver_width(region: &crate::geometry::Bounds) -> f64 {
+    CLASSIFY_TOL.max(SIDE_TOL) * planes::box_scale(region)
+}
+
 /// Memory the vertex tree's stored polytopes may take before it stops
 /// (the LP-classified tree, which stores none, is built instead) rather
 /// than running the machine out of memory: the shipped specs need a few
