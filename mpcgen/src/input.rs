@@ -24,11 +24,13 @@ pub const MAX_SPEC_BYTES: u64 = 16 << 20;
 /// per input byte, `[0],` for a one-state point).
 pub const MAX_POINTS_BYTES: u64 = 16 << 20;
 
-/// Largest law file read: 128 MiB. Parsed straight into the law's tables
+/// Largest law file read, and written (`regen::committed_law_json`
+/// refuses a larger law): 512 MiB. Parsed straight into the law's tables
 /// (at most ~8 bytes of memory per input byte, for lists of empty lists),
-/// so at most ~1 GB, while a law of about a thousand regions in six states
-/// is a few megabytes.
-pub const MAX_LAW_BYTES: u64 = 128 << 20;
+/// so at most ~4 GB. A law of about a thousand regions in six states is a
+/// few megabytes; random five-state problems of 84,000 regions write
+/// 305 MB (pretty-printed, a number a line).
+pub const MAX_LAW_BYTES: u64 = 512 << 20;
 
 /// Why an input file was not read.
 #[derive(Debug, Error)]

@@ -81,9 +81,22 @@ pub fn committed_law_json(law: &ExplicitLaw) -> Result<String, Error> {
     let mut law = law.clone();
     law.solve.seconds = 0.0;
     law.solve.lps = 0;
-    serde_json::to_string_pretty(&law)
+    let json = serde_json::to_string_pretty(&law)
         .map(|s| s + "\n")
-        .map_err(|e| Error::Emit(format!("{}: law JSON: {e}", law.provenance.name)))
+        .map_err(|e| Error::Emit(format!("{}: law JSON: {e}", law.provenance.name)))?;
+    // A law file the tool itself would refuse to read back is not written.
+    let limit = crate::input::MAX_LAW_BYTES;
+    if json.len() as u64 > limit {
+        return Err(Error::Emit(format!(
+            "{}: the law file would be {} bytes ({} regions), more than the {limit}-byte \
+             limit of a law file that `verify --law`, `eval` and `inspect` read; nothing \
+             was written (fewer regions: a shorter horizon or a smaller region box)",
+            law.provenance.name,
+            json.len(),
+            law.regions.len()
+        )));
+    }
+    Ok(json)
 }
 
 /// `spec` named as `DIR/FILE`, `DIR` the last component of the directory
