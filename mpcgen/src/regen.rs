@@ -77,15 +77,20 @@ impl fmt::Display for RegenReport {
 /// function of the spec zeroed, so that the same spec gives the same bytes:
 /// the wall-clock time, and the LP count (regions are built in parallel, and
 /// which thread's LP settles a shared facet first varies run to run).
+/// A law file the tool itself would refuse to read back
+/// ([`crate::input::MAX_LAW_BYTES`]) is an error, not written.
 pub fn committed_law_json(law: &ExplicitLaw) -> Result<String, Error> {
+    law_json_within(law, crate::input::MAX_LAW_BYTES)
+}
+
+/// [`committed_law_json`] with the size limit given.
+fn law_json_within(law: &ExplicitLaw, limit: u64) -> Result<String, Error> {
     let mut law = law.clone();
     law.solve.seconds = 0.0;
     law.solve.lps = 0;
     let json = serde_json::to_string_pretty(&law)
         .map(|s| s + "\n")
         .map_err(|e| Error::Emit(format!("{}: law JSON: {e}", law.provenance.name)))?;
-    // A law file the tool itself would refuse to read back is not written.
-    let limit = crate::input::MAX_LAW_BYTES;
     if json.len() as u64 > limit {
         return Err(Error::Emit(format!(
             "{}: the law file would be {} bytes ({} regions), more than the {limit}-byte \
@@ -274,4 +279,32 @@ pub fn regen(
         removed,
         check,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A law file over the limit is refused with its size and the limit
+    /// named; at its own size it passes, byte for byte the same.
+    #[test]
+    fn a_law_file_over_the_read_limit_is_not_written() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../specs/double_integrator.json");
+        let problem = crate::pipeline::load_problem(&path).expect("shipped spec");
+        let law = crate::pipeline::law_of(&problem, &Default::default(), None).expect("law");
+        let json = committed_law_json(&law).expect("within the limit");
+        let size = json.len() as u64;
+        assert_eq!(law_json_within(&law, size).expect("at its size"), json);
+        match law_json_within(&law, size - 1) {
+            Err(Error::Emit(m)) => {
+                assert!(
+                    m.contains(&format!("{size} bytes"))
+                        && m.contains(&format!("{}-byte", size - 1)),
+                    "{m}"
+                )
+            }
+            other => panic!("expected a refusal, got {other:?}"),
+        }
+    }
 }
