@@ -63,6 +63,11 @@ enum Outcome {
 }
 
 fn run(p: &CorpusProblem) -> Outcome {
+    run_within(p, TIME_LIMIT)
+}
+
+/// [`run`] under a time limit of `time_limit` seconds.
+fn run_within(p: &CorpusProblem, time_limit: f64) -> Outcome {
     let text = serde_json::to_vec(&p.spec).expect("spec serialises");
     let spec = match mpcgen::spec::parse(&p.name, &text) {
         Ok(s) => s,
@@ -73,7 +78,7 @@ fn run(p: &CorpusProblem) -> Outcome {
         Err(e) => panic!("{}: {e}", p.name),
     };
     let opts = SolveOptions {
-        time_limit: TIME_LIMIT,
+        time_limit,
         ..SolveOptions::default()
     };
     match pipeline::law_of(&problem, &opts, None) {
@@ -318,4 +323,23 @@ fn tree_effort_buys_a_cheaper_worst_case() {
         more < default,
         "effort 3: {more} multiply-adds, default {default}"
     );
+}
+
+/// Seeds past the corpus's that a wider campaign (seeds 0-149, each in
+/// f64 and f32, `mpcgen build` and `verify`) found the build refusing,
+/// cheap enough to build here: seed 47 in f32 (six states, 4,823 regions),
+/// where a 6.7e-9-thin region's interior point, rounded to f32, lay
+/// outside the feasible set. Its law builds and agrees with the online QP
+/// (`run`: within the f32 round-off bound, with the leaf-state and grid
+/// checks).
+#[test]
+fn the_campaign_seeds_build_and_verify() {
+    // Its build takes 9 s in release here: room for a slower machine.
+    const CAMPAIGN_TIME_LIMIT: f64 = 120.0;
+    let mut p = conformance::corpus::random_mpc(47);
+    p.spec["codegen"]["float"] = serde_json::json!("f32");
+    match run_within(&p, CAMPAIGN_TIME_LIMIT) {
+        Outcome::Verified { regions, .. } => assert!(regions > 4000, "{regions} regions"),
+        other => panic!("{}: {other:?}", p.name),
+    }
 }
