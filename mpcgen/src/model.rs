@@ -166,12 +166,85 @@ pub fn discretise(model: &ModelSpec) -> Result<DiscreteModel, ModelError> {
     }
 }
 
-/// PBH test: every eigenvalue λ of A with |λ| >= 1 has rank [A - λI, B] = n.
+/// Sweeps of the balancing iteration ([`balancing`]) at most: it
+/// converges in a few sweeps (each brings every row and column pair within
+/// a factor of two), and the cap bounds it on any input.
+pub const BALANCE_MAX_SWEEPS: usize = 100;
+
+/// The diagonal `d` (powers of two) of a state scaling x = D x̃ under which
+/// `D⁻¹ A D` has each row's and column's off-diagonal 1-norms within a
+/// factor of about two of each other (Osborne's balancing, as LAPACK's
+/// `gebal` without permutations). Powers of two make the scaling exact, and
+/// a similarity keeps A's eigenvalues and (A, B)'s stabilisability, while
+/// a state in millimetres beside one in kilometres no longer decides the
+/// rank tests.
+pub fn balancing(a: &DMatrix<f64>) -> DVector<f64> {
+    let n = a.nrows();
+    let mut d = DVector::from_element(n, 1.0);
+    let mut m = a.clone();
+    for _ in 0..BALANCE_MAX_SWEEPS {
+        let mut changed = false;
+        for i in 0..n {
+            let off = |v: nalgebra::DVectorView<'_, f64>| -> f64 {
+                v.iter()
+                    .enumerate()
+                    .filter(|(j, _)| *j != i)
+                    .map(|(_, x)| x.abs())
+                    .sum()
+            };
+            let c = off(m.column(i));
+            let r = off(m.row(i).transpose().as_view());
+            if c == 0.0 || r == 0.0 || !(c + r).is_finite() {
+                continue;
+            }
+            let (mut cs, mut rs, mut f) = (c, r, 1.0_f64);
+            while cs < rs / 2.0 && f < 1e150 {
+                cs *= 2.0;
+                rs /= 2.0;
+                f *= 2.0;
+            }
+            while cs >= rs * 2.0 && f > 1e-150 {
+                cs /= 2.0;
+                rs *= 2.0;
+                f /= 2.0;
+            }
+            if cs + rs < 0.95 * (c + r) {
+                // Column i times f, row i divided by f: D⁻¹ A D with d_i·f.
+                d[i] *= f;
+                m.column_mut(i).scale_mut(f);
+                m.row_mut(i).scale_mut(1.0 / f);
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    d
+}
+
+/// PBH test: every eigenvalue λ of A with |λ| >= 1 has rank [A - λI, B] = n,
+/// decided in the balanced coordinates of [`balancing`] (with B's columns
+/// at unit scale), where the rank tolerance means the same for every state
+/// whatever its units.
 pub fn check_stabilisable(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(), ModelError> {
     let n = a.nrows();
     if !finite(b) {
         return Err(ModelError::NonFinite { what: "B" });
     }
+    if !finite(a) {
+        return Err(ModelError::NonFinite { what: "A" });
+    }
+    let d = balancing(a);
+    let a = DMatrix::from_fn(n, n, |i, j| a[(i, j)] * d[j] / d[i]);
+    let mut b = DMatrix::from_fn(n, b.ncols(), |i, j| b[(i, j)] / d[i]);
+    for mut col in b.column_iter_mut() {
+        let norm = col.amax();
+        if norm > 0.0 {
+            col /= norm;
+        }
+    }
+    let (a, b) = (&a, &b);
     let scale = a.amax().max(b.amax()).max(1.0);
     for lam in eigenvalues(a, "the eigenvalues of A")?.iter() {
         if lam.norm() < 1.0 - UNSTABLE_TOL {
@@ -289,6 +362,53 @@ pub fn dlqr(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A coupled plant with an unstable mode controlled through the
+    /// coupling, in units 10^10 apart (x' = diag(1e-5, 1e5) x): the same
+    /// plant, stabilisable (the unbalanced rank test called it not), and
+    /// the LQR gain is the unscaled one's in the new units. With the
+    /// coupling cut, the unstable mode is refused in either units.
+    #[test]
+    fn stabilisability_does_not_depend_on_the_units() {
+        let a = DMatrix::from_row_slice(2, 2, &[1.2, 0.3, 0.4, 0.5]);
+        let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+        let t = [1e-5, 1e5];
+        let scaled = |a: &DMatrix<f64>, b: &DMatrix<f64>| {
+            (
+                DMatrix::from_fn(2, 2, |i, j| a[(i, j)] * t[i] / t[j]),
+                DMatrix::from_fn(2, 1, |i, j| b[(i, j)] * t[i]),
+            )
+        };
+        let (sa, sb) = scaled(&a, &b);
+        check_stabilisable(&a, &b).expect("stabilisable");
+        check_stabilisable(&sa, &sb).expect("the same plant");
+        let d = balancing(&sa);
+        assert!(d.iter().all(|v| v.log2().fract() == 0.0), "{d:?}");
+        let q = DMatrix::identity(2, 2);
+        let sq = DMatrix::from_fn(2, 2, |i, j| q[(i, j)] / (t[i] * t[j]));
+        let r = DMatrix::from_element(1, 1, 0.5);
+        let k = dlqr(&a, &b, &q, &r).expect("lqr").k;
+        let sk = dlqr(&sa, &sb, &sq, &r).expect("lqr in the new units").k;
+        for j in 0..2 {
+            let rel = (sk[(0, j)] * t[j] - k[(0, j)]).abs() / k[(0, j)].abs();
+            assert!(
+                rel < 1e-6,
+                "gain {j}: {} against {}",
+                sk[(0, j)] * t[j],
+                k[(0, j)]
+            );
+        }
+        let cut = DMatrix::from_row_slice(2, 2, &[1.2, 0.0, 0.4, 0.5]);
+        let (sc, sb) = scaled(&cut, &b);
+        assert!(matches!(
+            check_stabilisable(&cut, &b),
+            Err(ModelError::NotStabilisable { .. })
+        ));
+        assert!(matches!(
+            check_stabilisable(&sc, &sb),
+            Err(ModelError::NotStabilisable { .. })
+        ));
+    }
 
     #[test]
     fn zoh_of_double_integrator_matches_hand_derivation() {
