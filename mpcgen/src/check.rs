@@ -118,14 +118,18 @@ pub fn check_law_within(
     // Where the tree left a sliver of region k to the neighbour whose law
     // it gave (module docs): counted, not refused.
     let slivers = AtomicUsize::new(0);
-    let width = crate::tree::sliver_width(&partition.region);
+    // Measured where the tree was built (`tree::frame`).
+    let frame = crate::tree::frame::Frame::of(&partition.region);
+    let width = crate::tree::sliver_width(
+        &frame
+            .as_ref()
+            .map_or_else(|| partition.region.clone(), |f| f.unit_box()),
+    );
     let left_to_neighbour = |x: &[f64], k: usize, e: &Evaluation| -> bool {
         let given = e.region.and_then(|g| partition.regions.get(g));
-        let near = given.is_some_and(|g| depth(g, x) >= -width)
-            && partition
-                .regions
-                .get(k)
-                .is_some_and(|r| depth(r, x) <= width);
+        let depth = |r| depth(r, x, frame.as_ref());
+        let near = given.is_some_and(|g| depth(g) >= -width)
+            && partition.regions.get(k).is_some_and(|r| depth(r) <= width);
         if near {
             slivers.fetch_add(1, Ordering::Relaxed);
         }
@@ -243,13 +247,24 @@ pub fn check_law_within(
 }
 
 /// How deep x lies in region r: its smallest slack over the region's
-/// facets, each scaled to a unit normal (a distance; negative outside).
-fn depth(r: &crate::partition::CriticalRegion, x: &[f64]) -> f64 {
+/// facets, each scaled to a unit normal (a distance; negative outside), in
+/// the tree's frame when it has one.
+fn depth(
+    r: &crate::partition::CriticalRegion,
+    x: &[f64],
+    frame: Option<&crate::tree::frame::Frame>,
+) -> f64 {
+    let t = frame.map(|f| f.t(x));
     r.halfspaces
         .iter()
-        .map(|h| {
-            let norm = h.a.iter().map(|v| v * v).sum::<f64>().sqrt();
-            h.slack(x) / norm.max(f64::MIN_POSITIVE)
+        .map(|h| match (frame, &t) {
+            (Some(f), Some(t)) => f.row_to_t(&h.a, h.b).map_or(f64::INFINITY, |(a, b)| {
+                b - a.iter().zip(t).map(|(p, q)| p * q).sum::<f64>()
+            }),
+            _ => {
+                let norm = h.a.iter().map(|v| v * v).sum::<f64>().sqrt();
+                h.slack(x) / norm.max(f64::MIN_POSITIVE)
+            }
         })
         .fold(f64::INFINITY, f64::min)
 }

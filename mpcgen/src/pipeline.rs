@@ -542,14 +542,27 @@ pub fn law_from_partition_within(
     let (regions, laws) =
         ir::region_table_within(partition, &crate::deadline::Latch::new(budget.deadline))
             .ok_or_else(time_limit)?;
-    let tree = crate::tree::build_tree(
-        &partition.region,
-        &ir::tree_inputs(&regions),
-        &partition.boundary,
-        &laws,
-        budget,
-    )
-    .map_err(|stop| match stop {
+    // A badly proportioned box gets its tree in unit-box coordinates
+    // (`tree::frame`), its planes mapped back.
+    let frame = crate::tree::frame::Frame::of(&partition.region);
+    let built = match &frame {
+        None => crate::tree::build_tree(
+            &partition.region,
+            &ir::tree_inputs(&regions),
+            &partition.boundary,
+            &laws,
+            budget,
+        ),
+        Some(f) => crate::tree::build_tree(
+            &f.unit_box(),
+            &ir::tree_inputs(&f.regions_to_t(&regions)),
+            &f.halfspaces_to_t(&partition.boundary),
+            &f.laws_to_t(&laws),
+            budget,
+        )
+        .map(|t| f.tree_to_theta(t)),
+    };
+    let tree = built.map_err(|stop| match stop {
         TreeStop::Memory(bytes) => SolveError::TreeMemory {
             bytes,
             regions: partition.regions.len(),

@@ -316,6 +316,51 @@ pub fn random_mpc_corpus(count: u64) -> Vec<CorpusProblem> {
     (0..count).map(random_mpc).collect()
 }
 
+/// Decades of the state units' spread in [`badly_scaled_mpc`]: each state
+/// is rescaled by 10^k, k uniform in ±this (a state in micrometres beside
+/// one in kilometres is ±4.5).
+pub const SCALE_DECADES: f64 = 4.0;
+
+/// [`random_mpc`] of `seed` in badly chosen units (`scaled_mpc_SEED`): the
+/// state x' = T x with T = diag(10^k_i), k_i uniform in ±[`SCALE_DECADES`]
+/// (its own seeded stream), so A' = T A T⁻¹, B' = T B, Q' = T⁻¹ Q T⁻¹ and
+/// the bounds and the box scaled alike. The same control problem, so the
+/// same law up to the change of units: what changes is only what the tool's
+/// tolerances see (the region box's sides differ by up to 10^8).
+pub fn badly_scaled_mpc(seed: u64) -> CorpusProblem {
+    let mut p = random_mpc(seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5ca1e ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    let n = p.dims.0;
+    let t: Vec<f64> = (0..n)
+        .map(|_| 10f64.powf(rng.random_range(-SCALE_DECADES..SCALE_DECADES)))
+        .collect();
+    let get = |v: &Value| v.as_f64().expect("number");
+    for i in 0..n {
+        let cont = &mut p.spec["model"]["continuous"];
+        for j in 0..n {
+            let v = get(&cont["a"][i][j]);
+            cont["a"][i][j] = json!(v * t[i] / t[j]);
+        }
+        let m = cont["b"][i].as_array().expect("row").len();
+        for j in 0..m {
+            let v = get(&cont["b"][i][j]);
+            cont["b"][i][j] = json!(v * t[i]);
+        }
+        let q = get(&p.spec["weights"]["q"][i]);
+        p.spec["weights"]["q"][i] = json!(q / (t[i] * t[i]));
+        for side in ["x_min", "x_max"] {
+            let v = get(&p.spec["region"][side][i]);
+            p.spec["region"][side][i] = json!(v * t[i]);
+            if let Some(v) = p.spec["constraints"][side][i].as_f64() {
+                p.spec["constraints"][side][i] = json!(v * t[i]);
+            }
+        }
+    }
+    p.name = format!("scaled_mpc_{seed}");
+    p.spec["name"] = json!(p.name);
+    p
+}
+
 /// Unstable plants whose condensed F and H have large entries: a linearised
 /// cart-pendulum (open-loop pole at +4.6 rad/s, |F| to ~2e3) and an unstable
 /// two-mass system (a negative spring), as MPC specs.

@@ -343,3 +343,23 @@ fn the_campaign_seeds_build_and_verify() {
         other => panic!("{}: {other:?}", p.name),
     }
 }
+
+/// Seeds of the badly scaled random MPC problems built.
+const SCALED_COUNT: u64 = 12;
+
+/// The random MPC problems in badly chosen units
+/// (`conformance::corpus::badly_scaled_mpc`: each state rescaled by up to
+/// 10^±4, the box's sides differing by up to 10^8) all build and agree
+/// with the online QP (`run`). Rank tests and tree tolerances that were
+/// not scale-invariant refused such plants as not stabilisable, or built
+/// trees that the build's check refused.
+#[test]
+fn every_badly_scaled_random_mpc_problem_builds_and_verifies() {
+    for seed in 0..SCALED_COUNT {
+        let p = conformance::corpus::badly_scaled_mpc(seed);
+        match run_within(&p, 120.0) {
+            Outcome::Verified { regions, .. } => eprintln!("{}: {regions} regions", p.name),
+            other => panic!("{}: {other:?}", p.name),
+        }
+    }
+}

@@ -67,6 +67,7 @@
 mod build;
 mod classify;
 mod cost;
+pub mod frame;
 pub mod lattice;
 mod lp;
 pub mod planes;
