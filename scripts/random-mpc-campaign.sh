@@ -8,6 +8,8 @@
 # A build stopped by its time limit (exit 3: `--time-limit`, default 600 s)
 # counts as failed too: it names a problem the tool cannot yet do.
 # Usage: scripts/random-mpc-campaign.sh [FIRST [LAST]]   (default 0 149)
+# Env: SCALED=1 takes the same seeds in badly chosen units instead
+#      (`badly_scaled_mpc`: each state rescaled by up to 10^±4).
 # Env: TIME_LIMIT (seconds per build, default 600), KEEP=DIR keeps the
 #      specs, laws and logs there (default: a temporary directory).
 set -u
@@ -25,20 +27,26 @@ else
   trap 'rm -rf "$work"' EXIT
 fi
 mkdir -p "$work/specs" "$work/out"
-"$root/target/release/write_corpus" "$work/specs" 0 $((last + 1)) > /dev/null || exit 2
+if [ -n "${SCALED:-}" ]; then
+  family=scaled_mpc
+  "$root/target/release/write_corpus" "$work/specs" 0 0 $((last + 1)) > /dev/null || exit 2
+else
+  family=rand_mpc
+  "$root/target/release/write_corpus" "$work/specs" 0 $((last + 1)) > /dev/null || exit 2
+fi
 passed=0
 failed=0
 for seed in $(seq "$first" "$last"); do
-  base=$work/specs/rand_mpc_$seed.json
+  base=$work/specs/${family}_$seed.json
   for float in f64 f32; do
-    spec=$work/specs/rand_mpc_${seed}_$float.json
+    spec=$work/specs/${family}_${seed}_$float.json
     python3 -c "
 import json, sys
 d = json.load(open(sys.argv[1]))
 d['codegen']['float'] = sys.argv[2]
 d['name'] = sys.argv[3]
-json.dump(d, open(sys.argv[4], 'w'), indent=1)" "$base" "$float" "rand_mpc_${seed}_$float" "$spec"
-    name=rand_mpc_${seed}_$float
+json.dump(d, open(sys.argv[4], 'w'), indent=1)" "$base" "$float" "${family}_${seed}_$float" "$spec"
+    name=${family}_${seed}_$float
     start=$(date +%s.%N)
     "$root/target/release/mpcgen" build -q --time-limit "$limit" --out-dir "$work/out" "$spec" \
       > "$work/out/$name.build.log" 2>&1
