@@ -140,11 +140,20 @@ fn polish(mp: &Mpqp, q: &[f64], b: &[f64], x: &[f64], duals: &[f64]) -> Option<V
 /// 1e-11 reference tolerance on active rows, far below inactive slacks.
 const POLISH_SLACK: f64 = 1e-7;
 
-/// The exact KKT point of active set `active`, if it is feasible with
-/// `λ ≥ 0` (to [`POLISH_TOL`]).
+/// The exact KKT point of active set `active`, if its rows are linearly
+/// independent (the solver's LICQ test, [`crate::explore::kkt::LICQ_PIVOT`]
+/// on their unit rows) and it is feasible with `λ ≥ 0` (to
+/// [`POLISH_TOL`]). Dependent rows (more rows than variables among them)
+/// make the system singular: its solve returns multipliers of any size and
+/// sign, so that a tolerance relative to the largest admits negative ones,
+/// and a point that may be feasible but not optimal (a random mpQP's
+/// reference was 3.7e-3 off so).
 fn kkt_point(mp: &Mpqp, q: &[f64], b: &[f64], active: &[usize]) -> Option<Vec<f64>> {
     let nz = mp.n_z();
     let na = active.len();
+    if !independent_rows(&mp.g, active) {
+        return None;
+    }
     let mut k = nalgebra::DMatrix::zeros(nz + na, nz + na);
     k.view_mut((0, 0), (nz, nz)).copy_from(&mp.h);
     let mut rhs = DVector::zeros(nz + na);
@@ -158,10 +167,17 @@ fn kkt_point(mp: &Mpqp, q: &[f64], b: &[f64], active: &[usize]) -> Option<Vec<f6
         }
         rhs[nz + r] = b[i];
     }
+    // The solve's own round-off: a backward-stable solve leaves residuals
+    // of ~ε·(size)·|K|·|[z; λ]|, which multipliers of 1e7 (vertices of
+    // nearly parallel rows near the feasible set's boundary) make 1e-8 in
+    // the active rows themselves.
+    let k_max = k.amax();
     let sol = k.lu().solve(&rhs)?;
+    let solve_err = f64::EPSILON * (nz + na) as f64 * k_max * sol.amax();
     let z: Vec<f64> = sol.rows(0, nz).iter().cloned().collect();
     // Relative to the sizes involved: multipliers to the largest one, each
-    // row to its right-hand side and to |G_i|·|z| (the round-off of G_i z).
+    // row to its right-hand side and to |G_i|·|z| (the round-off of G_i z),
+    // plus the solve's round-off.
     let lambda_scale = (0..na).map(|r| sol[nz + r].abs()).fold(1.0, f64::max);
     let lambda_ok = (0..na).all(|r| sol[nz + r] >= -POLISH_TOL * lambda_scale);
     let zv = DVector::from_column_slice(&z);
@@ -169,9 +185,31 @@ fn kkt_point(mp: &Mpqp, q: &[f64], b: &[f64], active: &[usize]) -> Option<Vec<f6
     let z_norm = zv.norm();
     let primal_ok = (0..b.len()).all(|i| {
         let scale = b[i].abs().max(1.0).max(mp.g.row(i).norm() * z_norm);
-        gz[i] <= b[i] + POLISH_TOL * scale
+        gz[i] <= b[i] + POLISH_TOL * scale + solve_err
     });
     (lambda_ok && primal_ok && z.iter().all(|v| v.is_finite())).then_some(z)
+}
+
+/// Whether rows `set` of `g` are linearly independent: every pivot² of
+/// the Cholesky factor of their unit rows' Gram matrix is at least
+/// [`crate::explore::kkt::LICQ_PIVOT`] (a zero row never is).
+fn independent_rows(g: &DMatrix<f64>, set: &[usize]) -> bool {
+    if set.len() > g.ncols() {
+        return false;
+    }
+    let mut rows = g.select_rows(set);
+    for mut r in rows.row_iter_mut() {
+        let norm = r.norm();
+        if norm == 0.0 || !norm.is_finite() {
+            return false;
+        }
+        r /= norm;
+    }
+    let gram = &rows * rows.transpose();
+    nalgebra::Cholesky::new(gram).is_some_and(|c| {
+        let l = c.l_dirty();
+        (0..set.len()).all(|i| l[(i, i)] * l[(i, i)] >= crate::explore::kkt::LICQ_PIVOT)
+    })
 }
 
 /// Results of one layer of verification.

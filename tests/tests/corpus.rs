@@ -363,3 +363,69 @@ fn every_badly_scaled_random_mpc_problem_builds_and_verifies() {
         }
     }
 }
+
+/// The mpQP of a corpus problem.
+fn mpqp_of(p: &CorpusProblem) -> mpcgen::mpqp::Mpqp {
+    let text = serde_json::to_vec(&p.spec).expect("spec serialises");
+    let spec = mpcgen::spec::parse(&p.name, &text).expect("spec");
+    let problem = pipeline::problem_of(spec).expect("problem");
+    problem.mpqp().expect("an mpQP").clone()
+}
+
+/// The online reference where its interior-point solve is poor: random
+/// mpQPs past the corpus's seeds whose optimum is a vertex with
+/// multipliers of 1e6-1e7. At seed 214's point, Clarabel's multipliers
+/// named four rows for three variables, the singular KKT solve gave a
+/// feasible point 3.7e-3 from the optimum with multipliers of any sign,
+/// and the relative multiplier test accepted it. At seed 267's, Clarabel
+/// stopped short and the exact active-set optimum's own round-off
+/// (1.8e-8 in an active row) failed the primal check, so the point was
+/// called infeasible. Both now equal the exact active-set solve (an
+/// independent method: the dual active-set iteration) to the verification
+/// tolerance (the two differ by 1e-7 at seed 267, where the multipliers'
+/// size puts their round-off).
+#[test]
+fn the_online_reference_holds_at_vertices_of_large_multipliers() {
+    let cases: [(u64, &[f64]); 2] = [
+        (
+            214,
+            &[
+                -0.10392746134728076,
+                0.07494053674948131,
+                -0.16674645436788416,
+                0.25981959657405695,
+                0.21284585193976346,
+                0.29275256916047776,
+                -0.3379665366185648,
+                -0.026707057321090022,
+            ],
+        ),
+        (
+            267,
+            &[
+                0.01556085847251248,
+                -0.007419160660939592,
+                0.017153759787327878,
+                -0.006452869926502534,
+            ],
+        ),
+    ];
+    for (seed, x) in cases {
+        let mp = mpqp_of(&conformance::corpus::random_mpqp(seed));
+        let (lin, rhs) = mp.qp_at(x);
+        let exact = match mpcgen::qp::active_set::solve_qp(&mp.h, &lin, &mp.g, &rhs) {
+            Some(mpcgen::qp::active_set::QpActiveSet::Optimal { x, .. }) => x,
+            other => panic!("seed {seed}: exact solve {other:?}"),
+        };
+        let online = mpcgen::verify::OnlineSolver::new(&mp)
+            .solve(x)
+            .expect("online solve")
+            .unwrap_or_else(|| panic!("seed {seed}: called infeasible"));
+        for (i, (a, b)) in online.iter().zip(&exact).enumerate() {
+            assert!(
+                (a - b).abs() <= verify::LAW_TOL_REL * b.abs().max(1.0),
+                "seed {seed}, output {i}: {a} against {b}"
+            );
+        }
+    }
+}
