@@ -581,8 +581,17 @@ fn run(cmd: &Command) -> Result<i32, Error> {
                 text.push('\n');
             } else {
                 text += &format!(
-                    "{name}: {} samples ({} feasible online)\n",
-                    rep.samples, rep.feasible
+                    "{name}: {} samples ({} feasible online{})\n",
+                    rep.samples,
+                    rep.feasible,
+                    if rep.undecided > 0 {
+                        format!(
+                            ", {} where the online solve could not decide, not compared",
+                            rep.undecided
+                        )
+                    } else {
+                        String::new()
+                    }
                 );
                 for (layer, l, tol) in [
                     ("partition", &rep.partition, rep.tolerance),

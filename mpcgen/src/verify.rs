@@ -64,6 +64,20 @@ impl<'a> OnlineSolver<'a> {
             .map(|z| z[..n_out].to_vec()))
     }
 
+    /// The first `n_out` entries of z*(θ), infeasibility, or
+    /// [`Decision::Undecided`] where neither Clarabel (polished) nor the
+    /// exact active-set solve gives a point that passes this module's KKT
+    /// check and the exact solve does not prove infeasibility (vertices of
+    /// multipliers ~1e7, where both stop short). [`OnlineSolver::solve`]
+    /// reports such a point as infeasible; `verify` counts it apart.
+    pub fn solve_decided(&mut self, theta: &[f64]) -> Result<Decision, SolveError> {
+        let n_out = self.mp.n_out;
+        Ok(match self.decide(theta, 0.0)? {
+            Decision::Optimal(z) => Decision::Optimal(z[..n_out].to_vec()),
+            other => other,
+        })
+    }
+
     /// The whole minimiser z*(θ) (every decision variable, not only the
     /// law's outputs), or None when infeasible: what the value function
     /// needs ([`crate::pipeline::Problem::mpc_cost`]).
@@ -78,6 +92,14 @@ impl<'a> OnlineSolver<'a> {
         theta: &[f64],
         margin: f64,
     ) -> Result<Option<Vec<f64>>, SolveError> {
+        Ok(match self.decide(theta, margin)? {
+            Decision::Optimal(z) => Some(z),
+            Decision::Infeasible | Decision::Undecided => None,
+        })
+    }
+
+    /// The whole minimiser, with every constraint tightened by `margin`.
+    fn decide(&mut self, theta: &[f64], margin: f64) -> Result<Decision, SolveError> {
         let (lin, mut rhs) = self.mp.qp_at(theta);
         for (i, r) in rhs.iter_mut().enumerate() {
             *r -= margin * self.mp.g.row(i).norm();
@@ -92,22 +114,46 @@ impl<'a> OnlineSolver<'a> {
                 QpActiveSet::Infeasible => Some(None),
             }
         };
+        let decided = |e: Option<Option<Vec<f64>>>| match e {
+            Some(Some(z)) => Decision::Optimal(z),
+            Some(None) => Decision::Infeasible,
+            None => Decision::Undecided,
+        };
         let sol = match self.backend.solve(Some(&mp.h), &lin, &mp.g, &rhs) {
             Ok(sol) => sol,
             // Clarabel stopped short (InsufficientProgress on badly scaled
             // data): the exact solve decides instead.
-            Err(e) => return exact().ok_or(e),
+            Err(e) => return exact().map(|e| decided(Some(e))).ok_or(e),
         };
         if sol.status != QpStatus::Optimal {
             // Clarabel's infeasibility is judged relative to |b|, which
-            // bounds of 1e7 make coarse: a certified optimum overrules it.
-            return Ok(exact().flatten());
+            // bounds of 1e7 make coarse: a certified optimum overrules it,
+            // a certified infeasibility confirms it.
+            return Ok(decided(exact()));
         }
         let z = polish(mp, &lin, &rhs, &sol.x, &sol.duals)
             .or_else(|| exact().flatten())
             .unwrap_or(sol.x);
-        Ok(Some(z))
+        Ok(Decision::Optimal(z))
     }
+}
+
+/// A verification passes only with at most one undecided point in this
+/// many samples: the campaigns met one in thousands (vertices of
+/// multipliers ~1e7), and a reference that cannot decide more often says
+/// too little about the law.
+pub const MAX_UNDECIDED_DIVISOR: usize = 100;
+
+/// What the online reference says at a parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Decision {
+    /// The optimum (the law's outputs, or every variable internally).
+    Optimal(Vec<f64>),
+    /// Infeasible (Clarabel and the exact solve, or the exact solve's
+    /// certificate).
+    Infeasible,
+    /// Neither solve gives a checked answer.
+    Undecided,
 }
 
 /// Polishing accepts the exact KKT point of the identified active set only
@@ -232,6 +278,9 @@ pub struct VerifyReport {
     pub samples: usize,
     /// Of which feasible online.
     pub feasible: usize,
+    /// Points where the online reference could not decide
+    /// ([`Decision::Undecided`]): not compared, and counted here.
+    pub undecided: usize,
     /// The partition layer (linear scan of the regions).
     pub partition: LayerReport,
     /// The tree layer (the law's reference `evaluate`, as the firmware walks).
@@ -257,7 +306,8 @@ impl VerifyReport {
         let ok = |l: &LayerReport, tol: f64| {
             l.max_error <= tol && l.feasibility_disagreements == 0 && l.points_in_no_region == 0
         };
-        ok(&self.partition, self.tolerance)
+        self.undecided <= self.samples / MAX_UNDECIDED_DIVISOR
+            && ok(&self.partition, self.tolerance)
             && (self.partition_only
                 || (ok(&self.tree, self.tolerance) && ok(&self.emitted, self.emitted_tolerance)))
     }
@@ -483,7 +533,14 @@ fn sample(
             .map(|(l, h)| l + (h - l) * rng.random::<f64>())
             .collect();
         let u = match &mut reference {
-            Reference::Online(online) => online.solve(&x)?,
+            Reference::Online(online) => match online.solve_decided(&x)? {
+                Decision::Optimal(u) => Some(u),
+                Decision::Infeasible => None,
+                Decision::Undecided => {
+                    rep.undecided += 1;
+                    continue;
+                }
+            },
             Reference::Gain(k) => Some(
                 (0..k.nrows())
                     .map(|i| -(0..x.len()).map(|j| k[(i, j)] * x[j]).sum::<f64>())

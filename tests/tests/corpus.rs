@@ -429,3 +429,38 @@ fn the_online_reference_holds_at_vertices_of_large_multipliers() {
         }
     }
 }
+
+/// Where the online reference cannot decide, it says so: at this point of
+/// rand_mpqp_285 the optimum is the KKT point of active set {2, 3, 4, 8, 9}
+/// (multipliers up to 1.4e7; computed at 40 digits with mpmath, every row
+/// held and every multiplier positive), u = (1.80579802791, 2.68433906673).
+/// Clarabel calls the point infeasible and the exact active-set solve
+/// stops 7.9e-4 outside row 3, so `verify` counted a disagreement that was
+/// the reference's. The reference must not call it infeasible, and an
+/// optimum it gives must be that one.
+#[test]
+fn the_online_reference_does_not_call_an_undecided_point_infeasible() {
+    use mpcgen::verify::Decision;
+    let mp = mpqp_of(&conformance::corpus::random_mpqp(285));
+    let x = [
+        0.007106831912695111,
+        -0.008902314584759347,
+        -0.0034935583169846875,
+        0.009158943521664912,
+        -0.0008487166836568458,
+        0.006524143162612229,
+    ];
+    let optimum = [1.80579802791, 2.68433906673];
+    match mpcgen::verify::OnlineSolver::new(&mp)
+        .solve_decided(&x)
+        .expect("online solve")
+    {
+        Decision::Infeasible => panic!("a feasible point called infeasible"),
+        Decision::Undecided => {}
+        Decision::Optimal(u) => {
+            for (a, b) in u.iter().zip(optimum) {
+                assert!((a - b).abs() <= 1e-6 * b.abs(), "{u:?} against {optimum:?}");
+            }
+        }
+    }
+}
