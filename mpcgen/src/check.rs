@@ -120,10 +120,9 @@ pub fn check_law_within(
     let slivers = AtomicUsize::new(0);
     // Measured where the tree was built (`tree::frame`).
     let frame = crate::tree::frame::Frame::of(&partition.region);
-    let width = crate::tree::sliver_width(
-        &frame
-            .as_ref()
-            .map_or_else(|| partition.region.clone(), |f| f.unit_box()),
+    let width = frame.as_ref().map_or_else(
+        || crate::tree::sliver_width(&partition.region),
+        |f| crate::tree::sliver_width(&f.unit_box()),
     );
     let left_to_neighbour = |x: &[f64], k: usize, e: &Evaluation| -> bool {
         let given = e.region.and_then(|g| partition.regions.get(g));
@@ -254,14 +253,19 @@ fn depth(
     x: &[f64],
     frame: Option<&crate::tree::frame::Frame>,
 ) -> f64 {
-    let t = frame.map(|f| f.t(x));
+    let in_frame = frame.map(|f| (f, f.t(x)));
     r.halfspaces
         .iter()
-        .map(|h| match (frame, &t) {
-            (Some(f), Some(t)) => f.row_to_t(&h.a, h.b).map_or(f64::INFINITY, |(a, b)| {
-                b - a.iter().zip(t).map(|(p, q)| p * q).sum::<f64>()
-            }),
-            _ => {
+        .map(|h| match &in_frame {
+            Some((f, t)) => {
+                let (a, b) = f.row_to_t(&h.a, h.b);
+                if a.iter().all(|v| *v == 0.0) {
+                    f64::INFINITY
+                } else {
+                    b - crate::geometry::dot(&a, t)
+                }
+            }
+            None => {
                 let norm = h.a.iter().map(|v| v * v).sum::<f64>().sqrt();
                 h.slack(x) / norm.max(f64::MIN_POSITIVE)
             }

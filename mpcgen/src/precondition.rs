@@ -26,17 +26,16 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::geometry::Bounds;
+use crate::geometry::{Bounds, BoxMap};
 use crate::mpqp::Mpqp;
 use crate::partition::{AffineLaw, CriticalRegion, Halfspace, Partition, RegionBounds};
 
 /// The change of variables of one mpQP.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scaling {
-    /// Box centre c_θ.
-    pub center: Vec<f64>,
-    /// Box half-widths (the diagonal of D); positive.
-    pub half: Vec<f64>,
+    /// The parameter box onto the unit box: centre c_θ, half-widths (the
+    /// diagonal of D), positive.
+    pub map: BoxMap,
     /// The diagonal of Z for the outputs (the first `n_out` variables).
     pub z_out: Vec<f64>,
     /// The original index of each row of the scaled problem.
@@ -67,21 +66,9 @@ const MIN_HALF_WIDTH: f64 = 1e-300;
 
 /// The scaled problem and the scaling that maps its partition back.
 pub fn precondition(mp: &Mpqp) -> (Mpqp, Scaling) {
-    let (nz, nt) = (mp.n_z(), mp.n_theta());
-    let center: Vec<f64> = mp
-        .region
-        .lo
-        .iter()
-        .zip(&mp.region.hi)
-        .map(|(l, h)| 0.5 * (l + h))
-        .collect();
-    let half: Vec<f64> = mp
-        .region
-        .lo
-        .iter()
-        .zip(&mp.region.hi)
-        .map(|(l, h)| (0.5 * (h - l)).max(MIN_HALF_WIDTH))
-        .collect();
+    let nz = mp.n_z();
+    let map = BoxMap::of(&mp.region, MIN_HALF_WIDTH);
+    let (center, half) = (&map.center, &map.half);
     let z: Vec<f64> = (0..nz)
         .map(|i| {
             let d = mp.h[(i, i)];
@@ -93,8 +80,8 @@ pub fn precondition(mp: &Mpqp) -> (Mpqp, Scaling) {
         })
         .collect();
     let zd = DMatrix::from_diagonal(&DVector::from_column_slice(&z));
-    let dd = DMatrix::from_diagonal(&DVector::from_column_slice(&half));
-    let ct = DVector::from_column_slice(&center);
+    let dd = DMatrix::from_diagonal(&DVector::from_column_slice(half));
+    let ct = DVector::from_column_slice(center);
     let h = &zd * &mp.h * &zd;
     let h = (&h + h.transpose()) * 0.5;
     let f = &zd * &mp.f * &dd;
@@ -165,14 +152,10 @@ pub fn precondition(mp: &Mpqp) -> (Mpqp, Scaling) {
         w,
         s,
         n_out: mp.n_out,
-        region: Bounds {
-            lo: vec![-1.0; nt],
-            hi: vec![1.0; nt],
-        },
+        region: map.unit_box(),
     };
     let scaling = Scaling {
-        center,
-        half,
+        map,
         z_out: z[..mp.n_out].to_vec(),
         rows: kept,
     };
@@ -182,49 +165,30 @@ pub fn precondition(mp: &Mpqp) -> (Mpqp, Scaling) {
 impl Scaling {
     /// θ of a scaled parameter t.
     pub fn theta(&self, t: &[f64]) -> Vec<f64> {
-        t.iter()
-            .zip(self.center.iter().zip(&self.half))
-            .map(|(t, (c, d))| c + d * t)
-            .collect()
+        self.map.theta(t)
     }
 
     /// The scaled parameter t of θ.
     pub fn t(&self, theta: &[f64]) -> Vec<f64> {
-        theta
-            .iter()
-            .zip(self.center.iter().zip(&self.half))
-            .map(|(x, (c, d))| (x - c) / d)
-            .collect()
+        self.map.t(theta)
     }
 
     /// A halfspace `α·t ≤ β` of the scaled problem in θ, unit normal.
     pub fn halfspace(&self, h: &Halfspace) -> Halfspace {
-        let a: Vec<f64> = h.a.iter().zip(&self.half).map(|(a, d)| a / d).collect();
-        let b = h.b + a.iter().zip(&self.center).map(|(a, c)| a * c).sum::<f64>();
-        let norm = a.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if norm > 0.0 {
-            Halfspace {
-                a: a.iter().map(|x| x / norm).collect(),
-                b: b / norm,
-            }
-        } else {
-            Halfspace { a, b }
-        }
+        let (a, b) = self.map.row_to_theta(&h.a, h.b);
+        Halfspace { a, b }
     }
 
     /// A law of the scaled problem in θ and the original outputs.
     pub fn law(&self, law: &AffineLaw) -> AffineLaw {
-        let n = self.half.len();
+        let (center, half) = (&self.map.center, &self.map.half);
+        let n = half.len();
         let mut f = Vec::with_capacity(law.f.len());
         let mut g = Vec::with_capacity(law.g.len());
         for (i, zi) in self.z_out.iter().enumerate() {
             let row = &law.f[i * n..(i + 1) * n];
-            let fi: Vec<f64> = row
-                .iter()
-                .zip(&self.half)
-                .map(|(f, d)| zi * f / d)
-                .collect();
-            let shift: f64 = fi.iter().zip(&self.center).map(|(f, c)| f * c).sum();
+            let fi: Vec<f64> = row.iter().zip(half).map(|(f, d)| zi * f / d).collect();
+            let shift: f64 = fi.iter().zip(center).map(|(f, c)| f * c).sum();
             g.push(zi * law.g[i] - shift);
             f.extend(fi);
         }
@@ -234,7 +198,7 @@ impl Scaling {
     /// The partition of the scaled problem in the original variables, over
     /// the original region box `region`.
     pub fn partition(&self, p: Partition, region: &Bounds) -> Partition {
-        let shortest = self.half.iter().cloned().fold(f64::INFINITY, f64::min);
+        let shortest = self.map.half.iter().cloned().fold(f64::INFINITY, f64::min);
         let regions = p
             .regions
             .into_iter()
@@ -252,7 +216,7 @@ impl Scaling {
                     // θ(t) is affine and diagonal: vertices map to vertices.
                     vertices: b
                         .vertices
-                        .chunks_exact(self.half.len().max(1))
+                        .chunks_exact(self.map.half.len().max(1))
                         .flat_map(|v| self.theta(v))
                         .collect(),
                 }),

@@ -236,13 +236,10 @@ fn kkt_point(mp: &Mpqp, q: &[f64], b: &[f64], active: &[usize]) -> Option<Vec<f6
     (lambda_ok && primal_ok && z.iter().all(|v| v.is_finite())).then_some(z)
 }
 
-/// Whether rows `set` of `g` are linearly independent: every pivot² of
-/// the Cholesky factor of their unit rows' Gram matrix is at least
-/// [`crate::explore::kkt::LICQ_PIVOT`] (a zero row never is).
+/// Whether rows `set` of `g` are linearly independent: the solver's LICQ
+/// test ([`crate::explore::kkt::licq_factor`]) on them scaled to unit
+/// length (a zero row never is).
 fn independent_rows(g: &DMatrix<f64>, set: &[usize]) -> bool {
-    if set.len() > g.ncols() {
-        return false;
-    }
     let mut rows = g.select_rows(set);
     for mut r in rows.row_iter_mut() {
         let norm = r.norm();
@@ -251,11 +248,7 @@ fn independent_rows(g: &DMatrix<f64>, set: &[usize]) -> bool {
         }
         r /= norm;
     }
-    let gram = &rows * rows.transpose();
-    nalgebra::Cholesky::new(gram).is_some_and(|c| {
-        let l = c.l_dirty();
-        (0..set.len()).all(|i| l[(i, i)] * l[(i, i)] >= crate::explore::kkt::LICQ_PIVOT)
-    })
+    crate::explore::kkt::licq_factor(&rows).is_some()
 }
 
 /// Results of one layer of verification.

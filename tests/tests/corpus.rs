@@ -66,17 +66,22 @@ fn run(p: &CorpusProblem) -> Outcome {
     run_within(p, TIME_LIMIT)
 }
 
+/// The problem of a generated spec (named `name`); a refusal panics.
+fn problem_of(name: &str, spec: &serde_json::Value) -> pipeline::Problem {
+    let text = serde_json::to_vec(spec).expect("spec serialises");
+    let spec = match mpcgen::spec::parse(name, &text) {
+        Ok(s) => s,
+        Err(e) => panic!("{name}: generated spec refused: {e}"),
+    };
+    match pipeline::problem_of(spec) {
+        Ok(pr) => pr,
+        Err(e) => panic!("{name}: {e}"),
+    }
+}
+
 /// [`run`] under a time limit of `time_limit` seconds.
 fn run_within(p: &CorpusProblem, time_limit: f64) -> Outcome {
-    let text = serde_json::to_vec(&p.spec).expect("spec serialises");
-    let spec = match mpcgen::spec::parse(&p.name, &text) {
-        Ok(s) => s,
-        Err(e) => panic!("{}: generated spec refused: {e}", p.name),
-    };
-    let problem = match pipeline::problem_of(spec) {
-        Ok(pr) => pr,
-        Err(e) => panic!("{}: {e}", p.name),
-    };
+    let problem = problem_of(&p.name, &p.spec);
     let opts = SolveOptions {
         time_limit,
         ..SolveOptions::default()
@@ -309,9 +314,7 @@ fn tree_effort_buys_a_cheaper_worst_case() {
     let worst = |effort: u64| -> usize {
         let mut spec = p.spec.clone();
         spec["codegen"]["tree_effort"] = serde_json::json!(effort);
-        let text = serde_json::to_vec(&spec).expect("spec serialises");
-        let spec = mpcgen::spec::parse(&p.name, &text).expect("spec");
-        let problem = pipeline::problem_of(spec).expect("problem");
+        let problem = problem_of(&p.name, &spec);
         let law = pipeline::law_of(&problem, &SolveOptions::default(), None)
             .unwrap_or_else(|e| panic!("effort {effort}: {e}"));
         let rep = verify::verify(&problem, &law, SAMPLES, 11).expect("online solve");
@@ -366,9 +369,7 @@ fn every_badly_scaled_random_mpc_problem_builds_and_verifies() {
 
 /// The mpQP of a corpus problem.
 fn mpqp_of(p: &CorpusProblem) -> mpcgen::mpqp::Mpqp {
-    let text = serde_json::to_vec(&p.spec).expect("spec serialises");
-    let spec = mpcgen::spec::parse(&p.name, &text).expect("spec");
-    let problem = pipeline::problem_of(spec).expect("problem");
+    let problem = problem_of(&p.name, &p.spec);
     problem.mpqp().expect("an mpQP").clone()
 }
 

@@ -47,6 +47,20 @@ pub const CANCELLATION_REL: f64 = 1e-13;
 /// has no decision variable in it and becomes a parameter-only row.
 pub const ZERO_ROW_REL: f64 = 1e-12;
 
+/// The Cholesky factor of the Gram matrix of unit rows `rows` when they are
+/// linearly independent (LICQ): no more rows than columns, and every
+/// pivot² at least [`LICQ_PIVOT`].
+pub fn licq_factor(rows: &DMatrix<f64>) -> Option<Cholesky<f64, nalgebra::Dyn>> {
+    if rows.nrows() > rows.ncols() {
+        return None;
+    }
+    let chol = Cholesky::new(rows * rows.transpose())?;
+    let l = chol.l_dirty();
+    (0..rows.nrows())
+        .all(|i| l[(i, i)] * l[(i, i)] >= LICQ_PIVOT)
+        .then_some(chol)
+}
+
 /// The mpQP in least-distance form.
 #[derive(Debug, Clone)]
 pub struct LeastDistance {
@@ -145,18 +159,10 @@ impl LeastDistance {
     }
 
     fn gram_factor(&self, set: &[usize]) -> Option<Cholesky<f64, nalgebra::Dyn>> {
-        if set.len() > self.m.ncols() || set.iter().any(|&j| self.param_only[j]) {
+        if set.iter().any(|&j| self.param_only[j]) {
             return None;
         }
-        let ma = self.m.select_rows(set);
-        let k = &ma * ma.transpose();
-        let chol = Cholesky::new(k)?;
-        let l = chol.l_dirty();
-        if (0..set.len()).all(|i| l[(i, i)] * l[(i, i)] >= LICQ_PIVOT) {
-            Some(chol)
-        } else {
-            None
-        }
+        licq_factor(&self.m.select_rows(set))
     }
 
     /// The exchange when constraint `j` becomes active on a facet of the

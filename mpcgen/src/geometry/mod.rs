@@ -138,6 +138,81 @@ impl Bounds {
     }
 }
 
+/// The affine map of a box onto the unit box, `t = (θ − c) / h` with centre
+/// c and half-widths h: the solver's scaling ([`crate::precondition`]) and
+/// the frame of a badly proportioned tree ([`crate::tree::frame`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxMap {
+    /// The box centre c.
+    pub center: Vec<f64>,
+    /// The half-widths h (positive).
+    pub half: Vec<f64>,
+}
+
+impl BoxMap {
+    /// The map of `region`, each half-width at least `min_half`.
+    pub fn of(region: &Bounds, min_half: f64) -> BoxMap {
+        let sides = || region.lo.iter().zip(&region.hi);
+        BoxMap {
+            center: sides().map(|(l, h)| 0.5 * (l + h)).collect(),
+            half: sides()
+                .map(|(l, h)| (0.5 * (h - l)).max(min_half))
+                .collect(),
+        }
+    }
+
+    /// The unit box `[-1, 1]ⁿ`.
+    pub fn unit_box(&self) -> Bounds {
+        Bounds {
+            lo: vec![-1.0; self.half.len()],
+            hi: vec![1.0; self.half.len()],
+        }
+    }
+
+    /// θ of a point t.
+    pub fn theta(&self, t: &[f64]) -> Vec<f64> {
+        t.iter()
+            .zip(self.center.iter().zip(&self.half))
+            .map(|(t, (c, d))| c + d * t)
+            .collect()
+    }
+
+    /// t of a point θ.
+    pub fn t(&self, theta: &[f64]) -> Vec<f64> {
+        theta
+            .iter()
+            .zip(self.center.iter().zip(&self.half))
+            .map(|(x, (c, d))| (x - c) / d)
+            .collect()
+    }
+
+    /// `a·θ ≤ b` in t: `(a∘h)·t ≤ b − a·c`, unit normal (a zero row as it
+    /// is).
+    pub fn row_to_t(&self, a: &[f64], b: f64) -> (Vec<f64>, f64) {
+        let at: Vec<f64> = a.iter().zip(&self.half).map(|(a, d)| a * d).collect();
+        let bt = b - a.iter().zip(&self.center).map(|(a, c)| a * c).sum::<f64>();
+        unit_normal(at, bt)
+    }
+
+    /// `α·t ≤ β` in θ: `(α/h)·θ ≤ β + (α/h)·c`, unit normal (a zero row as
+    /// it is).
+    pub fn row_to_theta(&self, alpha: &[f64], beta: f64) -> (Vec<f64>, f64) {
+        let a: Vec<f64> = alpha.iter().zip(&self.half).map(|(a, d)| a / d).collect();
+        let b = beta + a.iter().zip(&self.center).map(|(a, c)| a * c).sum::<f64>();
+        unit_normal(a, b)
+    }
+}
+
+/// `a·x ≤ b` scaled to a unit normal; a zero row as it is.
+fn unit_normal(a: Vec<f64>, b: f64) -> (Vec<f64>, f64) {
+    let norm = dot(&a, &a).sqrt();
+    if norm > 0.0 {
+        (a.iter().map(|x| x / norm).collect(), b / norm)
+    } else {
+        (a, b)
+    }
+}
+
 /// Outcome of normalising and pre-checking raw rows.
 pub enum Precheck {
     /// Some row excludes the whole box.

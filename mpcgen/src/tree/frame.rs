@@ -12,7 +12,7 @@
 //! are mapped back to θ.
 
 use super::SearchTree;
-use crate::geometry::Bounds;
+use crate::geometry::{Bounds, BoxMap};
 use crate::ir::RegionEntry;
 use crate::partition::{AffineLaw, Halfspace, RegionBounds};
 
@@ -23,76 +23,34 @@ use crate::partition::{AffineLaw, Halfspace, RegionBounds};
 /// the map); the shipped specs' boxes are within 2.5.
 pub const UNIT_BOX_RATIO: f64 = 100.0;
 
-/// The map `t = (θ − c) / h` of a badly proportioned box.
+/// The unit-box map of a badly proportioned box (it derefs to its
+/// [`BoxMap`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Frame {
-    /// The box centre c.
-    pub center: Vec<f64>,
-    /// The box half-widths h (positive).
-    pub half: Vec<f64>,
+    /// `t = (θ − c) / h`.
+    pub map: BoxMap,
+}
+
+impl std::ops::Deref for Frame {
+    type Target = BoxMap;
+    fn deref(&self) -> &BoxMap {
+        &self.map
+    }
 }
 
 impl Frame {
     /// The unit-box frame of `region` when it needs one ([`UNIT_BOX_RATIO`]).
     pub fn of(region: &Bounds) -> Option<Frame> {
-        let half: Vec<f64> = region
-            .lo
-            .iter()
-            .zip(&region.hi)
-            .map(|(l, h)| 0.5 * (h - l))
-            .collect();
-        let narrowest = half.iter().cloned().fold(f64::INFINITY, f64::min);
+        let map = BoxMap::of(region, 0.0);
+        let narrowest = map.half.iter().cloned().fold(f64::INFINITY, f64::min);
         let largest = region
             .lo
             .iter()
             .chain(&region.hi)
             .fold(0.0_f64, |m, v| m.max(v.abs()));
-        (narrowest > 0.0 && largest > UNIT_BOX_RATIO * narrowest).then(|| Frame {
-            center: region
-                .lo
-                .iter()
-                .zip(&region.hi)
-                .map(|(l, h)| 0.5 * (l + h))
-                .collect(),
-            half,
-        })
+        (narrowest > 0.0 && largest > UNIT_BOX_RATIO * narrowest).then_some(Frame { map })
     }
 
-    /// The unit box `[-1, 1]ⁿ`.
-    pub fn unit_box(&self) -> Bounds {
-        Bounds {
-            lo: vec![-1.0; self.half.len()],
-            hi: vec![1.0; self.half.len()],
-        }
-    }
-
-    /// `t` of a point θ.
-    pub fn t(&self, theta: &[f64]) -> Vec<f64> {
-        theta
-            .iter()
-            .zip(self.center.iter().zip(&self.half))
-            .map(|(x, (c, h))| (x - c) / h)
-            .collect()
-    }
-
-    /// `a·θ ≤ b` as a unit-normal row in t: `(a∘h)·t ≤ b − a·c`, scaled
-    /// (None for a zero row).
-    pub fn row_to_t(&self, a: &[f64], b: f64) -> Option<(Vec<f64>, f64)> {
-        let at: Vec<f64> = a.iter().zip(&self.half).map(|(a, h)| a * h).collect();
-        let bt = b - a.iter().zip(&self.center).map(|(a, c)| a * c).sum::<f64>();
-        unit(at, bt)
-    }
-
-    /// `α·t ≤ β` as a unit-normal row in θ: `(α/h)·θ ≤ β + (α/h)·c`,
-    /// scaled (None for a zero row).
-    pub fn row_to_theta(&self, alpha: &[f64], beta: f64) -> Option<(Vec<f64>, f64)> {
-        let a: Vec<f64> = alpha.iter().zip(&self.half).map(|(a, h)| a / h).collect();
-        let b = beta + a.iter().zip(&self.center).map(|(a, c)| a * c).sum::<f64>();
-        unit(a, b)
-    }
-}
-
-impl Frame {
     /// A region table in t: facets as unit rows, the interior point, a
     /// radius of a ball in t about it (the θ ball's over the widest half
     /// width, inside the image ellipsoid) and the bounding box.
@@ -104,7 +62,7 @@ impl Frame {
             .map(|r| {
                 let (mut a, mut b) = (Vec::with_capacity(r.a.len()), Vec::with_capacity(r.b.len()));
                 for (row, off) in r.a.chunks_exact(n.max(1)).zip(&r.b) {
-                    let (at, bt) = self.row_to_t(row, *off).unwrap_or((row.to_vec(), *off));
+                    let (at, bt) = self.row_to_t(row, *off);
                     a.extend(at);
                     b.push(bt);
                 }
@@ -155,7 +113,7 @@ impl Frame {
     pub fn halfspaces_to_t(&self, hs: &[Halfspace]) -> Vec<Halfspace> {
         hs.iter()
             .map(|h| {
-                let (a, b) = self.row_to_t(&h.a, h.b).unwrap_or((h.a.clone(), h.b));
+                let (a, b) = self.row_to_t(&h.a, h.b);
                 Halfspace { a, b }
             })
             .collect()
@@ -168,14 +126,12 @@ impl Frame {
         let mut a = Vec::with_capacity(tree.plane_a.len());
         let mut b = Vec::with_capacity(tree.plane_b.len());
         for (alpha, beta) in tree.plane_a.chunks_exact(n.max(1)).zip(&tree.plane_b) {
-            let (ar, br) = self
-                .row_to_theta(alpha, *beta)
-                .unwrap_or((alpha.to_vec(), *beta));
+            let (ar, br) = self.row_to_theta(alpha, *beta);
             a.extend(ar);
-            // Stored as emitted: no -0.0 (stable literals).
-            b.push(if br == 0.0 { 0.0 } else { br });
+            b.push(br);
         }
-        for v in a.iter_mut() {
+        // No -0.0, as the plane table stores its planes.
+        for v in a.iter_mut().chain(b.iter_mut()) {
             if *v == 0.0 {
                 *v = 0.0;
             }
@@ -184,11 +140,6 @@ impl Frame {
         tree.plane_b = b;
         tree
     }
-}
-
-fn unit(a: Vec<f64>, b: f64) -> Option<(Vec<f64>, f64)> {
-    let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
-    (norm > 0.0 && norm.is_finite()).then(|| (a.iter().map(|v| v / norm).collect(), b / norm))
 }
 
 #[cfg(test)]
@@ -212,8 +163,8 @@ mod tests {
         .expect("badly proportioned");
         assert_eq!(f.unit_box().hi, vec![1.0, 1.0]);
         let (a, b) = (vec![0.6, 0.8], 3.0);
-        let (at, bt) = f.row_to_t(&a, b).expect("row");
-        let (back, bb) = f.row_to_theta(&at, bt).expect("row");
+        let (at, bt) = f.row_to_t(&a, b);
+        let (back, bb) = f.row_to_theta(&at, bt);
         assert!(
             back.iter().zip(&a).all(|(x, y)| (x - y).abs() < 1e-15),
             "{back:?}"
